@@ -1,0 +1,241 @@
+//! The `.pcabody` file: a small chunked container with postcard-encoded chunks.
+//!
+//! ```text
+//! magic    8 bytes   b"PCABODY\0"
+//! version  u32 LE    format version (currently 1)
+//! count    u32 LE    number of chunks
+//! chunk    tag [u8; 4], length u64 LE, payload (postcard; f32 as 4 little-endian bytes)
+//! ```
+//!
+//! Chunks: `MESH` (mean positions, faces as in the input with their arities, UVs with their own
+//! index), `PCA ` (standard deviations, explained variance, training body count, sample vertex
+//! indices, unit basis over the samples), `UPSM` (upsampling map and its build figures; only in
+//! sampled models). `MESH` and `PCA ` are required.
+//!
+//! **Version rule.** New data is added as new chunks without changing the version: readers skip
+//! chunks they do not know, so older readers open newer files and every file written since
+//! version 1 keeps loading. The version is raised only for a change that old readers must not
+//! misread, and readers keep decoding every earlier version.
+//!
+//! Loading validates every length against the bytes actually present before allocating and then
+//! validates the whole model ([`BodyModel::from_parts`]); writing is atomic.
+
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::atomic::write_atomically;
+use crate::model::{BodyModel, BodyModelError, BodyModelParts, UpsamplingInfo};
+use crate::topology::MeshTopology;
+use crate::upsample::UpsamplingMap;
+
+/// First bytes of every `.pcabody` file.
+pub const MAGIC: [u8; 8] = *b"PCABODY\0";
+/// The format version this crate writes.
+pub const FORMAT_VERSION: u32 = 1;
+
+const TAG_MESH: [u8; 4] = *b"MESH";
+const TAG_PCA: [u8; 4] = *b"PCA ";
+const TAG_UPSAMPLING: [u8; 4] = *b"UPSM";
+/// More chunks than this is a corrupt count.
+const MAX_CHUNKS: u32 = 1024;
+
+/// Why a `.pcabody` file could not be read or written.
+#[derive(Debug, Error)]
+pub enum FormatError {
+    /// The file could not be read or written.
+    #[error("{path}: {source}")]
+    Io { path: PathBuf, source: std::io::Error },
+    /// The file does not start with the `.pcabody` magic bytes.
+    #[error("not a .pcabody file (wrong magic bytes)")]
+    BadMagic,
+    /// The file was written by a newer, incompatible format version.
+    #[error("format version {found} is not supported (this build reads versions 1 to {supported})")]
+    UnsupportedVersion { found: u32, supported: u32 },
+    /// The file ends before a header, chunk header or chunk payload does.
+    #[error("truncated file: {what} needs {needed} bytes but only {available} remain")]
+    Truncated { what: String, needed: u64, available: u64 },
+    /// The chunk count is implausible.
+    #[error("corrupt chunk count {0}")]
+    ChunkCount(u32),
+    /// A chunk appears twice.
+    #[error("chunk {0:?} appears twice")]
+    DuplicateChunk(String),
+    /// A required chunk is missing.
+    #[error("required chunk {0:?} is missing")]
+    MissingChunk(String),
+    /// A chunk's payload does not decode, or is longer than its content.
+    #[error("chunk {chunk:?} is corrupt: {reason}")]
+    Corrupt { chunk: String, reason: String },
+    /// Bytes follow the last chunk.
+    #[error("{0} unexpected bytes after the last chunk")]
+    TrailingBytes(usize),
+    /// The decoded model is inconsistent (sizes, indices, values).
+    #[error("invalid model: {0}")]
+    Invalid(#[from] BodyModelError),
+}
+
+#[derive(Serialize, Deserialize)]
+struct MeshChunk {
+    mean: Vec<[f32; 3]>,
+    topology: MeshTopology,
+}
+
+#[derive(Serialize, Deserialize)]
+struct PcaChunk {
+    std_devs: Vec<f32>,
+    explained_variance: Vec<f32>,
+    training_bodies: u32,
+    samples: Vec<u32>,
+    basis: Vec<f32>,
+}
+
+#[derive(Serialize, Deserialize)]
+struct UpsamplingChunk {
+    map: UpsamplingMap,
+    info: UpsamplingInfo,
+}
+
+fn tag_name(tag: [u8; 4]) -> String {
+    String::from_utf8_lossy(&tag).into_owned()
+}
+
+/// Encodes a model as `.pcabody` bytes.
+pub fn to_bytes(model: &BodyModel) -> Vec<u8> {
+    let p = model.parts();
+    let mut chunks: Vec<([u8; 4], Vec<u8>)> = vec![
+        (TAG_MESH, encode(&MeshChunk { mean: p.mean.clone(), topology: p.topology.clone() })),
+        (
+            TAG_PCA,
+            encode(&PcaChunk {
+                std_devs: p.std_devs.clone(),
+                explained_variance: p.explained_variance.clone(),
+                training_bodies: p.training_bodies,
+                samples: p.samples.clone(),
+                basis: p.basis.clone(),
+            }),
+        ),
+    ];
+    if let Some((map, info)) = &p.upsampling {
+        chunks.push((TAG_UPSAMPLING, encode(&UpsamplingChunk { map: map.clone(), info: info.clone() })));
+    }
+    write_container(FORMAT_VERSION, &chunks)
+}
+
+fn encode<T: Serialize>(value: &T) -> Vec<u8> {
+    postcard::to_stdvec(value).expect("postcard encodes plain data into a Vec without failing")
+}
+
+/// Lays out a container from raw chunks (also used by tests to write other versions).
+pub(crate) fn write_container(version: u32, chunks: &[([u8; 4], Vec<u8>)]) -> Vec<u8> {
+    let mut out = Vec::with_capacity(16 + chunks.iter().map(|c| 12 + c.1.len()).sum::<usize>());
+    out.extend_from_slice(&MAGIC);
+    out.extend_from_slice(&version.to_le_bytes());
+    out.extend_from_slice(&(chunks.len() as u32).to_le_bytes());
+    for (tag, payload) in chunks {
+        out.extend_from_slice(tag);
+        out.extend_from_slice(&(payload.len() as u64).to_le_bytes());
+        out.extend_from_slice(payload);
+    }
+    out
+}
+
+/// A cursor that checks every read against what is left.
+struct Input<'a> {
+    bytes: &'a [u8],
+}
+
+impl<'a> Input<'a> {
+    fn take(&mut self, len: u64, what: impl FnOnce() -> String) -> Result<&'a [u8], FormatError> {
+        let available = self.bytes.len() as u64;
+        if len > available {
+            return Err(FormatError::Truncated { what: what(), needed: len, available });
+        }
+        let (head, tail) = self.bytes.split_at(len as usize);
+        self.bytes = tail;
+        Ok(head)
+    }
+
+    fn u32(&mut self, what: &str) -> Result<u32, FormatError> {
+        let b = self.take(4, || what.to_string())?;
+        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
+    }
+}
+
+/// Decodes and validates a model from `.pcabody` bytes. Never panics on any input; allocations
+/// are bounded by the input's size.
+pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
+    let mut input = Input { bytes };
+    if input.bytes.len() < MAGIC.len() || input.bytes[..MAGIC.len()] != MAGIC {
+        return Err(FormatError::BadMagic);
+    }
+    input.take(MAGIC.len() as u64, String::new)?;
+    let version = input.u32("the format version")?;
+    if version == 0 || version > FORMAT_VERSION {
+        return Err(FormatError::UnsupportedVersion { found: version, supported: FORMAT_VERSION });
+    }
+    let count = input.u32("the chunk count")?;
+    if count > MAX_CHUNKS {
+        return Err(FormatError::ChunkCount(count));
+    }
+    let (mut mesh, mut pca, mut upsampling) = (None, None, None);
+    for index in 0..count {
+        let header = input.take(12, || format!("the header of chunk {index}"))?;
+        let tag = [header[0], header[1], header[2], header[3]];
+        let len = u64::from_le_bytes(header[4..12].try_into().expect("8 bytes"));
+        let payload = input.take(len, || format!("chunk {:?}", tag_name(tag)))?;
+        match tag {
+            TAG_MESH => set_once(&mut mesh, decode::<MeshChunk>(tag, payload)?, tag)?,
+            TAG_PCA => set_once(&mut pca, decode::<PcaChunk>(tag, payload)?, tag)?,
+            TAG_UPSAMPLING => set_once(&mut upsampling, decode::<UpsamplingChunk>(tag, payload)?, tag)?,
+            _ => {} // a chunk added by a later version: skipped (see the version rule)
+        }
+    }
+    if !input.bytes.is_empty() {
+        return Err(FormatError::TrailingBytes(input.bytes.len()));
+    }
+    let mesh = mesh.ok_or_else(|| FormatError::MissingChunk(tag_name(TAG_MESH)))?;
+    let pca = pca.ok_or_else(|| FormatError::MissingChunk(tag_name(TAG_PCA)))?;
+    let parts = BodyModelParts {
+        mean: mesh.mean,
+        topology: mesh.topology,
+        std_devs: pca.std_devs,
+        explained_variance: pca.explained_variance,
+        training_bodies: pca.training_bodies,
+        samples: pca.samples,
+        basis: pca.basis,
+        upsampling: upsampling.map(|u| (u.map, u.info)),
+    };
+    Ok(BodyModel::from_parts(parts)?)
+}
+
+fn set_once<T>(slot: &mut Option<T>, value: T, tag: [u8; 4]) -> Result<(), FormatError> {
+    if slot.is_some() {
+        return Err(FormatError::DuplicateChunk(tag_name(tag)));
+    }
+    *slot = Some(value);
+    Ok(())
+}
+
+fn decode<'a, T: Deserialize<'a>>(tag: [u8; 4], payload: &'a [u8]) -> Result<T, FormatError> {
+    let corrupt = |reason: String| FormatError::Corrupt { chunk: tag_name(tag), reason };
+    let (value, rest) = postcard::take_from_bytes(payload).map_err(|e| corrupt(e.to_string()))?;
+    if !rest.is_empty() {
+        return Err(corrupt(format!("{} bytes left after its content", rest.len())));
+    }
+    Ok(value)
+}
+
+/// Reads a `.pcabody` file.
+pub fn read_model(path: &Path) -> Result<BodyModel, FormatError> {
+    let bytes = std::fs::read(path).map_err(|source| FormatError::Io { path: path.into(), source })?;
+    from_bytes(&bytes)
+}
+
+/// Writes a `.pcabody` file atomically (temporary file + rename): a failure leaves any existing
+/// file as it was.
+pub fn write_model(path: &Path, model: &BodyModel) -> Result<(), FormatError> {
+    let bytes = to_bytes(model);
+    write_atomically(path, |w| w.write_all(&bytes)).map_err(|source| FormatError::Io { path: path.into(), source })
+}

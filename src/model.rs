@@ -1,0 +1,466 @@
+//! [`BodyModel`]: the shape space and its pure operations.
+
+use nalgebra::{DMatrix, DVector};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::random::NormalRng;
+use crate::topology::{MeshTopology, TopologyError};
+use crate::upsample::{UpsamplingMap, UpsamplingMapError};
+
+/// How the upsampling map of a sampled model was made and how well it reproduced the training set.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UpsamplingInfo {
+    /// Weight scheme name (see [`crate::upsample::WeightScheme`]).
+    pub scheme: String,
+    /// Sampling method name (see [`crate::sampling::SamplingMethod`]).
+    pub sampling: String,
+    /// Mean vertex error when the training bodies' sample displacements are upsampled (model units).
+    pub training_mean_error: f32,
+    /// Worst vertex error over the training bodies (model units).
+    pub training_max_error: f32,
+}
+
+/// Everything a [`BodyModel`] is made of, as plain data; [`BodyModel::from_parts`] validates it.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyModelParts {
+    /// Mean body, `[vertices]`, model units (metres for the shipped model).
+    pub mean: Vec<[f32; 3]>,
+    /// Faces and UVs.
+    pub topology: MeshTopology,
+    /// Standard deviation of each component, `[m]`, decreasing, > 0.
+    pub std_devs: Vec<f32>,
+    /// Share of the total training variance explained by each component, `[m]`.
+    pub explained_variance: Vec<f32>,
+    /// Number of bodies the model was built from (k).
+    pub training_bodies: u32,
+    /// Model vertex of each sample, `[s]`, distinct; `0..vertices` for an unsampled model.
+    pub samples: Vec<u32>,
+    /// Unit principal directions over the samples, component-major: `[m × 3s]`, component `i`
+    /// is `basis[i*3s..(i+1)*3s]` laid out as `x y z` per sample.
+    pub basis: Vec<f32>,
+    /// Sample → vertex map; `None` exactly when the samples are all vertices in order.
+    pub upsampling: Option<(UpsamplingMap, UpsamplingInfo)>,
+}
+
+/// A PCA body-shape space: `x = mean + Σ_i c_i σ_i u_i`, with coefficients `c` in standard
+/// deviations (c ~ N(0, 1) over the training population, like SMPL's betas).
+///
+/// A sampled model keeps its directions `u_i` over a subset of vertices and carries the result to
+/// every vertex through its [`UpsamplingMap`]; an unsampled model keeps them over all vertices.
+#[derive(Clone, Debug, PartialEq)]
+pub struct BodyModel {
+    parts: BodyModelParts,
+}
+
+/// Why a model could not be made or used.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum BodyModelError {
+    /// The model has no vertices.
+    #[error("the model has no vertices")]
+    NoVertices,
+    /// The mean has a NaN or infinite coordinate.
+    #[error("mean vertex {0} is not finite")]
+    NonFiniteMean(usize),
+    /// The faces are inconsistent.
+    #[error("topology: {0}")]
+    Topology(#[from] TopologyError),
+    /// A standard deviation is not a positive finite number.
+    #[error("standard deviation {index} is {value}, expected a positive finite number")]
+    BadStdDev { index: usize, value: f32 },
+    /// Per-component arrays disagree in length.
+    #[error("{std_devs} standard deviations but {explained} explained-variance entries")]
+    ComponentCount { std_devs: usize, explained: usize },
+    /// The sample list is empty, too long, repeats a vertex or names a missing one.
+    #[error("sample set: {0}")]
+    Samples(String),
+    /// The basis array has the wrong length.
+    #[error("the basis has {found} values, expected {expected} ({components} components × 3 × {samples} samples)")]
+    BasisLength { found: usize, expected: usize, components: usize, samples: usize },
+    /// The basis holds NaN or infinite values.
+    #[error("basis value {0} is not finite")]
+    NonFiniteBasis(usize),
+    /// A sampled model lacks its upsampling map, or the map is broken.
+    #[error("upsampling map: {0}")]
+    Upsampling(#[from] UpsamplingMapError),
+    /// A sampled model without an upsampling map.
+    #[error("the model has {samples} samples of {vertices} vertices but no upsampling map")]
+    MissingUpsampling { samples: usize, vertices: usize },
+    /// More coefficients than the model has components.
+    #[error("{found} coefficients given, but the model has {components} components")]
+    TooManyCoefficients { found: usize, components: usize },
+    /// A coefficient is NaN or infinite.
+    #[error("coefficient {index} is {value}, not a finite number")]
+    NonFiniteCoefficient { index: usize, value: f32 },
+    /// A mesh or buffer has a different vertex count than the model.
+    #[error("{found} vertices given, but the model has {expected}")]
+    VertexCount { found: usize, expected: usize },
+    /// A value given to an operation is NaN or infinite.
+    #[error("{0} is not finite")]
+    NonFiniteInput(&'static str),
+}
+
+/// The result of [`BodyModel::project`]: the closest body of the model to a mesh.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Projection {
+    /// Coefficients in standard deviations, `[m]`.
+    pub coefficients: Vec<f32>,
+    /// Mean distance between mesh vertices and the reconstruction (model units).
+    pub mean_error: f32,
+    /// Largest vertex distance (model units).
+    pub max_error: f32,
+    /// Root mean square vertex distance (model units).
+    pub rms_error: f32,
+}
+
+/// Reusable buffers for [`BodyModel::evaluate`] on a sampled model; empty until first used.
+#[derive(Clone, Debug, Default)]
+pub struct BodyModelScratch {
+    displacements: Vec<[f32; 3]>,
+}
+
+impl BodyModel {
+    /// Validates `parts` and makes a model.
+    pub fn from_parts(parts: BodyModelParts) -> Result<Self, BodyModelError> {
+        let n = parts.mean.len();
+        if n == 0 {
+            return Err(BodyModelError::NoVertices);
+        }
+        if let Some(v) = parts.mean.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(BodyModelError::NonFiniteMean(v));
+        }
+        parts.topology.validate(n)?;
+        if let Some((index, &value)) =
+            parts.std_devs.iter().enumerate().find(|&(_, s)| !(s.is_finite() && *s > 0.0))
+        {
+            return Err(BodyModelError::BadStdDev { index, value });
+        }
+        if parts.explained_variance.len() != parts.std_devs.len() {
+            return Err(BodyModelError::ComponentCount {
+                std_devs: parts.std_devs.len(),
+                explained: parts.explained_variance.len(),
+            });
+        }
+        let s = parts.samples.len();
+        if s == 0 || s > n {
+            return Err(BodyModelError::Samples(format!("{s} samples for {n} vertices")));
+        }
+        let mut seen = vec![false; n];
+        for &v in &parts.samples {
+            match seen.get_mut(v as usize) {
+                Some(flag) if !*flag => *flag = true,
+                Some(_) => return Err(BodyModelError::Samples(format!("vertex {v} is sampled twice"))),
+                None => return Err(BodyModelError::Samples(format!("sample vertex {v} is out of range"))),
+            }
+        }
+        let m = parts.std_devs.len();
+        let expected = m * 3 * s;
+        if parts.basis.len() != expected {
+            return Err(BodyModelError::BasisLength { found: parts.basis.len(), expected, components: m, samples: s });
+        }
+        if let Some(i) = parts.basis.iter().position(|b| !b.is_finite()) {
+            return Err(BodyModelError::NonFiniteBasis(i));
+        }
+        let identity = s == n && parts.samples.iter().enumerate().all(|(i, &v)| i == v as usize);
+        match &parts.upsampling {
+            Some((map, _)) => map.validate(n, s)?,
+            None if !identity => return Err(BodyModelError::MissingUpsampling { samples: s, vertices: n }),
+            None => {}
+        }
+        Ok(Self { parts })
+    }
+
+    /// The model's data.
+    pub fn parts(&self) -> &BodyModelParts {
+        &self.parts
+    }
+
+    /// Consumes the model, returning its data.
+    pub fn into_parts(self) -> BodyModelParts {
+        self.parts
+    }
+
+    /// Number of vertices, n.
+    pub fn vertex_count(&self) -> usize {
+        self.parts.mean.len()
+    }
+
+    /// Number of principal components, m.
+    pub fn component_count(&self) -> usize {
+        self.parts.std_devs.len()
+    }
+
+    /// Number of sample vertices, s (n for an unsampled model).
+    pub fn sample_count(&self) -> usize {
+        self.parts.samples.len()
+    }
+
+    /// The mean body, `[n]`.
+    pub fn mean(&self) -> &[[f32; 3]] {
+        &self.parts.mean
+    }
+
+    /// Faces and UVs.
+    pub fn topology(&self) -> &MeshTopology {
+        &self.parts.topology
+    }
+
+    /// Standard deviation of each component, `[m]` (model units).
+    pub fn std_devs(&self) -> &[f32] {
+        &self.parts.std_devs
+    }
+
+    /// Share of the total training variance explained by each component, `[m]`.
+    pub fn explained_variance(&self) -> &[f32] {
+        &self.parts.explained_variance
+    }
+
+    /// Cumulative explained variance, `[m]`.
+    pub fn cumulative_variance(&self) -> Vec<f32> {
+        let mut sum = 0.0f64;
+        self.parts.explained_variance.iter().map(|&v| {
+            sum += f64::from(v);
+            sum as f32
+        }).collect()
+    }
+
+    /// Number of training bodies (k).
+    pub fn training_bodies(&self) -> u32 {
+        self.parts.training_bodies
+    }
+
+    /// The sample → vertex map and its build figures, `None` for an unsampled model.
+    pub fn upsampling(&self) -> Option<(&UpsamplingMap, &UpsamplingInfo)> {
+        self.parts.upsampling.as_ref().map(|(m, i)| (m, i))
+    }
+
+    /// Component `i` over the samples, `[3s]` (`x y z` per sample), unit length.
+    pub fn component(&self, i: usize) -> &[f32] {
+        let len = 3 * self.sample_count();
+        &self.parts.basis[i * len..(i + 1) * len]
+    }
+
+    /// Checks a coefficient vector: at most m values, all finite.
+    pub fn check_coefficients(&self, coefficients: &[f32]) -> Result<(), BodyModelError> {
+        if coefficients.len() > self.component_count() {
+            return Err(BodyModelError::TooManyCoefficients {
+                found: coefficients.len(),
+                components: self.component_count(),
+            });
+        }
+        if let Some((index, &value)) = coefficients.iter().enumerate().find(|(_, c)| !c.is_finite()) {
+            return Err(BodyModelError::NonFiniteCoefficient { index, value });
+        }
+        Ok(())
+    }
+
+    /// Sample displacements from the mean, `out = Σ_i c_i σ_i u_i`, `out: [s]`.
+    /// Missing coefficients are zero.
+    pub fn sample_displacements(&self, coefficients: &[f32], out: &mut [[f32; 3]]) -> Result<(), BodyModelError> {
+        self.check_coefficients(coefficients)?;
+        if out.len() != self.sample_count() {
+            return Err(BodyModelError::VertexCount { found: out.len(), expected: self.sample_count() });
+        }
+        out.fill([0.0; 3]);
+        accumulate_components(out.as_flattened_mut(), &self.parts.basis, coefficients, &self.parts.std_devs);
+        Ok(())
+    }
+
+    /// Evaluates a body into `out` (`[n]` positions, model units). Coefficients are in standard
+    /// deviations; fewer than m means the rest are zero. Allocation-free once `scratch` has been
+    /// used once (an unsampled model does not touch it).
+    pub fn evaluate(
+        &self,
+        coefficients: &[f32],
+        scratch: &mut BodyModelScratch,
+        out: &mut [[f32; 3]],
+    ) -> Result<(), BodyModelError> {
+        self.check_coefficients(coefficients)?;
+        if out.len() != self.vertex_count() {
+            return Err(BodyModelError::VertexCount { found: out.len(), expected: self.vertex_count() });
+        }
+        match &self.parts.upsampling {
+            None => {
+                out.copy_from_slice(&self.parts.mean);
+                accumulate_components(out.as_flattened_mut(), &self.parts.basis, coefficients, &self.parts.std_devs);
+            }
+            Some((map, _)) => {
+                scratch.displacements.resize(self.sample_count(), [0.0; 3]);
+                self.sample_displacements(coefficients, &mut scratch.displacements)?;
+                map.apply(&self.parts.mean, &scratch.displacements, out);
+            }
+        }
+        Ok(())
+    }
+
+    /// Evaluates a body into a new vector (allocates; see [`Self::evaluate`]).
+    pub fn evaluate_to_vec(&self, coefficients: &[f32]) -> Result<Vec<[f32; 3]>, BodyModelError> {
+        let mut out = vec![[0.0; 3]; self.vertex_count()];
+        self.evaluate(coefficients, &mut BodyModelScratch::default(), &mut out)?;
+        Ok(out)
+    }
+
+    /// Component `i` carried to every vertex (through the upsampling map when sampled), `[n]`,
+    /// times `scale`.
+    pub fn full_component(&self, i: usize, scale: f32) -> Vec<[f32; 3]> {
+        let mut coefficients = vec![0.0; i + 1];
+        coefficients[i] = scale / self.parts.std_devs[i];
+        let mut out = self.evaluate_to_vec(&coefficients).expect("a valid component index");
+        for (o, m) in out.iter_mut().zip(&self.parts.mean) {
+            for a in 0..3 {
+                o[a] -= m[a];
+            }
+        }
+        out
+    }
+
+    /// Projects a registered mesh (same vertex order) onto the model: the coefficients whose body
+    /// is closest to `positions` in the least-squares sense over all its vertices (through the
+    /// upsampled basis for a sampled model), and the reconstruction error.
+    pub fn project(&self, positions: &[[f32; 3]]) -> Result<Projection, BodyModelError> {
+        let n = self.vertex_count();
+        if positions.len() != n {
+            return Err(BodyModelError::VertexCount { found: positions.len(), expected: n });
+        }
+        if positions.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
+            return Err(BodyModelError::NonFiniteInput("a mesh vertex"));
+        }
+        let m = self.component_count();
+        // Columns: each component at full resolution, scaled by σ so the unknowns are in σ units.
+        let mut b = DMatrix::<f64>::zeros(3 * n, m);
+        for i in 0..m {
+            let column = self.full_component(i, self.parts.std_devs[i]);
+            for (r, value) in column.as_flattened().iter().enumerate() {
+                b[(r, i)] = f64::from(*value);
+            }
+        }
+        let residual = DVector::<f64>::from_iterator(
+            3 * n,
+            positions.as_flattened().iter().zip(self.parts.mean.as_flattened()).map(|(x, m)| f64::from(x - m)),
+        );
+        let normal = b.transpose() * &b;
+        let rhs = b.transpose() * residual;
+        let solution = match normal.clone().cholesky() {
+            Some(cholesky) => cholesky.solve(&rhs),
+            None => normal.pseudo_inverse(1e-12).map_err(|_| BodyModelError::NonFiniteInput("the basis"))? * rhs,
+        };
+        let coefficients: Vec<f32> = solution.iter().map(|&c| c as f32).collect();
+        let reconstruction = self.evaluate_to_vec(&coefficients)?;
+        let (mean_error, max_error, rms_error) = vertex_errors(positions, &reconstruction);
+        Ok(Projection { coefficients, mean_error, max_error, rms_error })
+    }
+
+    /// `count` random coefficient vectors from N(0, 1) per component, reproducible for a `seed`;
+    /// with `clip = Some(k)` every value is clamped to ±k standard deviations.
+    pub fn sample(&self, seed: u64, count: usize, clip: Option<f32>) -> Vec<Vec<f32>> {
+        let mut rng = NormalRng::new(seed);
+        (0..count).map(|_| self.sample_with(&mut rng, clip)).collect()
+    }
+
+    /// One random coefficient vector drawn from `rng` (see [`Self::sample`]).
+    pub fn sample_with(&self, rng: &mut NormalRng, clip: Option<f32>) -> Vec<f32> {
+        (0..self.component_count())
+            .map(|_| {
+                let c = rng.next_normal() as f32;
+                match clip {
+                    Some(k) => c.clamp(-k.abs(), k.abs()),
+                    None => c,
+                }
+            })
+            .collect()
+    }
+
+    /// The source report's interpolation `α c₁ + (1 − α) c₂` (α = 1 gives `a`, α = 0 gives `b`);
+    /// the shorter vector is padded with zeros.
+    pub fn interpolate(&self, a: &[f32], b: &[f32], alpha: f32) -> Result<Vec<f32>, BodyModelError> {
+        self.check_coefficients(a)?;
+        self.check_coefficients(b)?;
+        if !alpha.is_finite() {
+            return Err(BodyModelError::NonFiniteInput("the interpolation factor"));
+        }
+        let len = a.len().max(b.len());
+        let at = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
+        Ok((0..len).map(|i| alpha * at(a, i) + (1.0 - alpha) * at(b, i)).collect())
+    }
+
+    /// The source report's slider parameterisation as coefficients.
+    ///
+    /// The report scales the projections of the mean body `p̄` (absolute positions) onto the
+    /// leading directions: `U_scaledProj(p̄) = Σ_{i≤6} α_i <p̄,u_i> u_i + Σ_{i>6} <p̄,u_i> u_i`.
+    /// Since the full set of directions spans the space, that equals
+    /// `p̄ + Σ_{i≤6} (α_i − 1) <p̄,u_i> u_i` exactly, which is the model body with
+    /// `c_i = (α_i − 1) <p̄,u_i> / σ_i` (the thin basis needs no 3n × 3n matrix for it). `alpha`
+    /// may have any length up to m (the report used 6); all α = 1 gives the mean. The
+    /// projections are taken over the sample vertices, as the report's PCA was. Note that they
+    /// depend on where the model's origin is, as they did in the report.
+    pub fn alpha_to_coefficients(&self, alpha: &[f32]) -> Result<Vec<f32>, BodyModelError> {
+        self.check_coefficients(alpha)?;
+        let mean_at_samples: Vec<f32> =
+            self.parts.samples.iter().flat_map(|&v| self.parts.mean[v as usize]).collect();
+        Ok(alpha
+            .iter()
+            .enumerate()
+            .map(|(i, &a)| {
+                let projection: f64 = self
+                    .component(i)
+                    .iter()
+                    .zip(&mean_at_samples)
+                    .map(|(&u, &p)| f64::from(u) * f64::from(p))
+                    .sum();
+                ((f64::from(a) - 1.0) * projection / f64::from(self.parts.std_devs[i])) as f32
+            })
+            .collect())
+    }
+
+    /// Bytes of the k training meshes stored plainly (each with f32 positions, u32 corner and UV
+    /// indices and f32 UVs), the figure [`crate::format`]'s file size is compared with.
+    pub fn training_set_bytes(&self) -> u64 {
+        let t = &self.parts.topology;
+        let per_mesh = 12 * self.vertex_count() + 4 * t.face_arities.len() + 4 * t.indices.len()
+            + 8 * t.uvs.len() + 4 * t.uv_indices.len();
+        u64::from(self.parts.training_bodies) * per_mesh as u64
+    }
+}
+
+/// `out += Σ_i (c_i σ_i) basis_i` with `basis` component-major rows of `out.len()` values.
+/// Four components per pass over `out`, so the output is read and written m/4 times, not m.
+fn accumulate_components(out: &mut [f32], basis: &[f32], coefficients: &[f32], std_devs: &[f32]) {
+    let len = out.len();
+    let weights = coefficients.iter().zip(std_devs).map(|(c, s)| c * s);
+    let rows = basis.chunks_exact(len);
+    let mut pending: [(f32, &[f32]); 4] = [(0.0, &[]); 4];
+    let mut count = 0;
+    for (w, row) in weights.zip(rows) {
+        if w == 0.0 {
+            continue;
+        }
+        pending[count] = (w, row);
+        count += 1;
+        if count == 4 {
+            let [(w0, r0), (w1, r1), (w2, r2), (w3, r3)] = pending;
+            for ((((o, a), b), c), d) in out.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
+                *o += w0 * a + w1 * b + w2 * c + w3 * d;
+            }
+            count = 0;
+        }
+    }
+    for &(w, row) in &pending[..count] {
+        for (o, a) in out.iter_mut().zip(row) {
+            *o += w * a;
+        }
+    }
+}
+
+/// Mean, max and RMS Euclidean distance between corresponding vertices.
+pub fn vertex_errors(a: &[[f32; 3]], b: &[[f32; 3]]) -> (f32, f32, f32) {
+    let (mut sum, mut sum_sq, mut max) = (0.0f64, 0.0f64, 0.0f64);
+    for (p, q) in a.iter().zip(b) {
+        let d2: f64 = (0..3).map(|i| f64::from(p[i] - q[i]).powi(2)).sum();
+        let d = d2.sqrt();
+        sum += d;
+        sum_sq += d2;
+        max = max.max(d);
+    }
+    let n = a.len().max(1) as f64;
+    ((sum / n) as f32, max as f32, (sum_sq / n).sqrt() as f32)
+}

@@ -1,0 +1,458 @@
+//! The upsampling map: every vertex as a weighted sum of K sample vertices, applied to
+//! displacements from the mean (never to absolute positions).
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+use std::fmt;
+use std::str::FromStr;
+
+use kiddo::{KdTree, SquaredEuclidean};
+use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
+use serde::{Deserialize, Serialize};
+use thiserror::Error;
+
+use crate::topology::MeshTopology;
+
+/// For every model vertex, `neighbours` sample slots and their weights. Row `v` is
+/// `indices[v*K..(v+1)*K]` (indices into the model's sample list) and the matching `weights`.
+/// Vertex `v` is displaced by `Σ_j weights[v*K+j] · d[indices[v*K+j]]`, with `d` the sample
+/// displacements from the mean, so zero displacements give the mean exactly.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct UpsamplingMap {
+    neighbours: u32,
+    indices: Vec<u32>,
+    weights: Vec<f32>,
+}
+
+/// What is inconsistent in an [`UpsamplingMap`].
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum UpsamplingMapError {
+    /// K is zero.
+    #[error("an upsampling map needs at least one neighbour per vertex")]
+    NoNeighbours,
+    /// The index or weight array has the wrong length.
+    #[error("the upsampling map has {indices} indices and {weights} weights, expected {expected} ({vertices} vertices × {neighbours})")]
+    Length { indices: usize, weights: usize, expected: usize, vertices: usize, neighbours: u32 },
+    /// A row names a sample that does not exist.
+    #[error("vertex {vertex} of the upsampling map names sample {index}, but there are {samples} samples")]
+    SampleOutOfRange { vertex: usize, index: u32, samples: usize },
+    /// A weight is NaN or infinite.
+    #[error("vertex {vertex} of the upsampling map has a non-finite weight")]
+    NonFiniteWeight { vertex: usize },
+}
+
+impl UpsamplingMap {
+    /// A validated map for `vertices` vertices over `samples` samples.
+    pub fn new(
+        neighbours: u32,
+        indices: Vec<u32>,
+        weights: Vec<f32>,
+        vertices: usize,
+        samples: usize,
+    ) -> Result<Self, UpsamplingMapError> {
+        let map = Self { neighbours, indices, weights };
+        map.validate(vertices, samples)?;
+        Ok(map)
+    }
+
+    /// Checks lengths, indices and weights (used again after decoding a file).
+    pub fn validate(&self, vertices: usize, samples: usize) -> Result<(), UpsamplingMapError> {
+        if self.neighbours == 0 {
+            return Err(UpsamplingMapError::NoNeighbours);
+        }
+        let expected = vertices.checked_mul(self.neighbours as usize).unwrap_or(usize::MAX);
+        if self.indices.len() != expected || self.weights.len() != expected {
+            return Err(UpsamplingMapError::Length {
+                indices: self.indices.len(),
+                weights: self.weights.len(),
+                expected,
+                vertices,
+                neighbours: self.neighbours,
+            });
+        }
+        let k = self.neighbours as usize;
+        if let Some(at) = self.indices.iter().position(|&i| i as usize >= samples) {
+            return Err(UpsamplingMapError::SampleOutOfRange { vertex: at / k, index: self.indices[at], samples });
+        }
+        if let Some(at) = self.weights.iter().position(|w| !w.is_finite()) {
+            return Err(UpsamplingMapError::NonFiniteWeight { vertex: at / k });
+        }
+        Ok(())
+    }
+
+    /// K, the neighbours per vertex.
+    pub fn neighbours(&self) -> usize {
+        self.neighbours as usize
+    }
+
+    /// Number of vertices the map produces.
+    pub fn vertex_count(&self) -> usize {
+        self.indices.len() / self.neighbours.max(1) as usize
+    }
+
+    /// Sample slots of vertex `v`, `[K]`.
+    pub fn row_indices(&self, v: usize) -> &[u32] {
+        let k = self.neighbours as usize;
+        &self.indices[v * k..(v + 1) * k]
+    }
+
+    /// Weights of vertex `v`, `[K]`.
+    pub fn row_weights(&self, v: usize) -> &[f32] {
+        let k = self.neighbours as usize;
+        &self.weights[v * k..(v + 1) * k]
+    }
+
+    /// `out[v] = base[v] + Σ_j w_vj · displacements[i_vj]` for every vertex. Allocation-free.
+    ///
+    /// `base` and `out` are `[vertices]`, `displacements` is `[samples]`.
+    pub fn apply(&self, base: &[[f32; 3]], displacements: &[[f32; 3]], out: &mut [[f32; 3]]) {
+        let k = self.neighbours as usize;
+        assert_eq!(out.len(), self.vertex_count(), "output length");
+        assert_eq!(base.len(), out.len(), "base length");
+        for (((o, b), indices), weights) in
+            out.iter_mut().zip(base).zip(self.indices.chunks_exact(k)).zip(self.weights.chunks_exact(k))
+        {
+            let mut sum = *b;
+            for (&i, &w) in indices.iter().zip(weights) {
+                let d = displacements[i as usize];
+                sum[0] += w * d[0];
+                sum[1] += w * d[1];
+                sum[2] += w * d[2];
+            }
+            *o = sum;
+        }
+    }
+}
+
+/// How the weights of an [`UpsamplingMap`] are chosen.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum WeightScheme {
+    /// The source report's scheme, kept to measure its failure: the 4 nearest samples (no gap
+    /// test) and the barycentric coordinates solved from the 4 × 4 system
+    /// `[N₁ N₂ N₃ N₄; 1 1 1 1] w = [q; 1]`. Nearly coplanar neighbours give huge weights.
+    Barycentric,
+    /// Inverse squared distance weights over K gap-filtered neighbours, summing to 1.
+    InverseDistance,
+    /// Weights fitted by least squares to the training bodies' displacements over K gap-filtered
+    /// neighbours, constrained to sum to 1, with a small ridge toward inverse-distance weights.
+    #[default]
+    LeastSquares,
+}
+
+impl fmt::Display for WeightScheme {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(match self {
+            Self::Barycentric => "barycentric",
+            Self::InverseDistance => "inverse-distance",
+            Self::LeastSquares => "least-squares",
+        })
+    }
+}
+
+impl FromStr for WeightScheme {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "barycentric" => Ok(Self::Barycentric),
+            "inverse-distance" | "idw" => Ok(Self::InverseDistance),
+            "least-squares" | "ls" => Ok(Self::LeastSquares),
+            other => Err(format!("unknown weight scheme {other:?} (expected barycentric, inverse-distance or least-squares)")),
+        }
+    }
+}
+
+/// A neighbour whose shortest path over the mean surface is longer than this many times the
+/// straight-line distance lies across a gap (another body part that nearly touches).
+const GEODESIC_DETOUR: f32 = 2.0;
+/// Candidates taken from the kd-tree per vertex before the gap test, as a multiple of K.
+const CANDIDATE_FACTOR: usize = 3;
+/// Ridge toward inverse-distance weights, relative to the mean diagonal of `DᵀD`.
+const RIDGE: f64 = 1e-3;
+
+/// What a map is built from.
+pub struct MapInput<'a> {
+    /// The mean body, `[n]`.
+    pub mean: &'a [[f32; 3]],
+    /// Its faces (for the surface graph of the gap test).
+    pub topology: &'a MeshTopology,
+    /// Sample vertices, `[s]`.
+    pub samples: &'a [u32],
+    /// Training bodies, `[k][n]` (the least-squares scheme fits to their displacements).
+    pub bodies: &'a [Vec<[f32; 3]>],
+}
+
+/// Builds the map for `scheme` with `neighbours` (K) per vertex. Runs on all cores.
+pub fn build_map(input: &MapInput<'_>, scheme: WeightScheme, neighbours: usize) -> UpsamplingMap {
+    let n = input.mean.len();
+    let k = if scheme == WeightScheme::Barycentric { 4 } else { neighbours.max(1) };
+    let k = k.min(input.samples.len());
+    let mut slot_of = vec![u32::MAX; n];
+    for (slot, &v) in input.samples.iter().enumerate() {
+        slot_of[v as usize] = slot as u32;
+    }
+    let mut tree: KdTree<f32, 3> = KdTree::with_capacity(input.samples.len());
+    for (slot, &v) in input.samples.iter().enumerate() {
+        tree.add(&input.mean[v as usize], slot as u64);
+    }
+    let graph = SurfaceGraph::new(input.mean, input.topology);
+    let mut indices = vec![0u32; n * k];
+    let mut weights = vec![0f32; n * k];
+    let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
+    let chunk = n.div_ceil(threads).max(1);
+    std::thread::scope(|scope| {
+        for (c, (index_rows, weight_rows)) in indices.chunks_mut(chunk * k).zip(weights.chunks_mut(chunk * k)).enumerate() {
+            let (tree, graph, slot_of) = (&tree, &graph, &slot_of);
+            scope.spawn(move || {
+                let mut search = GeodesicSearch::new(n);
+                for (r, (row_i, row_w)) in index_rows.chunks_mut(k).zip(weight_rows.chunks_mut(k)).enumerate() {
+                    let v = c * chunk + r;
+                    if slot_of[v] != u32::MAX {
+                        row_i.fill(slot_of[v]);
+                        row_w.fill(0.0);
+                        row_w[0] = 1.0;
+                        continue;
+                    }
+                    let q = input.mean[v];
+                    let (slots, w) = match scheme {
+                        WeightScheme::Barycentric => {
+                            let found: Vec<u32> = nearest(tree, &q, k).into_iter().map(|(s, _)| s).collect();
+                            let w = barycentric_weights(input, &found, q);
+                            (found, w)
+                        }
+                        WeightScheme::InverseDistance | WeightScheme::LeastSquares => {
+                            let candidates = nearest(tree, &q, (k * CANDIDATE_FACTOR).min(input.samples.len()));
+                            let found = search.same_surface(graph, v, &candidates, input.samples, k);
+                            let idw = inverse_distance_weights(input, &found, q);
+                            let w = if scheme == WeightScheme::LeastSquares {
+                                least_squares_weights(input, &found, v, &idw)
+                            } else {
+                                idw
+                            };
+                            (found, w)
+                        }
+                    };
+                    for j in 0..k {
+                        row_i[j] = slots.get(j).copied().unwrap_or(slots[0]);
+                        row_w[j] = w.get(j).map_or(0.0, |&x| x as f32);
+                    }
+                }
+            });
+        }
+    });
+    UpsamplingMap { neighbours: k as u32, indices, weights }
+}
+
+/// The `count` nearest samples of `q` as `(slot, distance)`, nearest first.
+fn nearest(tree: &KdTree<f32, 3>, q: &[f32; 3], count: usize) -> Vec<(u32, f32)> {
+    let mut found: Vec<(u32, f32)> =
+        tree.nearest_n::<SquaredEuclidean>(q, count).into_iter().map(|n| (n.item as u32, n.distance.sqrt())).collect();
+    found.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
+    found
+}
+
+/// Normalised `1 / (d² + ε)` weights.
+fn inverse_distance_weights(input: &MapInput<'_>, slots: &[u32], q: [f32; 3]) -> Vec<f64> {
+    let q = glam::Vec3::from_array(q);
+    let raw: Vec<f64> = slots
+        .iter()
+        .map(|&s| {
+            let d2 = q.distance_squared(glam::Vec3::from_array(input.mean[input.samples[s as usize] as usize]));
+            1.0 / (f64::from(d2) + 1e-12)
+        })
+        .collect();
+    let sum: f64 = raw.iter().sum();
+    raw.into_iter().map(|w| w / sum).collect()
+}
+
+/// The source report's 4 × 4 barycentric solve; inverse distance when the system is singular.
+fn barycentric_weights(input: &MapInput<'_>, slots: &[u32], q: [f32; 3]) -> Vec<f64> {
+    if slots.len() == 4 {
+        let mut a = Matrix4::<f64>::zeros();
+        for (j, &s) in slots.iter().enumerate() {
+            let p = input.mean[input.samples[s as usize] as usize];
+            a[(0, j)] = f64::from(p[0]);
+            a[(1, j)] = f64::from(p[1]);
+            a[(2, j)] = f64::from(p[2]);
+            a[(3, j)] = 1.0;
+        }
+        let b = Vector4::new(f64::from(q[0]), f64::from(q[1]), f64::from(q[2]), 1.0);
+        if let Some(w) = a.lu().solve(&b).filter(|w| w.iter().all(|x| x.is_finite())) {
+            return w.iter().copied().collect();
+        }
+    }
+    inverse_distance_weights(input, slots, q)
+}
+
+/// Weights `w` minimising `Σ_bodies |Σ_j w_j d_j − d_v|² + λ |w − w₀|²` subject to `Σ w = 1`,
+/// with `d` the displacements from the mean and `w₀` the inverse-distance weights (KKT solve).
+fn least_squares_weights(input: &MapInput<'_>, slots: &[u32], v: usize, idw: &[f64]) -> Vec<f64> {
+    let k = slots.len();
+    let sample_vertices: Vec<usize> = slots.iter().map(|&s| input.samples[s as usize] as usize).collect();
+    let mut gram = DMatrix::<f64>::zeros(k, k);
+    let mut rhs = DVector::<f64>::zeros(k);
+    let mean = input.mean;
+    let mut d = vec![0f64; k];
+    for body in input.bodies {
+        for axis in 0..3 {
+            for (j, &sv) in sample_vertices.iter().enumerate() {
+                d[j] = f64::from(body[sv][axis] - mean[sv][axis]);
+            }
+            let t = f64::from(body[v][axis] - mean[v][axis]);
+            for a in 0..k {
+                rhs[a] += d[a] * t;
+                for b in a..k {
+                    gram[(a, b)] += d[a] * d[b];
+                }
+            }
+        }
+    }
+    for a in 0..k {
+        for b in 0..a {
+            gram[(a, b)] = gram[(b, a)];
+        }
+    }
+    let lambda = RIDGE * (gram.trace() / k as f64).max(1e-18);
+    for a in 0..k {
+        gram[(a, a)] += lambda;
+        rhs[a] += lambda * idw[a];
+    }
+    let Some(cholesky) = gram.cholesky() else { return idw.to_vec() };
+    let x = cholesky.solve(&rhs);
+    let y = cholesky.solve(&DVector::from_element(k, 1.0));
+    let mu = (x.sum() - 1.0) / y.sum();
+    let w = x - y * mu;
+    if w.iter().all(|x| x.is_finite()) { w.iter().copied().collect() } else { idw.to_vec() }
+}
+
+/// The mean surface as a graph (compressed adjacency with edge lengths).
+struct SurfaceGraph {
+    offsets: Vec<u32>,
+    neighbours: Vec<(u32, f32)>,
+}
+
+impl SurfaceGraph {
+    fn new(positions: &[[f32; 3]], topology: &MeshTopology) -> Self {
+        let n = positions.len();
+        let edges = topology.edges();
+        let mut degree = vec![0u32; n + 1];
+        for &[a, b] in &edges {
+            degree[a as usize + 1] += 1;
+            degree[b as usize + 1] += 1;
+        }
+        for i in 0..n {
+            degree[i + 1] += degree[i];
+        }
+        let offsets = degree;
+        let mut fill = offsets.clone();
+        let mut neighbours = vec![(0u32, 0f32); 2 * edges.len()];
+        for &[a, b] in &edges {
+            let length = glam::Vec3::from_array(positions[a as usize]).distance(glam::Vec3::from_array(positions[b as usize]));
+            neighbours[fill[a as usize] as usize] = (b, length);
+            fill[a as usize] += 1;
+            neighbours[fill[b as usize] as usize] = (a, length);
+            fill[b as usize] += 1;
+        }
+        Self { offsets, neighbours }
+    }
+
+    fn around(&self, v: usize) -> &[(u32, f32)] {
+        &self.neighbours[self.offsets[v] as usize..self.offsets[v + 1] as usize]
+    }
+}
+
+/// Bounded Dijkstra over the surface with reusable buffers.
+struct GeodesicSearch {
+    distance: Vec<f32>,
+    touched: Vec<u32>,
+    heap: BinaryHeap<Reverse<(u32, u32)>>,
+}
+
+impl GeodesicSearch {
+    fn new(n: usize) -> Self {
+        Self { distance: vec![f32::INFINITY; n], touched: Vec::new(), heap: BinaryHeap::new() }
+    }
+
+    /// Of `candidates` (`(slot, straight distance)`, nearest first), the first `k` whose path
+    /// over the surface from `v` is at most [`GEODESIC_DETOUR`] times their straight distance;
+    /// at least the geodesically nearest candidate, so a row is never empty.
+    fn same_surface(&mut self, graph: &SurfaceGraph, v: usize, candidates: &[(u32, f32)], samples: &[u32], k: usize) -> Vec<u32> {
+        let farthest = candidates.last().map_or(0.0, |c| c.1);
+        self.run(graph, v, GEODESIC_DETOUR * farthest * 1.001);
+        let mut accepted: Vec<u32> = candidates
+            .iter()
+            .filter(|&&(slot, d)| self.distance[samples[slot as usize] as usize] <= GEODESIC_DETOUR * d * 1.001)
+            .map(|&(slot, _)| slot)
+            .take(k)
+            .collect();
+        if accepted.is_empty() {
+            let best = candidates
+                .iter()
+                .min_by(|a, b| self.distance[samples[a.0 as usize] as usize].total_cmp(&self.distance[samples[b.0 as usize] as usize]));
+            accepted.push(best.map_or(0, |c| c.0));
+        }
+        accepted
+    }
+
+    /// Shortest surface paths from `source` up to `radius`; `distance` is valid for touched vertices.
+    fn run(&mut self, graph: &SurfaceGraph, source: usize, radius: f32) {
+        for &t in &self.touched {
+            self.distance[t as usize] = f32::INFINITY;
+        }
+        self.touched.clear();
+        self.heap.clear();
+        self.distance[source] = 0.0;
+        self.touched.push(source as u32);
+        self.heap.push(Reverse((0f32.to_bits(), source as u32)));
+        while let Some(Reverse((bits, u))) = self.heap.pop() {
+            let du = f32::from_bits(bits);
+            if du > self.distance[u as usize] {
+                continue;
+            }
+            for &(w, length) in graph.around(u as usize) {
+                let dw = du + length;
+                if dw <= radius && dw < self.distance[w as usize] {
+                    if self.distance[w as usize] == f32::INFINITY {
+                        self.touched.push(w);
+                    }
+                    self.distance[w as usize] = dw;
+                    // Non-negative floats order like their bit patterns.
+                    self.heap.push(Reverse((dw.to_bits(), w)));
+                }
+            }
+        }
+    }
+}
+
+/// Upsampling error of a map on bodies whose sample displacements are exact.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TrainingError {
+    /// Mean vertex distance over all bodies and vertices (model units).
+    pub mean: f32,
+    /// Worst vertex distance (model units).
+    pub max: f32,
+    /// Worst distance of each vertex over the bodies, `[n]`.
+    pub per_vertex_max: Vec<f32>,
+}
+
+/// Upsamples each body's exact sample displacements with `map` and compares with the body.
+pub fn training_error(map: &UpsamplingMap, mean: &[[f32; 3]], samples: &[u32], bodies: &[Vec<[f32; 3]>]) -> TrainingError {
+    let mut displacements = vec![[0f32; 3]; samples.len()];
+    let mut out = vec![[0f32; 3]; mean.len()];
+    let mut per_vertex_max = vec![0f32; mean.len()];
+    let mut sum = 0f64;
+    for body in bodies {
+        for (d, &v) in displacements.iter_mut().zip(samples) {
+            let (b, m) = (body[v as usize], mean[v as usize]);
+            *d = [b[0] - m[0], b[1] - m[1], b[2] - m[2]];
+        }
+        map.apply(mean, &displacements, &mut out);
+        for ((worst, o), b) in per_vertex_max.iter_mut().zip(&out).zip(body) {
+            let e = glam::Vec3::from_array(*o).distance(glam::Vec3::from_array(*b));
+            sum += f64::from(e);
+            *worst = worst.max(e);
+        }
+    }
+    let max = per_vertex_max.iter().copied().fold(0.0, f32::max);
+    let mean_error = (sum / (bodies.len() * mean.len()).max(1) as f64) as f32;
+    TrainingError { mean: mean_error, max, per_vertex_max }
+}
