@@ -136,25 +136,41 @@ pub fn build_model(
             }
         }
     }
-    let pca = thin_pca(&centred);
-    drop(centred);
+    // The PCA's inner product is that of the full surface: for a sampled model, the Gram matrix
+    // of the *upsampled* sample displacements. The data are the sample displacements alone, but
+    // the upsampled directions come out orthonormal over all vertices and match the
+    // full-resolution PCA wherever the map reproduces the training bodies.
+    let gram = match &upsampling {
+        None => centred.tr_mul(&centred),
+        Some((map, _)) => {
+            let upsampled = upsample_columns(map, &centred, n);
+            upsampled.tr_mul(&upsampled)
+        }
+    };
+    let selection = options.components;
+    let pca = thin_pca(gram, |fractions| match selection {
+        ComponentSelection::Count(c) => c,
+        ComponentSelection::Variance(f) => {
+            let mut cumulative = 0.0;
+            fractions
+                .iter()
+                .position(|x| {
+                    cumulative += x;
+                    cumulative >= f - 1e-12
+                })
+                .map_or(fractions.len(), |i| i + 1)
+        }
+    });
     if pca.variances.is_empty() {
         return Err(BuildError::NoVariation);
     }
+    let m = pca.variances.len();
     let fractions: Vec<f64> = pca.variances.iter().map(|v| v / pca.total_variance).collect();
-    let m = match options.components {
-        ComponentSelection::Count(c) => c.min(fractions.len()),
-        ComponentSelection::Variance(f) => {
-            let mut cumulative = 0.0;
-            fractions.iter().position(|x| {
-                cumulative += x;
-                cumulative >= f - 1e-12
-            }).map_or(fractions.len(), |i| i + 1)
-        }
-    };
+    let directions = &centred * &pca.combinations;
+    drop(centred);
     let mut basis = Vec::with_capacity(m * 3 * s);
     for i in 0..m {
-        basis.extend(pca.directions.column(i).iter().map(|&x| x as f32));
+        basis.extend(directions.column(i).iter().map(|&x| x as f32));
     }
     let parts = BodyModelParts {
         mean: mean32,
@@ -167,6 +183,21 @@ pub fn build_model(
         upsampling,
     };
     Ok(BodyModel::from_parts(parts)?)
+}
+
+/// Each column of `samples` (`3s × k`) carried to all `n` vertices by `map`, `3n × k`.
+fn upsample_columns(map: &UpsamplingMap, samples: &DMatrix<f64>, n: usize) -> DMatrix<f64> {
+    let mut out = DMatrix::<f64>::zeros(3 * n, samples.ncols());
+    for (column, mut target) in samples.column_iter().zip(out.column_iter_mut()) {
+        for v in 0..n {
+            for (&slot, &w) in map.row_indices(v).iter().zip(map.row_weights(v)) {
+                for a in 0..3 {
+                    target[3 * v + a] += f64::from(w) * column[3 * slot as usize + a];
+                }
+            }
+        }
+    }
+    out
 }
 
 /// The mean of the bodies, `[n]`, accumulated in f64.
@@ -213,17 +244,23 @@ fn choose_samples(
                 let input = MapInput { mean: mean32, topology: &set.topology, samples: &samples, bodies: &set.bodies };
                 let map = build_map(&input, options.weights, options.neighbours);
                 let error = training_error(&map, mean32, &samples, &set.bodies);
-                samples.extend(worst_vertices(&map, &error.per_vertex_max, add));
+                let new = worst_vertices(&map, &samples, &error.per_vertex_max, add);
+                samples.extend(new);
             }
-            samples
+            // A round may find fewer separated bad vertices than its share: fill the rest evenly.
+            farthest_point_samples(mean32, count, &samples)
         }
     }
 }
 
 /// Up to `count` vertices of largest error, skipping any that the map already draws from a vertex
 /// chosen in this round (so one bad region does not take the whole round).
-fn worst_vertices(map: &UpsamplingMap, error: &[f32], count: usize) -> Vec<u32> {
-    let mut order: Vec<usize> = (0..error.len()).filter(|&v| error[v] > 0.0).collect();
+fn worst_vertices(map: &UpsamplingMap, samples: &[u32], error: &[f32], count: usize) -> Vec<u32> {
+    let mut is_sample = vec![false; error.len()];
+    for &s in samples {
+        is_sample[s as usize] = true;
+    }
+    let mut order: Vec<usize> = (0..error.len()).filter(|&v| !is_sample[v]).collect();
     order.sort_by(|&a, &b| error[b].total_cmp(&error[a]));
     let mut blocked = std::collections::HashSet::new();
     let mut chosen = Vec::with_capacity(count);

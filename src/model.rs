@@ -116,7 +116,10 @@ pub struct Projection {
 /// Reusable buffers for [`BodyModel::evaluate`] on a sampled model; empty until first used.
 #[derive(Clone, Debug, Default)]
 pub struct BodyModelScratch {
+    /// Sample displacements, `[s]`.
     displacements: Vec<[f32; 3]>,
+    /// The same padded to four lanes for [`UpsamplingMap::apply_padded`], `[s]`.
+    padded: Vec<[f32; 4]>,
 }
 
 impl BodyModel {
@@ -285,9 +288,13 @@ impl BodyModel {
                 accumulate_components(out.as_flattened_mut(), &self.parts.basis, coefficients, &self.parts.std_devs);
             }
             Some((map, _)) => {
-                scratch.displacements.resize(self.sample_count(), [0.0; 3]);
-                self.sample_displacements(coefficients, &mut scratch.displacements)?;
-                map.apply(&self.parts.mean, &scratch.displacements, out);
+                let d = &mut scratch.displacements;
+                d.clear();
+                d.resize(self.sample_count(), [0.0; 3]);
+                accumulate_components(d.as_flattened_mut(), &self.parts.basis, coefficients, &self.parts.std_devs);
+                scratch.padded.clear();
+                scratch.padded.extend(d.iter().map(|p| [p[0], p[1], p[2], 0.0]));
+                map.apply_padded(&self.parts.mean, &scratch.padded, out);
             }
         }
         Ok(())
@@ -312,6 +319,26 @@ impl BodyModel {
             }
         }
         out
+    }
+
+    /// The same model with its components baked to full resolution (map × sample basis): no
+    /// upsampling map, a dense `m × 3n` basis. Evaluates to the same bodies (to f32 rounding)
+    /// and uses `n / s` times the basis memory. For a model that is already dense, a clone.
+    pub fn to_dense(&self) -> BodyModel {
+        if self.parts.upsampling.is_none() {
+            return self.clone();
+        }
+        let mut basis = Vec::with_capacity(self.component_count() * 3 * self.vertex_count());
+        for i in 0..self.component_count() {
+            basis.extend_from_slice(self.full_component(i, 1.0).as_flattened());
+        }
+        let parts = BodyModelParts {
+            samples: (0..self.vertex_count() as u32).collect(),
+            basis,
+            upsampling: None,
+            ..self.parts.clone()
+        };
+        BodyModel::from_parts(parts).expect("baking a valid model gives a valid model")
     }
 
     /// Projects a registered mesh (same vertex order) onto the model: the coefficients whose body
