@@ -36,8 +36,10 @@ pub struct BodyModelParts {
     pub training_bodies: u32,
     /// Model vertex of each sample, `[s]`, distinct; `0..vertices` for an unsampled model.
     pub samples: Vec<u32>,
-    /// Unit principal directions over the samples, component-major: `[m × 3s]`, component `i`
-    /// is `basis[i*3s..(i+1)*3s]` laid out as `x y z` per sample.
+    /// Principal directions over the samples, component-major: `[m × 3s]`, component `i` is
+    /// `basis[i*3s..(i+1)*3s]` laid out as `x y z` per sample. They are orthonormal over all
+    /// vertices: as they are (unsampled model) or once upsampled (sampled model, whose PCA uses
+    /// the inner product of the upsampled displacements).
     pub basis: Vec<f32>,
     /// Sample → vertex map; `None` exactly when the samples are all vertices in order.
     pub upsampling: Option<(UpsamplingMap, UpsamplingInfo)>,
@@ -237,7 +239,7 @@ impl BodyModel {
         self.parts.upsampling.as_ref().map(|(m, i)| (m, i))
     }
 
-    /// Component `i` over the samples, `[3s]` (`x y z` per sample), unit length.
+    /// Component `i` over the samples, `[3s]` (`x y z` per sample); see [`BodyModelParts::basis`].
     pub fn component(&self, i: usize) -> &[f32] {
         let len = 3 * self.sample_count();
         &self.parts.basis[i * len..(i + 1) * len]
@@ -418,22 +420,18 @@ impl BodyModel {
     /// `p̄ + Σ_{i≤6} (α_i − 1) <p̄,u_i> u_i` exactly, which is the model body with
     /// `c_i = (α_i − 1) <p̄,u_i> / σ_i` (the thin basis needs no 3n × 3n matrix for it). `alpha`
     /// may have any length up to m (the report used 6); all α = 1 gives the mean. The
-    /// projections are taken over the sample vertices, as the report's PCA was. Note that they
-    /// depend on where the model's origin is, as they did in the report.
+    /// projections are over all vertices (the directions carried to full resolution). Note that
+    /// they depend on where the model's origin is, as they did in the report.
     pub fn alpha_to_coefficients(&self, alpha: &[f32]) -> Result<Vec<f32>, BodyModelError> {
         self.check_coefficients(alpha)?;
-        let mean_at_samples: Vec<f32> =
-            self.parts.samples.iter().flat_map(|&v| self.parts.mean[v as usize]).collect();
+        let mean = self.parts.mean.as_flattened();
         Ok(alpha
             .iter()
             .enumerate()
             .map(|(i, &a)| {
-                let projection: f64 = self
-                    .component(i)
-                    .iter()
-                    .zip(&mean_at_samples)
-                    .map(|(&u, &p)| f64::from(u) * f64::from(p))
-                    .sum();
+                let direction = self.full_component(i, 1.0);
+                let projection: f64 =
+                    direction.as_flattened().iter().zip(mean).map(|(&u, &p)| f64::from(u) * f64::from(p)).sum();
                 ((f64::from(a) - 1.0) * projection / f64::from(self.parts.std_devs[i])) as f32
             })
             .collect())
