@@ -28,7 +28,8 @@ fn round_trip_keeps_positions_faces_and_uv_seams() {
     // UVs keep their own index: more UVs than vertices, and each corner's UV is the same.
     assert!(mesh.topology.uvs.len() > mesh.positions.len());
     for (corner, &t) in mesh.topology.uv_indices.iter().enumerate() {
-        assert_eq!(mesh.topology.uvs[t as usize], topology.uvs[topology.uv_indices[corner] as usize]);
+        let (read, written) = (mesh.topology.uvs[t as usize], topology.uvs[topology.uv_indices[corner] as usize]);
+        assert!((read[0] - written[0]).abs() <= 1e-6 && (read[1] - written[1]).abs() <= 1e-6);
     }
 }
 

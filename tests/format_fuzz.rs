@@ -1,0 +1,94 @@
+//! Thousands of random and mutated byte strings through the `.pcabody` loader: it never panics
+//! and never makes an allocation much larger than its input. One test in this binary, because
+//! the allocation counter is process-wide.
+
+mod common;
+
+use std::alloc::{GlobalAlloc, Layout, System};
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use bevy_pca_body::format::{from_bytes, to_bytes};
+use bevy_pca_body::random::NormalRng;
+use bevy_pca_body::{BuildOptions, ComponentSelection, build_model};
+
+struct LargestAllocation;
+
+static LARGEST: AtomicUsize = AtomicUsize::new(0);
+
+// SAFETY: forwards every call to the system allocator unchanged; only records sizes.
+unsafe impl GlobalAlloc for LargestAllocation {
+    unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
+        LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        unsafe { System.alloc(layout) }
+    }
+    unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        unsafe { System.dealloc(ptr, layout) }
+    }
+    unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
+        LARGEST.fetch_max(new_size, Ordering::Relaxed);
+        unsafe { System.realloc(ptr, layout, new_size) }
+    }
+}
+
+#[global_allocator]
+static ALLOCATOR: LargestAllocation = LargestAllocation;
+
+#[test]
+fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
+    let options = BuildOptions { components: ComponentSelection::Count(4), samples: Some(50), ..Default::default() };
+    let model = build_model(&common::set(8, 3), &options, &mut |_| {}).unwrap();
+    let valid = to_bytes(&model);
+    let mut rng = NormalRng::new(99);
+    let mut below = |n: usize| (rng.next_u64() % n.max(1) as u64) as usize;
+    let mut rejected = 0;
+    for round in 0..6000 {
+        let input: Vec<u8> = match round % 6 {
+            // pure noise, with and without the magic
+            0 => (0..below(300)).map(|_| below(256) as u8).collect(),
+            1 => {
+                let mut v = b"PCABODY\0\x01\0\0\0".to_vec();
+                v.extend((0..below(200)).map(|_| below(256) as u8));
+                v
+            }
+            // flipped bytes
+            2 => {
+                let mut v = valid.clone();
+                for _ in 0..1 + below(8) {
+                    let at = below(v.len());
+                    v[at] ^= 1 << below(8);
+                }
+                v
+            }
+            // truncated
+            3 => valid[..below(valid.len())].to_vec(),
+            // a huge value written over a random 8-byte window (length fields, varints)
+            4 => {
+                let mut v = valid.clone();
+                let at = below(v.len() - 8);
+                v[at..at + 8].copy_from_slice(&[0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f]);
+                v
+            }
+            // spliced: a random slice removed or duplicated
+            _ => {
+                let mut v = valid.clone();
+                let (a, b) = (below(v.len()), below(v.len()));
+                let (a, b) = (a.min(b), a.max(b));
+                if round % 2 == 0 {
+                    v.drain(a..b);
+                } else {
+                    let copy = v[a..b].to_vec();
+                    v.splice(a..a, copy);
+                }
+                v
+            }
+        };
+        LARGEST.store(0, Ordering::Relaxed);
+        let result = from_bytes(&input);
+        let largest = LARGEST.load(Ordering::Relaxed);
+        assert!(largest <= 8 * input.len() + (2 << 20), "round {round}: a {largest}-byte allocation for {} input bytes", input.len());
+        if result.is_err() {
+            rejected += 1;
+        }
+    }
+    assert!(rejected > 5000, "almost every damaged input is rejected ({rejected})");
+}
