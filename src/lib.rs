@@ -10,9 +10,13 @@ pub mod normals;
 pub mod obj;
 mod pca;
 pub mod random;
+pub mod render_mesh;
 pub mod sampling;
 pub mod topology;
 pub mod upsample;
+
+#[cfg(feature = "bevy")]
+pub mod plugin;
 
 pub use build::{BuildError, BuildOptions, BuildStage, ComponentSelection, build_model};
 pub use format::{FormatError, read_model, write_model};

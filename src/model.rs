@@ -51,6 +51,7 @@ pub struct BodyModelParts {
 /// A sampled model keeps its directions `u_i` over a subset of vertices and carries the result to
 /// every vertex through its [`UpsamplingMap`]; an unsampled model keeps them over all vertices.
 #[derive(Clone, Debug, PartialEq)]
+#[cfg_attr(feature = "bevy", derive(bevy::asset::Asset, bevy::reflect::TypePath))]
 pub struct BodyModel {
     parts: BodyModelParts,
 }

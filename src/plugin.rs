@@ -1,0 +1,408 @@
+//! The Bevy plugin: `.pcabody` files as assets, a [`BodyShape`] per entity, and a system that
+//! rewrites each entity's own mesh in place through the model's upsampling map.
+//!
+//! Data flow each frame, all in [`PostUpdate`] inside [`BodyShapeSystems`] (which runs before
+//! [`AssetEventSystems`], so the meshes' bounds are refreshed in the same frame):
+//! 1. model asset events refresh the per-model render layout (UV-seam split, triangles);
+//! 2. entities whose model has loaded get their own mesh ([`BodyShapeMesh`]);
+//! 3. entities whose [`BodyShape`] changed, or whose model was (re)loaded, are evaluated in
+//!    parallel into their own buffers (model positions, welded normals);
+//! 4. those buffers are scattered into the entities' meshes, in place, and a
+//!    [`BodyShapeMeshRebuilt`] message is written for each.
+
+use std::collections::{HashMap, HashSet};
+use std::sync::Arc;
+
+use bevy::app::{App, Plugin, PostUpdate};
+use bevy::asset::io::Reader;
+use bevy::asset::{
+    AssetApp, AssetEvent, AssetEventSystems, AssetId, AssetLoader, AssetServer, Assets, Handle, LoadContext,
+    RenderAssetUsages,
+};
+use bevy::camera::visibility::Visibility;
+use bevy::ecs::prelude::*;
+use bevy::log::{error, warn};
+use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
+use bevy::reflect::{Reflect, TypePath, std_traits::ReflectDefault};
+use bevy::transform::components::Transform;
+use thiserror::Error;
+
+use crate::format::{self, FormatError};
+use crate::model::{BodyModel, BodyModelScratch};
+use crate::normals::NormalSolver;
+use crate::random::NormalRng;
+use crate::render_mesh::RenderLayout;
+
+/// Adds the [`BodyModel`] asset, its `.pcabody` loader and the [`BodyShape`] systems.
+///
+/// ```no_run
+/// use bevy::prelude::*;
+/// use bevy_pca_body::plugin::BodyModelPlugin;
+/// App::new().add_plugins((DefaultPlugins, BodyModelPlugin::default()));
+/// ```
+#[derive(Clone, Debug)]
+pub struct BodyModelPlugin {
+    /// Recompute vertex normals whenever positions change (default `true`). Turn off only when
+    /// the material does not use normals.
+    pub normals: bool,
+    /// Render asset usages of the per-entity meshes; always includes `MAIN_WORLD`, which the
+    /// in-place rewrite needs (default: main and render world).
+    pub mesh_usages: RenderAssetUsages,
+}
+
+impl Default for BodyModelPlugin {
+    fn default() -> Self {
+        Self { normals: true, mesh_usages: RenderAssetUsages::default() }
+    }
+}
+
+impl BodyModelPlugin {
+    /// Whether normals are recomputed with positions.
+    pub fn with_normals(mut self, normals: bool) -> Self {
+        self.normals = normals;
+        self
+    }
+
+    /// Render asset usages of the per-entity meshes (`MAIN_WORLD` is always added).
+    pub fn with_mesh_usages(mut self, usages: RenderAssetUsages) -> Self {
+        self.mesh_usages = usages | RenderAssetUsages::MAIN_WORLD;
+        self
+    }
+}
+
+/// The plugin's settings as a resource (written by [`BodyModelPlugin`]).
+#[derive(Resource, Clone, Debug)]
+pub struct BodyModelSettings {
+    /// See [`BodyModelPlugin::normals`].
+    pub normals: bool,
+    /// See [`BodyModelPlugin::mesh_usages`].
+    pub mesh_usages: RenderAssetUsages,
+}
+
+impl Plugin for BodyModelPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_asset::<BodyModel>()
+            .init_asset_loader::<BodyModelLoader>()
+            .register_type::<BodyShape>()
+            .add_message::<BodyShapeMeshRebuilt>()
+            .insert_resource(BodyModelSettings {
+                normals: self.normals,
+                mesh_usages: self.mesh_usages | RenderAssetUsages::MAIN_WORLD,
+            })
+            .init_resource::<BodyModelLayouts>()
+            .configure_sets(PostUpdate, BodyShapeSystems.before(AssetEventSystems))
+            .add_systems(
+                PostUpdate,
+                (refresh_layouts, attach_body_meshes, compute_body_shapes, write_body_meshes)
+                    .chain()
+                    .in_set(BodyShapeSystems),
+            );
+    }
+}
+
+/// The systems that reshape body meshes, in [`PostUpdate`], before [`AssetEventSystems`].
+/// Order systems that edit [`BodyShape`] before this set (for example in `Update`) to see the
+/// result in the same frame; read [`BodyShapeMeshRebuilt`] after it.
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct BodyShapeSystems;
+
+/// The component users write: which model, and the body's coefficients in standard deviations
+/// (c ~ N(0, 1) over the training population; fewer than the model's components means the rest
+/// are zero). Spawning it alone gives a renderable entity; add a material of your choice.
+#[derive(Component, Reflect, Clone, Debug, Default, PartialEq)]
+#[reflect(Component, Default, Clone)]
+#[require(Mesh3d, Transform, Visibility)]
+pub struct BodyShape {
+    /// The model asset.
+    pub model: Handle<BodyModel>,
+    /// Coefficients in standard deviations.
+    pub coefficients: Vec<f32>,
+}
+
+impl BodyShape {
+    /// A body of `model` with these coefficients.
+    pub fn new(model: Handle<BodyModel>, coefficients: impl Into<Vec<f32>>) -> Self {
+        Self { model, coefficients: coefficients.into() }
+    }
+
+    /// The mean body of `model`.
+    pub fn mean(model: Handle<BodyModel>) -> Self {
+        Self { model, coefficients: Vec::new() }
+    }
+
+    /// A random body: `components` values from N(0, 1), reproducible for `seed`, clamped to
+    /// ±`clip` standard deviations when given (use no more components than the model has).
+    pub fn random(model: Handle<BodyModel>, components: usize, seed: u64, clip: Option<f32>) -> Self {
+        let mut rng = NormalRng::new(seed);
+        let coefficients = (0..components)
+            .map(|_| {
+                let c = rng.next_normal() as f32;
+                clip.map_or(c, |k| c.clamp(-k.abs(), k.abs()))
+            })
+            .collect();
+        Self { model, coefficients }
+    }
+
+    /// The source report's interpolation `α a + (1 − α) b` of two bodies' coefficients (the model
+    /// of `a` is kept; missing values are zero).
+    pub fn interpolate(a: &BodyShape, b: &BodyShape, alpha: f32) -> Self {
+        let len = a.coefficients.len().max(b.coefficients.len());
+        let at = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
+        let coefficients =
+            (0..len).map(|i| alpha * at(&a.coefficients, i) + (1.0 - alpha) * at(&b.coefficients, i)).collect();
+        Self { model: a.model.clone(), coefficients }
+    }
+}
+
+/// Written by the plugin, not by users: the entity's own mesh and the buffers it is
+/// recomputed in (so an update allocates nothing after the first).
+#[derive(Component, Debug)]
+pub struct BodyShapeMesh {
+    mesh: Handle<Mesh>,
+    model: AssetId<BodyModel>,
+    positions: Vec<[f32; 3]>,
+    normals: Vec<[f32; 3]>,
+    scratch: BodyModelScratch,
+    /// Buffers hold a shape not yet written to the mesh.
+    dirty: bool,
+    /// The mesh was made for a layout with this many render vertices.
+    render_vertices: usize,
+}
+
+impl BodyShapeMesh {
+    /// The entity's own mesh (also in its [`Mesh3d`]).
+    pub fn mesh(&self) -> &Handle<Mesh> {
+        &self.mesh
+    }
+
+    /// The current shape at the model's (welded) vertices, `[n]`, model units.
+    pub fn positions(&self) -> &[[f32; 3]] {
+        &self.positions
+    }
+}
+
+/// Written after an entity's body mesh has been built or reshaped (read it after
+/// [`BodyShapeSystems`] to attach things to the new shape).
+#[derive(Message, Clone, Debug, PartialEq, Eq)]
+pub struct BodyShapeMeshRebuilt {
+    /// The entity with the [`BodyShape`].
+    pub entity: Entity,
+    /// Its mesh.
+    pub mesh: AssetId<Mesh>,
+}
+
+/// Loads `.pcabody` files as [`BodyModel`] assets, with the mean body as the labeled
+/// sub-asset `"Mesh"` (`model.pcabody#Mesh`).
+#[derive(Default, TypePath)]
+pub struct BodyModelLoader;
+
+/// Why a `.pcabody` asset failed to load.
+#[derive(Debug, Error)]
+pub enum BodyModelLoaderError {
+    /// The asset source could not be read.
+    #[error("could not read the model file: {0}")]
+    Io(#[from] std::io::Error),
+    /// The bytes are not a valid model.
+    #[error(transparent)]
+    Format(#[from] FormatError),
+}
+
+impl AssetLoader for BodyModelLoader {
+    type Asset = BodyModel;
+    type Settings = ();
+    type Error = BodyModelLoaderError;
+
+    async fn load(&self, reader: &mut dyn Reader, _: &(), ctx: &mut LoadContext<'_>) -> Result<BodyModel, Self::Error> {
+        let mut bytes = Vec::new();
+        reader.read_to_end(&mut bytes).await?;
+        let model = format::from_bytes(&bytes)?;
+        let layout = ModelLayout::new(&model);
+        let mean = model.mean().to_vec();
+        let mut normals = vec![[0.0; 3]; mean.len()];
+        layout.normals.compute(&mean, &mut normals);
+        ctx.add_labeled_asset("Mesh".to_string(), layout.mesh(&mean, &normals, RenderAssetUsages::default()));
+        Ok(model)
+    }
+
+    fn extensions(&self) -> &[&str] {
+        &["pcabody"]
+    }
+}
+
+/// What the plugin derives once per model: the render layout and the normal solver.
+#[derive(Debug)]
+struct ModelLayout {
+    render: RenderLayout,
+    normals: NormalSolver,
+}
+
+impl ModelLayout {
+    fn new(model: &BodyModel) -> Self {
+        Self { render: RenderLayout::new(model.topology()), normals: NormalSolver::new(model.topology()) }
+    }
+
+    /// A render mesh for a shape at the model's vertices.
+    fn mesh(&self, positions: &[[f32; 3]], normals: &[[f32; 3]], usages: RenderAssetUsages) -> Mesh {
+        let r = &self.render;
+        let mut render_positions = vec![[0.0; 3]; r.vertex_count()];
+        let mut render_normals = vec![[0.0; 3]; r.vertex_count()];
+        r.scatter(positions, &mut render_positions);
+        r.scatter(normals, &mut render_normals);
+        let mut mesh = Mesh::new(PrimitiveTopology::TriangleList, usages)
+            .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, render_positions)
+            .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, render_normals);
+        if !r.uvs.is_empty() {
+            mesh.insert_attribute(Mesh::ATTRIBUTE_UV_0, r.uvs.clone());
+        }
+        mesh.insert_indices(Indices::U32(r.triangles.iter().flatten().copied().collect()));
+        mesh
+    }
+}
+
+/// Render layouts of the loaded models, refreshed on their asset events.
+#[derive(Resource, Default)]
+struct BodyModelLayouts {
+    layouts: HashMap<AssetId<BodyModel>, Arc<ModelLayout>>,
+    /// Models (re)loaded this frame: their entities are reshaped.
+    reloaded: HashSet<AssetId<BodyModel>>,
+}
+
+fn refresh_layouts(
+    mut events: MessageReader<AssetEvent<BodyModel>>,
+    models: Res<Assets<BodyModel>>,
+    mut layouts: ResMut<BodyModelLayouts>,
+) {
+    layouts.reloaded.clear();
+    for event in events.read() {
+        match *event {
+            AssetEvent::Added { id } | AssetEvent::Modified { id } => {
+                if let Some(model) = models.get(id) {
+                    layouts.layouts.insert(id, Arc::new(ModelLayout::new(model)));
+                    layouts.reloaded.insert(id);
+                }
+            }
+            AssetEvent::Removed { id } => {
+                layouts.layouts.remove(&id);
+            }
+            _ => {}
+        }
+    }
+}
+
+/// Gives entities whose model has loaded their own mesh; reports failed loads once per entity.
+fn attach_body_meshes(
+    mut commands: Commands,
+    shapes: Query<(Entity, &BodyShape), Without<BodyShapeMesh>>,
+    models: Res<Assets<BodyModel>>,
+    layouts: Res<BodyModelLayouts>,
+    settings: Res<BodyModelSettings>,
+    asset_server: Res<AssetServer>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut reported: Local<HashSet<(Entity, AssetId<BodyModel>)>>,
+) {
+    for (entity, shape) in &shapes {
+        let id = shape.model.id();
+        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
+            if let Some(bevy::asset::LoadState::Failed(err)) = asset_server.get_load_state(id) {
+                if reported.insert((entity, id)) {
+                    let path = shape.model.path().map_or_else(|| format!("{id:?}"), |p| p.to_string());
+                    error!("{entity}: body model {path} failed to load: {err}");
+                }
+            }
+            continue;
+        };
+        let positions = model.mean().to_vec();
+        let normals = vec![[0.0, 1.0, 0.0]; positions.len()];
+        let mesh = meshes.add(layout.mesh(&positions, &normals, settings.mesh_usages));
+        commands.entity(entity).insert((
+            Mesh3d(mesh.clone()),
+            BodyShapeMesh {
+                mesh,
+                model: id,
+                positions,
+                normals,
+                scratch: BodyModelScratch::default(),
+                dirty: false,
+                render_vertices: layout.render.vertex_count(),
+            },
+        ));
+    }
+}
+
+/// Evaluates changed bodies, in parallel, into their own buffers. A body whose coefficients
+/// are rejected keeps its last good shape and gets a warning naming the entity.
+fn compute_body_shapes(
+    mut shapes: Query<(Entity, Ref<BodyShape>, &mut BodyShapeMesh)>,
+    models: Res<Assets<BodyModel>>,
+    layouts: Res<BodyModelLayouts>,
+    settings: Res<BodyModelSettings>,
+) {
+    shapes.par_iter_mut().for_each(|(entity, shape, mut body)| {
+        let id = shape.model.id();
+        let needed = shape.is_changed() || body.is_added() || body.model != id || layouts.reloaded.contains(&id);
+        if !needed {
+            return;
+        }
+        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
+            return; // the new model is not loaded yet: keep the current shape
+        };
+        let body = &mut *body;
+        body.positions.resize(model.vertex_count(), [0.0; 3]);
+        if let Err(err) = model.evaluate(&shape.coefficients, &mut body.scratch, &mut body.positions) {
+            warn!("{entity}: body shape not updated, {err}");
+            return;
+        }
+        body.normals.resize(model.vertex_count(), [0.0, 1.0, 0.0]);
+        if settings.normals {
+            layout.normals.compute(&body.positions, &mut body.normals);
+        }
+        body.model = id;
+        body.dirty = true;
+    });
+}
+
+/// Writes the recomputed buffers into the entities' meshes, in place.
+fn write_body_meshes(
+    mut shapes: Query<(Entity, &mut BodyShapeMesh)>,
+    layouts: Res<BodyModelLayouts>,
+    settings: Res<BodyModelSettings>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut rebuilt: MessageWriter<BodyShapeMeshRebuilt>,
+) {
+    for (entity, mut body) in &mut shapes {
+        if !body.dirty {
+            continue;
+        }
+        let body = &mut *body;
+        body.dirty = false;
+        let Some(layout) = layouts.layouts.get(&body.model) else { continue };
+        if body.render_vertices != layout.render.vertex_count() || meshes.get(&body.mesh).is_none() {
+            // The model's topology changed (hot reload of another model file): a new mesh.
+            let mesh = layout.mesh(&body.positions, &body.normals, settings.mesh_usages);
+            if meshes.insert(&body.mesh, mesh).is_err() {
+                warn!("{entity}: its body mesh could not be replaced");
+                continue;
+            }
+            body.render_vertices = layout.render.vertex_count();
+        } else {
+            let Some(mut mesh) = meshes.get_mut(&body.mesh) else { continue };
+            let Ok(attributes) = mesh.try_attributes_mut() else {
+                warn!("{entity}: its body mesh has no main-world data (RenderAssetUsages without MAIN_WORLD)");
+                continue;
+            };
+            for (attribute, values) in attributes {
+                let source = if attribute.id == Mesh::ATTRIBUTE_POSITION.id {
+                    &body.positions
+                } else if attribute.id == Mesh::ATTRIBUTE_NORMAL.id && settings.normals {
+                    &body.normals
+                } else {
+                    continue;
+                };
+                if let VertexAttributeValues::Float32x3(target) = values {
+                    layout.render.scatter(source, target);
+                }
+            }
+        }
+        rebuilt.write(BodyShapeMeshRebuilt { entity, mesh: body.mesh.id() });
+    }
+}
