@@ -7,28 +7,46 @@ use bevy_pca_body::{BodyModelScratch, read_model};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn evaluate(c: &mut Criterion) {
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bodies/makehuman.pcabody");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
     let sampled = read_model(path.as_ref()).expect("the shipped model");
     let dense = sampled.to_dense();
     let coefficients = sampled.sample(1, 1, Some(3.0)).remove(0);
     let mut out = vec![[0.0; 3]; sampled.vertex_count()];
     let mut scratch = BodyModelScratch::default();
     let name = |what: &str| {
-        format!("{what} ({} vertices, {} samples, {} components)", sampled.vertex_count(), sampled.sample_count(), sampled.component_count())
+        format!(
+            "{what} ({} vertices, {} samples, {} components)",
+            sampled.vertex_count(),
+            sampled.sample_count(),
+            sampled.component_count()
+        )
     };
     c.bench_function(&name("evaluate through the upsampling map"), |b| {
-        b.iter(|| sampled.evaluate(black_box(&coefficients), &mut scratch, &mut out).unwrap())
+        b.iter(|| {
+            sampled
+                .evaluate(black_box(&coefficients), &mut scratch, &mut out)
+                .unwrap()
+        })
     });
     let (map, _) = sampled.upsampling().expect("a sampled model");
     let mut displacements = vec![[0.0; 3]; sampled.sample_count()];
     c.bench_function(&name("evaluate through the map, plain reference"), |b| {
         b.iter(|| {
-            sampled.sample_displacements(black_box(&coefficients), &mut displacements).unwrap();
+            sampled
+                .sample_displacements(black_box(&coefficients), &mut displacements)
+                .unwrap();
             map.apply(sampled.mean(), &displacements, &mut out);
         })
     });
     c.bench_function(&name("evaluate the dense baked basis"), |b| {
-        b.iter(|| dense.evaluate(black_box(&coefficients), &mut scratch, &mut out).unwrap())
+        b.iter(|| {
+            dense
+                .evaluate(black_box(&coefficients), &mut scratch, &mut out)
+                .unwrap()
+        })
     });
 }
 

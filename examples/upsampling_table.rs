@@ -8,36 +8,74 @@ use std::time::Instant;
 
 use bevy_pca_body::model::vertex_errors;
 use bevy_pca_body::{
-    BodyModel, BodyModelScratch, BuildOptions, ComponentSelection, SamplingMethod, WeightScheme, build_model,
-    format, read_registered_set,
+    BodyModel, BodyModelScratch, BuildOptions, ComponentSelection, SamplingMethod, WeightScheme,
+    build_model, format, read_registered_set,
 };
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let dir = PathBuf::from(args.next().expect("usage: upsampling_table DIR [SAMPLES...]"));
+    let dir = PathBuf::from(
+        args.next()
+            .expect("usage: upsampling_table DIR [SAMPLES...]"),
+    );
     let counts: Vec<usize> = args.map(|a| a.parse().expect("a sample count")).collect();
-    let counts = if counts.is_empty() { vec![500, 1500, 3000] } else { counts };
+    let counts = if counts.is_empty() {
+        vec![500, 1500, 3000]
+    } else {
+        counts
+    };
     let set = read_registered_set(&[dir], None, &|_, _| {}).expect("readable meshes");
-    let neighbours = std::env::var("NEIGHBOURS").ok().and_then(|k| k.parse().ok()).unwrap_or(8);
-    let options = BuildOptions { components: ComponentSelection::Count(20), neighbours, ..Default::default() };
+    let neighbours = std::env::var("NEIGHBOURS")
+        .ok()
+        .and_then(|k| k.parse().ok())
+        .unwrap_or(8);
+    let options = BuildOptions {
+        components: ComponentSelection::Count(20),
+        neighbours,
+        ..Default::default()
+    };
     let full = build_model(&set, &options, &mut |_| {}).expect("full model");
     let bodies = full.sample(2026, 200, Some(3.0));
-    let reference: Vec<Vec<[f32; 3]>> = bodies.iter().map(|c| full.evaluate_to_vec(c).unwrap()).collect();
-    println!("| samples | sampling | scheme | mean error (mm) | max error (mm) | vertices > 10 mm | file (KB) | evaluate (µs) |");
+    let reference: Vec<Vec<[f32; 3]>> = bodies
+        .iter()
+        .map(|c| full.evaluate_to_vec(c).unwrap())
+        .collect();
+    println!(
+        "| samples | sampling | scheme | mean error (mm) | max error (mm) | vertices > 10 mm | file (KB) | evaluate (µs) |"
+    );
     println!("| --- | --- | --- | --- | --- | --- | --- | --- |");
     row("all", "-", "-", &full, &bodies, &reference);
     for &count in &counts {
         for sampling in [SamplingMethod::Fps, SamplingMethod::Refine] {
             for scheme in schemes() {
-                let options = BuildOptions { samples: Some(count), sampling, weights: scheme, ..options.clone() };
+                let options = BuildOptions {
+                    samples: Some(count),
+                    sampling,
+                    weights: scheme,
+                    ..options.clone()
+                };
                 let model = build_model(&set, &options, &mut |_| {}).expect("sampled model");
-                row(&count.to_string(), &sampling.to_string(), &scheme.to_string(), &model, &bodies, &reference);
+                row(
+                    &count.to_string(),
+                    &sampling.to_string(),
+                    &scheme.to_string(),
+                    &model,
+                    &bodies,
+                    &reference,
+                );
             }
         }
     }
 }
 
-fn row(samples: &str, sampling: &str, scheme: &str, model: &BodyModel, bodies: &[Vec<f32>], reference: &[Vec<[f32; 3]>]) {
+fn row(
+    samples: &str,
+    sampling: &str,
+    scheme: &str,
+    model: &BodyModel,
+    bodies: &[Vec<f32>],
+    reference: &[Vec<[f32; 3]>],
+) {
     let mut out = vec![[0.0; 3]; model.vertex_count()];
     let mut scratch = BodyModelScratch::default();
     let (mut mean, mut max, mut over) = (0.0f64, 0.0f32, 0usize);
@@ -46,14 +84,20 @@ fn row(samples: &str, sampling: &str, scheme: &str, model: &BodyModel, bodies: &
         let (m, x, _) = vertex_errors(&out, r);
         mean += f64::from(m);
         max = max.max(x);
-        over += out.iter().zip(r).filter(|(a, b)| (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f32>() > 1e-4).count();
+        over += out
+            .iter()
+            .zip(r)
+            .filter(|(a, b)| (0..3).map(|i| (a[i] - b[i]).powi(2)).sum::<f32>() > 1e-4)
+            .count();
     }
     // best of 20 rounds of 100 evaluations (one core)
     let micros = (0..20)
         .map(|_| {
             let start = Instant::now();
             for i in 0..100 {
-                model.evaluate(&bodies[i % bodies.len()], &mut scratch, &mut out).unwrap();
+                model
+                    .evaluate(&bodies[i % bodies.len()], &mut scratch, &mut out)
+                    .unwrap();
             }
             start.elapsed().as_secs_f64() * 1e4
         })
@@ -68,7 +112,14 @@ fn row(samples: &str, sampling: &str, scheme: &str, model: &BodyModel, bodies: &
 
 fn schemes() -> Vec<WeightScheme> {
     match std::env::var("SCHEMES") {
-        Ok(list) => list.split(',').map(|s| s.parse().expect("a weight scheme")).collect(),
-        Err(_) => vec![WeightScheme::LeastSquares, WeightScheme::InverseDistance, WeightScheme::Barycentric],
+        Ok(list) => list
+            .split(',')
+            .map(|s| s.parse().expect("a weight scheme"))
+            .collect(),
+        Err(_) => vec![
+            WeightScheme::LeastSquares,
+            WeightScheme::InverseDistance,
+            WeightScheme::Barycentric,
+        ],
     }
 }

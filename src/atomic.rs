@@ -7,7 +7,10 @@ use std::path::Path;
 /// Writes a file atomically: `write` fills a temporary file in the target's directory, which is
 /// synced and renamed over `path` only when everything succeeded. On error the target is untouched
 /// and the temporary file is removed.
-pub fn write_atomically(path: &Path, write: impl FnOnce(&mut dyn Write) -> io::Result<()>) -> io::Result<()> {
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
+) -> io::Result<()> {
     let dir = match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir,
         _ => Path::new("."),

@@ -90,20 +90,31 @@ pub fn build_model(
     }
     let n = set.bodies[0].len();
     match options.components {
-        ComponentSelection::Count(0) => return Err(BuildError::InvalidOption("--components must be at least 1".into())),
+        ComponentSelection::Count(0) => {
+            return Err(BuildError::InvalidOption(
+                "--components must be at least 1".into(),
+            ));
+        }
         ComponentSelection::Variance(f) if !(f > 0.0 && f <= 1.0) => {
-            return Err(BuildError::InvalidOption(format!("--variance must be in (0, 1], got {f}")));
+            return Err(BuildError::InvalidOption(format!(
+                "--variance must be in (0, 1], got {f}"
+            )));
         }
         _ => {}
     }
     if options.neighbours == 0 || options.neighbours > 64 {
-        return Err(BuildError::InvalidOption(format!("--neighbours must be in 1..=64, got {}", options.neighbours)));
+        return Err(BuildError::InvalidOption(format!(
+            "--neighbours must be in 1..=64, got {}",
+            options.neighbours
+        )));
     }
     let mean = mean_body(&set.bodies);
     let mean32: Vec<[f32; 3]> = mean.iter().map(|p| p.map(|c| c as f32)).collect();
     let sample_count = match options.samples {
         Some(s) if s == 0 || s > n => {
-            return Err(BuildError::InvalidOption(format!("--samples must be in 1..={n}, got {s}")));
+            return Err(BuildError::InvalidOption(format!(
+                "--samples must be in 1..={n}, got {s}"
+            )));
         }
         Some(s) if s < n => Some(s),
         _ => None,
@@ -113,7 +124,12 @@ pub fn build_model(
         Some(s) => {
             let samples = choose_samples(set, &mean32, s, options, progress);
             progress(BuildStage::Upsampling);
-            let input = MapInput { mean: &mean32, topology: &set.topology, samples: &samples, bodies: &set.bodies };
+            let input = MapInput {
+                mean: &mean32,
+                topology: &set.topology,
+                samples: &samples,
+                bodies: &set.bodies,
+            };
             let map = build_map(&input, options.weights, options.neighbours);
             let error = training_error(&map, &mean32, &samples, &set.bodies);
             let info = UpsamplingInfo {
@@ -165,7 +181,11 @@ pub fn build_model(
         return Err(BuildError::NoVariation);
     }
     let m = pca.variances.len();
-    let fractions: Vec<f64> = pca.variances.iter().map(|v| v / pca.total_variance).collect();
+    let fractions: Vec<f64> = pca
+        .variances
+        .iter()
+        .map(|v| v / pca.total_variance)
+        .collect();
     let directions = &centred * &pca.combinations;
     drop(centred);
     let mut basis = Vec::with_capacity(m * 3 * s);
@@ -229,19 +249,34 @@ fn choose_samples(
 ) -> Vec<u32> {
     match options.sampling {
         SamplingMethod::Fps => {
-            progress(BuildStage::Sampling { round: 0, rounds: 0 });
+            progress(BuildStage::Sampling {
+                round: 0,
+                rounds: 0,
+            });
             farthest_point_samples(mean32, count, &[])
         }
         SamplingMethod::Refine => {
-            let mut samples = farthest_point_samples(mean32, ((count as f64) * REFINE_FPS_SHARE).ceil() as usize, &[]);
+            let mut samples = farthest_point_samples(
+                mean32,
+                ((count as f64) * REFINE_FPS_SHARE).ceil() as usize,
+                &[],
+            );
             for round in 0..REFINE_ROUNDS {
-                progress(BuildStage::Sampling { round: round + 1, rounds: REFINE_ROUNDS });
+                progress(BuildStage::Sampling {
+                    round: round + 1,
+                    rounds: REFINE_ROUNDS,
+                });
                 let missing = count - samples.len();
                 if missing == 0 {
                     break;
                 }
                 let add = missing.div_ceil(REFINE_ROUNDS - round);
-                let input = MapInput { mean: mean32, topology: &set.topology, samples: &samples, bodies: &set.bodies };
+                let input = MapInput {
+                    mean: mean32,
+                    topology: &set.topology,
+                    samples: &samples,
+                    bodies: &set.bodies,
+                };
                 let map = build_map(&input, options.weights, options.neighbours);
                 let error = training_error(&map, mean32, &samples, &set.bodies);
                 let new = worst_vertices(&map, &samples, &error.per_vertex_max, add);

@@ -46,7 +46,10 @@ const MAX_CHUNKS: u32 = 1024;
 pub enum FormatError {
     /// The file could not be read or written.
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     /// The file does not start with the `.pcabody` magic bytes.
     #[error("not a .pcabody file (wrong magic bytes)")]
     BadMagic,
@@ -55,7 +58,11 @@ pub enum FormatError {
     UnsupportedVersion { found: u32, supported: u32 },
     /// The file ends before a header, chunk header or chunk payload does.
     #[error("truncated file: {what} needs {needed} bytes but only {available} remain")]
-    Truncated { what: String, needed: u64, available: u64 },
+    Truncated {
+        what: String,
+        needed: u64,
+        available: u64,
+    },
     /// The chunk count is implausible.
     #[error("corrupt chunk count {0}")]
     ChunkCount(u32),
@@ -105,7 +112,13 @@ fn tag_name(tag: [u8; 4]) -> String {
 pub fn to_bytes(model: &BodyModel) -> Vec<u8> {
     let p = model.parts();
     let mut chunks: Vec<([u8; 4], Vec<u8>)> = vec![
-        (TAG_MESH, encode(&MeshChunk { mean: p.mean.clone(), topology: p.topology.clone() })),
+        (
+            TAG_MESH,
+            encode(&MeshChunk {
+                mean: p.mean.clone(),
+                topology: p.topology.clone(),
+            }),
+        ),
         (
             TAG_PCA,
             encode(&PcaChunk {
@@ -118,7 +131,13 @@ pub fn to_bytes(model: &BodyModel) -> Vec<u8> {
         ),
     ];
     if let Some((map, info)) = &p.upsampling {
-        chunks.push((TAG_UPSAMPLING, encode(&UpsamplingChunk { map: map.clone(), info: info.clone() })));
+        chunks.push((
+            TAG_UPSAMPLING,
+            encode(&UpsamplingChunk {
+                map: map.clone(),
+                info: info.clone(),
+            }),
+        ));
     }
     write_container(FORMAT_VERSION, &chunks)
 }
@@ -150,7 +169,11 @@ impl<'a> Input<'a> {
     fn take(&mut self, len: u64, what: impl FnOnce() -> String) -> Result<&'a [u8], FormatError> {
         let available = self.bytes.len() as u64;
         if len > available {
-            return Err(FormatError::Truncated { what: what(), needed: len, available });
+            return Err(FormatError::Truncated {
+                what: what(),
+                needed: len,
+                available,
+            });
         }
         let (head, tail) = self.bytes.split_at(len as usize);
         self.bytes = tail;
@@ -173,7 +196,10 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
     input.take(MAGIC.len() as u64, String::new)?;
     let version = input.u32("the format version")?;
     if version == 0 || version > FORMAT_VERSION {
-        return Err(FormatError::UnsupportedVersion { found: version, supported: FORMAT_VERSION });
+        return Err(FormatError::UnsupportedVersion {
+            found: version,
+            supported: FORMAT_VERSION,
+        });
     }
     let count = input.u32("the chunk count")?;
     if count > MAX_CHUNKS {
@@ -188,7 +214,11 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
         match tag {
             TAG_MESH => set_once(&mut mesh, decode::<MeshChunk>(tag, payload)?, tag)?,
             TAG_PCA => set_once(&mut pca, decode::<PcaChunk>(tag, payload)?, tag)?,
-            TAG_UPSAMPLING => set_once(&mut upsampling, decode::<UpsamplingChunk>(tag, payload)?, tag)?,
+            TAG_UPSAMPLING => set_once(
+                &mut upsampling,
+                decode::<UpsamplingChunk>(tag, payload)?,
+                tag,
+            )?,
             _ => {} // a chunk added by a later version: skipped (see the version rule)
         }
     }
@@ -219,17 +249,26 @@ fn set_once<T>(slot: &mut Option<T>, value: T, tag: [u8; 4]) -> Result<(), Forma
 }
 
 fn decode<'a, T: Deserialize<'a>>(tag: [u8; 4], payload: &'a [u8]) -> Result<T, FormatError> {
-    let corrupt = |reason: String| FormatError::Corrupt { chunk: tag_name(tag), reason };
+    let corrupt = |reason: String| FormatError::Corrupt {
+        chunk: tag_name(tag),
+        reason,
+    };
     let (value, rest) = postcard::take_from_bytes(payload).map_err(|e| corrupt(e.to_string()))?;
     if !rest.is_empty() {
-        return Err(corrupt(format!("{} bytes left after its content", rest.len())));
+        return Err(corrupt(format!(
+            "{} bytes left after its content",
+            rest.len()
+        )));
     }
     Ok(value)
 }
 
 /// Reads a `.pcabody` file.
 pub fn read_model(path: &Path) -> Result<BodyModel, FormatError> {
-    let bytes = std::fs::read(path).map_err(|source| FormatError::Io { path: path.into(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| FormatError::Io {
+        path: path.into(),
+        source,
+    })?;
     from_bytes(&bytes)
 }
 
@@ -237,5 +276,8 @@ pub fn read_model(path: &Path) -> Result<BodyModel, FormatError> {
 /// file as it was.
 pub fn write_model(path: &Path, model: &BodyModel) -> Result<(), FormatError> {
     let bytes = to_bytes(model);
-    write_atomically(path, |w| w.write_all(&bytes)).map_err(|source| FormatError::Io { path: path.into(), source })
+    write_atomically(path, |w| w.write_all(&bytes)).map_err(|source| FormatError::Io {
+        path: path.into(),
+        source,
+    })
 }

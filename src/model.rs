@@ -78,8 +78,15 @@ pub enum BodyModelError {
     #[error("sample set: {0}")]
     Samples(String),
     /// The basis array has the wrong length.
-    #[error("the basis has {found} values, expected {expected} ({components} components × 3 × {samples} samples)")]
-    BasisLength { found: usize, expected: usize, components: usize, samples: usize },
+    #[error(
+        "the basis has {found} values, expected {expected} ({components} components × 3 × {samples} samples)"
+    )]
+    BasisLength {
+        found: usize,
+        expected: usize,
+        components: usize,
+        samples: usize,
+    },
     /// The basis holds NaN or infinite values.
     #[error("basis value {0} is not finite")]
     NonFiniteBasis(usize),
@@ -132,12 +139,19 @@ impl BodyModel {
         if n == 0 {
             return Err(BodyModelError::NoVertices);
         }
-        if let Some(v) = parts.mean.iter().position(|p| !p.iter().all(|c| c.is_finite())) {
+        if let Some(v) = parts
+            .mean
+            .iter()
+            .position(|p| !p.iter().all(|c| c.is_finite()))
+        {
             return Err(BodyModelError::NonFiniteMean(v));
         }
         parts.topology.validate(n)?;
-        if let Some((index, &value)) =
-            parts.std_devs.iter().enumerate().find(|&(_, s)| !(s.is_finite() && *s > 0.0))
+        if let Some((index, &value)) = parts
+            .std_devs
+            .iter()
+            .enumerate()
+            .find(|&(_, s)| !(s.is_finite() && *s > 0.0))
         {
             return Err(BodyModelError::BadStdDev { index, value });
         }
@@ -149,28 +163,53 @@ impl BodyModel {
         }
         let s = parts.samples.len();
         if s == 0 || s > n {
-            return Err(BodyModelError::Samples(format!("{s} samples for {n} vertices")));
+            return Err(BodyModelError::Samples(format!(
+                "{s} samples for {n} vertices"
+            )));
         }
         let mut seen = vec![false; n];
         for &v in &parts.samples {
             match seen.get_mut(v as usize) {
                 Some(flag) if !*flag => *flag = true,
-                Some(_) => return Err(BodyModelError::Samples(format!("vertex {v} is sampled twice"))),
-                None => return Err(BodyModelError::Samples(format!("sample vertex {v} is out of range"))),
+                Some(_) => {
+                    return Err(BodyModelError::Samples(format!(
+                        "vertex {v} is sampled twice"
+                    )));
+                }
+                None => {
+                    return Err(BodyModelError::Samples(format!(
+                        "sample vertex {v} is out of range"
+                    )));
+                }
             }
         }
         let m = parts.std_devs.len();
         let expected = m * 3 * s;
         if parts.basis.len() != expected {
-            return Err(BodyModelError::BasisLength { found: parts.basis.len(), expected, components: m, samples: s });
+            return Err(BodyModelError::BasisLength {
+                found: parts.basis.len(),
+                expected,
+                components: m,
+                samples: s,
+            });
         }
         if let Some(i) = parts.basis.iter().position(|b| !b.is_finite()) {
             return Err(BodyModelError::NonFiniteBasis(i));
         }
-        let identity = s == n && parts.samples.iter().enumerate().all(|(i, &v)| i == v as usize);
+        let identity = s == n
+            && parts
+                .samples
+                .iter()
+                .enumerate()
+                .all(|(i, &v)| i == v as usize);
         match &parts.upsampling {
             Some((map, _)) => map.validate(n, s)?,
-            None if !identity => return Err(BodyModelError::MissingUpsampling { samples: s, vertices: n }),
+            None if !identity => {
+                return Err(BodyModelError::MissingUpsampling {
+                    samples: s,
+                    vertices: n,
+                });
+            }
             None => {}
         }
         Ok(Self { parts })
@@ -224,10 +263,14 @@ impl BodyModel {
     /// Cumulative explained variance, `[m]`.
     pub fn cumulative_variance(&self) -> Vec<f32> {
         let mut sum = 0.0f64;
-        self.parts.explained_variance.iter().map(|&v| {
-            sum += f64::from(v);
-            sum as f32
-        }).collect()
+        self.parts
+            .explained_variance
+            .iter()
+            .map(|&v| {
+                sum += f64::from(v);
+                sum as f32
+            })
+            .collect()
     }
 
     /// Number of training bodies (k).
@@ -254,7 +297,11 @@ impl BodyModel {
                 components: self.component_count(),
             });
         }
-        if let Some((index, &value)) = coefficients.iter().enumerate().find(|(_, c)| !c.is_finite()) {
+        if let Some((index, &value)) = coefficients
+            .iter()
+            .enumerate()
+            .find(|(_, c)| !c.is_finite())
+        {
             return Err(BodyModelError::NonFiniteCoefficient { index, value });
         }
         Ok(())
@@ -262,13 +309,25 @@ impl BodyModel {
 
     /// Sample displacements from the mean, `out = Σ_i c_i σ_i u_i`, `out: [s]`.
     /// Missing coefficients are zero.
-    pub fn sample_displacements(&self, coefficients: &[f32], out: &mut [[f32; 3]]) -> Result<(), BodyModelError> {
+    pub fn sample_displacements(
+        &self,
+        coefficients: &[f32],
+        out: &mut [[f32; 3]],
+    ) -> Result<(), BodyModelError> {
         self.check_coefficients(coefficients)?;
         if out.len() != self.sample_count() {
-            return Err(BodyModelError::VertexCount { found: out.len(), expected: self.sample_count() });
+            return Err(BodyModelError::VertexCount {
+                found: out.len(),
+                expected: self.sample_count(),
+            });
         }
         out.fill([0.0; 3]);
-        accumulate_components(out.as_flattened_mut(), &self.parts.basis, coefficients, &self.parts.std_devs);
+        accumulate_components(
+            out.as_flattened_mut(),
+            &self.parts.basis,
+            coefficients,
+            &self.parts.std_devs,
+        );
         Ok(())
     }
 
@@ -283,20 +342,35 @@ impl BodyModel {
     ) -> Result<(), BodyModelError> {
         self.check_coefficients(coefficients)?;
         if out.len() != self.vertex_count() {
-            return Err(BodyModelError::VertexCount { found: out.len(), expected: self.vertex_count() });
+            return Err(BodyModelError::VertexCount {
+                found: out.len(),
+                expected: self.vertex_count(),
+            });
         }
         match &self.parts.upsampling {
             None => {
                 out.copy_from_slice(&self.parts.mean);
-                accumulate_components(out.as_flattened_mut(), &self.parts.basis, coefficients, &self.parts.std_devs);
+                accumulate_components(
+                    out.as_flattened_mut(),
+                    &self.parts.basis,
+                    coefficients,
+                    &self.parts.std_devs,
+                );
             }
             Some((map, _)) => {
                 let d = &mut scratch.displacements;
                 d.clear();
                 d.resize(self.sample_count(), [0.0; 3]);
-                accumulate_components(d.as_flattened_mut(), &self.parts.basis, coefficients, &self.parts.std_devs);
+                accumulate_components(
+                    d.as_flattened_mut(),
+                    &self.parts.basis,
+                    coefficients,
+                    &self.parts.std_devs,
+                );
                 scratch.padded.clear();
-                scratch.padded.extend(d.iter().map(|p| [p[0], p[1], p[2], 0.0]));
+                scratch
+                    .padded
+                    .extend(d.iter().map(|p| [p[0], p[1], p[2], 0.0]));
                 map.apply_padded(&self.parts.mean, &scratch.padded, out);
             }
         }
@@ -315,7 +389,9 @@ impl BodyModel {
     pub fn full_component(&self, i: usize, scale: f32) -> Vec<[f32; 3]> {
         let mut coefficients = vec![0.0; i + 1];
         coefficients[i] = scale / self.parts.std_devs[i];
-        let mut out = self.evaluate_to_vec(&coefficients).expect("a valid component index");
+        let mut out = self
+            .evaluate_to_vec(&coefficients)
+            .expect("a valid component index");
         for (o, m) in out.iter_mut().zip(&self.parts.mean) {
             for a in 0..3 {
                 o[a] -= m[a];
@@ -350,7 +426,10 @@ impl BodyModel {
     pub fn project(&self, positions: &[[f32; 3]]) -> Result<Projection, BodyModelError> {
         let n = self.vertex_count();
         if positions.len() != n {
-            return Err(BodyModelError::VertexCount { found: positions.len(), expected: n });
+            return Err(BodyModelError::VertexCount {
+                found: positions.len(),
+                expected: n,
+            });
         }
         if positions.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
             return Err(BodyModelError::NonFiniteInput("a mesh vertex"));
@@ -366,25 +445,41 @@ impl BodyModel {
         }
         let residual = DVector::<f64>::from_iterator(
             3 * n,
-            positions.as_flattened().iter().zip(self.parts.mean.as_flattened()).map(|(x, m)| f64::from(x - m)),
+            positions
+                .as_flattened()
+                .iter()
+                .zip(self.parts.mean.as_flattened())
+                .map(|(x, m)| f64::from(x - m)),
         );
         let normal = b.transpose() * &b;
         let rhs = b.transpose() * residual;
         let solution = match normal.clone().cholesky() {
             Some(cholesky) => cholesky.solve(&rhs),
-            None => normal.pseudo_inverse(1e-12).map_err(|_| BodyModelError::NonFiniteInput("the basis"))? * rhs,
+            None => {
+                normal
+                    .pseudo_inverse(1e-12)
+                    .map_err(|_| BodyModelError::NonFiniteInput("the basis"))?
+                    * rhs
+            }
         };
         let coefficients: Vec<f32> = solution.iter().map(|&c| c as f32).collect();
         let reconstruction = self.evaluate_to_vec(&coefficients)?;
         let (mean_error, max_error, rms_error) = vertex_errors(positions, &reconstruction);
-        Ok(Projection { coefficients, mean_error, max_error, rms_error })
+        Ok(Projection {
+            coefficients,
+            mean_error,
+            max_error,
+            rms_error,
+        })
     }
 
     /// `count` random coefficient vectors from N(0, 1) per component, reproducible for a `seed`;
     /// with `clip = Some(k)` every value is clamped to ±k standard deviations.
     pub fn sample(&self, seed: u64, count: usize, clip: Option<f32>) -> Vec<Vec<f32>> {
         let mut rng = NormalRng::new(seed);
-        (0..count).map(|_| self.sample_with(&mut rng, clip)).collect()
+        (0..count)
+            .map(|_| self.sample_with(&mut rng, clip))
+            .collect()
     }
 
     /// One random coefficient vector drawn from `rng` (see [`Self::sample`]).
@@ -402,7 +497,12 @@ impl BodyModel {
 
     /// The source report's interpolation `α c₁ + (1 − α) c₂` (α = 1 gives `a`, α = 0 gives `b`);
     /// the shorter vector is padded with zeros.
-    pub fn interpolate(&self, a: &[f32], b: &[f32], alpha: f32) -> Result<Vec<f32>, BodyModelError> {
+    pub fn interpolate(
+        &self,
+        a: &[f32],
+        b: &[f32],
+        alpha: f32,
+    ) -> Result<Vec<f32>, BodyModelError> {
         self.check_coefficients(a)?;
         self.check_coefficients(b)?;
         if !alpha.is_finite() {
@@ -410,7 +510,9 @@ impl BodyModel {
         }
         let len = a.len().max(b.len());
         let at = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
-        Ok((0..len).map(|i| alpha * at(a, i) + (1.0 - alpha) * at(b, i)).collect())
+        Ok((0..len)
+            .map(|i| alpha * at(a, i) + (1.0 - alpha) * at(b, i))
+            .collect())
     }
 
     /// The source report's slider parameterisation as coefficients.
@@ -431,8 +533,12 @@ impl BodyModel {
             .enumerate()
             .map(|(i, &a)| {
                 let direction = self.full_component(i, 1.0);
-                let projection: f64 =
-                    direction.as_flattened().iter().zip(mean).map(|(&u, &p)| f64::from(u) * f64::from(p)).sum();
+                let projection: f64 = direction
+                    .as_flattened()
+                    .iter()
+                    .zip(mean)
+                    .map(|(&u, &p)| f64::from(u) * f64::from(p))
+                    .sum();
                 ((f64::from(a) - 1.0) * projection / f64::from(self.parts.std_devs[i])) as f32
             })
             .collect())
@@ -442,8 +548,11 @@ impl BodyModel {
     /// indices and f32 UVs), the figure [`crate::format`]'s file size is compared with.
     pub fn training_set_bytes(&self) -> u64 {
         let t = &self.parts.topology;
-        let per_mesh = 12 * self.vertex_count() + 4 * t.face_arities.len() + 4 * t.indices.len()
-            + 8 * t.uvs.len() + 4 * t.uv_indices.len();
+        let per_mesh = 12 * self.vertex_count()
+            + 4 * t.face_arities.len()
+            + 4 * t.indices.len()
+            + 8 * t.uvs.len()
+            + 4 * t.uv_indices.len();
         u64::from(self.parts.training_bodies) * per_mesh as u64
     }
 }

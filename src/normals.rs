@@ -12,7 +12,9 @@ impl NormalSolver {
     /// Fan-triangulates `topology` (model vertex indices, so normals are computed on the welded
     /// mesh and UV seams never show in shading).
     pub fn new(topology: &MeshTopology) -> Self {
-        Self { triangles: topology.triangles() }
+        Self {
+            triangles: topology.triangles(),
+        }
     }
 
     /// The triangles used, `[triangles]` of model vertex indices.
@@ -23,7 +25,11 @@ impl NormalSolver {
     /// Area-weighted unit normals of `positions` into `out` (same length). Vertices with no area
     /// around them get +Y. Allocates nothing.
     pub fn compute(&self, positions: &[[f32; 3]], out: &mut [[f32; 3]]) {
-        assert_eq!(positions.len(), out.len(), "normals and positions differ in length");
+        assert_eq!(
+            positions.len(),
+            out.len(),
+            "normals and positions differ in length"
+        );
         out.fill([0.0; 3]);
         for t in &self.triangles {
             let [a, b, c] = t.map(|i| glam::Vec3::from_array(positions[i as usize]));
@@ -37,7 +43,10 @@ impl NormalSolver {
             }
         }
         for o in out.iter_mut() {
-            *o = glam::Vec3::from_array(*o).try_normalize().unwrap_or(glam::Vec3::Y).to_array();
+            *o = glam::Vec3::from_array(*o)
+                .try_normalize()
+                .unwrap_or(glam::Vec3::Y)
+                .to_array();
         }
     }
 }
@@ -49,8 +58,17 @@ mod tests {
     #[test]
     fn unit_cube_corner_normals_point_outwards_diagonally() {
         // A cube with outward-facing quads (counter-clockwise seen from outside).
-        let positions: Vec<[f32; 3]> = (0..8).map(|i| [(i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32]).collect();
-        let quads = [[0, 2, 3, 1], [4, 5, 7, 6], [0, 1, 5, 4], [2, 6, 7, 3], [0, 4, 6, 2], [1, 3, 7, 5]];
+        let positions: Vec<[f32; 3]> = (0..8)
+            .map(|i| [(i & 1) as f32, ((i >> 1) & 1) as f32, ((i >> 2) & 1) as f32])
+            .collect();
+        let quads = [
+            [0, 2, 3, 1],
+            [4, 5, 7, 6],
+            [0, 1, 5, 4],
+            [2, 6, 7, 3],
+            [0, 4, 6, 2],
+            [1, 3, 7, 5],
+        ];
         let topology = MeshTopology {
             face_arities: vec![4; 6],
             indices: quads.iter().flatten().copied().collect(),

@@ -42,7 +42,10 @@ pub enum ObjError {
     Io { path: PathBuf, source: io::Error },
     /// tobj rejected the file.
     #[error("{path}: not a valid OBJ file: {source}")]
-    Parse { path: PathBuf, source: tobj::LoadError },
+    Parse {
+        path: PathBuf,
+        source: tobj::LoadError,
+    },
     /// The file holds no faces.
     #[error("{path}: no faces")]
     NoGeometry { path: PathBuf },
@@ -54,38 +57,78 @@ pub enum ObjError {
     NonFinite { path: PathBuf, vertex: usize },
     /// The faces are inconsistent.
     #[error("{path}: {source}")]
-    Topology { path: PathBuf, source: TopologyError },
+    Topology {
+        path: PathBuf,
+        source: TopologyError,
+    },
     /// No input files were given or a folder holds no `.obj` file.
     #[error("no OBJ files in the input{}", if .0.is_empty() { String::new() } else { format!(" ({})", .0) })]
     NoInputs(String),
     /// A mesh has a different vertex count than the first of the set.
     #[error("{path}: {found} vertices, but {reference} has {expected}")]
-    VertexCountMismatch { path: PathBuf, reference: PathBuf, expected: usize, found: usize },
+    VertexCountMismatch {
+        path: PathBuf,
+        reference: PathBuf,
+        expected: usize,
+        found: usize,
+    },
     /// A mesh has a different face count than the first of the set.
     #[error("{path}: {found} faces, but {reference} has {expected}")]
-    FaceCountMismatch { path: PathBuf, reference: PathBuf, expected: usize, found: usize },
+    FaceCountMismatch {
+        path: PathBuf,
+        reference: PathBuf,
+        expected: usize,
+        found: usize,
+    },
     /// A face differs from the same face of the first mesh of the set.
     #[error("{path}: face {face} is {found:?}, but in {reference} it is {expected:?}")]
-    FaceMismatch { path: PathBuf, reference: PathBuf, face: usize, expected: Vec<u32>, found: Vec<u32> },
+    FaceMismatch {
+        path: PathBuf,
+        reference: PathBuf,
+        face: usize,
+        expected: Vec<u32>,
+        found: Vec<u32>,
+    },
 }
 
 /// Reads one OBJ file, keeping the file's vertex order.
 pub fn read_obj(path: &Path) -> Result<ObjMesh, ObjError> {
-    let bytes = std::fs::read(path).map_err(|source| ObjError::Io { path: path.into(), source })?;
+    let bytes = std::fs::read(path).map_err(|source| ObjError::Io {
+        path: path.into(),
+        source,
+    })?;
     read_obj_bytes(&bytes, path)
 }
 
 /// Reads an OBJ file already in memory; `path` only names it in errors.
 pub fn read_obj_bytes(bytes: &[u8], path: &Path) -> Result<ObjMesh, ObjError> {
-    let options = tobj::LoadOptions { single_index: false, triangulate: false, ignore_points: true, ignore_lines: true, ..Default::default() };
-    let (models, _materials) =
-        tobj::load_obj_buf(&mut io::Cursor::new(bytes), &options, |_| Err(tobj::LoadError::GenericFailure))
-            .map_err(|source| ObjError::Parse { path: path.into(), source })?;
-    let mut models: Vec<tobj::Model> = models.into_iter().filter(|m| !m.mesh.indices.is_empty()).collect();
+    let options = tobj::LoadOptions {
+        single_index: false,
+        triangulate: false,
+        ignore_points: true,
+        ignore_lines: true,
+        ..Default::default()
+    };
+    let (models, _materials) = tobj::load_obj_buf(&mut io::Cursor::new(bytes), &options, |_| {
+        Err(tobj::LoadError::GenericFailure)
+    })
+    .map_err(|source| ObjError::Parse {
+        path: path.into(),
+        source,
+    })?;
+    let mut models: Vec<tobj::Model> = models
+        .into_iter()
+        .filter(|m| !m.mesh.indices.is_empty())
+        .collect();
     match models.len() {
         0 => return Err(ObjError::NoGeometry { path: path.into() }),
         1 => {}
-        count => return Err(ObjError::MultipleObjects { path: path.into(), count }),
+        count => {
+            return Err(ObjError::MultipleObjects {
+                path: path.into(),
+                count,
+            });
+        }
     }
     let mesh = models.pop().map(|m| m.mesh).unwrap_or_default();
     let tobj_count = mesh.positions.len() / 3;
@@ -95,29 +138,68 @@ pub fn read_obj_bytes(bytes: &[u8], path: &Path) -> Result<ObjMesh, ObjError> {
         source: tobj::LoadError::FaceParseError,
     })?;
     if first_use.len() != tobj_count {
-        return Err(ObjError::Parse { path: path.into(), source: tobj::LoadError::FaceVertexOutOfBounds });
+        return Err(ObjError::Parse {
+            path: path.into(),
+            source: tobj::LoadError::FaceVertexOutOfBounds,
+        });
     }
-    let mut by_file_index: Vec<(usize, usize)> = first_use.iter().copied().enumerate().map(|(j, f)| (f, j)).collect();
+    let mut by_file_index: Vec<(usize, usize)> = first_use
+        .iter()
+        .copied()
+        .enumerate()
+        .map(|(j, f)| (f, j))
+        .collect();
     by_file_index.sort_unstable();
     let mut new_index = vec![0u32; tobj_count];
     let mut positions = Vec::with_capacity(tobj_count);
     for (new, &(_, j)) in by_file_index.iter().enumerate() {
         new_index[j] = new as u32;
-        let p = [mesh.positions[3 * j], mesh.positions[3 * j + 1], mesh.positions[3 * j + 2]];
+        let p = [
+            mesh.positions[3 * j],
+            mesh.positions[3 * j + 1],
+            mesh.positions[3 * j + 2],
+        ];
         if !p.iter().all(|c| c.is_finite()) {
-            return Err(ObjError::NonFinite { path: path.into(), vertex: new });
+            return Err(ObjError::NonFinite {
+                path: path.into(),
+                vertex: new,
+            });
         }
         positions.push(p);
     }
-    let face_arities = if mesh.face_arities.is_empty() { vec![3; mesh.indices.len() / 3] } else { mesh.face_arities };
+    let face_arities = if mesh.face_arities.is_empty() {
+        vec![3; mesh.indices.len() / 3]
+    } else {
+        mesh.face_arities
+    };
     let topology = MeshTopology {
         face_arities,
-        indices: mesh.indices.iter().map(|&j| new_index[j as usize]).collect(),
-        uvs: mesh.texcoords.chunks_exact(2).map(|t| [t[0], t[1]]).collect(),
-        uv_indices: if mesh.texcoords.is_empty() { Vec::new() } else { mesh.texcoord_indices },
+        indices: mesh
+            .indices
+            .iter()
+            .map(|&j| new_index[j as usize])
+            .collect(),
+        uvs: mesh
+            .texcoords
+            .chunks_exact(2)
+            .map(|t| [t[0], t[1]])
+            .collect(),
+        uv_indices: if mesh.texcoords.is_empty() {
+            Vec::new()
+        } else {
+            mesh.texcoord_indices
+        },
     };
-    topology.validate(positions.len()).map_err(|source| ObjError::Topology { path: path.into(), source })?;
-    Ok(ObjMesh { positions, topology })
+    topology
+        .validate(positions.len())
+        .map_err(|source| ObjError::Topology {
+            path: path.into(),
+            source,
+        })?;
+    Ok(ObjMesh {
+        positions,
+        topology,
+    })
 }
 
 /// File vertex index (0-based) of each distinct vertex in the order the `f` lines first use it,
@@ -134,7 +216,11 @@ fn first_use_order(bytes: &[u8], corner_hint: usize) -> Option<Vec<usize>> {
         } else if line.starts_with("f ") || line.starts_with("f\t") {
             for token in line[1..].split_whitespace() {
                 let v: i64 = token.split('/').next()?.parse().ok()?;
-                let index = if v > 0 { v - 1 } else { vertex_lines as i64 + v };
+                let index = if v > 0 {
+                    v - 1
+                } else {
+                    vertex_lines as i64 + v
+                };
                 let index = usize::try_from(index).ok().filter(|&i| i < vertex_lines)?;
                 if seen.len() <= index {
                     seen.resize(index + 1, false);
@@ -151,15 +237,28 @@ fn first_use_order(bytes: &[u8], corner_hint: usize) -> Option<Vec<usize>> {
 
 /// Expands inputs (files and folders) to a sorted list of OBJ files, optionally only the first
 /// `limit`. A folder contributes its `*.obj` files (not recursive).
-pub fn collect_obj_paths(inputs: &[PathBuf], limit: Option<usize>) -> Result<Vec<PathBuf>, ObjError> {
+pub fn collect_obj_paths(
+    inputs: &[PathBuf],
+    limit: Option<usize>,
+) -> Result<Vec<PathBuf>, ObjError> {
     let mut paths = Vec::new();
     for input in inputs {
         if input.is_dir() {
-            let entries = std::fs::read_dir(input).map_err(|source| ObjError::Io { path: input.clone(), source })?;
+            let entries = std::fs::read_dir(input).map_err(|source| ObjError::Io {
+                path: input.clone(),
+                source,
+            })?;
             for entry in entries {
-                let entry = entry.map_err(|source| ObjError::Io { path: input.clone(), source })?;
+                let entry = entry.map_err(|source| ObjError::Io {
+                    path: input.clone(),
+                    source,
+                })?;
                 let path = entry.path();
-                if path.is_file() && path.extension().is_some_and(|e| e.eq_ignore_ascii_case("obj")) {
+                if path.is_file()
+                    && path
+                        .extension()
+                        .is_some_and(|e| e.eq_ignore_ascii_case("obj"))
+                {
                     paths.push(path);
                 }
             }
@@ -188,7 +287,9 @@ pub fn read_registered_set(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<RegisteredSet, ObjError> {
     let paths = collect_obj_paths(inputs, limit)?;
-    let threads = std::thread::available_parallelism().map_or(1, |n| n.get()).min(paths.len());
+    let threads = std::thread::available_parallelism()
+        .map_or(1, |n| n.get())
+        .min(paths.len());
     let done = AtomicUsize::new(0);
     let chunk = paths.len().div_ceil(threads);
     let results: Vec<Result<ObjMesh, ObjError>> = std::thread::scope(|scope| {
@@ -209,7 +310,10 @@ pub fn read_registered_set(
                 })
             })
             .collect();
-        workers.into_iter().flat_map(|w| w.join().expect("an OBJ reading thread panicked")).collect()
+        workers
+            .into_iter()
+            .flat_map(|w| w.join().expect("an OBJ reading thread panicked"))
+            .collect()
     });
     let mut meshes = results.into_iter();
     let first = meshes.next().expect("at least one path")?;
@@ -221,7 +325,11 @@ pub fn read_registered_set(
         check_same_topology(reference, bodies[0].len(), &first.topology, path, &mesh)?;
         bodies.push(mesh.positions);
     }
-    Ok(RegisteredSet { paths, topology: first.topology, bodies })
+    Ok(RegisteredSet {
+        paths,
+        topology: first.topology,
+        bodies,
+    })
 }
 
 /// The first difference between `mesh` and the set's reference mesh, as an error.
@@ -234,7 +342,12 @@ fn check_same_topology(
 ) -> Result<(), ObjError> {
     let (reference, path) = (reference.to_path_buf(), path.to_path_buf());
     if mesh.positions.len() != vertex_count {
-        return Err(ObjError::VertexCountMismatch { path, reference, expected: vertex_count, found: mesh.positions.len() });
+        return Err(ObjError::VertexCountMismatch {
+            path,
+            reference,
+            expected: vertex_count,
+            found: mesh.positions.len(),
+        });
     }
     if mesh.topology.face_count() != topology.face_count() {
         return Err(ObjError::FaceCountMismatch {
@@ -244,7 +357,9 @@ fn check_same_topology(
             found: mesh.topology.face_count(),
         });
     }
-    for (face, ((a_first, a_arity), (b_first, b_arity))) in topology.faces().zip(mesh.topology.faces()).enumerate() {
+    for (face, ((a_first, a_arity), (b_first, b_arity))) in
+        topology.faces().zip(mesh.topology.faces()).enumerate()
+    {
         let expected = &topology.indices[a_first..a_first + a_arity];
         let found = &mesh.topology.indices[b_first..b_first + b_arity];
         if expected != found {
@@ -262,13 +377,27 @@ fn check_same_topology(
 
 /// Writes `positions` with `topology`'s faces and UVs as an OBJ file (atomically), with an
 /// optional comment header.
-pub fn write_obj(path: &Path, positions: &[[f32; 3]], topology: &MeshTopology, comment: &str) -> Result<(), ObjError> {
-    write_atomically(path, |w| write_obj_to(w, positions, topology, comment))
-        .map_err(|source| ObjError::Io { path: path.into(), source })
+pub fn write_obj(
+    path: &Path,
+    positions: &[[f32; 3]],
+    topology: &MeshTopology,
+    comment: &str,
+) -> Result<(), ObjError> {
+    write_atomically(path, |w| write_obj_to(w, positions, topology, comment)).map_err(|source| {
+        ObjError::Io {
+            path: path.into(),
+            source,
+        }
+    })
 }
 
 /// Writes an OBJ document to any writer. Positions with 6 decimals (µm in metres).
-pub fn write_obj_to(w: &mut dyn Write, positions: &[[f32; 3]], topology: &MeshTopology, comment: &str) -> io::Result<()> {
+pub fn write_obj_to(
+    w: &mut dyn Write,
+    positions: &[[f32; 3]],
+    topology: &MeshTopology,
+    comment: &str,
+) -> io::Result<()> {
     let mut text = String::with_capacity(positions.len() * 40 + topology.indices.len() * 14);
     for line in comment.lines() {
         let _ = writeln!(text, "# {line}");

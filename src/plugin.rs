@@ -16,8 +16,8 @@ use std::sync::Arc;
 use bevy::app::{App, Plugin, PostUpdate};
 use bevy::asset::io::Reader;
 use bevy::asset::{
-    AssetApp, AssetEvent, AssetEventSystems, AssetId, AssetLoader, AssetServer, Assets, Handle, LoadContext,
-    RenderAssetUsages,
+    AssetApp, AssetEvent, AssetEventSystems, AssetId, AssetLoader, AssetServer, Assets, Handle,
+    LoadContext, RenderAssetUsages,
 };
 use bevy::camera::visibility::Visibility;
 use bevy::ecs::prelude::*;
@@ -52,7 +52,10 @@ pub struct BodyModelPlugin {
 
 impl Default for BodyModelPlugin {
     fn default() -> Self {
-        Self { normals: true, mesh_usages: RenderAssetUsages::default() }
+        Self {
+            normals: true,
+            mesh_usages: RenderAssetUsages::default(),
+        }
     }
 }
 
@@ -93,7 +96,12 @@ impl Plugin for BodyModelPlugin {
             .configure_sets(PostUpdate, BodyShapeSystems.before(AssetEventSystems))
             .add_systems(
                 PostUpdate,
-                (refresh_layouts, attach_body_meshes, compute_body_shapes, write_body_meshes)
+                (
+                    refresh_layouts,
+                    attach_body_meshes,
+                    compute_body_shapes,
+                    write_body_meshes,
+                )
                     .chain()
                     .in_set(BodyShapeSystems),
             );
@@ -122,17 +130,28 @@ pub struct BodyShape {
 impl BodyShape {
     /// A body of `model` with these coefficients.
     pub fn new(model: Handle<BodyModel>, coefficients: impl Into<Vec<f32>>) -> Self {
-        Self { model, coefficients: coefficients.into() }
+        Self {
+            model,
+            coefficients: coefficients.into(),
+        }
     }
 
     /// The mean body of `model`.
     pub fn mean(model: Handle<BodyModel>) -> Self {
-        Self { model, coefficients: Vec::new() }
+        Self {
+            model,
+            coefficients: Vec::new(),
+        }
     }
 
     /// A random body: `components` values from N(0, 1), reproducible for `seed`, clamped to
     /// ±`clip` standard deviations when given (use no more components than the model has).
-    pub fn random(model: Handle<BodyModel>, components: usize, seed: u64, clip: Option<f32>) -> Self {
+    pub fn random(
+        model: Handle<BodyModel>,
+        components: usize,
+        seed: u64,
+        clip: Option<f32>,
+    ) -> Self {
         let mut rng = NormalRng::new(seed);
         let coefficients = (0..components)
             .map(|_| {
@@ -140,7 +159,10 @@ impl BodyShape {
                 clip.map_or(c, |k| c.clamp(-k.abs(), k.abs()))
             })
             .collect();
-        Self { model, coefficients }
+        Self {
+            model,
+            coefficients,
+        }
     }
 
     /// The source report's interpolation `α a + (1 − α) b` of two bodies' coefficients (the model
@@ -148,9 +170,13 @@ impl BodyShape {
     pub fn interpolate(a: &BodyShape, b: &BodyShape, alpha: f32) -> Self {
         let len = a.coefficients.len().max(b.coefficients.len());
         let at = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
-        let coefficients =
-            (0..len).map(|i| alpha * at(&a.coefficients, i) + (1.0 - alpha) * at(&b.coefficients, i)).collect();
-        Self { model: a.model.clone(), coefficients }
+        let coefficients = (0..len)
+            .map(|i| alpha * at(&a.coefficients, i) + (1.0 - alpha) * at(&b.coefficients, i))
+            .collect();
+        Self {
+            model: a.model.clone(),
+            coefficients,
+        }
     }
 }
 
@@ -212,7 +238,12 @@ impl AssetLoader for BodyModelLoader {
     type Settings = ();
     type Error = BodyModelLoaderError;
 
-    async fn load(&self, reader: &mut dyn Reader, _: &(), ctx: &mut LoadContext<'_>) -> Result<BodyModel, Self::Error> {
+    async fn load(
+        &self,
+        reader: &mut dyn Reader,
+        _: &(),
+        ctx: &mut LoadContext<'_>,
+    ) -> Result<BodyModel, Self::Error> {
         let mut bytes = Vec::new();
         reader.read_to_end(&mut bytes).await?;
         let model = format::from_bytes(&bytes)?;
@@ -220,7 +251,10 @@ impl AssetLoader for BodyModelLoader {
         let mean = model.mean().to_vec();
         let mut normals = vec![[0.0; 3]; mean.len()];
         layout.normals.compute(&mean, &mut normals);
-        ctx.add_labeled_asset("Mesh".to_string(), layout.mesh(&mean, &normals, RenderAssetUsages::default()));
+        ctx.add_labeled_asset(
+            "Mesh".to_string(),
+            layout.mesh(&mean, &normals, RenderAssetUsages::default()),
+        );
         Ok(model)
     }
 
@@ -238,11 +272,19 @@ struct ModelLayout {
 
 impl ModelLayout {
     fn new(model: &BodyModel) -> Self {
-        Self { render: RenderLayout::new(model.topology()), normals: NormalSolver::new(model.topology()) }
+        Self {
+            render: RenderLayout::new(model.topology()),
+            normals: NormalSolver::new(model.topology()),
+        }
     }
 
     /// A render mesh for a shape at the model's vertices.
-    fn mesh(&self, positions: &[[f32; 3]], normals: &[[f32; 3]], usages: RenderAssetUsages) -> Mesh {
+    fn mesh(
+        &self,
+        positions: &[[f32; 3]],
+        normals: &[[f32; 3]],
+        usages: RenderAssetUsages,
+    ) -> Mesh {
         let r = &self.render;
         let mut render_positions = vec![[0.0; 3]; r.vertex_count()];
         let mut render_normals = vec![[0.0; 3]; r.vertex_count()];
@@ -254,7 +296,9 @@ impl ModelLayout {
         if !r.uvs.is_empty() {
             mesh.insert_attribute(Mesh::ATTRIBUTE_UV_0, r.uvs.clone());
         }
-        mesh.insert_indices(Indices::U32(r.triangles.iter().flatten().copied().collect()));
+        mesh.insert_indices(Indices::U32(
+            r.triangles.iter().flatten().copied().collect(),
+        ));
         mesh
     }
 }
@@ -277,7 +321,9 @@ fn refresh_layouts(
         match *event {
             AssetEvent::Added { id } | AssetEvent::Modified { id } => {
                 if let Some(model) = models.get(id) {
-                    layouts.layouts.insert(id, Arc::new(ModelLayout::new(model)));
+                    layouts
+                        .layouts
+                        .insert(id, Arc::new(ModelLayout::new(model)));
                     layouts.reloaded.insert(id);
                 }
             }
@@ -305,7 +351,10 @@ fn attach_body_meshes(
         let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
             if let Some(bevy::asset::LoadState::Failed(err)) = asset_server.get_load_state(id) {
                 if reported.insert((entity, id)) {
-                    let path = shape.model.path().map_or_else(|| format!("{id:?}"), |p| p.to_string());
+                    let path = shape
+                        .model
+                        .path()
+                        .map_or_else(|| format!("{id:?}"), |p| p.to_string());
                     error!("{entity}: body model {path} failed to load: {err}");
                 }
             }
@@ -339,7 +388,10 @@ fn compute_body_shapes(
 ) {
     shapes.par_iter_mut().for_each(|(entity, shape, mut body)| {
         let id = shape.model.id();
-        let needed = shape.is_changed() || body.is_added() || body.model != id || layouts.reloaded.contains(&id);
+        let needed = shape.is_changed()
+            || body.is_added()
+            || body.model != id
+            || layouts.reloaded.contains(&id);
         if !needed {
             return;
         }
@@ -348,7 +400,9 @@ fn compute_body_shapes(
         };
         let body = &mut *body;
         body.positions.resize(model.vertex_count(), [0.0; 3]);
-        if let Err(err) = model.evaluate(&shape.coefficients, &mut body.scratch, &mut body.positions) {
+        if let Err(err) =
+            model.evaluate(&shape.coefficients, &mut body.scratch, &mut body.positions)
+        {
             warn!("{entity}: body shape not updated, {err}");
             return;
         }
@@ -375,8 +429,11 @@ fn write_body_meshes(
         }
         let body = &mut *body;
         body.dirty = false;
-        let Some(layout) = layouts.layouts.get(&body.model) else { continue };
-        if body.render_vertices != layout.render.vertex_count() || meshes.get(&body.mesh).is_none() {
+        let Some(layout) = layouts.layouts.get(&body.model) else {
+            continue;
+        };
+        if body.render_vertices != layout.render.vertex_count() || meshes.get(&body.mesh).is_none()
+        {
             // The model's topology changed (hot reload of another model file): a new mesh.
             let mesh = layout.mesh(&body.positions, &body.normals, settings.mesh_usages);
             if meshes.insert(&body.mesh, mesh).is_err() {
@@ -385,9 +442,13 @@ fn write_body_meshes(
             }
             body.render_vertices = layout.render.vertex_count();
         } else {
-            let Some(mut mesh) = meshes.get_mut(&body.mesh) else { continue };
+            let Some(mut mesh) = meshes.get_mut(&body.mesh) else {
+                continue;
+            };
             let Ok(attributes) = mesh.try_attributes_mut() else {
-                warn!("{entity}: its body mesh has no main-world data (RenderAssetUsages without MAIN_WORLD)");
+                warn!(
+                    "{entity}: its body mesh has no main-world data (RenderAssetUsages without MAIN_WORLD)"
+                );
                 continue;
             };
             for (attribute, values) in attributes {
@@ -403,6 +464,9 @@ fn write_body_meshes(
                 }
             }
         }
-        rebuilt.write(BodyShapeMeshRebuilt { entity, mesh: body.mesh.id() });
+        rebuilt.write(BodyShapeMeshRebuilt {
+            entity,
+            mesh: body.mesh.id(),
+        });
     }
 }

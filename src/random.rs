@@ -23,7 +23,10 @@ impl NormalRng {
             z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
             z ^ (z >> 31)
         };
-        Self { state: [next(), next(), next(), next()], spare: None }
+        Self {
+            state: [next(), next(), next(), next()],
+            spare: None,
+        }
     }
 
     /// Next 64 random bits.
@@ -73,7 +76,12 @@ mod tests {
         let mut b = NormalRng::new(42);
         let first: Vec<u64> = (0..4).map(|_| a.next_u64()).collect();
         assert_eq!(first, (0..4).map(|_| b.next_u64()).collect::<Vec<_>>());
-        assert_ne!(first, (0..4).map(|_| NormalRng::new(43).next_u64()).collect::<Vec<_>>());
+        assert_ne!(
+            first,
+            (0..4)
+                .map(|_| NormalRng::new(43).next_u64())
+                .collect::<Vec<_>>()
+        );
         let mut rng = NormalRng::new(7);
         let n = 200_000;
         let values: Vec<f64> = (0..n).map(|_| rng.next_normal()).collect();
@@ -82,6 +90,9 @@ mod tests {
         assert!(mean.abs() < 0.01, "mean {mean}");
         assert!((var - 1.0).abs() < 0.01, "variance {var}");
         let beyond_2 = values.iter().filter(|v| v.abs() > 2.0).count() as f64 / n as f64;
-        assert!((beyond_2 - 0.0455).abs() < 0.003, "two-sided tail beyond 2σ: {beyond_2}");
+        assert!(
+            (beyond_2 - 0.0455).abs() < 0.003,
+            "two-sided tail beyond 2σ: {beyond_2}"
+        );
     }
 }

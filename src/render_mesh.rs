@@ -21,14 +21,23 @@ impl RenderLayout {
     pub fn new(topology: &MeshTopology) -> Self {
         let corners = topology.triangle_corners();
         if !topology.has_uvs() {
-            let vertices = topology.indices.iter().copied().max().map_or(0, |m| m as usize + 1);
+            let vertices = topology
+                .indices
+                .iter()
+                .copied()
+                .max()
+                .map_or(0, |m| m as usize + 1);
             return Self {
                 render_to_model: (0..vertices as u32).collect(),
                 uvs: Vec::new(),
-                triangles: corners.iter().map(|t| t.map(|c| topology.indices[c as usize])).collect(),
+                triangles: corners
+                    .iter()
+                    .map(|t| t.map(|c| topology.indices[c as usize]))
+                    .collect(),
             };
         }
-        let mut render_of: HashMap<(u32, u32), u32> = HashMap::with_capacity(topology.indices.len());
+        let mut render_of: HashMap<(u32, u32), u32> =
+            HashMap::with_capacity(topology.indices.len());
         let mut layout = Self::default();
         let mut render_of_corner = Vec::with_capacity(topology.indices.len());
         for (&v, &t) in topology.indices.iter().zip(&topology.uv_indices) {
@@ -40,7 +49,10 @@ impl RenderLayout {
             });
             render_of_corner.push(r);
         }
-        layout.triangles = corners.iter().map(|t| t.map(|c| render_of_corner[c as usize])).collect();
+        layout.triangles = corners
+            .iter()
+            .map(|t| t.map(|c| render_of_corner[c as usize]))
+            .collect();
         layout
     }
 

@@ -30,7 +30,9 @@ impl FromStr for SamplingMethod {
         match s {
             "fps" => Ok(Self::Fps),
             "refine" => Ok(Self::Refine),
-            other => Err(format!("unknown sampling method {other:?} (expected fps or refine)")),
+            other => Err(format!(
+                "unknown sampling method {other:?} (expected fps or refine)"
+            )),
         }
     }
 }
@@ -56,18 +58,28 @@ pub fn farthest_point_samples(positions: &[[f32; 3]], count: usize, seeds: &[u32
         }
     }
     if samples.is_empty() && count > 0 {
-        let centroid = positions.iter().map(|p| glam::Vec3::from_array(*p)).sum::<glam::Vec3>() / n as f32;
+        let centroid = positions
+            .iter()
+            .map(|p| glam::Vec3::from_array(*p))
+            .sum::<glam::Vec3>()
+            / n as f32;
         let first = positions
             .iter()
             .enumerate()
             .max_by(|a, b| {
-                centroid.distance_squared(glam::Vec3::from_array(*a.1)).total_cmp(&centroid.distance_squared(glam::Vec3::from_array(*b.1)))
+                centroid
+                    .distance_squared(glam::Vec3::from_array(*a.1))
+                    .total_cmp(&centroid.distance_squared(glam::Vec3::from_array(*b.1)))
             })
             .map_or(0, |(i, _)| i as u32);
         add(first, &mut samples, &mut distance);
     }
     while samples.len() < count {
-        let (next, &d) = distance.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).expect("non-empty");
+        let (next, &d) = distance
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .expect("non-empty");
         if d <= 0.0 {
             break; // every remaining vertex coincides with a sample
         }
@@ -82,7 +94,9 @@ mod tests {
 
     #[test]
     fn samples_are_distinct_and_spread() {
-        let grid: Vec<[f32; 3]> = (0..400).map(|i| [(i % 20) as f32, (i / 20) as f32, 0.0]).collect();
+        let grid: Vec<[f32; 3]> = (0..400)
+            .map(|i| [(i % 20) as f32, (i / 20) as f32, 0.0])
+            .collect();
         let samples = farthest_point_samples(&grid, 25, &[]);
         assert_eq!(samples.len(), 25);
         let mut sorted = samples.clone();
@@ -93,7 +107,9 @@ mod tests {
         for p in &grid {
             let d = samples
                 .iter()
-                .map(|&s| glam::Vec3::from_array(grid[s as usize]).distance(glam::Vec3::from_array(*p)))
+                .map(|&s| {
+                    glam::Vec3::from_array(grid[s as usize]).distance(glam::Vec3::from_array(*p))
+                })
                 .fold(f32::INFINITY, f32::min);
             assert!(d <= 3.0, "{p:?} is {d} from the nearest sample");
         }

@@ -39,10 +39,18 @@ pub enum TopologyError {
     UvCornerCount { expected: usize, found: usize },
     /// A corner names a vertex the model does not have.
     #[error("corner {corner} names vertex {index} but the mesh has {vertices} vertices")]
-    VertexOutOfRange { corner: usize, index: u32, vertices: usize },
+    VertexOutOfRange {
+        corner: usize,
+        index: u32,
+        vertices: usize,
+    },
     /// A corner names a UV the model does not have.
     #[error("corner {corner} names UV {index} but the mesh has {uvs} UVs")]
-    UvOutOfRange { corner: usize, index: u32, uvs: usize },
+    UvOutOfRange {
+        corner: usize,
+        index: u32,
+        uvs: usize,
+    },
     /// A UV coordinate is NaN or infinite.
     #[error("UV {index} is not finite")]
     NonFiniteUv { index: usize },
@@ -76,14 +84,21 @@ impl MeshTopology {
             corners += u64::from(arity);
         }
         if corners != self.indices.len() as u64 {
-            return Err(TopologyError::CornerCount { expected: corners, found: self.indices.len() });
+            return Err(TopologyError::CornerCount {
+                expected: corners,
+                found: self.indices.len(),
+            });
         }
         let mut used = vec![false; vertex_count];
         for (corner, &index) in self.indices.iter().enumerate() {
             match used.get_mut(index as usize) {
                 Some(flag) => *flag = true,
                 None => {
-                    return Err(TopologyError::VertexOutOfRange { corner, index, vertices: vertex_count });
+                    return Err(TopologyError::VertexOutOfRange {
+                        corner,
+                        index,
+                        vertices: vertex_count,
+                    });
                 }
             }
         }
@@ -92,18 +107,34 @@ impl MeshTopology {
         }
         if self.uvs.is_empty() {
             if !self.uv_indices.is_empty() {
-                return Err(TopologyError::UvOutOfRange { corner: 0, index: self.uv_indices[0], uvs: 0 });
+                return Err(TopologyError::UvOutOfRange {
+                    corner: 0,
+                    index: self.uv_indices[0],
+                    uvs: 0,
+                });
             }
             return Ok(());
         }
         if self.uv_indices.len() != self.indices.len() {
-            return Err(TopologyError::UvCornerCount { expected: self.indices.len(), found: self.uv_indices.len() });
+            return Err(TopologyError::UvCornerCount {
+                expected: self.indices.len(),
+                found: self.uv_indices.len(),
+            });
         }
-        if let Some(index) = self.uvs.iter().position(|uv| !uv.iter().all(|c| c.is_finite())) {
+        if let Some(index) = self
+            .uvs
+            .iter()
+            .position(|uv| !uv.iter().all(|c| c.is_finite()))
+        {
             return Err(TopologyError::NonFiniteUv { index });
         }
         let uvs = self.uvs.len();
-        if let Some((corner, &index)) = self.uv_indices.iter().enumerate().find(|&(_, &i)| i as usize >= uvs) {
+        if let Some((corner, &index)) = self
+            .uv_indices
+            .iter()
+            .enumerate()
+            .find(|&(_, &i)| i as usize >= uvs)
+        {
             return Err(TopologyError::UvOutOfRange { corner, index, uvs });
         }
         Ok(())

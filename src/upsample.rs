@@ -31,11 +31,25 @@ pub enum UpsamplingMapError {
     #[error("an upsampling map needs at least one neighbour per vertex")]
     NoNeighbours,
     /// The index or weight array has the wrong length.
-    #[error("the upsampling map has {indices} indices and {weights} weights, expected {expected} ({vertices} vertices × {neighbours})")]
-    Length { indices: usize, weights: usize, expected: usize, vertices: usize, neighbours: u32 },
+    #[error(
+        "the upsampling map has {indices} indices and {weights} weights, expected {expected} ({vertices} vertices × {neighbours})"
+    )]
+    Length {
+        indices: usize,
+        weights: usize,
+        expected: usize,
+        vertices: usize,
+        neighbours: u32,
+    },
     /// A row names a sample that does not exist.
-    #[error("vertex {vertex} of the upsampling map names sample {index}, but there are {samples} samples")]
-    SampleOutOfRange { vertex: usize, index: u32, samples: usize },
+    #[error(
+        "vertex {vertex} of the upsampling map names sample {index}, but there are {samples} samples"
+    )]
+    SampleOutOfRange {
+        vertex: usize,
+        index: u32,
+        samples: usize,
+    },
     /// A weight is NaN or infinite.
     #[error("vertex {vertex} of the upsampling map has a non-finite weight")]
     NonFiniteWeight { vertex: usize },
@@ -50,7 +64,11 @@ impl UpsamplingMap {
         vertices: usize,
         samples: usize,
     ) -> Result<Self, UpsamplingMapError> {
-        let map = Self { neighbours, indices, weights };
+        let map = Self {
+            neighbours,
+            indices,
+            weights,
+        };
         map.validate(vertices, samples)?;
         Ok(map)
     }
@@ -60,7 +78,9 @@ impl UpsamplingMap {
         if self.neighbours == 0 {
             return Err(UpsamplingMapError::NoNeighbours);
         }
-        let expected = vertices.checked_mul(self.neighbours as usize).unwrap_or(usize::MAX);
+        let expected = vertices
+            .checked_mul(self.neighbours as usize)
+            .unwrap_or(usize::MAX);
         if self.indices.len() != expected || self.weights.len() != expected {
             return Err(UpsamplingMapError::Length {
                 indices: self.indices.len(),
@@ -72,7 +92,11 @@ impl UpsamplingMap {
         }
         let k = self.neighbours as usize;
         if let Some(at) = self.indices.iter().position(|&i| i as usize >= samples) {
-            return Err(UpsamplingMapError::SampleOutOfRange { vertex: at / k, index: self.indices[at], samples });
+            return Err(UpsamplingMapError::SampleOutOfRange {
+                vertex: at / k,
+                index: self.indices[at],
+                samples,
+            });
         }
         if let Some(at) = self.weights.iter().position(|w| !w.is_finite()) {
             return Err(UpsamplingMapError::NonFiniteWeight { vertex: at / k });
@@ -110,8 +134,11 @@ impl UpsamplingMap {
         let k = self.neighbours as usize;
         assert_eq!(out.len(), self.vertex_count(), "output length");
         assert_eq!(base.len(), out.len(), "base length");
-        for (((o, b), indices), weights) in
-            out.iter_mut().zip(base).zip(self.indices.chunks_exact(k)).zip(self.weights.chunks_exact(k))
+        for (((o, b), indices), weights) in out
+            .iter_mut()
+            .zip(base)
+            .zip(self.indices.chunks_exact(k))
+            .zip(self.weights.chunks_exact(k))
         {
             let mut sum = *b;
             for (&i, &w) in indices.iter().zip(weights) {
@@ -127,7 +154,12 @@ impl UpsamplingMap {
     /// [`Self::apply`] with displacements padded to four lanes (`[x, y, z, 0]`), so each
     /// neighbour is one 16-byte load and one vector multiply-add; common K get a loop with a
     /// compile-time trip count (about 15 % faster than the plain loop at K = 8).
-    pub fn apply_padded(&self, base: &[[f32; 3]], displacements: &[[f32; 4]], out: &mut [[f32; 3]]) {
+    pub fn apply_padded(
+        &self,
+        base: &[[f32; 3]],
+        displacements: &[[f32; 4]],
+        out: &mut [[f32; 3]],
+    ) {
         assert_eq!(out.len(), self.vertex_count(), "output length");
         assert_eq!(base.len(), out.len(), "base length");
         match self.neighbours {
@@ -138,7 +170,10 @@ impl UpsamplingMap {
             16 => self.apply_rows::<16>(base, displacements, out),
             k => {
                 let k = k as usize;
-                let rows = self.indices.chunks_exact(k).zip(self.weights.chunks_exact(k));
+                let rows = self
+                    .indices
+                    .chunks_exact(k)
+                    .zip(self.weights.chunks_exact(k));
                 for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
                     *o = accumulate_row(*b, indices, weights, displacements);
                 }
@@ -146,8 +181,18 @@ impl UpsamplingMap {
         }
     }
 
-    fn apply_rows<const K: usize>(&self, base: &[[f32; 3]], displacements: &[[f32; 4]], out: &mut [[f32; 3]]) {
-        let rows = self.indices.as_chunks::<K>().0.iter().zip(self.weights.as_chunks::<K>().0);
+    fn apply_rows<const K: usize>(
+        &self,
+        base: &[[f32; 3]],
+        displacements: &[[f32; 4]],
+        out: &mut [[f32; 3]],
+    ) {
+        let rows = self
+            .indices
+            .as_chunks::<K>()
+            .0
+            .iter()
+            .zip(self.weights.as_chunks::<K>().0);
         for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
             *o = accumulate_row(*b, indices, weights, displacements);
         }
@@ -156,7 +201,12 @@ impl UpsamplingMap {
 
 /// `base + Σ_j w_j d[i_j]` over one row of the map.
 #[inline(always)]
-fn accumulate_row(base: [f32; 3], indices: &[u32], weights: &[f32], displacements: &[[f32; 4]]) -> [f32; 3] {
+fn accumulate_row(
+    base: [f32; 3],
+    indices: &[u32],
+    weights: &[f32],
+    displacements: &[[f32; 4]],
+) -> [f32; 3] {
     let mut sum = [base[0], base[1], base[2], 0.0];
     for (&i, &w) in indices.iter().zip(weights) {
         let d = displacements[i as usize];
@@ -199,7 +249,9 @@ impl FromStr for WeightScheme {
             "barycentric" => Ok(Self::Barycentric),
             "inverse-distance" | "idw" => Ok(Self::InverseDistance),
             "least-squares" | "ls" => Ok(Self::LeastSquares),
-            other => Err(format!("unknown weight scheme {other:?} (expected barycentric, inverse-distance or least-squares)")),
+            other => Err(format!(
+                "unknown weight scheme {other:?} (expected barycentric, inverse-distance or least-squares)"
+            )),
         }
     }
 }
@@ -227,7 +279,11 @@ pub struct MapInput<'a> {
 /// Builds the map for `scheme` with `neighbours` (K) per vertex. Runs on all cores.
 pub fn build_map(input: &MapInput<'_>, scheme: WeightScheme, neighbours: usize) -> UpsamplingMap {
     let n = input.mean.len();
-    let k = if scheme == WeightScheme::Barycentric { 4 } else { neighbours.max(1) };
+    let k = if scheme == WeightScheme::Barycentric {
+        4
+    } else {
+        neighbours.max(1)
+    };
     let k = k.min(input.samples.len());
     let mut slot_of = vec![u32::MAX; n];
     for (slot, &v) in input.samples.iter().enumerate() {
@@ -243,11 +299,19 @@ pub fn build_map(input: &MapInput<'_>, scheme: WeightScheme, neighbours: usize) 
     let threads = std::thread::available_parallelism().map_or(1, |t| t.get());
     let chunk = n.div_ceil(threads).max(1);
     std::thread::scope(|scope| {
-        for (c, (index_rows, weight_rows)) in indices.chunks_mut(chunk * k).zip(weights.chunks_mut(chunk * k)).enumerate() {
+        for (c, (index_rows, weight_rows)) in indices
+            .chunks_mut(chunk * k)
+            .zip(weights.chunks_mut(chunk * k))
+            .enumerate()
+        {
             let (tree, graph, slot_of) = (&tree, &graph, &slot_of);
             scope.spawn(move || {
                 let mut search = GeodesicSearch::new(n);
-                for (r, (row_i, row_w)) in index_rows.chunks_mut(k).zip(weight_rows.chunks_mut(k)).enumerate() {
+                for (r, (row_i, row_w)) in index_rows
+                    .chunks_mut(k)
+                    .zip(weight_rows.chunks_mut(k))
+                    .enumerate()
+                {
                     let v = c * chunk + r;
                     if slot_of[v] != u32::MAX {
                         row_i.fill(slot_of[v]);
@@ -258,13 +322,16 @@ pub fn build_map(input: &MapInput<'_>, scheme: WeightScheme, neighbours: usize) 
                     let q = input.mean[v];
                     let (slots, w) = match scheme {
                         WeightScheme::Barycentric => {
-                            let found: Vec<u32> = nearest(tree, &q, k).into_iter().map(|(s, _)| s).collect();
+                            let found: Vec<u32> =
+                                nearest(tree, &q, k).into_iter().map(|(s, _)| s).collect();
                             let w = barycentric_weights(input, &found, q);
                             (found, w)
                         }
                         WeightScheme::InverseDistance | WeightScheme::LeastSquares => {
-                            let candidates = nearest(tree, &q, (k * CANDIDATE_FACTOR).min(input.samples.len()));
-                            let found = search.same_surface(graph, v, &candidates, input.samples, k);
+                            let candidates =
+                                nearest(tree, &q, (k * CANDIDATE_FACTOR).min(input.samples.len()));
+                            let found =
+                                search.same_surface(graph, v, &candidates, input.samples, k);
                             let idw = inverse_distance_weights(input, &found, q);
                             let w = if scheme == WeightScheme::LeastSquares {
                                 least_squares_weights(input, &found, v, &idw)
@@ -282,13 +349,20 @@ pub fn build_map(input: &MapInput<'_>, scheme: WeightScheme, neighbours: usize) 
             });
         }
     });
-    UpsamplingMap { neighbours: k as u32, indices, weights }
+    UpsamplingMap {
+        neighbours: k as u32,
+        indices,
+        weights,
+    }
 }
 
 /// The `count` nearest samples of `q` as `(slot, distance)`, nearest first.
 fn nearest(tree: &KdTree<f32, 3>, q: &[f32; 3], count: usize) -> Vec<(u32, f32)> {
-    let mut found: Vec<(u32, f32)> =
-        tree.nearest_n::<SquaredEuclidean>(q, count).into_iter().map(|n| (n.item as u32, n.distance.sqrt())).collect();
+    let mut found: Vec<(u32, f32)> = tree
+        .nearest_n::<SquaredEuclidean>(q, count)
+        .into_iter()
+        .map(|n| (n.item as u32, n.distance.sqrt()))
+        .collect();
     found.sort_by(|a, b| a.1.total_cmp(&b.1).then(a.0.cmp(&b.0)));
     found
 }
@@ -299,7 +373,9 @@ fn inverse_distance_weights(input: &MapInput<'_>, slots: &[u32], q: [f32; 3]) ->
     let raw: Vec<f64> = slots
         .iter()
         .map(|&s| {
-            let d2 = q.distance_squared(glam::Vec3::from_array(input.mean[input.samples[s as usize] as usize]));
+            let d2 = q.distance_squared(glam::Vec3::from_array(
+                input.mean[input.samples[s as usize] as usize],
+            ));
             1.0 / (f64::from(d2) + 1e-12)
         })
         .collect();
@@ -330,7 +406,10 @@ fn barycentric_weights(input: &MapInput<'_>, slots: &[u32], q: [f32; 3]) -> Vec<
 /// with `d` the displacements from the mean and `w₀` the inverse-distance weights (KKT solve).
 fn least_squares_weights(input: &MapInput<'_>, slots: &[u32], v: usize, idw: &[f64]) -> Vec<f64> {
     let k = slots.len();
-    let sample_vertices: Vec<usize> = slots.iter().map(|&s| input.samples[s as usize] as usize).collect();
+    let sample_vertices: Vec<usize> = slots
+        .iter()
+        .map(|&s| input.samples[s as usize] as usize)
+        .collect();
     let mut gram = DMatrix::<f64>::zeros(k, k);
     let mut rhs = DVector::<f64>::zeros(k);
     let mean = input.mean;
@@ -359,12 +438,18 @@ fn least_squares_weights(input: &MapInput<'_>, slots: &[u32], v: usize, idw: &[f
         gram[(a, a)] += lambda;
         rhs[a] += lambda * idw[a];
     }
-    let Some(cholesky) = gram.cholesky() else { return idw.to_vec() };
+    let Some(cholesky) = gram.cholesky() else {
+        return idw.to_vec();
+    };
     let x = cholesky.solve(&rhs);
     let y = cholesky.solve(&DVector::from_element(k, 1.0));
     let mu = (x.sum() - 1.0) / y.sum();
     let w = x - y * mu;
-    if w.iter().all(|x| x.is_finite()) { w.iter().copied().collect() } else { idw.to_vec() }
+    if w.iter().all(|x| x.is_finite()) {
+        w.iter().copied().collect()
+    } else {
+        idw.to_vec()
+    }
 }
 
 /// The mean surface as a graph (compressed adjacency with edge lengths).
@@ -389,13 +474,17 @@ impl SurfaceGraph {
         let mut fill = offsets.clone();
         let mut neighbours = vec![(0u32, 0f32); 2 * edges.len()];
         for &[a, b] in &edges {
-            let length = glam::Vec3::from_array(positions[a as usize]).distance(glam::Vec3::from_array(positions[b as usize]));
+            let length = glam::Vec3::from_array(positions[a as usize])
+                .distance(glam::Vec3::from_array(positions[b as usize]));
             neighbours[fill[a as usize] as usize] = (b, length);
             fill[a as usize] += 1;
             neighbours[fill[b as usize] as usize] = (a, length);
             fill[b as usize] += 1;
         }
-        Self { offsets, neighbours }
+        Self {
+            offsets,
+            neighbours,
+        }
     }
 
     fn around(&self, v: usize) -> &[(u32, f32)] {
@@ -412,25 +501,39 @@ struct GeodesicSearch {
 
 impl GeodesicSearch {
     fn new(n: usize) -> Self {
-        Self { distance: vec![f32::INFINITY; n], touched: Vec::new(), heap: BinaryHeap::new() }
+        Self {
+            distance: vec![f32::INFINITY; n],
+            touched: Vec::new(),
+            heap: BinaryHeap::new(),
+        }
     }
 
     /// Of `candidates` (`(slot, straight distance)`, nearest first), the first `k` whose path
     /// over the surface from `v` is at most [`GEODESIC_DETOUR`] times their straight distance;
     /// at least the geodesically nearest candidate, so a row is never empty.
-    fn same_surface(&mut self, graph: &SurfaceGraph, v: usize, candidates: &[(u32, f32)], samples: &[u32], k: usize) -> Vec<u32> {
+    fn same_surface(
+        &mut self,
+        graph: &SurfaceGraph,
+        v: usize,
+        candidates: &[(u32, f32)],
+        samples: &[u32],
+        k: usize,
+    ) -> Vec<u32> {
         let farthest = candidates.last().map_or(0.0, |c| c.1);
         self.run(graph, v, GEODESIC_DETOUR * farthest * 1.001);
         let mut accepted: Vec<u32> = candidates
             .iter()
-            .filter(|&&(slot, d)| self.distance[samples[slot as usize] as usize] <= GEODESIC_DETOUR * d * 1.001)
+            .filter(|&&(slot, d)| {
+                self.distance[samples[slot as usize] as usize] <= GEODESIC_DETOUR * d * 1.001
+            })
             .map(|&(slot, _)| slot)
             .take(k)
             .collect();
         if accepted.is_empty() {
-            let best = candidates
-                .iter()
-                .min_by(|a, b| self.distance[samples[a.0 as usize] as usize].total_cmp(&self.distance[samples[b.0 as usize] as usize]));
+            let best = candidates.iter().min_by(|a, b| {
+                self.distance[samples[a.0 as usize] as usize]
+                    .total_cmp(&self.distance[samples[b.0 as usize] as usize])
+            });
             accepted.push(best.map_or(0, |c| c.0));
         }
         accepted
@@ -478,7 +581,12 @@ pub struct TrainingError {
 }
 
 /// Upsamples each body's exact sample displacements with `map` and compares with the body.
-pub fn training_error(map: &UpsamplingMap, mean: &[[f32; 3]], samples: &[u32], bodies: &[Vec<[f32; 3]>]) -> TrainingError {
+pub fn training_error(
+    map: &UpsamplingMap,
+    mean: &[[f32; 3]],
+    samples: &[u32],
+    bodies: &[Vec<[f32; 3]>],
+) -> TrainingError {
     let mut displacements = vec![[0f32; 3]; samples.len()];
     let mut out = vec![[0f32; 3]; mean.len()];
     let mut per_vertex_max = vec![0f32; mean.len()];
@@ -497,5 +605,9 @@ pub fn training_error(map: &UpsamplingMap, mean: &[[f32; 3]], samples: &[u32], b
     }
     let max = per_vertex_max.iter().copied().fold(0.0, f32::max);
     let mean_error = (sum / (bodies.len() * mean.len()).max(1) as f64) as f32;
-    TrainingError { mean: mean_error, max, per_vertex_max }
+    TrainingError {
+        mean: mean_error,
+        max,
+        per_vertex_max,
+    }
 }

@@ -6,12 +6,19 @@ use std::path::Path;
 use std::process::{Command, Output};
 
 fn pcabody(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_pcabody")).args(args).output().expect("pcabody runs")
+    Command::new(env!("CARGO_BIN_EXE_pcabody"))
+        .args(args)
+        .output()
+        .expect("pcabody runs")
 }
 
 fn ok(args: &[&str]) -> String {
     let out = pcabody(args);
-    assert!(out.status.success(), "pcabody {args:?} failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "pcabody {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     String::from_utf8(out.stdout).unwrap()
 }
 
@@ -29,50 +36,114 @@ fn build_info_generate_project_interpolate() {
     let model = dir.path().join("model.pcabody");
     ok(&["build", s(&meshes), "-o", s(&model), "--components", "6"]);
 
-    let info: serde_json::Value = serde_json::from_str(&ok(&["info", s(&model), "--json"])).unwrap();
+    let info: serde_json::Value =
+        serde_json::from_str(&ok(&["info", s(&model), "--json"])).unwrap();
     assert_eq!(info["vertices"], bodies[0].len());
     assert_eq!(info["faces"], common::topology().face_count());
     assert_eq!(info["components"], 6);
     assert_eq!(info["std_devs"].as_array().unwrap().len(), 6);
     let cumulative = info["cumulative_variance"].as_array().unwrap();
-    assert!(cumulative.windows(2).all(|w| w[0].as_f64() <= w[1].as_f64()));
+    assert!(
+        cumulative
+            .windows(2)
+            .all(|w| w[0].as_f64() <= w[1].as_f64())
+    );
     assert_eq!(info["file_bytes"], std::fs::metadata(&model).unwrap().len());
     assert!(info["upsampling"].is_null());
     assert!(ok(&["info", s(&model)]).contains("cumulative"));
 
     let sampled = dir.path().join("sampled.pcabody");
-    ok(&["build", s(&meshes), "-o", s(&sampled), "--variance", "0.99", "--samples", "80", "--limit", "12"]);
-    let info: serde_json::Value = serde_json::from_str(&ok(&["info", s(&sampled), "--json"])).unwrap();
+    ok(&[
+        "build",
+        s(&meshes),
+        "-o",
+        s(&sampled),
+        "--variance",
+        "0.99",
+        "--samples",
+        "80",
+        "--limit",
+        "12",
+    ]);
+    let info: serde_json::Value =
+        serde_json::from_str(&ok(&["info", s(&sampled), "--json"])).unwrap();
     assert_eq!(info["training_bodies"], 12);
     let up = &info["upsampling"];
     assert_eq!(up["samples"], 80);
     assert_eq!(up["neighbours"], 8);
     assert_eq!(up["scheme"], "least-squares");
-    assert!(up["training_mean_error"].as_f64().unwrap() <= up["training_max_error"].as_f64().unwrap());
+    assert!(
+        up["training_mean_error"].as_f64().unwrap() <= up["training_max_error"].as_f64().unwrap()
+    );
 
     let one = dir.path().join("one.obj");
-    ok(&["generate", s(&model), "-o", s(&one), "--coefficients", "1.5,-1,0.5"]);
+    ok(&[
+        "generate",
+        s(&model),
+        "-o",
+        s(&one),
+        "--coefficients",
+        "1.5,-1,0.5",
+    ]);
     let generated = bevy_pca_body::read_obj(&one).unwrap();
-    assert_eq!(generated.topology.face_arities, common::topology().face_arities);
+    assert_eq!(
+        generated.topology.face_arities,
+        common::topology().face_arities
+    );
     let alpha = dir.path().join("alpha.obj");
     ok(&["generate", s(&model), "-o", s(&alpha), "--alpha", "1.2,0.8"]);
     let random = dir.path().join("random");
-    ok(&["generate", s(&sampled), "-o", s(&random), "--random", "--seed", "3", "--count", "4", "--clip", "2"]);
+    ok(&[
+        "generate",
+        s(&sampled),
+        "-o",
+        s(&random),
+        "--random",
+        "--seed",
+        "3",
+        "--count",
+        "4",
+        "--clip",
+        "2",
+    ]);
     assert_eq!(std::fs::read_dir(&random).unwrap().count(), 4);
 
-    let projected: serde_json::Value =
-        serde_json::from_str(&ok(&["project", s(&model), s(&one), s(&paths[0]), "--json"])).unwrap();
+    let projected: serde_json::Value = serde_json::from_str(&ok(&[
+        "project",
+        s(&model),
+        s(&one),
+        s(&paths[0]),
+        "--json",
+    ]))
+    .unwrap();
     let first = &projected[0];
     assert_eq!(first["file"], s(&one));
-    let c: Vec<f64> = first["coefficients"].as_array().unwrap().iter().map(|v| v.as_f64().unwrap()).collect();
-    assert!((c[0] - 1.5).abs() < 1e-3 && (c[1] + 1.0).abs() < 1e-3 && (c[2] - 0.5).abs() < 1e-3, "{c:?}");
+    let c: Vec<f64> = first["coefficients"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_f64().unwrap())
+        .collect();
+    assert!(
+        (c[0] - 1.5).abs() < 1e-3 && (c[1] + 1.0).abs() < 1e-3 && (c[2] - 0.5).abs() < 1e-3,
+        "{c:?}"
+    );
     assert!(first["max_error"].as_f64().unwrap() < 1e-5);
     for key in ["mean_error", "rms_error"] {
         assert!(first[key].is_number());
     }
 
     let morph = dir.path().join("morph");
-    ok(&["interpolate", s(&model), s(&paths[0]), s(&paths[1]), "--steps", "5", "-o", s(&morph)]);
+    ok(&[
+        "interpolate",
+        s(&model),
+        s(&paths[0]),
+        s(&paths[1]),
+        "--steps",
+        "5",
+        "-o",
+        s(&morph),
+    ]);
     assert_eq!(std::fs::read_dir(&morph).unwrap().count(), 5);
 }
 

@@ -4,12 +4,16 @@ mod common;
 
 use bevy_pca_body::format::{FORMAT_VERSION, MAGIC, from_bytes, to_bytes};
 use bevy_pca_body::{
-    BodyModel, BodyModelError, BuildOptions, ComponentSelection, FormatError, UpsamplingMap, build_model, read_model,
-    write_model,
+    BodyModel, BodyModelError, BuildOptions, ComponentSelection, FormatError, UpsamplingMap,
+    build_model, read_model, write_model,
 };
 
 fn model(samples: Option<usize>) -> BodyModel {
-    let options = BuildOptions { components: ComponentSelection::Count(5), samples, ..Default::default() };
+    let options = BuildOptions {
+        components: ComponentSelection::Count(5),
+        samples,
+        ..Default::default()
+    };
     build_model(&common::set(12, 2), &options, &mut |_| {}).unwrap()
 }
 
@@ -46,7 +50,11 @@ fn models_round_trip_exactly() {
     for m in [model(None), model(Some(60))] {
         let bytes = to_bytes(&m);
         assert_eq!(from_bytes(&bytes).unwrap(), m);
-        assert_eq!(container(FORMAT_VERSION, &chunks(&bytes)), bytes, "the layout is the documented one");
+        assert_eq!(
+            container(FORMAT_VERSION, &chunks(&bytes)),
+            bytes,
+            "the layout is the documented one"
+        );
     }
 }
 
@@ -67,7 +75,10 @@ fn the_version_rule_unknown_chunks_are_skipped_and_old_files_load() {
         from_bytes(&container(FORMAT_VERSION + 1, &dense_parts)),
         Err(FormatError::UnsupportedVersion { found, supported: FORMAT_VERSION }) if found == FORMAT_VERSION + 1
     ));
-    assert!(matches!(from_bytes(&container(0, &dense_parts)), Err(FormatError::UnsupportedVersion { found: 0, .. })));
+    assert!(matches!(
+        from_bytes(&container(0, &dense_parts)),
+        Err(FormatError::UnsupportedVersion { found: 0, .. })
+    ));
 }
 
 #[test]
@@ -77,56 +88,108 @@ fn damaged_files_get_typed_errors() {
     assert!(matches!(from_bytes(b"PLY\n"), Err(FormatError::BadMagic)));
     assert!(matches!(from_bytes(&[]), Err(FormatError::BadMagic)));
     for len in 8..bytes.len() {
-        assert!(from_bytes(&bytes[..len]).is_err(), "a file truncated to {len} bytes loads");
+        assert!(
+            from_bytes(&bytes[..len]).is_err(),
+            "a file truncated to {len} bytes loads"
+        );
     }
-    assert!(matches!(from_bytes(&bytes[..bytes.len() - 1]), Err(FormatError::Truncated { .. })));
+    assert!(matches!(
+        from_bytes(&bytes[..bytes.len() - 1]),
+        Err(FormatError::Truncated { .. })
+    ));
     let mut longer = bytes.clone();
     longer.push(0);
-    assert!(matches!(from_bytes(&longer), Err(FormatError::TrailingBytes(1))));
+    assert!(matches!(
+        from_bytes(&longer),
+        Err(FormatError::TrailingBytes(1))
+    ));
     let mut twice = parts.clone();
     twice.push(parts[0].clone());
-    assert!(matches!(from_bytes(&container(1, &twice)), Err(FormatError::DuplicateChunk(tag)) if tag == "MESH"));
-    assert!(matches!(from_bytes(&container(1, &parts[1..])), Err(FormatError::MissingChunk(tag)) if tag == "MESH"));
+    assert!(
+        matches!(from_bytes(&container(1, &twice)), Err(FormatError::DuplicateChunk(tag)) if tag == "MESH")
+    );
+    assert!(
+        matches!(from_bytes(&container(1, &parts[1..])), Err(FormatError::MissingChunk(tag)) if tag == "MESH")
+    );
     let mut garbled = parts.clone();
     let half = garbled[1].1.len() / 2;
     garbled[1].1.truncate(half);
-    assert!(matches!(from_bytes(&container(1, &garbled)), Err(FormatError::Corrupt { chunk, .. }) if chunk == "PCA "));
+    assert!(
+        matches!(from_bytes(&container(1, &garbled)), Err(FormatError::Corrupt { chunk, .. }) if chunk == "PCA ")
+    );
     let mut padded = parts.clone();
     padded[0].1.push(0);
-    assert!(matches!(from_bytes(&container(1, &padded)), Err(FormatError::Corrupt { chunk, .. }) if chunk == "MESH"));
+    assert!(
+        matches!(from_bytes(&container(1, &padded)), Err(FormatError::Corrupt { chunk, .. }) if chunk == "MESH")
+    );
     // A length field that claims terabytes is a truncation, not an allocation.
     let mut huge = bytes.clone();
     huge[20..28].copy_from_slice(&(1u64 << 40).to_le_bytes());
-    assert!(matches!(from_bytes(&huge), Err(FormatError::Truncated { .. })));
+    assert!(matches!(
+        from_bytes(&huge),
+        Err(FormatError::Truncated { .. })
+    ));
     let mut count = bytes.clone();
     count[12..16].copy_from_slice(&u32::MAX.to_le_bytes());
-    assert!(matches!(from_bytes(&count), Err(FormatError::ChunkCount(u32::MAX))));
+    assert!(matches!(
+        from_bytes(&count),
+        Err(FormatError::ChunkCount(u32::MAX))
+    ));
     // The sampled model without its upsampling map is inconsistent.
     assert!(matches!(
         from_bytes(&container(1, &parts[..2])),
-        Err(FormatError::Invalid(BodyModelError::MissingUpsampling { .. }))
+        Err(FormatError::Invalid(
+            BodyModelError::MissingUpsampling { .. }
+        ))
     ));
 }
 
 #[test]
 fn inconsistent_parts_are_rejected_by_name() {
     let good = model(Some(60)).into_parts();
-    let check = |edit: &dyn Fn(&mut bevy_pca_body::BodyModelParts), expect: &dyn Fn(&BodyModelError) -> bool| {
+    let check = |edit: &dyn Fn(&mut bevy_pca_body::BodyModelParts),
+                 expect: &dyn Fn(&BodyModelError) -> bool| {
         let mut parts = good.clone();
         edit(&mut parts);
         let err = BodyModel::from_parts(parts).unwrap_err();
         assert!(expect(&err), "unexpected {err:?}");
     };
-    check(&|p| p.mean[3][1] = f32::NAN, &|e| matches!(e, BodyModelError::NonFiniteMean(3)));
-    check(&|p| p.topology.indices[5] = 100_000, &|e| matches!(e, BodyModelError::Topology(_)));
-    check(&|p| p.topology.uv_indices[2] = 100_000, &|e| matches!(e, BodyModelError::Topology(_)));
-    check(&|p| p.topology.face_arities[0] = 2, &|e| matches!(e, BodyModelError::Topology(_)));
-    check(&|p| p.std_devs[1] = -1.0, &|e| matches!(e, BodyModelError::BadStdDev { index: 1, .. }));
-    check(&|p| { p.explained_variance.pop(); }, &|e| matches!(e, BodyModelError::ComponentCount { .. }));
-    check(&|p| { p.basis.pop(); }, &|e| matches!(e, BodyModelError::BasisLength { .. }));
-    check(&|p| p.basis[7] = f32::INFINITY, &|e| matches!(e, BodyModelError::NonFiniteBasis(7)));
-    check(&|p| p.samples[1] = p.samples[0], &|e| matches!(e, BodyModelError::Samples(_)));
-    check(&|p| p.samples[1] = 1_000_000, &|e| matches!(e, BodyModelError::Samples(_)));
+    check(&|p| p.mean[3][1] = f32::NAN, &|e| {
+        matches!(e, BodyModelError::NonFiniteMean(3))
+    });
+    check(&|p| p.topology.indices[5] = 100_000, &|e| {
+        matches!(e, BodyModelError::Topology(_))
+    });
+    check(&|p| p.topology.uv_indices[2] = 100_000, &|e| {
+        matches!(e, BodyModelError::Topology(_))
+    });
+    check(&|p| p.topology.face_arities[0] = 2, &|e| {
+        matches!(e, BodyModelError::Topology(_))
+    });
+    check(&|p| p.std_devs[1] = -1.0, &|e| {
+        matches!(e, BodyModelError::BadStdDev { index: 1, .. })
+    });
+    check(
+        &|p| {
+            p.explained_variance.pop();
+        },
+        &|e| matches!(e, BodyModelError::ComponentCount { .. }),
+    );
+    check(
+        &|p| {
+            p.basis.pop();
+        },
+        &|e| matches!(e, BodyModelError::BasisLength { .. }),
+    );
+    check(&|p| p.basis[7] = f32::INFINITY, &|e| {
+        matches!(e, BodyModelError::NonFiniteBasis(7))
+    });
+    check(&|p| p.samples[1] = p.samples[0], &|e| {
+        matches!(e, BodyModelError::Samples(_))
+    });
+    check(&|p| p.samples[1] = 1_000_000, &|e| {
+        matches!(e, BodyModelError::Samples(_))
+    });
     check(
         &|p| {
             let (map, info) = p.upsampling.take().unwrap();
@@ -151,8 +214,21 @@ fn writing_is_atomic() {
     write_model(&path, &m).unwrap();
     assert_eq!(read_model(&path).unwrap(), m);
     let missing = dir.path().join("no/such/dir/model.pcabody");
-    assert!(matches!(write_model(&missing, &m), Err(FormatError::Io { .. })));
-    let entries: Vec<_> = std::fs::read_dir(dir.path()).unwrap().map(|e| e.unwrap().file_name()).collect();
-    assert_eq!(entries, vec![std::ffi::OsString::from("model.pcabody")], "no temporary files left behind");
-    assert!(matches!(read_model(&dir.path().join("absent.pcabody")), Err(FormatError::Io { .. })));
+    assert!(matches!(
+        write_model(&missing, &m),
+        Err(FormatError::Io { .. })
+    ));
+    let entries: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        entries,
+        vec![std::ffi::OsString::from("model.pcabody")],
+        "no temporary files left behind"
+    );
+    assert!(matches!(
+        read_model(&dir.path().join("absent.pcabody")),
+        Err(FormatError::Io { .. })
+    ));
 }

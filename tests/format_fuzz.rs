@@ -35,7 +35,11 @@ static ALLOCATOR: LargestAllocation = LargestAllocation;
 
 #[test]
 fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
-    let options = BuildOptions { components: ComponentSelection::Count(4), samples: Some(50), ..Default::default() };
+    let options = BuildOptions {
+        components: ComponentSelection::Count(4),
+        samples: Some(50),
+        ..Default::default()
+    };
     let model = build_model(&common::set(8, 3), &options, &mut |_| {}).unwrap();
     let valid = to_bytes(&model);
     let mut rng = NormalRng::new(99);
@@ -85,10 +89,17 @@ fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
         LARGEST.store(0, Ordering::Relaxed);
         let result = from_bytes(&input);
         let largest = LARGEST.load(Ordering::Relaxed);
-        assert!(largest <= 8 * input.len() + (2 << 20), "round {round}: a {largest}-byte allocation for {} input bytes", input.len());
+        assert!(
+            largest <= 8 * input.len() + (2 << 20),
+            "round {round}: a {largest}-byte allocation for {} input bytes",
+            input.len()
+        );
         if result.is_err() {
             rejected += 1;
         }
     }
-    assert!(rejected > 5000, "almost every damaged input is rejected ({rejected})");
+    assert!(
+        rejected > 5000,
+        "almost every damaged input is rejected ({rejected})"
+    );
 }

@@ -6,12 +6,15 @@ mod common;
 use bevy_pca_body::model::vertex_errors;
 use bevy_pca_body::upsample::{MapInput, build_map};
 use bevy_pca_body::{
-    BodyModel, BodyModelError, BodyModelScratch, BuildError, BuildOptions, ComponentSelection, MeshTopology,
-    SamplingMethod, WeightScheme, build_model,
+    BodyModel, BodyModelError, BodyModelScratch, BuildError, BuildOptions, ComponentSelection,
+    MeshTopology, SamplingMethod, WeightScheme, build_model,
 };
 
 fn full_model(k: usize, components: usize) -> BodyModel {
-    let options = BuildOptions { components: ComponentSelection::Count(components), ..Default::default() };
+    let options = BuildOptions {
+        components: ComponentSelection::Count(components),
+        ..Default::default()
+    };
     build_model(&common::set(k, 1), &options, &mut |_| {}).unwrap()
 }
 
@@ -31,13 +34,19 @@ fn direction(model: &BodyModel, i: usize) -> Vec<f32> {
 }
 
 fn dot(a: &[f32], b: &[f32]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| f64::from(*x) * f64::from(*y)).sum()
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| f64::from(*x) * f64::from(*y))
+        .sum()
 }
 
 #[test]
 fn components_are_orthonormal_and_ordered() {
     let model = full_model(20, 100);
-    assert!((7..=19).contains(&model.component_count()), "k = 20 centred bodies span at most 19 dimensions");
+    assert!(
+        (7..=19).contains(&model.component_count()),
+        "k = 20 centred bodies span at most 19 dimensions"
+    );
     for i in 0..model.component_count() {
         for j in 0..model.component_count() {
             let expected = if i == j { 1.0 } else { 0.0 };
@@ -47,7 +56,10 @@ fn components_are_orthonormal_and_ordered() {
     }
     assert!(model.std_devs().windows(2).all(|w| w[0] >= w[1]));
     let total: f32 = model.explained_variance().iter().sum();
-    assert!((total - 1.0).abs() < 1e-5, "all components explain everything: {total}");
+    assert!(
+        (total - 1.0).abs() < 1e-5,
+        "all components explain everything: {total}"
+    );
 }
 
 #[test]
@@ -56,8 +68,15 @@ fn all_components_reconstruct_every_training_body() {
     let model = full_model(20, 100);
     for body in &set.bodies {
         let projection = model.project(body).unwrap();
-        assert!(projection.max_error < 2e-6, "max error {}", projection.max_error);
-        let (_, max, _) = vertex_errors(&model.evaluate_to_vec(&projection.coefficients).unwrap(), body);
+        assert!(
+            projection.max_error < 2e-6,
+            "max error {}",
+            projection.max_error
+        );
+        let (_, max, _) = vertex_errors(
+            &model.evaluate_to_vec(&projection.coefficients).unwrap(),
+            body,
+        );
         assert!(max < 2e-6);
     }
 }
@@ -67,9 +86,17 @@ fn std_devs_match_the_training_coefficients() {
     // c_i = <x - mean, u_i> / σ_i over the training set has unit sample variance (k - 1).
     let set = common::set(25, 1);
     let model = full_model(25, 5);
-    let coefficients: Vec<Vec<f32>> = set.bodies.iter().map(|b| model.project(b).unwrap().coefficients).collect();
+    let coefficients: Vec<Vec<f32>> = set
+        .bodies
+        .iter()
+        .map(|b| model.project(b).unwrap().coefficients)
+        .collect();
     for i in 0..5 {
-        let var: f64 = coefficients.iter().map(|c| f64::from(c[i]).powi(2)).sum::<f64>() / 24.0;
+        let var: f64 = coefficients
+            .iter()
+            .map(|c| f64::from(c[i]).powi(2))
+            .sum::<f64>()
+            / 24.0;
         assert!((var - 1.0).abs() < 1e-3, "component {i}: variance {var}");
     }
 }
@@ -77,7 +104,10 @@ fn std_devs_match_the_training_coefficients() {
 #[test]
 fn variance_selection_keeps_the_fewest_components_that_reach_it() {
     let set = common::set(20, 1);
-    let options = BuildOptions { components: ComponentSelection::Variance(0.9), ..Default::default() };
+    let options = BuildOptions {
+        components: ComponentSelection::Variance(0.9),
+        ..Default::default()
+    };
     let model = build_model(&set, &options, &mut |_| {}).unwrap();
     let cumulative = model.cumulative_variance();
     assert!(*cumulative.last().unwrap() >= 0.9 - 1e-6);
@@ -89,15 +119,25 @@ fn variance_selection_keeps_the_fewest_components_that_reach_it() {
 #[test]
 fn evaluate_checks_its_inputs_and_pads_with_zeros() {
     let model = full_model(12, 5);
-    assert_eq!(model.evaluate_to_vec(&[]).unwrap(), model.mean(), "no coefficients is the mean, exactly");
+    assert_eq!(
+        model.evaluate_to_vec(&[]).unwrap(),
+        model.mean(),
+        "no coefficients is the mean, exactly"
+    );
     let short = model.evaluate_to_vec(&[1.0, -0.5]).unwrap();
     let padded = model.evaluate_to_vec(&[1.0, -0.5, 0.0, 0.0, 0.0]).unwrap();
     assert_eq!(short, padded);
     assert_eq!(
         model.evaluate_to_vec(&[0.0; 6]),
-        Err(BodyModelError::TooManyCoefficients { found: 6, components: 5 })
+        Err(BodyModelError::TooManyCoefficients {
+            found: 6,
+            components: 5
+        })
     );
-    assert!(matches!(model.evaluate_to_vec(&[0.0, f32::NAN]), Err(BodyModelError::NonFiniteCoefficient { index: 1, .. })));
+    assert!(matches!(
+        model.evaluate_to_vec(&[0.0, f32::NAN]),
+        Err(BodyModelError::NonFiniteCoefficient { index: 1, .. })
+    ));
     assert!(matches!(
         model.evaluate_to_vec(&[f32::INFINITY]),
         Err(BodyModelError::NonFiniteCoefficient { index: 0, .. })
@@ -107,7 +147,10 @@ fn evaluate_checks_its_inputs_and_pads_with_zeros() {
         model.evaluate(&[1.0], &mut BodyModelScratch::default(), &mut wrong),
         Err(BodyModelError::VertexCount { found: 3, .. })
     ));
-    assert!(matches!(model.project(&wrong), Err(BodyModelError::VertexCount { found: 3, .. })));
+    assert!(matches!(
+        model.project(&wrong),
+        Err(BodyModelError::VertexCount { found: 3, .. })
+    ));
 }
 
 #[test]
@@ -118,7 +161,9 @@ fn evaluate_follows_the_formula() {
     for (v, p) in body.iter().enumerate() {
         for a in 0..3 {
             let expected: f32 = model.mean()[v][a]
-                + (0..4).map(|i| c[i] * model.std_devs()[i] * model.component(i)[3 * v + a]).sum::<f32>();
+                + (0..4)
+                    .map(|i| c[i] * model.std_devs()[i] * model.component(i)[3 * v + a])
+                    .sum::<f32>();
             assert!((p[a] - expected).abs() < 1e-6);
         }
     }
@@ -144,7 +189,10 @@ fn sampling_is_seeded_and_clipped() {
     assert!(a.iter().all(|c| c.len() == 8));
     let clipped = model.sample(7, 200, Some(1.0));
     assert!(clipped.iter().flatten().all(|c| c.abs() <= 1.0));
-    assert!(clipped.iter().flatten().any(|c| c.abs() == 1.0), "some values were clipped");
+    assert!(
+        clipped.iter().flatten().any(|c| c.abs() == 1.0),
+        "some values were clipped"
+    );
 }
 
 #[test]
@@ -152,17 +200,28 @@ fn interpolation_follows_the_source_report() {
     let model = full_model(12, 4);
     let (a, b) = ([1.0f32, 2.0, 3.0], [-1.0f32, 0.0]);
     assert_eq!(model.interpolate(&a, &b, 1.0).unwrap(), vec![1.0, 2.0, 3.0]);
-    assert_eq!(model.interpolate(&a, &b, 0.0).unwrap(), vec![-1.0, 0.0, 0.0]);
-    assert_eq!(model.interpolate(&a, &b, 0.25).unwrap(), vec![-0.5, 0.5, 0.75]);
+    assert_eq!(
+        model.interpolate(&a, &b, 0.0).unwrap(),
+        vec![-1.0, 0.0, 0.0]
+    );
+    assert_eq!(
+        model.interpolate(&a, &b, 0.25).unwrap(),
+        vec![-0.5, 0.5, 0.75]
+    );
     assert!(model.interpolate(&a, &b, f32::NAN).is_err());
     assert!(model.interpolate(&[0.0; 5], &b, 0.5).is_err());
 }
 
 #[test]
 fn alpha_sliders_reproduce_the_scaled_projection() {
-    for model in [full_model(12, 8), sampled_model(120, WeightScheme::LeastSquares)] {
+    for model in [
+        full_model(12, 8),
+        sampled_model(120, WeightScheme::LeastSquares),
+    ] {
         let alpha = [1.3f32, 0.8, 1.0, 1.1, 0.9, 1.2];
-        let body = model.evaluate_to_vec(&model.alpha_to_coefficients(&alpha).unwrap()).unwrap();
+        let body = model
+            .evaluate_to_vec(&model.alpha_to_coefficients(&alpha).unwrap())
+            .unwrap();
         // U_scaledProj(p̄) = p̄ + Σ_{i≤6} (α_i − 1)<p̄,u_i> u_i, written out.
         let mean = model.mean().as_flattened();
         let mut expected: Vec<f64> = mean.iter().map(|&x| f64::from(x)).collect();
@@ -176,35 +235,77 @@ fn alpha_sliders_reproduce_the_scaled_projection() {
         for (x, e) in body.as_flattened().iter().zip(&expected) {
             assert!((f64::from(*x) - e).abs() < 1e-4, "{x} vs {e}");
         }
-        assert!(model.alpha_to_coefficients(&[1.0; 6]).unwrap().iter().all(|&c| c == 0.0));
+        assert!(
+            model
+                .alpha_to_coefficients(&[1.0; 6])
+                .unwrap()
+                .iter()
+                .all(|&c| c == 0.0)
+        );
     }
 }
 
 #[test]
 fn build_rejects_too_few_identical_or_bad_options() {
     let set = common::set(1, 1);
-    assert!(matches!(build_model(&set, &BuildOptions::default(), &mut |_| {}), Err(BuildError::TooFewMeshes { found: 1 })));
+    assert!(matches!(
+        build_model(&set, &BuildOptions::default(), &mut |_| {}),
+        Err(BuildError::TooFewMeshes { found: 1 })
+    ));
     let mut same = common::set(3, 1);
     same.bodies = vec![same.bodies[0].clone(); 3];
-    assert!(matches!(build_model(&same, &BuildOptions::default(), &mut |_| {}), Err(BuildError::NoVariation)));
+    assert!(matches!(
+        build_model(&same, &BuildOptions::default(), &mut |_| {}),
+        Err(BuildError::NoVariation)
+    ));
     let set = common::set(5, 1);
     for options in [
-        BuildOptions { components: ComponentSelection::Count(0), ..Default::default() },
-        BuildOptions { components: ComponentSelection::Variance(1.5), ..Default::default() },
-        BuildOptions { samples: Some(0), ..Default::default() },
-        BuildOptions { samples: Some(1_000_000), ..Default::default() },
-        BuildOptions { samples: Some(50), neighbours: 0, ..Default::default() },
+        BuildOptions {
+            components: ComponentSelection::Count(0),
+            ..Default::default()
+        },
+        BuildOptions {
+            components: ComponentSelection::Variance(1.5),
+            ..Default::default()
+        },
+        BuildOptions {
+            samples: Some(0),
+            ..Default::default()
+        },
+        BuildOptions {
+            samples: Some(1_000_000),
+            ..Default::default()
+        },
+        BuildOptions {
+            samples: Some(50),
+            neighbours: 0,
+            ..Default::default()
+        },
     ] {
-        assert!(matches!(build_model(&set, &options, &mut |_| {}), Err(BuildError::InvalidOption(_))), "{options:?}");
+        assert!(
+            matches!(
+                build_model(&set, &options, &mut |_| {}),
+                Err(BuildError::InvalidOption(_))
+            ),
+            "{options:?}"
+        );
     }
 }
 
 #[test]
 fn sampled_model_gives_the_mean_at_zero_and_matches_the_reference_paths() {
-    for weights in [WeightScheme::LeastSquares, WeightScheme::InverseDistance, WeightScheme::Barycentric] {
+    for weights in [
+        WeightScheme::LeastSquares,
+        WeightScheme::InverseDistance,
+        WeightScheme::Barycentric,
+    ] {
         let model = sampled_model(100, weights);
         assert_eq!(model.sample_count(), 100);
-        assert_eq!(model.evaluate_to_vec(&[]).unwrap(), model.mean(), "{weights}: c = 0 is the mean exactly");
+        assert_eq!(
+            model.evaluate_to_vec(&[]).unwrap(),
+            model.mean(),
+            "{weights}: c = 0 is the mean exactly"
+        );
         let (map, info) = model.upsampling().unwrap();
         assert_eq!(info.scheme, weights.to_string());
         let dense = model.to_dense();
@@ -215,7 +316,10 @@ fn sampled_model_gives_the_mean_at_zero_and_matches_the_reference_paths() {
             model.sample_displacements(&c, &mut displacements).unwrap();
             map.apply(model.mean(), &displacements, &mut reference);
             let (_, max, _) = vertex_errors(&fast, &reference);
-            assert!(max < 1e-5, "{weights}: map fast path vs plain reference: {max}");
+            assert!(
+                max < 1e-5,
+                "{weights}: map fast path vs plain reference: {max}"
+            );
             let (_, max, _) = vertex_errors(&fast, &dense.evaluate_to_vec(&c).unwrap());
             assert!(max < 1e-5, "{weights}: map vs dense baked basis: {max}");
         }
@@ -228,7 +332,10 @@ fn sampled_components_are_orthonormal_once_upsampled() {
     for i in 0..model.component_count() {
         for j in 0..model.component_count() {
             let d = dot(&direction(&model, i), &direction(&model, j));
-            assert!((d - if i == j { 1.0 } else { 0.0 }).abs() < 1e-4, "<U{i}, U{j}> = {d}");
+            assert!(
+                (d - if i == j { 1.0 } else { 0.0 }).abs() < 1e-4,
+                "<U{i}, U{j}> = {d}"
+            );
         }
     }
 }
@@ -236,14 +343,25 @@ fn sampled_components_are_orthonormal_once_upsampled() {
 #[test]
 fn least_squares_map_reproduces_the_full_model_closely() {
     let set = common::set(30, 1);
-    let options = BuildOptions { components: ComponentSelection::Count(6), ..Default::default() };
+    let options = BuildOptions {
+        components: ComponentSelection::Count(6),
+        ..Default::default()
+    };
     let full = build_model(&set, &options, &mut |_| {}).unwrap();
     let errors = |weights, sampling| {
-        let options = BuildOptions { samples: Some(120), weights, sampling, ..options.clone() };
+        let options = BuildOptions {
+            samples: Some(120),
+            weights,
+            sampling,
+            ..options.clone()
+        };
         let model = build_model(&set, &options, &mut |_| {}).unwrap();
         let mut worst = 0f32;
         for c in full.sample(9, 50, Some(3.0)) {
-            let (_, max, _) = vertex_errors(&model.evaluate_to_vec(&c).unwrap(), &full.evaluate_to_vec(&c).unwrap());
+            let (_, max, _) = vertex_errors(
+                &model.evaluate_to_vec(&c).unwrap(),
+                &full.evaluate_to_vec(&c).unwrap(),
+            );
             worst = worst.max(max);
         }
         worst
@@ -252,7 +370,10 @@ fn least_squares_map_reproduces_the_full_model_closely() {
     let idw = errors(WeightScheme::InverseDistance, SamplingMethod::Fps);
     // Measured: 4.1e-3 against 3.4e-2 on this coarse 266-vertex sphere (1 unit tall).
     assert!(ls < 5e-3, "least-squares worst vertex {ls}");
-    assert!(ls < idw / 4.0, "least squares ({ls}) beats inverse distance ({idw}) by far");
+    assert!(
+        ls < idw / 4.0,
+        "least squares ({ls}) beats inverse distance ({idw}) by far"
+    );
 }
 
 /// Two parallel sheets 2 mm apart (like an inner thigh against the other): every vertex must
@@ -274,11 +395,17 @@ fn neighbours_never_cross_a_gap_between_nearly_touching_parts() {
                 let v = |i: usize, j: usize| base + (j * w + i) as u32;
                 topology.face_arities.push(4);
                 let quad = [v(i, j), v(i + 1, j), v(i + 1, j + 1), v(i, j + 1)];
-                topology.indices.extend(if sheet == 0 { quad } else { [quad[0], quad[3], quad[2], quad[1]] });
+                topology.indices.extend(if sheet == 0 {
+                    quad
+                } else {
+                    [quad[0], quad[3], quad[2], quad[1]]
+                });
             }
         }
     }
-    let samples: Vec<u32> = (0..mean.len() as u32).filter(|v| (v % w as u32) % 3 == 0 && (v / w as u32) % 3 == 0).collect();
+    let samples: Vec<u32> = (0..mean.len() as u32)
+        .filter(|v| (v % w as u32) % 3 == 0 && (v / w as u32) % 3 == 0)
+        .collect();
     // Each sheet moves on its own: the training bodies push them apart and together.
     let bodies: Vec<Vec<[f32; 3]>> = (0..6)
         .map(|b| {
@@ -292,13 +419,22 @@ fn neighbours_never_cross_a_gap_between_nearly_touching_parts() {
         })
         .collect();
     for weights in [WeightScheme::LeastSquares, WeightScheme::InverseDistance] {
-        let input = MapInput { mean: &mean, topology: &topology, samples: &samples, bodies: &bodies };
+        let input = MapInput {
+            mean: &mean,
+            topology: &topology,
+            samples: &samples,
+            bodies: &bodies,
+        };
         let map = build_map(&input, weights, 8);
         for v in 0..mean.len() {
             let own_sheet = v / (w * h);
             for (&slot, &weight) in map.row_indices(v).iter().zip(map.row_weights(v)) {
                 if weight != 0.0 {
-                    assert_eq!(samples[slot as usize] as usize / (w * h), own_sheet, "{weights}: vertex {v} uses the other sheet");
+                    assert_eq!(
+                        samples[slot as usize] as usize / (w * h),
+                        own_sheet,
+                        "{weights}: vertex {v} uses the other sheet"
+                    );
                 }
             }
         }

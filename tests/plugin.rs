@@ -6,7 +6,9 @@ use std::path::Path;
 use bevy::asset::{AssetEvent, AssetPlugin, AssetServer, Assets, Handle, LoadState};
 use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
 use bevy::prelude::*;
-use bevy_pca_body::plugin::{BodyModelLoaderError, BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
+use bevy_pca_body::plugin::{
+    BodyModelLoaderError, BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt,
+};
 use bevy_pca_body::render_mesh::RenderLayout;
 use bevy_pca_body::{BodyModel, format};
 
@@ -16,7 +18,10 @@ fn app(asset_root: &str) -> App {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        AssetPlugin { file_path: asset_root.to_string(), ..Default::default() },
+        AssetPlugin {
+            file_path: asset_root.to_string(),
+            ..Default::default()
+        },
         MeshPlugin,
         BodyModelPlugin::default(),
     ));
@@ -44,13 +49,22 @@ fn update_until(app: &mut App, frames: usize, mut done: impl FnMut(&mut App) -> 
 fn load(app: &mut App, path: &str) -> Handle<BodyModel> {
     let handle: Handle<BodyModel> = app.world().resource::<AssetServer>().load(path.to_string());
     let h = handle.clone();
-    update_until(app, 2000, move |app| app.world().resource::<Assets<BodyModel>>().contains(&h));
+    update_until(app, 2000, move |app| {
+        app.world().resource::<Assets<BodyModel>>().contains(&h)
+    });
     handle
 }
 
 fn mesh_positions(app: &App, entity: Entity) -> Vec<[f32; 3]> {
-    let body = app.world().get::<BodyShapeMesh>(entity).expect("a body mesh");
-    let mesh = app.world().resource::<Assets<Mesh>>().get(body.mesh()).expect("the mesh asset");
+    let body = app
+        .world()
+        .get::<BodyShapeMesh>(entity)
+        .expect("a body mesh");
+    let mesh = app
+        .world()
+        .resource::<Assets<Mesh>>()
+        .get(body.mesh())
+        .expect("the mesh asset");
     match mesh.attribute(Mesh::ATTRIBUTE_POSITION) {
         Some(VertexAttributeValues::Float32x3(p)) => p.clone(),
         other => panic!("positions: {other:?}"),
@@ -63,15 +77,27 @@ fn settle(app: &mut App) {
     }
 }
 
-fn assert_mesh_is_model_body(app: &App, entity: Entity, handle: &Handle<BodyModel>, coefficients: &[f32]) {
-    let model = app.world().resource::<Assets<BodyModel>>().get(handle).unwrap();
+fn assert_mesh_is_model_body(
+    app: &App,
+    entity: Entity,
+    handle: &Handle<BodyModel>,
+    coefficients: &[f32],
+) {
+    let model = app
+        .world()
+        .resource::<Assets<BodyModel>>()
+        .get(handle)
+        .unwrap();
     let expected = model.evaluate_to_vec(coefficients).unwrap();
     let layout = RenderLayout::new(model.topology());
     let positions = mesh_positions(app, entity);
     assert_eq!(positions.len(), layout.vertex_count());
     for (p, &v) in positions.iter().zip(&layout.render_to_model) {
         for a in 0..3 {
-            assert!((p[a] - expected[v as usize][a]).abs() <= 1e-5, "render vertex of model vertex {v}");
+            assert!(
+                (p[a] - expected[v as usize][a]).abs() <= 1e-5,
+                "render vertex of model vertex {v}"
+            );
         }
     }
 }
@@ -81,34 +107,74 @@ fn entity_mesh_is_the_model_evaluation_and_the_mean_mesh_is_a_sub_asset() {
     let mut app = shipped_app();
     let handle = load(&mut app, SHIPPED);
     let coefficients = vec![1.5, -1.0, 0.5, 2.0, -0.3];
-    let entity = app.world_mut().spawn(BodyShape::new(handle.clone(), coefficients.clone())).id();
+    let entity = app
+        .world_mut()
+        .spawn(BodyShape::new(handle.clone(), coefficients.clone()))
+        .id();
     settle(&mut app);
     assert_mesh_is_model_body(&app, entity, &handle, &coefficients);
     let body = app.world().get::<BodyShapeMesh>(entity).unwrap();
-    assert_eq!(app.world().get::<Mesh3d>(entity).unwrap().0, *body.mesh(), "the entity renders its own mesh");
-    assert!(app.world().get::<Visibility>(entity).is_some() && app.world().get::<Transform>(entity).is_some());
+    assert_eq!(
+        app.world().get::<Mesh3d>(entity).unwrap().0,
+        *body.mesh(),
+        "the entity renders its own mesh"
+    );
+    assert!(
+        app.world().get::<Visibility>(entity).is_some()
+            && app.world().get::<Transform>(entity).is_some()
+    );
     // normals are unit length and point away from the body's vertical axis on the torso
-    let mesh = app.world().resource::<Assets<Mesh>>().get(body.mesh()).unwrap();
-    let Some(VertexAttributeValues::Float32x3(normals)) = mesh.attribute(Mesh::ATTRIBUTE_NORMAL) else { panic!() };
-    assert!(normals.iter().all(|n| ((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() < 1e-4));
+    let mesh = app
+        .world()
+        .resource::<Assets<Mesh>>()
+        .get(body.mesh())
+        .unwrap();
+    let Some(VertexAttributeValues::Float32x3(normals)) = mesh.attribute(Mesh::ATTRIBUTE_NORMAL)
+    else {
+        panic!()
+    };
+    assert!(
+        normals
+            .iter()
+            .all(|n| ((n[0] * n[0] + n[1] * n[1] + n[2] * n[2]).sqrt() - 1.0).abs() < 1e-4)
+    );
     // the mean as a labeled sub-asset
-    let mean: Handle<Mesh> = app.world().resource::<AssetServer>().load(format!("{SHIPPED}#Mesh"));
+    let mean: Handle<Mesh> = app
+        .world()
+        .resource::<AssetServer>()
+        .load(format!("{SHIPPED}#Mesh"));
     let m = mean.clone();
-    update_until(&mut app, 500, move |app| app.world().resource::<Assets<Mesh>>().contains(&m));
-    let model = app.world().resource::<Assets<BodyModel>>().get(&handle).unwrap();
+    update_until(&mut app, 500, move |app| {
+        app.world().resource::<Assets<Mesh>>().contains(&m)
+    });
+    let model = app
+        .world()
+        .resource::<Assets<BodyModel>>()
+        .get(&handle)
+        .unwrap();
     let mean_mesh = app.world().resource::<Assets<Mesh>>().get(&mean).unwrap();
-    assert_eq!(mean_mesh.count_vertices(), RenderLayout::new(model.topology()).vertex_count());
+    assert_eq!(
+        mean_mesh.count_vertices(),
+        RenderLayout::new(model.topology()).vertex_count()
+    );
     // a second entity gets a mesh of its own
     let other = app.world_mut().spawn(BodyShape::mean(handle.clone())).id();
     settle(&mut app);
-    assert_ne!(app.world().get::<BodyShapeMesh>(other).unwrap().mesh(), app.world().get::<BodyShapeMesh>(entity).unwrap().mesh());
+    assert_ne!(
+        app.world().get::<BodyShapeMesh>(other).unwrap().mesh(),
+        app.world().get::<BodyShapeMesh>(entity).unwrap().mesh()
+    );
     assert_mesh_is_model_body(&app, other, &handle, &[]);
 }
 
 #[derive(Resource, Default)]
 struct ModifiedMeshes(Vec<AssetId<Mesh>>, Vec<Entity>);
 
-fn record(mut events: MessageReader<AssetEvent<Mesh>>, mut rebuilt: MessageReader<BodyShapeMeshRebuilt>, mut seen: ResMut<ModifiedMeshes>) {
+fn record(
+    mut events: MessageReader<AssetEvent<Mesh>>,
+    mut rebuilt: MessageReader<BodyShapeMeshRebuilt>,
+    mut seen: ResMut<ModifiedMeshes>,
+) {
     for event in events.read() {
         if let AssetEvent::Modified { id } = event {
             seen.0.push(*id);
@@ -120,22 +186,48 @@ fn record(mut events: MessageReader<AssetEvent<Mesh>>, mut rebuilt: MessageReade
 #[test]
 fn changing_one_entity_rewrites_only_its_mesh() {
     let mut app = shipped_app();
-    app.init_resource::<ModifiedMeshes>().add_systems(Last, record);
+    app.init_resource::<ModifiedMeshes>()
+        .add_systems(Last, record);
     let handle = load(&mut app, SHIPPED);
-    let entities: Vec<Entity> =
-        (0..3).map(|i| app.world_mut().spawn(BodyShape::random(handle.clone(), 10, i, Some(3.0))).id()).collect();
+    let entities: Vec<Entity> = (0..3)
+        .map(|i| {
+            app.world_mut()
+                .spawn(BodyShape::random(handle.clone(), 10, i, Some(3.0)))
+                .id()
+        })
+        .collect();
     settle(&mut app);
     app.world_mut().resource_mut::<ModifiedMeshes>().0.clear();
     app.world_mut().resource_mut::<ModifiedMeshes>().1.clear();
     settle(&mut app);
-    assert!(app.world().resource::<ModifiedMeshes>().0.is_empty(), "nothing changed, nothing rewritten");
-    app.world_mut().get_mut::<BodyShape>(entities[1]).unwrap().coefficients[0] = 2.5;
+    assert!(
+        app.world().resource::<ModifiedMeshes>().0.is_empty(),
+        "nothing changed, nothing rewritten"
+    );
+    app.world_mut()
+        .get_mut::<BodyShape>(entities[1])
+        .unwrap()
+        .coefficients[0] = 2.5;
     app.update();
     let seen = app.world().resource::<ModifiedMeshes>();
-    let mesh = app.world().get::<BodyShapeMesh>(entities[1]).unwrap().mesh().id();
-    assert_eq!(seen.0, vec![mesh], "exactly one Modified mesh event, for the changed entity");
+    let mesh = app
+        .world()
+        .get::<BodyShapeMesh>(entities[1])
+        .unwrap()
+        .mesh()
+        .id();
+    assert_eq!(
+        seen.0,
+        vec![mesh],
+        "exactly one Modified mesh event, for the changed entity"
+    );
     assert_eq!(seen.1, vec![entities[1]], "one rebuilt message, naming it");
-    let mut c = app.world().get::<BodyShape>(entities[1]).unwrap().coefficients.clone();
+    let mut c = app
+        .world()
+        .get::<BodyShape>(entities[1])
+        .unwrap()
+        .coefficients
+        .clone();
     c[0] = 2.5;
     assert_mesh_is_model_body(&app, entities[1], &handle, &c);
 }
@@ -144,16 +236,32 @@ fn changing_one_entity_rewrites_only_its_mesh() {
 fn bad_coefficients_keep_the_last_good_shape() {
     let mut app = shipped_app();
     let handle = load(&mut app, SHIPPED);
-    let entity = app.world_mut().spawn(BodyShape::new(handle.clone(), vec![1.0, 1.0])).id();
+    let entity = app
+        .world_mut()
+        .spawn(BodyShape::new(handle.clone(), vec![1.0, 1.0]))
+        .id();
     settle(&mut app);
     let good = mesh_positions(&app, entity);
-    app.world_mut().get_mut::<BodyShape>(entity).unwrap().coefficients = vec![0.5; 500];
+    app.world_mut()
+        .get_mut::<BodyShape>(entity)
+        .unwrap()
+        .coefficients = vec![0.5; 500];
     settle(&mut app);
-    assert_eq!(mesh_positions(&app, entity), good, "too many coefficients: unchanged");
-    app.world_mut().get_mut::<BodyShape>(entity).unwrap().coefficients = vec![0.5, f32::NAN];
+    assert_eq!(
+        mesh_positions(&app, entity),
+        good,
+        "too many coefficients: unchanged"
+    );
+    app.world_mut()
+        .get_mut::<BodyShape>(entity)
+        .unwrap()
+        .coefficients = vec![0.5, f32::NAN];
     settle(&mut app);
     assert_eq!(mesh_positions(&app, entity), good, "NaN: unchanged");
-    app.world_mut().get_mut::<BodyShape>(entity).unwrap().coefficients = vec![-1.0];
+    app.world_mut()
+        .get_mut::<BodyShape>(entity)
+        .unwrap()
+        .coefficients = vec![-1.0];
     settle(&mut app);
     assert_mesh_is_model_body(&app, entity, &handle, &[-1.0]);
 }
@@ -161,8 +269,17 @@ fn bad_coefficients_keep_the_last_good_shape() {
 #[test]
 fn broken_model_files_fail_to_load_with_the_typed_error() {
     let dir = tempfile::tempdir().unwrap();
-    let shipped = std::fs::read(Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(SHIPPED)).unwrap();
-    std::fs::write(dir.path().join("truncated.pcabody"), &shipped[..shipped.len() / 2]).unwrap();
+    let shipped = std::fs::read(
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assets")
+            .join(SHIPPED),
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("truncated.pcabody"),
+        &shipped[..shipped.len() / 2],
+    )
+    .unwrap();
     let mut corrupt = shipped.clone();
     corrupt[..8].copy_from_slice(b"GARBAGE!");
     std::fs::write(dir.path().join("corrupt.pcabody"), &corrupt).unwrap();
@@ -172,9 +289,18 @@ fn broken_model_files_fail_to_load_with_the_typed_error() {
         let entity = app.world_mut().spawn(BodyShape::mean(handle.clone())).id();
         let h = handle.clone();
         update_until(&mut app, 2000, move |app| {
-            matches!(app.world().resource::<AssetServer>().get_load_state(&h), Some(LoadState::Failed(_)))
+            matches!(
+                app.world().resource::<AssetServer>().get_load_state(&h),
+                Some(LoadState::Failed(_))
+            )
         });
-        let Some(LoadState::Failed(err)) = app.world().resource::<AssetServer>().get_load_state(&handle) else { panic!() };
+        let Some(LoadState::Failed(err)) = app
+            .world()
+            .resource::<AssetServer>()
+            .get_load_state(&handle)
+        else {
+            panic!()
+        };
         let text = err.to_string();
         assert!(text.contains(name), "the error names the file: {text}");
         assert!(
@@ -182,7 +308,10 @@ fn broken_model_files_fail_to_load_with_the_typed_error() {
             "{err:?}"
         );
         settle(&mut app);
-        assert!(app.world().get::<BodyShapeMesh>(entity).is_none(), "the entity waits without a mesh");
+        assert!(
+            app.world().get::<BodyShapeMesh>(entity).is_none(),
+            "the entity waits without a mesh"
+        );
     }
 }
 
@@ -193,7 +322,10 @@ fn despawning_frees_the_meshes() {
     settle(&mut app);
     let before = app.world().resource::<Assets<Mesh>>().len();
     for cycle in 0..1000u64 {
-        let entity = app.world_mut().spawn(BodyShape::random(handle.clone(), 5, cycle, None)).id();
+        let entity = app
+            .world_mut()
+            .spawn(BodyShape::random(handle.clone(), 5, cycle, None))
+            .id();
         app.update();
         assert!(app.world().get::<BodyShapeMesh>(entity).is_some());
         app.world_mut().despawn(entity);
@@ -206,11 +338,19 @@ fn despawning_frees_the_meshes() {
 fn reloading_the_model_file_reshapes_live_entities() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("body.pcabody");
-    let shipped = format::read_model(&Path::new(env!("CARGO_MANIFEST_DIR")).join("assets").join(SHIPPED)).unwrap();
+    let shipped = format::read_model(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assets")
+            .join(SHIPPED),
+    )
+    .unwrap();
     format::write_model(&path, &shipped).unwrap();
     let mut app = app(dir.path().to_str().unwrap());
     let handle = load(&mut app, "body.pcabody");
-    let entity = app.world_mut().spawn(BodyShape::new(handle.clone(), vec![1.0])).id();
+    let entity = app
+        .world_mut()
+        .spawn(BodyShape::new(handle.clone(), vec![1.0]))
+        .id();
     settle(&mut app);
     let before = mesh_positions(&app, entity);
     // The same model lifted by 10 cm, written over the file, then reloaded.
@@ -221,6 +361,8 @@ fn reloading_the_model_file_reshapes_live_entities() {
     let lifted = BodyModel::from_parts(parts).unwrap();
     format::write_model(&path, &lifted).unwrap();
     app.world().resource::<AssetServer>().reload("body.pcabody");
-    update_until(&mut app, 2000, |app| (mesh_positions(app, entity)[0][1] - before[0][1] - 0.1).abs() < 1e-4);
+    update_until(&mut app, 2000, |app| {
+        (mesh_positions(app, entity)[0][1] - before[0][1] - 0.1).abs() < 1e-4
+    });
     assert_mesh_is_model_body(&app, entity, &handle, &[1.0]);
 }

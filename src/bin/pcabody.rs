@@ -5,15 +5,19 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use bevy_pca_body::{
-    BodyModel, BuildOptions, BuildStage, ComponentSelection, SamplingMethod, WeightScheme, build_model, format,
-    read_model, read_obj, read_registered_set, write_model, write_obj,
+    BodyModel, BuildOptions, BuildStage, ComponentSelection, SamplingMethod, WeightScheme,
+    build_model, format, read_model, read_obj, read_registered_set, write_model, write_obj,
 };
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde_json::json;
 
 #[derive(Parser)]
-#[command(name = "pcabody", version, about = "PCA body-shape models: build, inspect, generate, project")]
+#[command(
+    name = "pcabody",
+    version,
+    about = "PCA body-shape models: build, inspect, generate, project"
+)]
 struct Cli {
     #[command(subcommand)]
     command: Command,
@@ -68,7 +72,12 @@ enum Command {
         #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with_all = ["alpha", "random"])]
         coefficients: Vec<f32>,
         /// The source report's α sliders (scales of the mean's projections), comma-separated.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with = "random")]
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            conflicts_with = "random"
+        )]
         alpha: Vec<f32>,
         /// Random bodies from N(0, 1) per component.
         #[arg(long)]
@@ -126,21 +135,49 @@ fn err(e: impl std::fmt::Display) -> String {
 
 fn run(cli: Cli) -> CliResult {
     match cli.command {
-        Command::Build { inputs, output, components, variance, limit, samples, sampling, neighbours, weights } => {
+        Command::Build {
+            inputs,
+            output,
+            components,
+            variance,
+            limit,
+            samples,
+            sampling,
+            neighbours,
+            weights,
+        } => {
             let samples = match samples.as_str() {
                 "all" => None,
-                n => Some(n.parse::<usize>().map_err(|_| format!("--samples must be a number or `all`, got {n:?}"))?),
+                n => Some(
+                    n.parse::<usize>()
+                        .map_err(|_| format!("--samples must be a number or `all`, got {n:?}"))?,
+                ),
             };
             let components = match (components, variance) {
                 (_, Some(f)) => ComponentSelection::Variance(f),
                 (Some(n), None) => ComponentSelection::Count(n),
                 (None, None) => ComponentSelection::Count(20),
             };
-            let options = BuildOptions { components, samples, sampling, neighbours, weights };
+            let options = BuildOptions {
+                components,
+                samples,
+                sampling,
+                neighbours,
+                weights,
+            };
             build(&inputs, limit, &output, &options)
         }
         Command::Info { model, json } => info(&model, json),
-        Command::Generate { model, output, coefficients, alpha, random, seed, count, clip } => {
+        Command::Generate {
+            model,
+            output,
+            coefficients,
+            alpha,
+            random,
+            seed,
+            count,
+            clip,
+        } => {
             let model = read_model(&model).map_err(err)?;
             let bodies = if random {
                 model.sample(seed, count, clip)
@@ -151,14 +188,31 @@ fn run(cli: Cli) -> CliResult {
             };
             write_bodies(&model, &bodies, &output, |i| format!("body_{i:03}.obj"))
         }
-        Command::Project { model, meshes, json, output } => project(&model, &meshes, json, output.as_deref()),
-        Command::Interpolate { model, a, b, steps, output } => {
+        Command::Project {
+            model,
+            meshes,
+            json,
+            output,
+        } => project(&model, &meshes, json, output.as_deref()),
+        Command::Interpolate {
+            model,
+            a,
+            b,
+            steps,
+            output,
+        } => {
             if steps < 2 {
                 return Err("--steps must be at least 2".into());
             }
             let model = read_model(&model).map_err(err)?;
-            let ca = model.project(&read_obj(&a).map_err(err)?.positions).map_err(err)?.coefficients;
-            let cb = model.project(&read_obj(&b).map_err(err)?.positions).map_err(err)?.coefficients;
+            let ca = model
+                .project(&read_obj(&a).map_err(err)?.positions)
+                .map_err(err)?
+                .coefficients;
+            let cb = model
+                .project(&read_obj(&b).map_err(err)?.positions)
+                .map_err(err)?
+                .coefficients;
             let bodies = (0..steps)
                 .map(|i| model.interpolate(&cb, &ca, i as f32 / (steps - 1) as f32))
                 .collect::<Result<Vec<_>, _>>()
@@ -175,10 +229,17 @@ fn spinner(message: &str) -> ProgressBar {
     bar
 }
 
-fn build(inputs: &[PathBuf], limit: Option<usize>, output: &Path, options: &BuildOptions) -> CliResult {
+fn build(
+    inputs: &[PathBuf],
+    limit: Option<usize>,
+    output: &Path,
+    options: &BuildOptions,
+) -> CliResult {
     let start = Instant::now();
     let bar = ProgressBar::new(0).with_style(
-        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len}").expect("a valid template").progress_chars("=> "),
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len}")
+            .expect("a valid template")
+            .progress_chars("=> "),
     );
     bar.set_message("reading");
     let set = read_registered_set(inputs, limit, &|done, total| {
@@ -191,7 +252,9 @@ fn build(inputs: &[PathBuf], limit: Option<usize>, output: &Path, options: &Buil
     let stage = spinner("building");
     let model = build_model(&set, options, &mut |s| {
         stage.set_message(match s {
-            BuildStage::Sampling { round, rounds } if rounds > 0 => format!("sampling (refinement round {round}/{rounds})"),
+            BuildStage::Sampling { round, rounds } if rounds > 0 => {
+                format!("sampling (refinement round {round}/{rounds})")
+            }
             BuildStage::Sampling { .. } => "sampling".into(),
             BuildStage::Pca => "PCA".into(),
             BuildStage::Upsampling => "upsampling map".into(),
@@ -226,7 +289,9 @@ fn build(inputs: &[PathBuf], limit: Option<usize>, output: &Path, options: &Buil
 
 fn info(path: &Path, as_json: bool) -> CliResult {
     let model = read_model(path).map_err(err)?;
-    let file_bytes = std::fs::metadata(path).map_err(|e| format!("{}: {e}", path.display()))?.len();
+    let file_bytes = std::fs::metadata(path)
+        .map_err(|e| format!("{}: {e}", path.display()))?
+        .len();
     let training_bytes = model.training_set_bytes();
     let compression = training_bytes as f64 / file_bytes as f64;
     let cumulative = model.cumulative_variance();
@@ -284,21 +349,45 @@ fn info(path: &Path, as_json: bool) -> CliResult {
         ),
         None => println!("  all vertices sampled (no upsampling map)"),
     }
-    println!("  {:>4} {:>12} {:>10} {:>11}", "PC", "std dev (m)", "variance", "cumulative");
-    for (i, ((s, e), c)) in model.std_devs().iter().zip(model.explained_variance()).zip(&cumulative).enumerate() {
-        println!("  {:>4} {:>12.4} {:>9.3} % {:>9.3} %", i + 1, s, 100.0 * e, 100.0 * c);
+    println!(
+        "  {:>4} {:>12} {:>10} {:>11}",
+        "PC", "std dev (m)", "variance", "cumulative"
+    );
+    for (i, ((s, e), c)) in model
+        .std_devs()
+        .iter()
+        .zip(model.explained_variance())
+        .zip(&cumulative)
+        .enumerate()
+    {
+        println!(
+            "  {:>4} {:>12.4} {:>9.3} % {:>9.3} %",
+            i + 1,
+            s,
+            100.0 * e,
+            100.0 * c
+        );
     }
     Ok(())
 }
 
-fn write_bodies(model: &BodyModel, bodies: &[Vec<f32>], output: &Path, name: impl Fn(usize) -> String) -> CliResult {
+fn write_bodies(
+    model: &BodyModel,
+    bodies: &[Vec<f32>],
+    output: &Path,
+    name: impl Fn(usize) -> String,
+) -> CliResult {
     let single = bodies.len() == 1 && !output.is_dir();
     if !single {
         std::fs::create_dir_all(output).map_err(|e| format!("{}: {e}", output.display()))?;
     }
     for (i, coefficients) in bodies.iter().enumerate() {
         let positions = model.evaluate_to_vec(coefficients).map_err(err)?;
-        let path = if single { output.to_path_buf() } else { output.join(name(i)) };
+        let path = if single {
+            output.to_path_buf()
+        } else {
+            output.join(name(i))
+        };
         let comment = format!("generated by pcabody\ncoefficients {}", join(coefficients));
         write_obj(&path, &positions, model.topology(), &comment).map_err(err)?;
         eprintln!("{}", path.display());
@@ -307,7 +396,11 @@ fn write_bodies(model: &BodyModel, bodies: &[Vec<f32>], output: &Path, name: imp
 }
 
 fn join(values: &[f32]) -> String {
-    values.iter().map(|v| format!("{v:.4}")).collect::<Vec<_>>().join(",")
+    values
+        .iter()
+        .map(|v| format!("{v:.4}"))
+        .collect::<Vec<_>>()
+        .join(",")
 }
 
 fn project(path: &Path, meshes: &[PathBuf], as_json: bool, output: Option<&Path>) -> CliResult {
@@ -318,11 +411,21 @@ fn project(path: &Path, meshes: &[PathBuf], as_json: bool, output: Option<&Path>
     let mut results = Vec::new();
     for mesh_path in meshes {
         let mesh = read_obj(mesh_path).map_err(err)?;
-        let projection = model.project(&mesh.positions).map_err(|e| format!("{}: {e}", mesh_path.display()))?;
+        let projection = model
+            .project(&mesh.positions)
+            .map_err(|e| format!("{}: {e}", mesh_path.display()))?;
         if let Some(dir) = output {
-            let reconstruction = model.evaluate_to_vec(&projection.coefficients).map_err(err)?;
-            let name = mesh_path.file_name().map_or_else(|| "mesh.obj".into(), |n| n.to_owned());
-            let comment = format!("projection of {}\ncoefficients {}", mesh_path.display(), join(&projection.coefficients));
+            let reconstruction = model
+                .evaluate_to_vec(&projection.coefficients)
+                .map_err(err)?;
+            let name = mesh_path
+                .file_name()
+                .map_or_else(|| "mesh.obj".into(), |n| n.to_owned());
+            let comment = format!(
+                "projection of {}\ncoefficients {}",
+                mesh_path.display(),
+                join(&projection.coefficients)
+            );
             write_obj(&dir.join(name), &reconstruction, model.topology(), &comment).map_err(err)?;
         }
         if !as_json {

@@ -19,7 +19,8 @@ pub fn topology() -> MeshTopology {
     let mut t = MeshTopology::default();
     for r in 0..=RINGS {
         for s in 0..=SEGMENTS {
-            t.uvs.push([s as f32 / SEGMENTS as f32, 1.0 - r as f32 / RINGS as f32]);
+            t.uvs
+                .push([s as f32 / SEGMENTS as f32, 1.0 - r as f32 / RINGS as f32]);
         }
     }
     for s in 0..SEGMENTS {
@@ -30,14 +31,22 @@ pub fn topology() -> MeshTopology {
     for r in 1..RINGS - 1 {
         for s in 0..SEGMENTS {
             t.face_arities.push(4);
-            t.indices.extend([ring(r, s), ring(r + 1, s), ring(r + 1, s + 1), ring(r, s + 1)]);
-            t.uv_indices.extend([uv(r, s), uv(r + 1, s), uv(r + 1, s + 1), uv(r, s + 1)]);
+            t.indices.extend([
+                ring(r, s),
+                ring(r + 1, s),
+                ring(r + 1, s + 1),
+                ring(r, s + 1),
+            ]);
+            t.uv_indices
+                .extend([uv(r, s), uv(r + 1, s), uv(r + 1, s + 1), uv(r, s + 1)]);
         }
     }
     for s in 0..SEGMENTS {
         t.face_arities.push(3);
-        t.indices.extend([ring(RINGS - 1, s), bottom, ring(RINGS - 1, s + 1)]);
-        t.uv_indices.extend([uv(RINGS - 1, s), uv(RINGS, s), uv(RINGS - 1, s + 1)]);
+        t.indices
+            .extend([ring(RINGS - 1, s), bottom, ring(RINGS - 1, s + 1)]);
+        t.uv_indices
+            .extend([uv(RINGS - 1, s), uv(RINGS, s), uv(RINGS - 1, s + 1)]);
     }
     t
 }
@@ -46,19 +55,31 @@ pub fn topology() -> MeshTopology {
 pub fn body(shape: &[f64]) -> Vec<[f32; 3]> {
     let mut points = Vec::new();
     let mut push = |theta: f64, phi: f64| {
-        let (x, y, z) = (theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin());
+        let (x, y, z) = (
+            theta.sin() * phi.cos(),
+            theta.cos(),
+            theta.sin() * phi.sin(),
+        );
         let sx = 1.0 + 0.2 * shape[0] + 0.05 * shape[3] * y;
         let sy = 1.0 + 0.15 * shape[1];
         let sz = 1.0 + 0.1 * shape[2];
-        let bump = 0.05 * shape[4] * (3.0 * phi).cos() * theta.sin() + 0.03 * shape[5] * (2.0 * theta).cos()
+        let bump = 0.05 * shape[4] * (3.0 * phi).cos() * theta.sin()
+            + 0.03 * shape[5] * (2.0 * theta).cos()
             + 0.02 * shape[6] * (phi + theta).sin();
         let r = 0.5 * (1.0 + bump);
-        points.push([(r * sx * x) as f32, (r * sy * y + 0.5) as f32, (r * sz * z) as f32]);
+        points.push([
+            (r * sx * x) as f32,
+            (r * sy * y + 0.5) as f32,
+            (r * sz * z) as f32,
+        ]);
     };
     push(0.0, 0.0);
     for ring in 1..RINGS {
         for s in 0..SEGMENTS {
-            push(std::f64::consts::PI * ring as f64 / RINGS as f64, std::f64::consts::TAU * s as f64 / SEGMENTS as f64);
+            push(
+                std::f64::consts::PI * ring as f64 / RINGS as f64,
+                std::f64::consts::TAU * s as f64 / SEGMENTS as f64,
+            );
         }
     }
     push(std::f64::consts::PI, 0.0);
@@ -68,7 +89,9 @@ pub fn body(shape: &[f64]) -> Vec<[f32; 3]> {
 /// `k` random bodies, reproducible for `seed`.
 pub fn bodies(k: usize, seed: u64) -> Vec<Vec<[f32; 3]>> {
     let mut rng = NormalRng::new(seed);
-    (0..k).map(|_| body(&(0..7).map(|_| rng.next_normal()).collect::<Vec<_>>())).collect()
+    (0..k)
+        .map(|_| body(&(0..7).map(|_| rng.next_normal()).collect::<Vec<_>>()))
+        .collect()
 }
 
 /// Writes `bodies` as `body_000.obj`, … into `dir` and returns the paths.
@@ -88,7 +111,9 @@ pub fn write_bodies(dir: &Path, bodies: &[Vec<[f32; 3]>]) -> Vec<PathBuf> {
 /// A registered set in memory.
 pub fn set(k: usize, seed: u64) -> bevy_pca_body::RegisteredSet {
     bevy_pca_body::RegisteredSet {
-        paths: (0..k).map(|i| PathBuf::from(format!("body_{i:03}.obj"))).collect(),
+        paths: (0..k)
+            .map(|i| PathBuf::from(format!("body_{i:03}.obj")))
+            .collect(),
         topology: topology(),
         bodies: bodies(k, seed),
     }

@@ -1,0 +1,513 @@
+//! The character creator: sliders over the principal components, random bodies, a morph
+//! between two stored bodies, presets, OBJ export, and (with `--train-dir`) the source report's
+//! build panel that rebuilds the model in the background and swaps it in live.
+//!
+//! ```sh
+//! cargo run --release --example character_creator [MODEL.pcabody] [--coefficients 2,-1,0.5]
+//!     [--train-dir DIR] [--screenshot PATH [--frames N]]
+//! ```
+//! Drag in the view to orbit, scroll to zoom.
+
+mod common;
+
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use bevy::prelude::*;
+use bevy_egui::egui::{self, LayerId, UiBuilder};
+use bevy_egui::{
+    EguiContexts, EguiGlobalSettings, EguiPlugin, EguiPrimaryContextPass, PrimaryEguiContext,
+};
+use bevy_pca_body::plugin::{
+    BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, BodyShapeSystems,
+};
+use bevy_pca_body::{
+    BodyModel, BuildOptions, ComponentSelection, build_model, read_model, read_registered_set,
+};
+use common::{OrbitCamera, ScreenshotRequest};
+
+const PANEL_WIDTH: f32 = 330.0;
+
+fn main() -> AppExit {
+    let screenshot = ScreenshotRequest::from_args();
+    let mut app = App::new();
+    app.add_plugins(common::default_plugins(
+        "bevy_pca_body: character creator",
+        screenshot.is_some(),
+    ))
+    .add_plugins((EguiPlugin::default(), BodyModelPlugin::default()))
+    .init_resource::<Creator>()
+    .init_resource::<UpdateTiming>()
+    .add_systems(Startup, setup)
+    .add_systems(EguiPrimaryContextPass, panel)
+    .add_systems(
+        Update,
+        (
+            common::orbit_camera,
+            common::viewport_beside_panel,
+            finish_rebuild,
+            common::screenshot_when_ready,
+        ),
+    )
+    .add_systems(
+        PostUpdate,
+        (
+            start_timing.before(BodyShapeSystems),
+            stop_timing.after(BodyShapeSystems),
+        ),
+    );
+    if let Some(request) = screenshot {
+        app.insert_resource(request);
+    }
+    app.run()
+}
+
+/// The creator's state (the body itself lives in the entity's [`BodyShape`]).
+#[derive(Resource)]
+struct Creator {
+    model: Handle<BodyModel>,
+    body: Option<Entity>,
+    sliders: usize,
+    alpha_mode: bool,
+    alpha: [f32; 6],
+    seed: u64,
+    undo: Vec<Vec<f32>>,
+    morph_a: Option<Vec<f32>>,
+    morph_b: Option<Vec<f32>>,
+    morph_t: f32,
+    preset_path: String,
+    export_path: String,
+    status: String,
+    train: Option<TrainPanel>,
+}
+
+impl Default for Creator {
+    fn default() -> Self {
+        Self {
+            model: Handle::default(),
+            body: None,
+            sliders: 10,
+            alpha_mode: false,
+            alpha: [1.0; 6],
+            seed: 1,
+            undo: Vec::new(),
+            morph_a: None,
+            morph_b: None,
+            morph_t: 0.5,
+            preset_path: "body_preset.json".into(),
+            export_path: "body.obj".into(),
+            status: String::new(),
+            train: None,
+        }
+    }
+}
+
+/// The source report's build panel: how many models k to load, how many sample points.
+struct TrainPanel {
+    dir: std::path::PathBuf,
+    models: usize,
+    samples: usize,
+    components: usize,
+    job: Option<Arc<Mutex<Job>>>,
+}
+
+#[derive(Default)]
+struct Job {
+    progress: f32,
+    stage: String,
+    result: Option<Result<BodyModel, String>>,
+}
+
+#[derive(Resource, Default)]
+struct UpdateTiming {
+    started: Option<Instant>,
+    last: Option<Duration>,
+}
+
+fn setup(
+    mut commands: Commands,
+    mut creator: ResMut<Creator>,
+    asset_server: Res<AssetServer>,
+    mut models: ResMut<Assets<BodyModel>>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+    mut egui_settings: ResMut<EguiGlobalSettings>,
+) {
+    // The panel gets a camera of its own over the whole window; the 3D camera draws beside it.
+    egui_settings.auto_create_primary_context = false;
+    commands.spawn((
+        PrimaryEguiContext,
+        Camera2d,
+        bevy::camera::visibility::RenderLayers::none(),
+        Camera {
+            order: 1,
+            output_mode: bevy::camera::CameraOutputMode::Write {
+                blend_state: Some(bevy::render::render_resource::BlendState::ALPHA_BLENDING),
+                clear_color: ClearColorConfig::None,
+            },
+            clear_color: ClearColorConfig::Custom(Color::NONE),
+            ..default()
+        },
+    ));
+    let flags = ["--coefficients", "--train-dir", "--screenshot", "--frames"];
+    creator.model = match common::positional(&flags) {
+        Some(path) => match read_model(path.as_ref()) {
+            Ok(model) => models.add(model),
+            Err(err) => {
+                error!("{path}: {err}");
+                std::process::exit(1);
+            }
+        },
+        None => asset_server.load("bodies/makehuman.pcabody"),
+    };
+    let coefficients: Vec<f32> = common::flag("--coefficients")
+        .map(|list| {
+            list.split(',')
+                .filter_map(|c| c.trim().parse().ok())
+                .collect()
+        })
+        .unwrap_or_default();
+    if let Some(dir) = common::flag("--train-dir") {
+        creator.train = Some(TrainPanel {
+            dir: dir.into(),
+            models: 25,
+            samples: 1500,
+            components: 20,
+            job: None,
+        });
+    }
+    common::spawn_stage(&mut commands, &mut meshes, &mut materials, 60.0);
+    let body = commands
+        .spawn((
+            BodyShape::new(creator.model.clone(), coefficients),
+            MeshMaterial3d(materials.add(common::skin_material(0.25))),
+        ))
+        .id();
+    creator.body = Some(body);
+    let orbit = OrbitCamera {
+        focus: Vec3::new(0.0, 0.88, 0.0),
+        yaw: 0.35,
+        pitch: 0.08,
+        distance: 3.6,
+        panel_width: PANEL_WIDTH,
+    };
+    commands.spawn((Camera3d::default(), orbit.transform(), orbit));
+}
+
+fn start_timing(mut timing: ResMut<UpdateTiming>) {
+    timing.started = Some(Instant::now());
+}
+
+fn stop_timing(mut timing: ResMut<UpdateTiming>, mut rebuilt: MessageReader<BodyShapeMeshRebuilt>) {
+    if rebuilt.read().count() > 0 {
+        timing.last = timing.started.map(|s| s.elapsed());
+    }
+}
+
+fn panel(
+    mut contexts: EguiContexts,
+    mut creator: ResMut<Creator>,
+    mut shapes: Query<&mut BodyShape>,
+    bodies: Query<&BodyShapeMesh>,
+    models: Res<Assets<BodyModel>>,
+    timing: Res<UpdateTiming>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?;
+    let mut root = egui::Ui::new(
+        ctx.clone(),
+        "creator".into(),
+        UiBuilder::new()
+            .layer_id(LayerId::background())
+            .max_rect(ctx.viewport_rect()),
+    );
+    let creator = &mut *creator;
+    let Some(entity) = creator.body else {
+        return Ok(());
+    };
+    let Ok(mut shape) = shapes.get_mut(entity) else {
+        return Ok(());
+    };
+    egui::Panel::left("body_panel")
+        .exact_size(PANEL_WIDTH)
+        .show(&mut root, |ui| {
+            egui::ScrollArea::vertical().show(ui, |ui| {
+                ui.spacing_mut().slider_width = 150.0;
+                ui.spacing_mut().text_edit_width = 190.0;
+                ui.heading("Body shape");
+                let Some(model) = models.get(&creator.model) else {
+                    ui.label("loading the model…");
+                    return;
+                };
+                let m = model.component_count();
+                let vertices = bodies.get(entity).map_or(0, |b| b.positions().len());
+                ui.label(format!(
+                    "{vertices} vertices, {m} components, {} training bodies",
+                    model.training_bodies()
+                ));
+                match timing.last {
+                    Some(t) => {
+                        ui.label(format!("last mesh update: {:.2} ms", t.as_secs_f64() * 1e3))
+                    }
+                    None => ui.label("last mesh update: –"),
+                };
+                ui.separator();
+                ui.horizontal(|ui| {
+                    ui.selectable_value(&mut creator.alpha_mode, false, "PCA sliders (σ)");
+                    ui.selectable_value(&mut creator.alpha_mode, true, "Report's α sliders");
+                });
+                let mut edited: Option<Vec<f32>> = None;
+                let current = shape.coefficients.clone();
+                if creator.alpha_mode {
+                    ui.label(
+                        "α scales the mean's projection on the first six components (1 = mean).",
+                    );
+                    let mut changed = false;
+                    for i in 0..6.min(m) {
+                        let r = ui.add(
+                            egui::Slider::new(&mut creator.alpha[i], 0.0..=2.0)
+                                .text(format!("α{}", i + 1)),
+                        );
+                        changed |= r.changed();
+                    }
+                    if changed {
+                        if let Ok(c) = model.alpha_to_coefficients(&creator.alpha[..6.min(m)]) {
+                            edited = Some(c);
+                        }
+                    }
+                } else {
+                    ui.horizontal(|ui| {
+                        ui.label("sliders");
+                        ui.add(egui::DragValue::new(&mut creator.sliders).range(1..=m));
+                    });
+                    let mut values = current.clone();
+                    values.resize(m.max(values.len()), 0.0);
+                    let mut changed = false;
+                    for i in 0..creator.sliders.min(m) {
+                        let share = 100.0 * model.explained_variance()[i];
+                        let r = ui.add(
+                            egui::Slider::new(&mut values[i], -3.0..=3.0)
+                                .text(format!("PC {} ({share:.1} %)", i + 1)),
+                        );
+                        if r.drag_started() {
+                            creator.undo.push(current.clone());
+                        }
+                        changed |= r.changed();
+                    }
+                    if changed {
+                        edited = Some(values);
+                    }
+                }
+                ui.separator();
+                ui.horizontal(|ui| {
+                    if ui.button("Random").clicked() {
+                        creator.seed = creator.seed.wrapping_add(1);
+                        creator.undo.push(current.clone());
+                        edited = Some(model.sample(creator.seed, 1, Some(3.0)).remove(0));
+                    }
+                    ui.label("seed");
+                    ui.add(egui::DragValue::new(&mut creator.seed));
+                    if ui.button("Reset").clicked() {
+                        creator.undo.push(current.clone());
+                        creator.alpha = [1.0; 6];
+                        edited = Some(Vec::new());
+                    }
+                    if ui
+                        .add_enabled(!creator.undo.is_empty(), egui::Button::new("Undo"))
+                        .clicked()
+                    {
+                        edited = creator.undo.pop();
+                    }
+                });
+                ui.separator();
+                ui.heading("Morph");
+                ui.horizontal(|ui| {
+                    if ui.button("Store A").clicked() {
+                        creator.morph_a = Some(current.clone());
+                    }
+                    if ui.button("Store B").clicked() {
+                        creator.morph_b = Some(current.clone());
+                    }
+                });
+                if let (Some(a), Some(b)) = (&creator.morph_a, &creator.morph_b) {
+                    if ui
+                        .add(egui::Slider::new(&mut creator.morph_t, 0.0..=1.0).text("t (A → B)"))
+                        .changed()
+                    {
+                        // the report's α c₁ + (1 − α) c₂ with c₁ = B, α = t
+                        edited = model.interpolate(b, a, creator.morph_t).ok();
+                    }
+                } else {
+                    ui.label("store two bodies to morph between them");
+                }
+                ui.separator();
+                ui.heading("Files");
+                ui.horizontal(|ui| {
+                    ui.text_edit_singleline(&mut creator.preset_path);
+                });
+                ui.horizontal(|ui| {
+                    if ui.button("Save preset").clicked() {
+                        let json =
+                            serde_json::json!({ "coefficients": current, "seed": creator.seed });
+                        creator.status =
+                            match std::fs::write(&creator.preset_path, json.to_string()) {
+                                Ok(()) => format!("saved {}", creator.preset_path),
+                                Err(e) => format!("could not save: {e}"),
+                            };
+                    }
+                    if ui.button("Load preset").clicked() {
+                        match load_preset(&creator.preset_path, model) {
+                            Ok(c) => {
+                                creator.undo.push(current.clone());
+                                edited = Some(c);
+                                creator.status = format!("loaded {}", creator.preset_path);
+                            }
+                            Err(e) => creator.status = e,
+                        }
+                    }
+                });
+                ui.horizontal(|ui| {
+                    ui.text_edit_singleline(&mut creator.export_path);
+                    if ui.button("Export OBJ").clicked() {
+                        creator.status = match model.evaluate_to_vec(&current) {
+                            Ok(positions) => {
+                                let comment = format!(
+                                    "bevy_pca_body character creator\ncoefficients {current:?}"
+                                );
+                                match bevy_pca_body::write_obj(
+                                    creator.export_path.as_ref(),
+                                    &positions,
+                                    model.topology(),
+                                    &comment,
+                                ) {
+                                    Ok(()) => format!("exported {}", creator.export_path),
+                                    Err(e) => format!("{e}"),
+                                }
+                            }
+                            Err(e) => format!("{e}"),
+                        };
+                    }
+                });
+                if !creator.status.is_empty() {
+                    ui.label(&creator.status);
+                }
+                if let Some(train) = &mut creator.train {
+                    ui.separator();
+                    build_panel(ui, train);
+                }
+                if let Some(c) = edited {
+                    shape.coefficients = c;
+                }
+            });
+        });
+    Ok(())
+}
+
+fn load_preset(path: &str, model: &BodyModel) -> Result<Vec<f32>, String> {
+    let text = std::fs::read_to_string(path).map_err(|e| format!("{path}: {e}"))?;
+    let value: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{path}: {e}"))?;
+    let c: Vec<f32> = value["coefficients"]
+        .as_array()
+        .ok_or_else(|| format!("{path}: no \"coefficients\" list"))?
+        .iter()
+        .map(|v| {
+            v.as_f64()
+                .map(|x| x as f32)
+                .ok_or_else(|| format!("{path}: a coefficient is not a number"))
+        })
+        .collect::<Result<_, _>>()?;
+    model
+        .check_coefficients(&c)
+        .map_err(|e| format!("{path}: {e}"))?;
+    Ok(c)
+}
+
+/// The report's GUI: k models, sample points, rebuild in the background with a progress bar.
+fn build_panel(ui: &mut egui::Ui, train: &mut TrainPanel) {
+    ui.heading("Build the model");
+    ui.label(format!("from {}", train.dir.display()));
+    let running = train.job.is_some();
+    ui.add_enabled_ui(!running, |ui| {
+        ui.add(egui::Slider::new(&mut train.models, 2..=200).text("models k"));
+        ui.add(
+            egui::Slider::new(&mut train.samples, 100..=13380)
+                .logarithmic(true)
+                .text("sample points"),
+        );
+        ui.add(egui::Slider::new(&mut train.components, 1..=60).text("components"));
+        if ui.button("Rebuild").clicked() {
+            let job = Arc::new(Mutex::new(Job {
+                stage: "reading".into(),
+                ..default()
+            }));
+            let (dir, k, samples, components) = (
+                train.dir.clone(),
+                train.models,
+                train.samples,
+                train.components,
+            );
+            let worker = job.clone();
+            std::thread::spawn(move || {
+                let set_progress = |p: f32, stage: &str| {
+                    if let Ok(mut j) = worker.lock() {
+                        j.progress = p;
+                        j.stage = stage.into();
+                    }
+                };
+                let result = read_registered_set(&[dir], Some(k), &|done, total| {
+                    set_progress(0.5 * done as f32 / total as f32, "reading")
+                })
+                .map_err(|e| e.to_string())
+                .and_then(|set| {
+                    let options = BuildOptions {
+                        components: ComponentSelection::Count(components),
+                        samples: Some(samples),
+                        ..default()
+                    };
+                    build_model(&set, &options, &mut |stage| {
+                        set_progress(0.75, &format!("{stage:?}"))
+                    })
+                    .map_err(|e| e.to_string())
+                });
+                if let Ok(mut j) = worker.lock() {
+                    j.progress = 1.0;
+                    j.result = Some(result);
+                }
+            });
+            train.job = Some(job);
+        }
+    });
+    if let Some(job) = &train.job {
+        if let Ok(j) = job.lock() {
+            ui.add(egui::ProgressBar::new(j.progress).text(j.stage.clone()));
+        }
+    }
+}
+
+/// Swaps a finished rebuild into the model asset: every entity using it reshapes.
+fn finish_rebuild(mut creator: ResMut<Creator>, mut models: ResMut<Assets<BodyModel>>) {
+    let creator = &mut *creator;
+    let Some(train) = &mut creator.train else {
+        return;
+    };
+    let Some(job) = &train.job else { return };
+    let result = job.lock().ok().and_then(|mut j| j.result.take());
+    let Some(result) = result else { return };
+    train.job = None;
+    creator.status = match result {
+        Ok(model) => {
+            let text = format!(
+                "rebuilt: {} bodies, {} samples, {} components",
+                model.training_bodies(),
+                model.sample_count(),
+                model.component_count()
+            );
+            if models.insert(&creator.model, model).is_err() {
+                "could not swap the model in".into()
+            } else {
+                text
+            }
+        }
+        Err(e) => format!("rebuild failed: {e}"),
+    };
+}

@@ -1,0 +1,191 @@
+//! A crowd of varied characters: `--count N` bodies (default 500) from a seeded RNG, in rows on a
+//! ground plane facing the camera, each with its own skin tone.
+//!
+//! Keys: R re-draws every body; Space (held) re-draws one random body per frame, which costs one
+//! body's update, not N. `--screenshot PATH [--frames N]` saves a PNG and exits.
+
+mod common;
+
+use std::time::{Duration, Instant};
+
+use bevy::prelude::*;
+use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
+use bevy_pca_body::BodyModel;
+use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeSystems};
+use bevy_pca_body::random::NormalRng;
+use common::{OrbitCamera, ScreenshotRequest};
+
+fn main() -> AppExit {
+    let screenshot = ScreenshotRequest::from_args();
+    let count: usize = common::flag("--count")
+        .and_then(|c| c.parse().ok())
+        .unwrap_or(500);
+    let mut app = App::new();
+    app.add_plugins(common::default_plugins(
+        "bevy_pca_body: crowd",
+        screenshot.is_some(),
+    ))
+    .add_plugins((EguiPlugin::default(), BodyModelPlugin::default()))
+    .insert_resource(Crowd {
+        count,
+        rng: NormalRng::new(2026),
+        model: Handle::default(),
+        started: Instant::now(),
+        first_frame: None,
+    })
+    .init_resource::<FrameTiming>()
+    .add_systems(Startup, setup)
+    .add_systems(
+        Update,
+        (
+            common::orbit_camera,
+            redraw,
+            first_frame,
+            common::screenshot_when_ready,
+        ),
+    )
+    .add_systems(EguiPrimaryContextPass, status)
+    .add_systems(
+        PostUpdate,
+        (
+            start_timing.before(BodyShapeSystems),
+            stop_timing.after(BodyShapeSystems),
+        ),
+    );
+    if let Some(request) = screenshot {
+        app.insert_resource(request);
+    }
+    app.run()
+}
+
+#[derive(Resource)]
+struct Crowd {
+    count: usize,
+    rng: NormalRng,
+    model: Handle<BodyModel>,
+    started: Instant,
+    /// Startup to the first frame with every body built.
+    first_frame: Option<Duration>,
+}
+
+#[derive(Resource, Default)]
+struct FrameTiming {
+    started: Option<Instant>,
+    last: Duration,
+}
+
+/// Rows facing the camera, spaced for the widest bodies.
+fn place(i: usize, count: usize) -> Vec3 {
+    let per_row = (count as f32).sqrt().ceil().max(1.0) as usize * 2;
+    let (row, column) = (i / per_row, i % per_row);
+    let width = (per_row - 1) as f32 * 0.75;
+    Vec3::new(column as f32 * 0.75 - width / 2.0, 0.0, -(row as f32) * 1.1)
+}
+
+fn setup(
+    mut commands: Commands,
+    mut crowd: ResMut<Crowd>,
+    asset_server: Res<AssetServer>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut materials: ResMut<Assets<StandardMaterial>>,
+) {
+    crowd.model = asset_server.load("bodies/makehuman.pcabody");
+    let count = crowd.count;
+    let rows = count.div_ceil((count as f32).sqrt().ceil().max(1.0) as usize * 2);
+    common::spawn_stage(
+        &mut commands,
+        &mut meshes,
+        &mut materials,
+        60.0 + 2.5 * rows as f32,
+    );
+    let tones: Vec<Handle<StandardMaterial>> = (0..12)
+        .map(|t| materials.add(common::skin_material(t as f32 / 11.0)))
+        .collect();
+    for i in 0..count {
+        let seed = crowd.rng.next_u64();
+        let tone = tones[(crowd.rng.next_u64() % tones.len() as u64) as usize].clone();
+        commands.spawn((
+            BodyShape::random(crowd.model.clone(), 20, seed, Some(2.5)),
+            MeshMaterial3d(tone),
+            Transform::from_translation(place(i, count)),
+        ));
+    }
+    let depth = rows as f32 * 1.1;
+    let orbit = OrbitCamera {
+        focus: Vec3::new(0.0, 0.6, -depth * 0.35),
+        yaw: 0.0,
+        pitch: 0.32,
+        distance: 4.0 + depth * 0.9 + (count as f32).sqrt() * 0.35,
+        panel_width: 0.0,
+    };
+    commands.spawn((Camera3d::default(), orbit.transform(), orbit));
+}
+
+fn redraw(
+    keys: Res<ButtonInput<KeyCode>>,
+    mut crowd: ResMut<Crowd>,
+    mut shapes: Query<&mut BodyShape>,
+) {
+    if keys.just_pressed(KeyCode::KeyR) {
+        for mut shape in &mut shapes {
+            let seed = crowd.rng.next_u64();
+            *shape = BodyShape::random(shape.model.clone(), 20, seed, Some(2.5));
+        }
+    }
+    if keys.pressed(KeyCode::Space) {
+        let count = shapes.iter().len().max(1) as u64;
+        let pick = (crowd.rng.next_u64() % count) as usize;
+        let seed = crowd.rng.next_u64();
+        if let Some(mut shape) = shapes.iter_mut().nth(pick) {
+            *shape = BodyShape::random(shape.model.clone(), 20, seed, Some(2.5));
+        }
+    }
+}
+
+fn start_timing(mut timing: ResMut<FrameTiming>) {
+    timing.started = Some(Instant::now());
+}
+
+fn stop_timing(mut timing: ResMut<FrameTiming>) {
+    if let Some(started) = timing.started {
+        timing.last = started.elapsed();
+    }
+}
+
+fn first_frame(mut crowd: ResMut<Crowd>, built: Query<(), With<BodyShapeMesh>>) {
+    if crowd.first_frame.is_none() && built.iter().count() == crowd.count {
+        crowd.first_frame = Some(crowd.started.elapsed());
+        info!(
+            "{} bodies: startup to first frame {:.2} s",
+            crowd.count,
+            crowd.started.elapsed().as_secs_f64()
+        );
+    }
+}
+
+/// The on-screen line: count, startup time, this frame's body update time.
+fn status(
+    mut contexts: EguiContexts,
+    crowd: Res<Crowd>,
+    built: Query<(), With<BodyShapeMesh>>,
+    timing: Res<FrameTiming>,
+) -> Result {
+    let ctx = contexts.ctx_mut()?;
+    let line = format!(
+        "{} bodies ({} built) · startup to first frame {} · body update this frame {:.2} ms · R: redraw all · Space: one per frame",
+        crowd.count,
+        built.iter().count(),
+        crowd
+            .first_frame
+            .map_or("–".into(), |d| format!("{:.2} s", d.as_secs_f64())),
+        timing.last.as_secs_f64() * 1e3
+    );
+    egui::Area::new("status".into())
+        .fixed_pos(egui::pos2(12.0, 10.0))
+        .show(ctx, |ui| {
+            egui::Frame::popup(ui.style()).show(ui, |ui| {
+                ui.label(egui::RichText::new(line).size(15.0));
+            });
+        });
+    Ok(())
+}
