@@ -269,10 +269,10 @@ fn panel(
                         );
                         changed |= r.changed();
                     }
-                    if changed {
-                        if let Ok(c) = model.alpha_to_coefficients(&creator.alpha[..6.min(m)]) {
-                            edited = Some(c);
-                        }
+                    if changed
+                        && let Ok(c) = model.alpha_to_coefficients(&creator.alpha[..6.min(m)])
+                    {
+                        edited = Some(c);
                     }
                 } else {
                     ui.horizontal(|ui| {
@@ -282,10 +282,16 @@ fn panel(
                     let mut values = current.clone();
                     values.resize(m.max(values.len()), 0.0);
                     let mut changed = false;
-                    for i in 0..creator.sliders.min(m) {
-                        let share = 100.0 * model.explained_variance()[i];
+                    let shown = creator.sliders.min(m);
+                    for (i, (value, share)) in values
+                        .iter_mut()
+                        .zip(model.explained_variance())
+                        .take(shown)
+                        .enumerate()
+                    {
+                        let share = 100.0 * share;
                         let r = ui.add(
-                            egui::Slider::new(&mut values[i], -3.0..=3.0)
+                            egui::Slider::new(value, -3.0..=3.0)
                                 .text(format!("PC {} ({share:.1} %)", i + 1)),
                         );
                         if r.drag_started() {
@@ -477,10 +483,10 @@ fn build_panel(ui: &mut egui::Ui, train: &mut TrainPanel) {
             train.job = Some(job);
         }
     });
-    if let Some(job) = &train.job {
-        if let Ok(j) = job.lock() {
-            ui.add(egui::ProgressBar::new(j.progress).text(j.stage.clone()));
-        }
+    if let Some(job) = &train.job
+        && let Ok(j) = job.lock()
+    {
+        ui.add(egui::ProgressBar::new(j.progress).text(j.stage.clone()));
     }
 }
 

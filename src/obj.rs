@@ -107,7 +107,6 @@ pub fn read_obj_bytes(bytes: &[u8], path: &Path) -> Result<ObjMesh, ObjError> {
         triangulate: false,
         ignore_points: true,
         ignore_lines: true,
-        ..Default::default()
     };
     let (models, _materials) = tobj::load_obj_buf(&mut io::Cursor::new(bytes), &options, |_| {
         Err(tobj::LoadError::GenericFailure)

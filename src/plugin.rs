@@ -336,6 +336,7 @@ fn refresh_layouts(
 }
 
 /// Gives entities whose model has loaded their own mesh; reports failed loads once per entity.
+#[allow(clippy::too_many_arguments)] // a system's parameters are its data access
 fn attach_body_meshes(
     mut commands: Commands,
     shapes: Query<(Entity, &BodyShape), Without<BodyShapeMesh>>,
@@ -349,8 +350,10 @@ fn attach_body_meshes(
     for (entity, shape) in &shapes {
         let id = shape.model.id();
         let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
-            if let Some(bevy::asset::LoadState::Failed(err)) = asset_server.get_load_state(id) {
-                if reported.insert((entity, id)) {
+            if let Some(bevy::asset::LoadState::Failed(err)) = asset_server.get_load_state(id)
+                && reported.insert((entity, id))
+            {
+                {
                     let path = shape
                         .model
                         .path()

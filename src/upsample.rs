@@ -78,9 +78,7 @@ impl UpsamplingMap {
         if self.neighbours == 0 {
             return Err(UpsamplingMapError::NoNeighbours);
         }
-        let expected = vertices
-            .checked_mul(self.neighbours as usize)
-            .unwrap_or(usize::MAX);
+        let expected = vertices.saturating_mul(self.neighbours as usize);
         if self.indices.len() != expected || self.weights.len() != expected {
             return Err(UpsamplingMapError::Length {
                 indices: self.indices.len(),

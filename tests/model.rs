@@ -159,12 +159,12 @@ fn evaluate_follows_the_formula() {
     let c = [0.7f32, -1.2, 0.3, 2.0];
     let body = model.evaluate_to_vec(&c).unwrap();
     for (v, p) in body.iter().enumerate() {
-        for a in 0..3 {
-            let expected: f32 = model.mean()[v][a]
+        for (a, (&x, &mean)) in p.iter().zip(&model.mean()[v]).enumerate() {
+            let expected: f32 = mean
                 + (0..4)
                     .map(|i| c[i] * model.std_devs()[i] * model.component(i)[3 * v + a])
                     .sum::<f32>();
-            assert!((p[a] - expected).abs() < 1e-6);
+            assert!((x - expected).abs() < 1e-6);
         }
     }
 }
@@ -404,7 +404,7 @@ fn neighbours_never_cross_a_gap_between_nearly_touching_parts() {
         }
     }
     let samples: Vec<u32> = (0..mean.len() as u32)
-        .filter(|v| (v % w as u32) % 3 == 0 && (v / w as u32) % 3 == 0)
+        .filter(|v| (v % w as u32).is_multiple_of(3) && (v / w as u32).is_multiple_of(3))
         .collect();
     // Each sheet moves on its own: the training bodies push them apart and together.
     let bodies: Vec<Vec<[f32; 3]>> = (0..6)
