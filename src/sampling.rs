@@ -103,15 +103,31 @@ mod tests {
         sorted.sort();
         sorted.dedup();
         assert_eq!(sorted.len(), 25);
-        // every grid point is within 3 units of a sample (a 5 × 5 lattice would give 2.83)
-        for p in &grid {
-            let d = samples
-                .iter()
-                .map(|&s| {
-                    glam::Vec3::from_array(grid[s as usize]).distance(glam::Vec3::from_array(*p))
-                })
-                .fold(f32::INFINITY, f32::min);
-            assert!(d <= 3.0, "{p:?} is {d} from the nearest sample");
-        }
+        // The farthest-point invariant: no vertex is farther from the samples than the closest
+        // two samples are from each other (each sample was the farthest vertex when chosen).
+        let at = |s: u32| glam::Vec3::from_array(grid[s as usize]);
+        let covering = grid
+            .iter()
+            .map(|p| {
+                samples
+                    .iter()
+                    .map(|&s| at(s).distance(glam::Vec3::from_array(*p)))
+                    .fold(f32::INFINITY, f32::min)
+            })
+            .fold(0.0, f32::max);
+        let separation = samples
+            .iter()
+            .enumerate()
+            .flat_map(|(i, &a)| samples[i + 1..].iter().map(move |&b| (a, b)))
+            .map(|(a, b)| at(a).distance(at(b)))
+            .fold(f32::INFINITY, f32::min);
+        assert!(
+            covering <= separation,
+            "covering radius {covering} > sample separation {separation}"
+        );
+        assert!(
+            covering < 4.0,
+            "25 samples cover a 20 × 20 grid within 4 units: {covering}"
+        );
     }
 }
