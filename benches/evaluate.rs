@@ -3,6 +3,8 @@
 
 use std::hint::black_box;
 
+use bevy_pca_body::normals::NormalSolver;
+use bevy_pca_body::render_mesh::RenderLayout;
 use bevy_pca_body::{BodyModelScratch, read_model};
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -47,6 +49,16 @@ fn evaluate(c: &mut Criterion) {
                 .evaluate(black_box(&coefficients), &mut scratch, &mut out)
                 .unwrap()
         })
+    });
+    let solver = NormalSolver::new(sampled.topology());
+    let mut normals = vec![[0.0; 3]; sampled.vertex_count()];
+    c.bench_function("area-weighted normals (13378 quads)", |b| {
+        b.iter(|| solver.compute(black_box(&out), &mut normals))
+    });
+    let layout = RenderLayout::new(sampled.topology());
+    let mut render = vec![[0.0; 3]; layout.vertex_count()];
+    c.bench_function("scatter to render vertices (14517)", |b| {
+        b.iter(|| layout.scatter(black_box(&out), &mut render))
     });
 }
 

@@ -11,7 +11,6 @@
 mod common;
 
 use std::sync::{Arc, Mutex};
-use std::time::{Duration, Instant};
 
 use bevy::prelude::*;
 use bevy_egui::egui::{self, LayerId, UiBuilder};
@@ -37,7 +36,6 @@ fn main() -> AppExit {
     ))
     .add_plugins((EguiPlugin::default(), BodyModelPlugin::default()))
     .init_resource::<Creator>()
-    .init_resource::<UpdateTiming>()
     .add_systems(Startup, setup)
     .add_systems(EguiPrimaryContextPass, panel)
     .add_systems(
@@ -48,14 +46,8 @@ fn main() -> AppExit {
             finish_rebuild,
             common::screenshot_when_ready,
         ),
-    )
-    .add_systems(
-        PostUpdate,
-        (
-            start_timing.before(BodyShapeSystems),
-            stop_timing.after(BodyShapeSystems),
-        ),
     );
+    common::add_update_timing(&mut app);
     if let Some(request) = screenshot {
         app.insert_resource(request);
     }
@@ -116,12 +108,6 @@ struct Job {
     progress: f32,
     stage: String,
     result: Option<Result<BodyModel, String>>,
-}
-
-#[derive(Resource, Default)]
-struct UpdateTiming {
-    started: Option<Instant>,
-    last: Option<Duration>,
 }
 
 fn setup(
@@ -194,23 +180,13 @@ fn setup(
     commands.spawn((Camera3d::default(), orbit.transform(), orbit));
 }
 
-fn start_timing(mut timing: ResMut<UpdateTiming>) {
-    timing.started = Some(Instant::now());
-}
-
-fn stop_timing(mut timing: ResMut<UpdateTiming>, mut rebuilt: MessageReader<BodyShapeMeshRebuilt>) {
-    if rebuilt.read().count() > 0 {
-        timing.last = timing.started.map(|s| s.elapsed());
-    }
-}
-
 fn panel(
     mut contexts: EguiContexts,
     mut creator: ResMut<Creator>,
     mut shapes: Query<&mut BodyShape>,
     bodies: Query<&BodyShapeMesh>,
     models: Res<Assets<BodyModel>>,
-    timing: Res<UpdateTiming>,
+    timing: Res<common::UpdateTiming>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     let mut root = egui::Ui::new(
@@ -244,7 +220,7 @@ fn panel(
                     "{vertices} vertices, {m} components, {} training bodies",
                     model.training_bodies()
                 ));
-                match timing.last {
+                match timing.last_rebuild {
                     Some(t) => {
                         ui.label(format!("last mesh update: {:.2} ms", t.as_secs_f64() * 1e3))
                     }
@@ -491,7 +467,11 @@ fn build_panel(ui: &mut egui::Ui, train: &mut TrainPanel) {
 }
 
 /// Swaps a finished rebuild into the model asset: every entity using it reshapes.
-fn finish_rebuild(mut creator: ResMut<Creator>, mut models: ResMut<Assets<BodyModel>>) {
+fn finish_rebuild(
+    mut creator: ResMut<Creator>,
+    mut models: ResMut<Assets<BodyModel>>,
+    mut shapes: Query<&mut BodyShape>,
+) {
     let creator = &mut *creator;
     let Some(train) = &mut creator.train else {
         return;
@@ -508,6 +488,12 @@ fn finish_rebuild(mut creator: ResMut<Creator>, mut models: ResMut<Assets<BodyMo
                 model.sample_count(),
                 model.component_count()
             );
+            // a model with fewer components must not get more coefficients than it has
+            for mut shape in &mut shapes {
+                if shape.coefficients.len() > model.component_count() {
+                    shape.coefficients.truncate(model.component_count());
+                }
+            }
             if models.insert(&creator.model, model).is_err() {
                 "could not swap the model in".into()
             } else {

@@ -11,7 +11,7 @@ use std::time::{Duration, Instant};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use bevy_pca_body::BodyModel;
-use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeSystems};
+use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
 use bevy_pca_body::random::NormalRng;
 use common::{OrbitCamera, ScreenshotRequest};
 
@@ -33,7 +33,6 @@ fn main() -> AppExit {
         started: Instant::now(),
         first_frame: None,
     })
-    .init_resource::<FrameTiming>()
     .add_systems(Startup, setup)
     .add_systems(
         Update,
@@ -44,14 +43,8 @@ fn main() -> AppExit {
             common::screenshot_when_ready,
         ),
     )
-    .add_systems(EguiPrimaryContextPass, status)
-    .add_systems(
-        PostUpdate,
-        (
-            start_timing.before(BodyShapeSystems),
-            stop_timing.after(BodyShapeSystems),
-        ),
-    );
+    .add_systems(EguiPrimaryContextPass, status);
+    common::add_update_timing(&mut app);
     if let Some(request) = screenshot {
         app.insert_resource(request);
     }
@@ -66,12 +59,6 @@ struct Crowd {
     started: Instant,
     /// Startup to the first frame with every body built.
     first_frame: Option<Duration>,
-}
-
-#[derive(Resource, Default)]
-struct FrameTiming {
-    started: Option<Instant>,
-    last: Duration,
 }
 
 /// Rows facing the camera, spaced for the widest bodies.
@@ -142,16 +129,6 @@ fn redraw(
     }
 }
 
-fn start_timing(mut timing: ResMut<FrameTiming>) {
-    timing.started = Some(Instant::now());
-}
-
-fn stop_timing(mut timing: ResMut<FrameTiming>) {
-    if let Some(started) = timing.started {
-        timing.last = started.elapsed();
-    }
-}
-
 fn first_frame(mut crowd: ResMut<Crowd>, built: Query<(), With<BodyShapeMesh>>) {
     if crowd.first_frame.is_none() && built.iter().count() == crowd.count {
         crowd.first_frame = Some(crowd.started.elapsed());
@@ -168,7 +145,7 @@ fn status(
     mut contexts: EguiContexts,
     crowd: Res<Crowd>,
     built: Query<(), With<BodyShapeMesh>>,
-    timing: Res<FrameTiming>,
+    timing: Res<common::UpdateTiming>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     let line = format!(
@@ -178,7 +155,7 @@ fn status(
         crowd
             .first_frame
             .map_or("–".into(), |d| format!("{:.2} s", d.as_secs_f64())),
-        timing.last.as_secs_f64() * 1e3
+        timing.frame.as_secs_f64() * 1e3
     );
     egui::Area::new("status".into())
         .fixed_pos(egui::pos2(12.0, 10.0))

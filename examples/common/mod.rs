@@ -3,6 +3,7 @@
 #![allow(dead_code)]
 
 use std::path::PathBuf;
+use std::time::{Duration, Instant};
 
 use bevy::input::mouse::{AccumulatedMouseMotion, AccumulatedMouseScroll};
 use bevy::light::{CascadeShadowConfigBuilder, DirectionalLightShadowMap};
@@ -10,6 +11,7 @@ use bevy::prelude::*;
 use bevy::render::RenderPlugin;
 use bevy::render::settings::WgpuSettings;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
+use bevy_pca_body::plugin::{BodyShapeMeshRebuilt, BodyShapeSystems};
 
 /// `--name value` from the command line.
 pub fn flag(name: &str) -> Option<String> {
@@ -109,6 +111,35 @@ pub fn screenshot_when_ready(
                 exit.write(AppExit::Success);
             },
         );
+}
+
+/// How long the body systems ([`BodyShapeSystems`]) took this frame, and in the last frame that
+/// rebuilt a mesh.
+#[derive(Resource, Default, Debug)]
+pub struct UpdateTiming {
+    started: Option<Instant>,
+    pub frame: Duration,
+    pub last_rebuild: Option<Duration>,
+}
+
+/// Times [`BodyShapeSystems`] every frame into [`UpdateTiming`].
+pub fn add_update_timing(app: &mut App) {
+    fn start(mut timing: ResMut<UpdateTiming>) {
+        timing.started = Some(Instant::now());
+    }
+    fn stop(mut timing: ResMut<UpdateTiming>, mut rebuilt: MessageReader<BodyShapeMeshRebuilt>) {
+        let Some(started) = timing.started else {
+            return;
+        };
+        timing.frame = started.elapsed();
+        if rebuilt.read().count() > 0 {
+            timing.last_rebuild = Some(timing.frame);
+        }
+    }
+    app.init_resource::<UpdateTiming>().add_systems(
+        PostUpdate,
+        (start.before(BodyShapeSystems), stop.after(BodyShapeSystems)),
+    );
 }
 
 /// A camera orbiting `focus`: drag with the left mouse button to rotate, wheel to zoom.
