@@ -14,7 +14,15 @@ const ENTITIES: usize = 1000;
 fn crowd_app() -> (App, Vec<Entity>) {
     let mut app = App::new();
     app.add_plugins((
-        MinimalPlugins,
+        MinimalPlugins.set(bevy::app::TaskPoolPlugin {
+            // Bevy's default leaves one compute thread on a 2-core machine (one each for I/O and
+            // async compute); the body system is compute work, so let it use both cores.
+            task_pool_options: {
+                let mut options = bevy::app::TaskPoolOptions::default();
+                options.compute.min_threads = 2;
+                options
+            },
+        }),
         AssetPlugin {
             file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").into(),
             ..Default::default()

@@ -5,10 +5,12 @@
 //! [`AssetEventSystems`], so the meshes' bounds are refreshed in the same frame):
 //! 1. model asset events refresh the per-model render layout (UV-seam split, triangles);
 //! 2. entities whose model has loaded get their own mesh ([`BodyShapeMesh`]);
-//! 3. entities whose [`BodyShape`] changed, or whose model was (re)loaded, are evaluated in
-//!    parallel into their own buffers (model positions, welded normals);
-//! 4. those buffers are scattered into the entities' meshes, in place, and a
-//!    [`BodyShapeMeshRebuilt`] message is written for each.
+//! 3. entities whose [`BodyShape`] changed, or whose model was (re)loaded, borrow their mesh's
+//!    position and normal buffers (a `Vec` swap, no copy);
+//! 4. they are evaluated in parallel (model positions through the upsampling map, welded
+//!    normals) and scattered into those buffers, in place;
+//! 5. the buffers go back to the meshes, and a [`BodyShapeMeshRebuilt`] message is written for
+//!    each reshaped entity.
 
 use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
@@ -99,8 +101,7 @@ impl Plugin for BodyModelPlugin {
                 (
                     refresh_layouts,
                     attach_body_meshes,
-                    compute_body_shapes,
-                    write_body_meshes,
+                    lend_mesh_buffers, compute_body_shapes, return_mesh_buffers,
                 )
                     .chain()
                     .in_set(BodyShapeSystems),
@@ -189,10 +190,15 @@ pub struct BodyShapeMesh {
     positions: Vec<[f32; 3]>,
     normals: Vec<[f32; 3]>,
     scratch: BodyModelScratch,
-    /// Buffers hold a shape not yet written to the mesh.
+    /// The mesh's own position and normal data while lent to the parallel step (empty otherwise).
+    render_positions: Vec<[f32; 3]>,
+    render_normals: Vec<[f32; 3]>,
+    /// Marked for reshaping this frame.
+    pending: bool,
+    /// The render buffers above are the mesh's, to be handed back.
+    lent: bool,
+    /// A new shape was computed this frame.
     dirty: bool,
-    /// The mesh was made for a layout with this many render vertices.
-    render_vertices: usize,
 }
 
 impl BodyShapeMesh {
@@ -374,40 +380,78 @@ fn attach_body_meshes(
                 positions,
                 normals,
                 scratch: BodyModelScratch::default(),
+                render_positions: Vec::new(),
+                render_normals: Vec::new(),
+                pending: false,
+                lent: false,
                 dirty: false,
-                render_vertices: layout.render.vertex_count(),
             },
         ));
     }
 }
 
-/// Evaluates changed bodies, in parallel, into their own buffers. A body whose coefficients
+/// Marks the bodies to reshape (their [`BodyShape`] changed, their mesh is new, or their model
+/// was (re)loaded) and lends them their mesh's position and normal buffers, so the parallel step
+/// writes straight into the mesh data (moving a `Vec` out and back costs nothing).
+fn lend_mesh_buffers(
+    mut shapes: Query<(Ref<BodyShape>, &mut BodyShapeMesh)>,
+    layouts: Res<BodyModelLayouts>,
+    mut meshes: ResMut<Assets<Mesh>>,
+) {
+    for (shape, mut body) in &mut shapes {
+        let id = shape.model.id();
+        let needed = shape.is_changed() || body.is_added() || body.model != id || layouts.reloaded.contains(&id);
+        if !needed || !layouts.layouts.contains_key(&id) {
+            continue; // nothing to do, or the new model is not loaded yet: keep the current shape
+        }
+        let body = &mut *body;
+        body.pending = true;
+        if let Some(mesh) = meshes.get_mut_untracked(&body.mesh) {
+            body.lent = swap_render_buffers(mesh, &mut body.render_positions, &mut body.render_normals);
+        }
+    }
+}
+
+/// Swaps the mesh's position and normal data with `positions` and `normals`; false when the mesh
+/// has no main-world data or lacks either attribute (then nothing is swapped).
+fn swap_render_buffers(mesh: &mut Mesh, positions: &mut Vec<[f32; 3]>, normals: &mut Vec<[f32; 3]>) -> bool {
+    let Ok(attributes) = mesh.try_attributes_mut() else { return false };
+    let (mut p, mut n) = (None, None);
+    for (attribute, values) in attributes {
+        if let VertexAttributeValues::Float32x3(data) = values {
+            if attribute.id == Mesh::ATTRIBUTE_POSITION.id {
+                p = Some(data);
+            } else if attribute.id == Mesh::ATTRIBUTE_NORMAL.id {
+                n = Some(data);
+            }
+        }
+    }
+    let (Some(p), Some(n)) = (p, n) else { return false };
+    std::mem::swap(p, positions);
+    std::mem::swap(n, normals);
+    true
+}
+
+/// Evaluates the marked bodies in parallel: positions through the model (its upsampling map),
+/// welded normals, then both scattered into the lent render buffers. A body whose coefficients
 /// are rejected keeps its last good shape and gets a warning naming the entity.
 fn compute_body_shapes(
-    mut shapes: Query<(Entity, Ref<BodyShape>, &mut BodyShapeMesh)>,
+    mut shapes: Query<(Entity, &BodyShape, &mut BodyShapeMesh)>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
     settings: Res<BodyModelSettings>,
 ) {
     shapes.par_iter_mut().for_each(|(entity, shape, mut body)| {
-        let id = shape.model.id();
-        let needed = shape.is_changed()
-            || body.is_added()
-            || body.model != id
-            || layouts.reloaded.contains(&id);
-        if !needed {
+        if !body.pending {
             return;
         }
-        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
-            return; // the new model is not loaded yet: keep the current shape
-        };
+        let id = shape.model.id();
+        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else { return };
         let body = &mut *body;
         body.positions.resize(model.vertex_count(), [0.0; 3]);
-        if let Err(err) =
-            model.evaluate(&shape.coefficients, &mut body.scratch, &mut body.positions)
-        {
+        if let Err(err) = model.evaluate(&shape.coefficients, &mut body.scratch, &mut body.positions) {
             warn!("{entity}: body shape not updated, {err}");
-            return;
+            return; // evaluate checks before it writes: the buffers still hold the last good shape
         }
         body.normals.resize(model.vertex_count(), [0.0, 1.0, 0.0]);
         if settings.normals {
@@ -415,11 +459,19 @@ fn compute_body_shapes(
         }
         body.model = id;
         body.dirty = true;
+        let render_vertices = layout.render.vertex_count();
+        if body.render_positions.len() == render_vertices {
+            layout.render.scatter(&body.positions, &mut body.render_positions);
+        }
+        if body.render_normals.len() == render_vertices && settings.normals {
+            layout.render.scatter(&body.normals, &mut body.render_normals);
+        }
     });
 }
 
-/// Writes the recomputed buffers into the entities' meshes, in place.
-fn write_body_meshes(
+/// Hands the lent buffers back to the meshes; a reshaped mesh is marked modified (one
+/// `AssetEvent::Modified` per reshaped entity) and announced with [`BodyShapeMeshRebuilt`].
+fn return_mesh_buffers(
     mut shapes: Query<(Entity, &mut BodyShapeMesh)>,
     layouts: Res<BodyModelLayouts>,
     settings: Res<BodyModelSettings>,
@@ -427,49 +479,36 @@ fn write_body_meshes(
     mut rebuilt: MessageWriter<BodyShapeMeshRebuilt>,
 ) {
     for (entity, mut body) in &mut shapes {
-        if !body.dirty {
+        if !body.pending {
             continue;
         }
         let body = &mut *body;
-        body.dirty = false;
-        let Some(layout) = layouts.layouts.get(&body.model) else {
+        body.pending = false;
+        let (dirty, lent) = (std::mem::take(&mut body.dirty), std::mem::take(&mut body.lent));
+        let Some(layout) = layouts.layouts.get(&body.model) else { continue };
+        let fits = lent && body.render_positions.len() == layout.render.vertex_count();
+        if lent {
+            let mesh = if dirty && fits {
+                meshes.get_mut(&body.mesh).map(|m| m.into_inner())
+            } else {
+                meshes.get_mut_untracked(&body.mesh)
+            };
+            if let Some(mesh) = mesh {
+                swap_render_buffers(mesh, &mut body.render_positions, &mut body.render_normals);
+            }
+        }
+        if !dirty {
             continue;
-        };
-        if body.render_vertices != layout.render.vertex_count() || meshes.get(&body.mesh).is_none()
-        {
-            // The model's topology changed (hot reload of another model file): a new mesh.
+        }
+        if !fits {
+            // A new model topology (hot reload of another file) or a mesh edited elsewhere: a
+            // fresh mesh in the same handle.
             let mesh = layout.mesh(&body.positions, &body.normals, settings.mesh_usages);
             if meshes.insert(&body.mesh, mesh).is_err() {
                 warn!("{entity}: its body mesh could not be replaced");
                 continue;
             }
-            body.render_vertices = layout.render.vertex_count();
-        } else {
-            let Some(mut mesh) = meshes.get_mut(&body.mesh) else {
-                continue;
-            };
-            let Ok(attributes) = mesh.try_attributes_mut() else {
-                warn!(
-                    "{entity}: its body mesh has no main-world data (RenderAssetUsages without MAIN_WORLD)"
-                );
-                continue;
-            };
-            for (attribute, values) in attributes {
-                let source = if attribute.id == Mesh::ATTRIBUTE_POSITION.id {
-                    &body.positions
-                } else if attribute.id == Mesh::ATTRIBUTE_NORMAL.id && settings.normals {
-                    &body.normals
-                } else {
-                    continue;
-                };
-                if let VertexAttributeValues::Float32x3(target) = values {
-                    layout.render.scatter(source, target);
-                }
-            }
         }
-        rebuilt.write(BodyShapeMeshRebuilt {
-            entity,
-            mesh: body.mesh.id(),
-        });
+        rebuilt.write(BodyShapeMeshRebuilt { entity, mesh: body.mesh.id() });
     }
 }
