@@ -215,7 +215,7 @@ fn panel(
                     return;
                 };
                 let m = model.component_count();
-                let vertices = bodies.get(entity).map_or(0, |b| b.positions().len());
+                let vertices = if bodies.contains(entity) { model.vertex_count() } else { 0 };
                 ui.label(format!(
                     "{vertices} vertices, {m} components, {} training bodies",
                     model.training_bodies()

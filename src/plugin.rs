@@ -26,6 +26,7 @@ use bevy::ecs::prelude::*;
 use bevy::log::{error, warn};
 use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 use bevy::reflect::{Reflect, TypePath, std_traits::ReflectDefault};
+use bevy::utils::Parallel;
 use bevy::transform::components::Transform;
 use thiserror::Error;
 
@@ -187,9 +188,6 @@ impl BodyShape {
 pub struct BodyShapeMesh {
     mesh: Handle<Mesh>,
     model: AssetId<BodyModel>,
-    positions: Vec<[f32; 3]>,
-    normals: Vec<[f32; 3]>,
-    scratch: BodyModelScratch,
     /// The mesh's own position and normal data while lent to the parallel step (empty otherwise).
     render_positions: Vec<[f32; 3]>,
     render_normals: Vec<[f32; 3]>,
@@ -207,9 +205,9 @@ impl BodyShapeMesh {
         &self.mesh
     }
 
-    /// The current shape at the model's (welded) vertices, `[n]`, model units.
-    pub fn positions(&self) -> &[[f32; 3]] {
-        &self.positions
+    /// The model the mesh was last shaped by.
+    pub fn model(&self) -> AssetId<BodyModel> {
+        self.model
     }
 }
 
@@ -369,17 +367,13 @@ fn attach_body_meshes(
             }
             continue;
         };
-        let positions = model.mean().to_vec();
-        let normals = vec![[0.0, 1.0, 0.0]; positions.len()];
-        let mesh = meshes.add(layout.mesh(&positions, &normals, settings.mesh_usages));
+        let normals = vec![[0.0, 1.0, 0.0]; model.vertex_count()];
+        let mesh = meshes.add(layout.mesh(model.mean(), &normals, settings.mesh_usages));
         commands.entity(entity).insert((
             Mesh3d(mesh.clone()),
             BodyShapeMesh {
                 mesh,
                 model: id,
-                positions,
-                normals,
-                scratch: BodyModelScratch::default(),
                 render_positions: Vec::new(),
                 render_normals: Vec::new(),
                 pending: false,
@@ -432,6 +426,17 @@ fn swap_render_buffers(mesh: &mut Mesh, positions: &mut Vec<[f32; 3]>, normals: 
     true
 }
 
+/// Per-thread buffers of the parallel step: shapes are computed where they stay in cache, and
+/// nothing is allocated once every thread has seen the largest model.
+#[derive(Default)]
+struct ShapeScratch {
+    /// Positions at the model's vertices, `[n]`.
+    positions: Vec<[f32; 3]>,
+    /// Welded normals, `[n]`.
+    normals: Vec<[f32; 3]>,
+    model: BodyModelScratch,
+}
+
 /// Evaluates the marked bodies in parallel: positions through the model (its upsampling map),
 /// welded normals, then both scattered into the lent render buffers. A body whose coefficients
 /// are rejected keeps its last good shape and gets a warning naming the entity.
@@ -440,6 +445,7 @@ fn compute_body_shapes(
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
     settings: Res<BodyModelSettings>,
+    scratch: Local<Parallel<ShapeScratch>>,
 ) {
     shapes.par_iter_mut().for_each(|(entity, shape, mut body)| {
         if !body.pending {
@@ -448,47 +454,49 @@ fn compute_body_shapes(
         let id = shape.model.id();
         let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else { return };
         let body = &mut *body;
-        body.positions.resize(model.vertex_count(), [0.0; 3]);
-        if let Err(err) = model.evaluate(&shape.coefficients, &mut body.scratch, &mut body.positions) {
-            warn!("{entity}: body shape not updated, {err}");
-            return; // evaluate checks before it writes: the buffers still hold the last good shape
+        let render_vertices = layout.render.vertex_count();
+        if body.render_positions.len() != render_vertices || body.render_normals.len() != render_vertices {
+            return; // not lent, or a new topology: handled when the buffers are handed back
         }
-        body.normals.resize(model.vertex_count(), [0.0, 1.0, 0.0]);
+        let mut scratch = scratch.borrow_local_mut();
+        let ShapeScratch { positions, normals, model: model_scratch } = &mut *scratch;
+        positions.resize(model.vertex_count(), [0.0; 3]);
+        if let Err(err) = model.evaluate(&shape.coefficients, model_scratch, positions) {
+            warn!("{entity}: body shape not updated, {err}");
+            return; // the lent buffers still hold the last good shape
+        }
+        layout.render.scatter(positions, &mut body.render_positions);
         if settings.normals {
-            layout.normals.compute(&body.positions, &mut body.normals);
+            normals.resize(model.vertex_count(), [0.0; 3]);
+            layout.normals.compute(positions, normals);
+            layout.render.scatter(normals, &mut body.render_normals);
         }
         body.model = id;
         body.dirty = true;
-        let render_vertices = layout.render.vertex_count();
-        if body.render_positions.len() == render_vertices {
-            layout.render.scatter(&body.positions, &mut body.render_positions);
-        }
-        if body.render_normals.len() == render_vertices && settings.normals {
-            layout.render.scatter(&body.normals, &mut body.render_normals);
-        }
     });
 }
 
 /// Hands the lent buffers back to the meshes; a reshaped mesh is marked modified (one
 /// `AssetEvent::Modified` per reshaped entity) and announced with [`BodyShapeMeshRebuilt`].
+/// A body whose model changed topology (hot reload of a different file) gets a fresh mesh here.
+#[allow(clippy::too_many_arguments)] // a system's parameters are its data access
 fn return_mesh_buffers(
-    mut shapes: Query<(Entity, &mut BodyShapeMesh)>,
+    mut shapes: Query<(Entity, &BodyShape, &mut BodyShapeMesh)>,
+    models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
     settings: Res<BodyModelSettings>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut rebuilt: MessageWriter<BodyShapeMeshRebuilt>,
 ) {
-    for (entity, mut body) in &mut shapes {
+    for (entity, shape, mut body) in &mut shapes {
         if !body.pending {
             continue;
         }
         let body = &mut *body;
         body.pending = false;
         let (dirty, lent) = (std::mem::take(&mut body.dirty), std::mem::take(&mut body.lent));
-        let Some(layout) = layouts.layouts.get(&body.model) else { continue };
-        let fits = lent && body.render_positions.len() == layout.render.vertex_count();
         if lent {
-            let mesh = if dirty && fits {
+            let mesh = if dirty {
                 meshes.get_mut(&body.mesh).map(|m| m.into_inner())
             } else {
                 meshes.get_mut_untracked(&body.mesh)
@@ -497,18 +505,31 @@ fn return_mesh_buffers(
                 swap_render_buffers(mesh, &mut body.render_positions, &mut body.render_normals);
             }
         }
-        if !dirty {
+        if dirty {
+            rebuilt.write(BodyShapeMeshRebuilt { entity, mesh: body.mesh.id() });
             continue;
         }
-        if !fits {
-            // A new model topology (hot reload of another file) or a mesh edited elsewhere: a
-            // fresh mesh in the same handle.
-            let mesh = layout.mesh(&body.positions, &body.normals, settings.mesh_usages);
-            if meshes.insert(&body.mesh, mesh).is_err() {
-                warn!("{entity}: its body mesh could not be replaced");
-                continue;
-            }
+        let id = shape.model.id();
+        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else { continue };
+        let fits = meshes.get(&body.mesh).is_some_and(|m| m.count_vertices() == layout.render.vertex_count());
+        if fits {
+            continue; // rejected coefficients: the mesh keeps its last good shape
         }
+        // A new topology: a fresh mesh in the same handle (rare, so it may allocate).
+        let positions = match model.evaluate_to_vec(&shape.coefficients) {
+            Ok(p) => p,
+            Err(err) => {
+                warn!("{entity}: body shape not updated, {err}");
+                model.mean().to_vec()
+            }
+        };
+        let mut normals = vec![[0.0; 3]; positions.len()];
+        layout.normals.compute(&positions, &mut normals);
+        if meshes.insert(&body.mesh, layout.mesh(&positions, &normals, settings.mesh_usages)).is_err() {
+            warn!("{entity}: its body mesh could not be replaced");
+            continue;
+        }
+        body.model = id;
         rebuilt.write(BodyShapeMeshRebuilt { entity, mesh: body.mesh.id() });
     }
 }
