@@ -76,6 +76,14 @@ fn row(
     bodies: &[Vec<f32>],
     reference: &[Vec<[f32; 3]>],
 ) {
+    if model.component_count() < bodies[0].len() {
+        // The map's weights can wreck the PCA's inner product (the barycentric scheme can).
+        println!(
+            "| {samples} | {sampling} | {scheme} | PCA collapsed to {} component(s) | – | – | – | – |",
+            model.component_count()
+        );
+        return;
+    }
     let mut out = vec![[0.0; 3]; model.vertex_count()];
     let mut scratch = BodyModelScratch::default();
     let (mut mean, mut max, mut over) = (0.0f64, 0.0f32, 0usize);

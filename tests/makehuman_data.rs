@@ -1,5 +1,5 @@
 //! Acceptance checks on the 120 shared MakeHuman bodies. They need the data set, which is not in
-//! the repository: run them with `cargo test --release --test makehuman_data -- --ignored`
+//! the repository: run them with `cargo test --test makehuman_data -- --ignored`
 //! (`.ci/run` does when the folder exists). `PCABODY_DATA` overrides the folder.
 
 use std::path::PathBuf;
