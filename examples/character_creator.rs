@@ -17,9 +17,7 @@ use bevy_egui::egui::{self, LayerId, UiBuilder};
 use bevy_egui::{
     EguiContexts, EguiGlobalSettings, EguiPlugin, EguiPrimaryContextPass, PrimaryEguiContext,
 };
-use bevy_pca_body::plugin::{
-    BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, BodyShapeSystems,
-};
+use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
 use bevy_pca_body::{
     BodyModel, BuildOptions, ComponentSelection, build_model, read_model, read_registered_set,
 };
@@ -215,7 +213,11 @@ fn panel(
                     return;
                 };
                 let m = model.component_count();
-                let vertices = if bodies.contains(entity) { model.vertex_count() } else { 0 };
+                let vertices = if bodies.contains(entity) {
+                    model.vertex_count()
+                } else {
+                    0
+                };
                 ui.label(format!(
                     "{vertices} vertices, {m} components, {} training bodies",
                     model.training_bodies()

@@ -26,8 +26,8 @@ use bevy::ecs::prelude::*;
 use bevy::log::{error, warn};
 use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 use bevy::reflect::{Reflect, TypePath, std_traits::ReflectDefault};
-use bevy::utils::Parallel;
 use bevy::transform::components::Transform;
+use bevy::utils::Parallel;
 use thiserror::Error;
 
 use crate::format::{self, FormatError};
@@ -102,7 +102,9 @@ impl Plugin for BodyModelPlugin {
                 (
                     refresh_layouts,
                     attach_body_meshes,
-                    lend_mesh_buffers, compute_body_shapes, return_mesh_buffers,
+                    lend_mesh_buffers,
+                    compute_body_shapes,
+                    return_mesh_buffers,
                 )
                     .chain()
                     .in_set(BodyShapeSystems),
@@ -394,22 +396,32 @@ fn lend_mesh_buffers(
 ) {
     for (shape, mut body) in &mut shapes {
         let id = shape.model.id();
-        let needed = shape.is_changed() || body.is_added() || body.model != id || layouts.reloaded.contains(&id);
+        let needed = shape.is_changed()
+            || body.is_added()
+            || body.model != id
+            || layouts.reloaded.contains(&id);
         if !needed || !layouts.layouts.contains_key(&id) {
             continue; // nothing to do, or the new model is not loaded yet: keep the current shape
         }
         let body = &mut *body;
         body.pending = true;
         if let Some(mesh) = meshes.get_mut_untracked(&body.mesh) {
-            body.lent = swap_render_buffers(mesh, &mut body.render_positions, &mut body.render_normals);
+            body.lent =
+                swap_render_buffers(mesh, &mut body.render_positions, &mut body.render_normals);
         }
     }
 }
 
 /// Swaps the mesh's position and normal data with `positions` and `normals`; false when the mesh
 /// has no main-world data or lacks either attribute (then nothing is swapped).
-fn swap_render_buffers(mesh: &mut Mesh, positions: &mut Vec<[f32; 3]>, normals: &mut Vec<[f32; 3]>) -> bool {
-    let Ok(attributes) = mesh.try_attributes_mut() else { return false };
+fn swap_render_buffers(
+    mesh: &mut Mesh,
+    positions: &mut Vec<[f32; 3]>,
+    normals: &mut Vec<[f32; 3]>,
+) -> bool {
+    let Ok(attributes) = mesh.try_attributes_mut() else {
+        return false;
+    };
     let (mut p, mut n) = (None, None);
     for (attribute, values) in attributes {
         if let VertexAttributeValues::Float32x3(data) = values {
@@ -420,7 +432,9 @@ fn swap_render_buffers(mesh: &mut Mesh, positions: &mut Vec<[f32; 3]>, normals: 
             }
         }
     }
-    let (Some(p), Some(n)) = (p, n) else { return false };
+    let (Some(p), Some(n)) = (p, n) else {
+        return false;
+    };
     std::mem::swap(p, positions);
     std::mem::swap(n, normals);
     true
@@ -452,14 +466,22 @@ fn compute_body_shapes(
             return;
         }
         let id = shape.model.id();
-        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else { return };
+        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
+            return;
+        };
         let body = &mut *body;
         let render_vertices = layout.render.vertex_count();
-        if body.render_positions.len() != render_vertices || body.render_normals.len() != render_vertices {
+        if body.render_positions.len() != render_vertices
+            || body.render_normals.len() != render_vertices
+        {
             return; // not lent, or a new topology: handled when the buffers are handed back
         }
         let mut scratch = scratch.borrow_local_mut();
-        let ShapeScratch { positions, normals, model: model_scratch } = &mut *scratch;
+        let ShapeScratch {
+            positions,
+            normals,
+            model: model_scratch,
+        } = &mut *scratch;
         positions.resize(model.vertex_count(), [0.0; 3]);
         if let Err(err) = model.evaluate(&shape.coefficients, model_scratch, positions) {
             warn!("{entity}: body shape not updated, {err}");
@@ -494,7 +516,10 @@ fn return_mesh_buffers(
         }
         let body = &mut *body;
         body.pending = false;
-        let (dirty, lent) = (std::mem::take(&mut body.dirty), std::mem::take(&mut body.lent));
+        let (dirty, lent) = (
+            std::mem::take(&mut body.dirty),
+            std::mem::take(&mut body.lent),
+        );
         if lent {
             let mesh = if dirty {
                 meshes.get_mut(&body.mesh).map(|m| m.into_inner())
@@ -506,12 +531,19 @@ fn return_mesh_buffers(
             }
         }
         if dirty {
-            rebuilt.write(BodyShapeMeshRebuilt { entity, mesh: body.mesh.id() });
+            rebuilt.write(BodyShapeMeshRebuilt {
+                entity,
+                mesh: body.mesh.id(),
+            });
             continue;
         }
         let id = shape.model.id();
-        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else { continue };
-        let fits = meshes.get(&body.mesh).is_some_and(|m| m.count_vertices() == layout.render.vertex_count());
+        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
+            continue;
+        };
+        let fits = meshes
+            .get(&body.mesh)
+            .is_some_and(|m| m.count_vertices() == layout.render.vertex_count());
         if fits {
             continue; // rejected coefficients: the mesh keeps its last good shape
         }
@@ -525,11 +557,20 @@ fn return_mesh_buffers(
         };
         let mut normals = vec![[0.0; 3]; positions.len()];
         layout.normals.compute(&positions, &mut normals);
-        if meshes.insert(&body.mesh, layout.mesh(&positions, &normals, settings.mesh_usages)).is_err() {
+        if meshes
+            .insert(
+                &body.mesh,
+                layout.mesh(&positions, &normals, settings.mesh_usages),
+            )
+            .is_err()
+        {
             warn!("{entity}: its body mesh could not be replaced");
             continue;
         }
         body.model = id;
-        rebuilt.write(BodyShapeMeshRebuilt { entity, mesh: body.mesh.id() });
+        rebuilt.write(BodyShapeMeshRebuilt {
+            entity,
+            mesh: body.mesh.id(),
+        });
     }
 }
