@@ -39,7 +39,7 @@ impl Default for BuildOptions {
             components: ComponentSelection::Count(20),
             samples: None,
             sampling: SamplingMethod::default(),
-            neighbours: 8,
+            neighbours: 6,
             weights: WeightScheme::default(),
         }
     }

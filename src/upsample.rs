@@ -151,7 +151,7 @@ impl UpsamplingMap {
 
     /// [`Self::apply`] with displacements padded to four lanes (`[x, y, z, 0]`), so each
     /// neighbour is one 16-byte load and one vector multiply-add; common K get a loop with a
-    /// compile-time trip count (about 15 % faster than the plain loop at K = 8).
+    /// compile-time trip count (measurably faster than the same loop with a run-time K).
     pub fn apply_padded(
         &self,
         base: &[[f32; 3]],

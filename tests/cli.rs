@@ -70,7 +70,7 @@ fn build_info_generate_project_interpolate() {
     assert_eq!(info["training_bodies"], 12);
     let up = &info["upsampling"];
     assert_eq!(up["samples"], 80);
-    assert_eq!(up["neighbours"], 8);
+    assert_eq!(up["neighbours"], 6);
     assert_eq!(up["scheme"], "least-squares");
     assert!(
         up["training_mean_error"].as_f64().unwrap() <= up["training_max_error"].as_f64().unwrap()

@@ -353,6 +353,7 @@ fn least_squares_map_reproduces_the_full_model_closely() {
             samples: Some(120),
             weights,
             sampling,
+            neighbours: 8,
             ..options.clone()
         };
         let model = build_model(&set, &options, &mut |_| {}).unwrap();
@@ -368,7 +369,7 @@ fn least_squares_map_reproduces_the_full_model_closely() {
     };
     let ls = errors(WeightScheme::LeastSquares, SamplingMethod::Refine);
     let idw = errors(WeightScheme::InverseDistance, SamplingMethod::Fps);
-    // Measured: 4.1e-3 against 3.4e-2 on this coarse 266-vertex sphere (1 unit tall).
+    // Measured with K = 8: 4.1e-3 against 3.4e-2 on this coarse 266-vertex sphere (1 unit tall).
     assert!(ls < 5e-3, "least-squares worst vertex {ls}");
     assert!(
         ls < idw / 4.0,

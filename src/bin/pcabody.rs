@@ -49,7 +49,7 @@ enum Command {
         #[arg(long, default_value = "refine")]
         sampling: SamplingMethod,
         /// Neighbours per vertex in the upsampling map.
-        #[arg(long, default_value_t = 8)]
+        #[arg(long, default_value_t = 6)]
         neighbours: usize,
         /// Upsampling weights: `least-squares`, `inverse-distance` or `barycentric` (the source report's).
         #[arg(long, default_value = "least-squares")]
