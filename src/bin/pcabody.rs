@@ -262,6 +262,15 @@ fn build(
     })
     .map_err(err)?;
     stage.finish_and_clear();
+    if let ComponentSelection::Count(asked) = options.components
+        && model.component_count() < asked
+    {
+        eprintln!(
+            "warning: {} components asked for, the data has {} above the numerical null space",
+            asked,
+            model.component_count()
+        );
+    }
     write_model(output, &model).map_err(err)?;
     let cumulative = model.cumulative_variance();
     eprintln!(
