@@ -484,15 +484,7 @@ impl BodyModel {
 
     /// One random coefficient vector drawn from `rng` (see [`Self::sample`]).
     pub fn sample_with(&self, rng: &mut NormalRng, clip: Option<f32>) -> Vec<f32> {
-        (0..self.component_count())
-            .map(|_| {
-                let c = rng.next_normal() as f32;
-                match clip {
-                    Some(k) => c.clamp(-k.abs(), k.abs()),
-                    None => c,
-                }
-            })
-            .collect()
+        rng.coefficients(self.component_count(), clip)
     }
 
     /// The source report's interpolation `α c₁ + (1 − α) c₂` (α = 1 gives `a`, α = 0 gives `b`);
@@ -508,11 +500,7 @@ impl BodyModel {
         if !alpha.is_finite() {
             return Err(BodyModelError::NonFiniteInput("the interpolation factor"));
         }
-        let len = a.len().max(b.len());
-        let at = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
-        Ok((0..len)
-            .map(|i| alpha * at(a, i) + (1.0 - alpha) * at(b, i))
-            .collect())
+        Ok(interpolate_coefficients(a, b, alpha))
     }
 
     /// The source report's slider parameterisation as coefficients.
@@ -584,6 +572,15 @@ fn accumulate_components(out: &mut [f32], basis: &[f32], coefficients: &[f32], s
             *o += w * a;
         }
     }
+}
+
+/// The source report's interpolation `α a + (1 − α) b` of two coefficient vectors, unchecked;
+/// the shorter one is padded with zeros. [`BodyModel::interpolate`] validates its inputs first.
+pub fn interpolate_coefficients(a: &[f32], b: &[f32], alpha: f32) -> Vec<f32> {
+    let at = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
+    (0..a.len().max(b.len()))
+        .map(|i| alpha * at(a, i) + (1.0 - alpha) * at(b, i))
+        .collect()
 }
 
 /// Mean, max and RMS Euclidean distance between corresponding vertices.

@@ -31,7 +31,7 @@ use bevy::utils::Parallel;
 use thiserror::Error;
 
 use crate::format::{self, FormatError};
-use crate::model::{BodyModel, BodyModelScratch};
+use crate::model::{BodyModel, BodyModelScratch, interpolate_coefficients};
 use crate::normals::NormalSolver;
 use crate::random::NormalRng;
 use crate::render_mesh::RenderLayout;
@@ -156,30 +156,18 @@ impl BodyShape {
         seed: u64,
         clip: Option<f32>,
     ) -> Self {
-        let mut rng = NormalRng::new(seed);
-        let coefficients = (0..components)
-            .map(|_| {
-                let c = rng.next_normal() as f32;
-                clip.map_or(c, |k| c.clamp(-k.abs(), k.abs()))
-            })
-            .collect();
         Self {
             model,
-            coefficients,
+            coefficients: NormalRng::new(seed).coefficients(components, clip),
         }
     }
 
     /// The source report's interpolation `α a + (1 − α) b` of two bodies' coefficients (the model
     /// of `a` is kept; missing values are zero).
     pub fn interpolate(a: &BodyShape, b: &BodyShape, alpha: f32) -> Self {
-        let len = a.coefficients.len().max(b.coefficients.len());
-        let at = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
-        let coefficients = (0..len)
-            .map(|i| alpha * at(&a.coefficients, i) + (1.0 - alpha) * at(&b.coefficients, i))
-            .collect();
         Self {
             model: a.model.clone(),
-            coefficients,
+            coefficients: interpolate_coefficients(&a.coefficients, &b.coefficients, alpha),
         }
     }
 }

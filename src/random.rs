@@ -48,6 +48,16 @@ impl NormalRng {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
+    /// `count` coefficients from N(0, 1) as f32, each clamped to ±`clip` when given.
+    pub fn coefficients(&mut self, count: usize, clip: Option<f32>) -> Vec<f32> {
+        (0..count)
+            .map(|_| {
+                let c = self.next_normal() as f32;
+                clip.map_or(c, |k| c.clamp(-k.abs(), k.abs()))
+            })
+            .collect()
+    }
+
     /// A standard normal value, N(0, 1).
     pub fn next_normal(&mut self) -> f64 {
         if let Some(spare) = self.spare.take() {
