@@ -48,7 +48,9 @@
 //! app.update();
 //! # }
 //! ```
-#![forbid(unsafe_code)]
+// One measured exception, bounds-check-free neighbour loads in `upsample::accumulate_row`
+// (see its comment); everything else is safe code.
+#![deny(unsafe_code)]
 
 mod atomic;
 pub mod build;

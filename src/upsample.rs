@@ -18,10 +18,50 @@ use crate::topology::MeshTopology;
 /// Vertex `v` is displaced by `Σ_j weights[v*K+j] · d[indices[v*K+j]]`, with `d` the sample
 /// displacements from the mean, so zero displacements give the mean exactly.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(try_from = "MapData", into = "MapData")]
 pub struct UpsamplingMap {
     neighbours: u32,
     indices: Vec<u32>,
     weights: Vec<f32>,
+    /// One more than the largest index: [`Self::apply_padded`] needs this many displacements.
+    index_bound: usize,
+}
+
+/// The stored form of an [`UpsamplingMap`] (the file's field order).
+#[derive(Clone, Serialize, Deserialize)]
+struct MapData {
+    neighbours: u32,
+    indices: Vec<u32>,
+    weights: Vec<f32>,
+}
+
+impl From<UpsamplingMap> for MapData {
+    fn from(map: UpsamplingMap) -> Self {
+        let UpsamplingMap {
+            neighbours,
+            indices,
+            weights,
+            ..
+        } = map;
+        Self {
+            neighbours,
+            indices,
+            weights,
+        }
+    }
+}
+
+impl TryFrom<MapData> for UpsamplingMap {
+    type Error = UpsamplingMapError;
+
+    /// Checks what the data alone can tell (K, lengths, weights); the model checks the indices
+    /// against its sample count.
+    fn try_from(data: MapData) -> Result<Self, Self::Error> {
+        let map = Self::from_rows(data.neighbours, data.indices, data.weights);
+        let vertices = map.indices.len() / map.neighbours.max(1) as usize;
+        map.validate(vertices, map.index_bound)?;
+        Ok(map)
+    }
 }
 
 /// What is inconsistent in an [`UpsamplingMap`].
@@ -64,13 +104,20 @@ impl UpsamplingMap {
         vertices: usize,
         samples: usize,
     ) -> Result<Self, UpsamplingMapError> {
-        let map = Self {
+        let map = Self::from_rows(neighbours, indices, weights);
+        map.validate(vertices, samples)?;
+        Ok(map)
+    }
+
+    /// Unvalidated; computes `index_bound`.
+    fn from_rows(neighbours: u32, indices: Vec<u32>, weights: Vec<f32>) -> Self {
+        let index_bound = indices.iter().max().map_or(0, |&i| i as usize + 1);
+        Self {
             neighbours,
             indices,
             weights,
-        };
-        map.validate(vertices, samples)?;
-        Ok(map)
+            index_bound,
+        }
     }
 
     /// Checks lengths, indices and weights (used again after decoding a file).
@@ -152,6 +199,12 @@ impl UpsamplingMap {
     /// [`Self::apply`] with displacements padded to four lanes (`[x, y, z, 0]`), so each
     /// neighbour is one 16-byte load and one vector multiply-add; common K get a loop with a
     /// compile-time trip count (measurably faster than the same loop with a run-time K).
+    ///
+    /// # Panics
+    /// If `out` or `base` is not `[vertices]`, or `displacements` is shorter than the largest
+    /// sample index the map names (the one check that lets the rows skip per-neighbour bounds
+    /// checks).
+    #[allow(unsafe_code)]
     pub fn apply_padded(
         &self,
         base: &[[f32; 3]],
@@ -160,6 +213,12 @@ impl UpsamplingMap {
     ) {
         assert_eq!(out.len(), self.vertex_count(), "output length");
         assert_eq!(base.len(), out.len(), "base length");
+        assert!(
+            displacements.len() >= self.index_bound,
+            "{} displacements for a map that names sample {}",
+            displacements.len(),
+            self.index_bound.saturating_sub(1)
+        );
         match self.neighbours {
             4 => self.apply_rows::<4>(base, displacements, out),
             6 => self.apply_rows::<6>(base, displacements, out),
@@ -173,12 +232,16 @@ impl UpsamplingMap {
                     .chunks_exact(k)
                     .zip(self.weights.chunks_exact(k));
                 for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
-                    *o = accumulate_row(*b, indices, weights, displacements);
+                    // SAFETY: the map's indices are below `index_bound <= displacements.len()`.
+                    *o = unsafe { accumulate_row(*b, indices, weights, displacements) };
                 }
             }
         }
     }
 
+    /// The rows of [`Self::apply_padded`] for a compile-time K; `displacements.len() >=
+    /// index_bound` has been checked.
+    #[allow(unsafe_code)]
     fn apply_rows<const K: usize>(
         &self,
         base: &[[f32; 3]],
@@ -192,14 +255,26 @@ impl UpsamplingMap {
             .iter()
             .zip(self.weights.as_chunks::<K>().0);
         for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
-            *o = accumulate_row(*b, indices, weights, displacements);
+            // SAFETY: the map's indices are below `index_bound <= displacements.len()`.
+            *o = unsafe { accumulate_row(*b, indices, weights, displacements) };
         }
     }
 }
 
-/// `base + Σ_j w_j d[i_j]` over one row of the map.
+/// `base + Σ_j w_j d[i_j]` over one row of the map, without bounds checks on `d`.
+///
+/// The crate's one `unsafe`: measured on the shipped model (13380 vertices × 6 neighbours),
+/// skipping the per-neighbour bounds checks takes the whole evaluation from about 62 µs to
+/// about 50 µs (`cargo bench --bench evaluate`).
+///
+/// # Safety
+/// Every index in `indices` must be below `displacements.len()`. [`UpsamplingMap::apply_padded`]
+/// guarantees it: all of the map's indices are below `index_bound` (computed from the indices
+/// themselves in `from_rows`, the only constructor; the fields are private and never
+/// mutated), and it asserts `displacements.len() >= index_bound` before reading any row.
+#[allow(unsafe_code)]
 #[inline(always)]
-fn accumulate_row(
+unsafe fn accumulate_row(
     base: [f32; 3],
     indices: &[u32],
     weights: &[f32],
@@ -207,7 +282,8 @@ fn accumulate_row(
 ) -> [f32; 3] {
     let mut sum = [base[0], base[1], base[2], 0.0];
     for (&i, &w) in indices.iter().zip(weights) {
-        let d = displacements[i as usize];
+        // SAFETY: `i < displacements.len()`, the caller's contract.
+        let d = unsafe { *displacements.get_unchecked(i as usize) };
         for lane in 0..4 {
             sum[lane] += w * d[lane];
         }
@@ -347,11 +423,7 @@ pub fn build_map(input: &MapInput<'_>, scheme: WeightScheme, neighbours: usize) 
             });
         }
     });
-    UpsamplingMap {
-        neighbours: k as u32,
-        indices,
-        weights,
-    }
+    UpsamplingMap::from_rows(k as u32, indices, weights)
 }
 
 /// The `count` nearest samples of `q` as `(slot, distance)`, nearest first.

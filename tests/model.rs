@@ -441,3 +441,35 @@ fn neighbours_never_cross_a_gap_between_nearly_touching_parts() {
         }
     }
 }
+
+#[test]
+fn padded_map_path_matches_the_reference_for_any_k_and_checks_its_input_length() {
+    // K = 5 takes the run-time-K loop, K = 6 the compile-time one.
+    for (n, samples, k) in [(40usize, 12usize, 5u32), (40, 12, 6)] {
+        let indices: Vec<u32> = (0..n * k as usize)
+            .map(|i| ((i * 7 + i / 3) % samples) as u32)
+            .collect();
+        let weights: Vec<f32> = (0..n * k as usize)
+            .map(|i| (i % 5) as f32 * 0.1 - 0.15)
+            .collect();
+        let map = bevy_pca_body::UpsamplingMap::new(k, indices, weights, n, samples).unwrap();
+        let base: Vec<[f32; 3]> = (0..n).map(|i| [i as f32, 1.0, -(i as f32)]).collect();
+        let d: Vec<[f32; 3]> = (0..samples)
+            .map(|s| [s as f32 * 0.5, 1.0 - s as f32, 0.25])
+            .collect();
+        let padded: Vec<[f32; 4]> = d.iter().map(|p| [p[0], p[1], p[2], 0.0]).collect();
+        let (mut fast, mut reference) = (vec![[0.0; 3]; n], vec![[0.0; 3]; n]);
+        map.apply_padded(&base, &padded, &mut fast);
+        map.apply(&base, &d, &mut reference);
+        let (_, max, _) = vertex_errors(&fast, &reference);
+        assert!(max < 1e-5, "K = {k}: {max}");
+        let short = std::panic::catch_unwind(|| {
+            let mut out = vec![[0.0; 3]; n];
+            map.apply_padded(&base, &padded[..samples - 1], &mut out);
+        });
+        assert!(
+            short.is_err(),
+            "K = {k}: too few displacements must panic, not read past the end"
+        );
+    }
+}
