@@ -201,6 +201,7 @@ pub fn build_model(
         samples,
         basis,
         upsampling,
+        semantics: None,
     };
     Ok(BodyModel::from_parts(parts)?)
 }

@@ -10,7 +10,9 @@
 //! Chunks: `MESH` (mean positions, faces as in the input with their arities, UVs with their own
 //! index), `PCA ` (standard deviations, explained variance, training body count, sample vertex
 //! indices, unit basis over the samples), `UPSM` (upsampling map and its build figures; only in
-//! sampled models). `MESH` and `PCA ` are required.
+//! sampled models), `SEMA` (measurement landmarks, density and the feature regression; only in
+//! models built with semantics; added without a version change, see below). `MESH` and `PCA `
+//! are required.
 //!
 //! **Version rule.** New data is added as new chunks without changing the version: readers skip
 //! chunks they do not know, so older readers open newer files and every file written since
@@ -27,6 +29,7 @@ use thiserror::Error;
 
 use crate::atomic::write_atomically;
 use crate::model::{BodyModel, BodyModelError, BodyModelParts, UpsamplingInfo};
+use crate::semantic::Semantics;
 use crate::topology::MeshTopology;
 use crate::upsample::UpsamplingMap;
 
@@ -38,6 +41,7 @@ pub const FORMAT_VERSION: u32 = 1;
 const TAG_MESH: [u8; 4] = *b"MESH";
 const TAG_PCA: [u8; 4] = *b"PCA ";
 const TAG_UPSAMPLING: [u8; 4] = *b"UPSM";
+const TAG_SEMANTICS: [u8; 4] = *b"SEMA";
 /// More chunks than this is a corrupt count.
 const MAX_CHUNKS: u32 = 1024;
 
@@ -139,6 +143,9 @@ pub fn to_bytes(model: &BodyModel) -> Vec<u8> {
             }),
         ));
     }
+    if let Some(semantics) = &p.semantics {
+        chunks.push((TAG_SEMANTICS, encode(semantics)));
+    }
     write_container(FORMAT_VERSION, &chunks)
 }
 
@@ -205,7 +212,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
     if count > MAX_CHUNKS {
         return Err(FormatError::ChunkCount(count));
     }
-    let (mut mesh, mut pca, mut upsampling) = (None, None, None);
+    let (mut mesh, mut pca, mut upsampling, mut semantics) = (None, None, None, None);
     for index in 0..count {
         let header = input.take(12, || format!("the header of chunk {index}"))?;
         let tag = [header[0], header[1], header[2], header[3]];
@@ -219,6 +226,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
                 decode::<UpsamplingChunk>(tag, payload)?,
                 tag,
             )?,
+            TAG_SEMANTICS => set_once(&mut semantics, decode::<Semantics>(tag, payload)?, tag)?,
             _ => {} // a chunk added by a later version: skipped (see the version rule)
         }
     }
@@ -236,6 +244,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
         samples: pca.samples,
         basis: pca.basis,
         upsampling: upsampling.map(|u| (u.map, u.info)),
+        semantics,
     };
     Ok(BodyModel::from_parts(parts)?)
 }

@@ -55,6 +55,7 @@
 mod atomic;
 pub mod build;
 pub mod format;
+pub mod measure;
 pub mod model;
 pub mod normals;
 pub mod obj;
@@ -62,6 +63,7 @@ mod pca;
 pub mod random;
 pub mod render_mesh;
 pub mod sampling;
+pub mod semantic;
 pub mod topology;
 pub mod upsample;
 
@@ -70,10 +72,14 @@ pub mod plugin;
 
 pub use build::{BuildError, BuildOptions, BuildStage, ComponentSelection, build_model};
 pub use format::{FormatError, read_model, write_model};
+pub use measure::{Landmarks, MeasureError, Measurement, Measurements, Measurer};
 pub use model::{
     BodyModel, BodyModelError, BodyModelParts, BodyModelScratch, Projection, UpsamplingInfo,
 };
 pub use obj::{ObjError, ObjMesh, RegisteredSet, read_obj, read_registered_set, write_obj};
 pub use sampling::SamplingMethod;
+pub use semantic::{
+    FeatureRegression, SemanticError, Semantics, Target, TargetError, TargetOptions,
+};
 pub use topology::MeshTopology;
 pub use upsample::{UpsamplingMap, WeightScheme};

@@ -4,7 +4,11 @@ use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use std::borrow::Cow;
+
+use crate::measure::{Landmarks, MeasureError, Measurement, Measurements, Measurer};
 use crate::random::NormalRng;
+use crate::semantic::{SemanticError, Semantics, Target, TargetError, TargetOptions};
 use crate::topology::{MeshTopology, TopologyError};
 use crate::upsample::{UpsamplingMap, UpsamplingMapError};
 
@@ -43,6 +47,8 @@ pub struct BodyModelParts {
     pub basis: Vec<f32>,
     /// Sample → vertex map; `None` exactly when the samples are all vertices in order.
     pub upsampling: Option<(UpsamplingMap, UpsamplingInfo)>,
+    /// Landmarks, density and the feature regression; `None` for a model built without them.
+    pub semantics: Option<Semantics>,
 }
 
 /// A PCA body-shape space: `x = mean + Σ_i c_i σ_i u_i`, with coefficients `c` in standard
@@ -54,6 +60,8 @@ pub struct BodyModelParts {
 #[cfg_attr(feature = "bevy", derive(bevy::asset::Asset, bevy::reflect::TypePath))]
 pub struct BodyModel {
     parts: BodyModelParts,
+    /// Built from `parts.semantics` by [`BodyModel::from_parts`].
+    measurer: Option<Measurer>,
 }
 
 /// Why a model could not be made or used.
@@ -108,6 +116,9 @@ pub enum BodyModelError {
     /// A value given to an operation is NaN or infinite.
     #[error("{0} is not finite")]
     NonFiniteInput(&'static str),
+    /// The semantic data does not fit the model.
+    #[error("semantics: {0}")]
+    Semantics(#[from] SemanticError),
 }
 
 /// The result of [`BodyModel::project`]: the closest body of the model to a mesh.
@@ -212,7 +223,87 @@ impl BodyModel {
             }
             None => {}
         }
-        Ok(Self { parts })
+        let measurer = match &parts.semantics {
+            Some(semantics) => {
+                semantics.regression.validate(m)?;
+                let measurer =
+                    Measurer::new(&parts.topology, n, semantics.landmarks, semantics.density)
+                        .map_err(SemanticError::from)?;
+                Some(measurer)
+            }
+            None => None,
+        };
+        Ok(Self { parts, measurer })
+    }
+
+    /// The same model with `semantics` (validated), replacing any it had.
+    pub fn with_semantics(self, semantics: Option<Semantics>) -> Result<Self, BodyModelError> {
+        Self::from_parts(BodyModelParts {
+            semantics,
+            ..self.parts
+        })
+    }
+
+    /// Landmarks, density and feature regression, when the model has them.
+    pub fn semantics(&self) -> Option<&Semantics> {
+        self.parts.semantics.as_ref()
+    }
+
+    /// The model's measurer: its stored landmarks, or (for a model without semantics) landmarks
+    /// detected on the mean with the default density.
+    pub fn measurer(&self) -> Result<Cow<'_, Measurer>, MeasureError> {
+        if let Some(measurer) = &self.measurer {
+            return Ok(Cow::Borrowed(measurer));
+        }
+        let landmarks = Landmarks::detect(&self.parts.mean, &self.parts.topology)?;
+        Measurer::new(
+            &self.parts.topology,
+            self.vertex_count(),
+            landmarks,
+            crate::measure::DEFAULT_DENSITY,
+        )
+        .map(Cow::Owned)
+    }
+
+    /// Measurements of the body with these coefficients.
+    pub fn measure(&self, coefficients: &[f32]) -> Result<Measurements, TargetError> {
+        let body = self.evaluate_to_vec(coefficients)?;
+        Ok(self.measurer()?.measure(&body)?)
+    }
+
+    /// The body nearest to `current` (smallest change of coefficients) whose measured values
+    /// equal `targets`, each within [`TargetOptions::tolerance`]. Gauss-Newton on the measured
+    /// values, with forward-difference Jacobians; coefficients stay within
+    /// ±[`TargetOptions::coefficient_limit`]. Returns `[m]` coefficients.
+    pub fn fit_targets(
+        &self,
+        current: &[f32],
+        targets: &[Target],
+        options: &TargetOptions,
+    ) -> Result<Vec<f32>, TargetError> {
+        self.check_coefficients(current)?;
+        let measurer = self.measurer()?;
+        crate::semantic::solve_targets(self, &measurer, current, targets, options)
+    }
+
+    /// Sets one measurement to `value` while stature, mass, chest, waist and hips (the others
+    /// among them) keep their current measured values: [`Self::fit_targets`] with those held.
+    pub fn edit_measurement(
+        &self,
+        current: &[f32],
+        measurement: Measurement,
+        value: f32,
+        options: &TargetOptions,
+    ) -> Result<Vec<f32>, TargetError> {
+        let now = self.measure(current)?;
+        let mut targets = vec![Target::new(measurement, value)];
+        targets.extend(
+            Measurement::HELD
+                .iter()
+                .filter(|&&m| m != measurement)
+                .map(|&m| Target::new(m, now.get(m))),
+        );
+        self.fit_targets(current, &targets, options)
     }
 
     /// The model's data.

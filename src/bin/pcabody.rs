@@ -5,7 +5,8 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use bevy_pca_body::{
-    BodyModel, BuildOptions, BuildStage, ComponentSelection, SamplingMethod, WeightScheme,
+    BodyModel, BuildOptions, BuildStage, ComponentSelection, Landmarks, Measurement, Measurements,
+    Measurer, SamplingMethod, SemanticError, Semantics, Target, TargetOptions, WeightScheme,
     build_model, format, read_model, read_obj, read_registered_set, write_model, write_obj,
 };
 use clap::{Parser, Subcommand};
@@ -54,6 +55,38 @@ enum Command {
         /// Upsampling weights: `least-squares`, `inverse-distance` or `barycentric` (the source report's).
         #[arg(long, default_value = "least-squares")]
         weights: WeightScheme,
+        /// Skip the semantic controls (measurement landmarks and the feature regression).
+        #[arg(long)]
+        no_semantics: bool,
+        /// A CSV file with a `file` column naming each input mesh and extra feature columns
+        /// (e.g. the shared data's params.csv) for the feature regression.
+        #[arg(long)]
+        features: Option<PathBuf>,
+        /// The columns of --features to use, comma-separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            default_value = "gender",
+            requires = "features"
+        )]
+        feature_columns: Vec<String>,
+        /// Body density for mass, kg/m³.
+        #[arg(long, default_value_t = bevy_pca_body::measure::DEFAULT_DENSITY)]
+        density: f32,
+    },
+    /// Measure meshes: stature, volume, mass, chest, waist and hip girths, inseam.
+    Measure {
+        #[arg(required = true)]
+        meshes: Vec<PathBuf>,
+        /// Take the landmarks (and density) of this model; without it they are found on each mesh.
+        #[arg(long)]
+        model: Option<PathBuf>,
+        /// Body density for mass, kg/m³ (default: the model's, else 985).
+        #[arg(long)]
+        density: Option<f32>,
+        /// Print one JSON document.
+        #[arg(long)]
+        json: bool,
     },
     /// Describe a model.
     Info {
@@ -91,6 +124,8 @@ enum Command {
         /// Clip random coefficients at ±k standard deviations.
         #[arg(long)]
         clip: Option<f32>,
+        #[command(flatten)]
+        targets: TargetArgs,
     },
     /// Project registered meshes onto the model: coefficients and reconstruction error.
     Project {
@@ -115,6 +150,45 @@ enum Command {
         #[arg(short, long)]
         output: PathBuf,
     },
+}
+
+/// Exact measurement targets: the body nearest to the given one with these measured values.
+#[derive(clap::Args)]
+struct TargetArgs {
+    /// Stature, m.
+    #[arg(long)]
+    height: Option<f32>,
+    /// Mass, kg.
+    #[arg(long)]
+    mass: Option<f32>,
+    /// Chest girth, m.
+    #[arg(long)]
+    chest: Option<f32>,
+    /// Waist girth, m.
+    #[arg(long)]
+    waist: Option<f32>,
+    /// Hip girth, m.
+    #[arg(long)]
+    hips: Option<f32>,
+    /// Inseam (crotch height), m.
+    #[arg(long)]
+    inseam: Option<f32>,
+}
+
+impl TargetArgs {
+    fn targets(&self) -> Vec<Target> {
+        [
+            (Measurement::Stature, self.height),
+            (Measurement::Mass, self.mass),
+            (Measurement::Chest, self.chest),
+            (Measurement::Waist, self.waist),
+            (Measurement::Hips, self.hips),
+            (Measurement::Inseam, self.inseam),
+        ]
+        .into_iter()
+        .filter_map(|(m, v)| v.map(|v| Target::new(m, v)))
+        .collect()
+    }
 }
 
 fn main() -> ExitCode {
@@ -145,6 +219,10 @@ fn run(cli: Cli) -> CliResult {
             sampling,
             neighbours,
             weights,
+            no_semantics,
+            features,
+            feature_columns,
+            density,
         } => {
             let samples = match samples.as_str() {
                 "all" => None,
@@ -165,8 +243,19 @@ fn run(cli: Cli) -> CliResult {
                 neighbours,
                 weights,
             };
-            build(&inputs, limit, &output, &options)
+            let semantics = (!no_semantics).then_some(SemanticArgs {
+                features,
+                columns: feature_columns,
+                density,
+            });
+            build(&inputs, limit, &output, &options, semantics.as_ref())
         }
+        Command::Measure {
+            meshes,
+            model,
+            density,
+            json,
+        } => measure(&meshes, model.as_deref(), density, json),
         Command::Info { model, json } => info(&model, json),
         Command::Generate {
             model,
@@ -177,15 +266,26 @@ fn run(cli: Cli) -> CliResult {
             seed,
             count,
             clip,
+            targets,
         } => {
             let model = read_model(&model).map_err(err)?;
-            let bodies = if random {
+            let mut bodies = if random {
                 model.sample(seed, count, clip)
             } else if !alpha.is_empty() {
                 vec![model.alpha_to_coefficients(&alpha).map_err(err)?]
             } else {
                 vec![coefficients]
             };
+            let targets = targets.targets();
+            if !targets.is_empty() {
+                for (i, body) in bodies.iter_mut().enumerate() {
+                    *body = model
+                        .fit_targets(body, &targets, &TargetOptions::default())
+                        .map_err(|e| format!("body {i}: {e}"))?;
+                    let measured = model.measure(body).map_err(err)?;
+                    eprintln!("body {i}: {}", describe(&measured));
+                }
+            }
             write_bodies(&model, &bodies, &output, |i| format!("body_{i:03}.obj"))
         }
         Command::Project {
@@ -229,11 +329,19 @@ fn spinner(message: &str) -> ProgressBar {
     bar
 }
 
+/// What `build` needs for the semantic controls.
+struct SemanticArgs {
+    features: Option<PathBuf>,
+    columns: Vec<String>,
+    density: f32,
+}
+
 fn build(
     inputs: &[PathBuf],
     limit: Option<usize>,
     output: &Path,
     options: &BuildOptions,
+    semantics: Option<&SemanticArgs>,
 ) -> CliResult {
     let start = Instant::now();
     let bar = ProgressBar::new(0).with_style(
@@ -261,6 +369,26 @@ fn build(
         });
     })
     .map_err(err)?;
+    let model = match semantics {
+        None => model,
+        Some(args) => {
+            stage.set_message("measuring the training bodies");
+            let extra = match &args.features {
+                Some(csv) => feature_columns(csv, &args.columns, &set.paths)?,
+                None => Vec::new(),
+            };
+            match Semantics::build(&model, &set.bodies, &extra, args.density) {
+                Ok(semantics) => model.with_semantics(Some(semantics)).map_err(err)?,
+                Err(SemanticError::Measure(e)) if args.features.is_none() => {
+                    eprintln!(
+                        "warning: no semantic controls: {e} (--no-semantics skips this step)"
+                    );
+                    model
+                }
+                Err(e) => return Err(format!("semantic controls: {e}")),
+            }
+        }
+    };
     stage.finish_and_clear();
     if let ComponentSelection::Count(asked) = options.components
         && model.component_count() < asked
@@ -330,6 +458,7 @@ fn info(path: &Path, as_json: bool) -> CliResult {
             "compression_ratio": compression,
             "format_version": format::FORMAT_VERSION,
             "upsampling": upsampling,
+            "semantics": semantics_json(&model),
         });
         println!("{}", serde_json::to_string_pretty(&doc).map_err(err)?);
         return Ok(());
@@ -459,4 +588,177 @@ fn project(path: &Path, meshes: &[PathBuf], as_json: bool, output: Option<&Path>
         println!("{}", serde_json::to_string_pretty(&results).map_err(err)?);
     }
     Ok(())
+}
+
+/// One line of measurements.
+fn describe(m: &Measurements) -> String {
+    format!(
+        "stature {:.4} m, mass {:.2} kg ({:.2} L), chest {:.3} m, waist {:.3} m, hips {:.3} m, inseam {:.3} m",
+        m.stature,
+        m.mass,
+        1e3 * m.volume,
+        m.chest,
+        m.waist,
+        m.hips,
+        m.inseam
+    )
+}
+
+fn measurements_json(m: &Measurements) -> serde_json::Value {
+    json!({
+        "stature": m.stature,
+        "volume": m.volume,
+        "mass": m.mass,
+        "chest": m.chest,
+        "waist": m.waist,
+        "hips": m.hips,
+        "inseam": m.inseam,
+    })
+}
+
+fn semantics_json(model: &BodyModel) -> serde_json::Value {
+    let Some(s) = model.semantics() else {
+        return serde_json::Value::Null;
+    };
+    let mean = model.measure(&[]).ok().map(|m| measurements_json(&m));
+    json!({
+        "features": s.regression.names,
+        "feature_means": s.regression.feature_means,
+        "density": s.density,
+        "landmarks": {
+            "crotch": s.landmarks.crotch,
+            "hips": s.landmarks.hips,
+            "waist": s.landmarks.waist,
+            "chest": s.landmarks.chest,
+        },
+        "mean_body": mean,
+    })
+}
+
+fn measure(
+    meshes: &[PathBuf],
+    model: Option<&Path>,
+    density: Option<f32>,
+    as_json: bool,
+) -> CliResult {
+    let model = model.map(read_model).transpose().map_err(err)?;
+    let shared = match &model {
+        Some(model) => {
+            let measurer = model.measurer().map_err(err)?;
+            let density = density.unwrap_or(measurer.density());
+            Some(
+                Measurer::new(
+                    model.topology(),
+                    model.vertex_count(),
+                    measurer.landmarks(),
+                    density,
+                )
+                .map_err(err)?,
+            )
+        }
+        None => None,
+    };
+    let mut results = Vec::new();
+    for path in meshes {
+        let named = |e: &dyn std::fmt::Display| format!("{}: {e}", path.display());
+        let mesh = read_obj(path).map_err(err)?;
+        let measured = match &shared {
+            Some(measurer) => measurer.measure(&mesh.positions),
+            None => Landmarks::detect(&mesh.positions, &mesh.topology)
+                .and_then(|landmarks| {
+                    Measurer::new(
+                        &mesh.topology,
+                        mesh.positions.len(),
+                        landmarks,
+                        density.unwrap_or(bevy_pca_body::measure::DEFAULT_DENSITY),
+                    )
+                })
+                .and_then(|measurer| measurer.measure(&mesh.positions)),
+        }
+        .map_err(|e| named(&e))?;
+        if !as_json {
+            println!("{}: {}", path.display(), describe(&measured));
+        }
+        let mut doc = measurements_json(&measured);
+        doc["file"] = json!(path.display().to_string());
+        results.push(doc);
+    }
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&results).map_err(err)?);
+    }
+    Ok(())
+}
+
+/// The named columns of a CSV feature file, one value per input mesh (matched by file name).
+fn feature_columns(
+    csv: &Path,
+    columns: &[String],
+    meshes: &[PathBuf],
+) -> Result<Vec<(String, Vec<f64>)>, String> {
+    let text = std::fs::read_to_string(csv).map_err(|e| format!("{}: {e}", csv.display()))?;
+    let mut lines = text.lines().filter(|l| !l.trim().is_empty());
+    let header: Vec<&str> = lines
+        .next()
+        .ok_or_else(|| format!("{}: empty file", csv.display()))?
+        .split(',')
+        .map(str::trim)
+        .collect();
+    let column = |name: &str| {
+        header
+            .iter()
+            .position(|h| *h == name)
+            .ok_or_else(|| format!("{}: no column {name:?}", csv.display()))
+    };
+    let file_column = column("file")?;
+    let wanted = columns
+        .iter()
+        .map(|c| column(c))
+        .collect::<Result<Vec<_>, _>>()?;
+    let mut rows = std::collections::HashMap::new();
+    for (n, line) in lines.enumerate() {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        if cells.len() != header.len() {
+            return Err(format!(
+                "{} line {}: {} cells, the header has {}",
+                csv.display(),
+                n + 2,
+                cells.len(),
+                header.len()
+            ));
+        }
+        let values = wanted
+            .iter()
+            .map(|&c| {
+                cells[c]
+                    .parse::<f64>()
+                    .ok()
+                    .filter(|v| v.is_finite())
+                    .ok_or_else(|| {
+                        format!(
+                            "{} line {}: {} = {:?} is not a finite number",
+                            csv.display(),
+                            n + 2,
+                            header[c],
+                            cells[c]
+                        )
+                    })
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        rows.insert(cells[file_column].to_string(), values);
+    }
+    let mut out: Vec<(String, Vec<f64>)> =
+        columns.iter().map(|c| (c.clone(), Vec::new())).collect();
+    for mesh in meshes {
+        let name = mesh
+            .file_name()
+            .map(|n| n.to_string_lossy().into_owned())
+            .unwrap_or_default();
+        let values = rows
+            .get(&name)
+            .ok_or_else(|| format!("{}: no row for {name:?}", csv.display()))?;
+        for (column, &v) in out.iter_mut().zip(values) {
+            column.1.push(v);
+        }
+    }
+    Ok(out)
 }
