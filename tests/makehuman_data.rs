@@ -6,19 +6,152 @@ use std::path::PathBuf;
 
 use bevy_pca_body::model::vertex_errors;
 use bevy_pca_body::{
-    BuildOptions, ComponentSelection, RegisteredSet, WeightScheme, build_model, read_registered_set,
+    BuildOptions, ComponentSelection, FeatureRegression, Landmarks, Measurer, RegisteredSet,
+    WeightScheme, build_model, read_registered_set,
 };
 
 fn data() -> RegisteredSet {
-    let dir = std::env::var_os("PCABODY_DATA")
+    read_registered_set(&[data_dir()], None, &|_, _| {})
+        .expect("the MakeHuman bodies (set PCABODY_DATA)")
+}
+
+/// `params.csv` as (header, rows of cells), rows in file order.
+fn params() -> (Vec<String>, Vec<Vec<String>>) {
+    let text = std::fs::read_to_string(data_dir().join("params.csv")).expect("params.csv");
+    let mut lines = text.lines();
+    let split = |l: &str| l.split(',').map(str::to_string).collect::<Vec<_>>();
+    let header = split(lines.next().unwrap());
+    (header, lines.map(split).collect())
+}
+
+fn column(header: &[String], rows: &[Vec<String>], name: &str) -> Vec<f64> {
+    let at = header.iter().position(|h| h == name).unwrap();
+    rows.iter().map(|r| r[at].parse().unwrap()).collect()
+}
+
+#[test]
+#[ignore = "needs ../shared/data/makehuman-bodies"]
+fn measured_stature_and_volume_match_params_csv() {
+    let set = data();
+    let (header, rows) = params();
+    let names: Vec<String> = set
+        .paths
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    assert_eq!(names, column_strings(&header, &rows, "file"));
+    let heights = column(&header, &rows, "height_m");
+    let volumes = column(&header, &rows, "volume_l");
+    let landmarks = Landmarks::detect(&set.bodies[0], &set.topology).unwrap();
+    let measurer = Measurer::new(&set.topology, set.bodies[0].len(), landmarks, 985.0).unwrap();
+    let (mut worst_h, mut worst_v) = (0.0f64, 0.0f64);
+    for (b, body) in set.bodies.iter().enumerate() {
+        let m = measurer.measure(body).unwrap();
+        worst_h = worst_h.max((f64::from(m.stature) - heights[b]).abs());
+        worst_v = worst_v.max((1e3 * f64::from(m.volume) - volumes[b]).abs());
+        assert!(
+            m.waist < m.hips,
+            "{}: waist {} hips {}",
+            names[b],
+            m.waist,
+            m.hips
+        );
+    }
+    println!("worst stature difference {worst_h:.2e} m, worst volume difference {worst_v:.2e} L");
+    // params.csv has 6 decimals; the OBJ coordinates 5
+    assert!(worst_h < 2e-5, "stature: {worst_h} m");
+    assert!(worst_v < 2e-3, "volume: {worst_v} L");
+}
+
+fn column_strings(header: &[String], rows: &[Vec<String>], name: &str) -> Vec<String> {
+    let at = header.iter().position(|h| h == name).unwrap();
+    rows.iter().map(|r| r[at].clone()).collect()
+}
+
+/// Allen's feature analysis, leave-one-out: each body predicted from its own measurements (and
+/// gender) by a regression fitted on the other 119.
+#[test]
+#[ignore = "needs ../shared/data/makehuman-bodies"]
+fn bodies_are_predicted_from_their_measurements_leave_one_out() {
+    let set = data();
+    let (header, rows) = params();
+    let gender = column(&header, &rows, "gender");
+    let options = BuildOptions {
+        components: ComponentSelection::Count(20),
+        ..Default::default()
+    };
+    let model = build_model(&set, &options, &mut |_| {}).unwrap();
+    let measurer = model.measurer().unwrap();
+    let mut features = Vec::new();
+    let mut coefficients = Vec::new();
+    for (b, body) in set.bodies.iter().enumerate() {
+        let mut row: Vec<f64> = measurer
+            .measure(body)
+            .unwrap()
+            .to_vec()
+            .into_iter()
+            .map(f64::from)
+            .collect();
+        row.push(gender[b]);
+        features.push(row);
+        let c = model.project(body).unwrap().coefficients;
+        coefficients.push(c.iter().map(|&v| f64::from(v)).collect::<Vec<f64>>());
+    }
+    let names: Vec<String> = [
+        "stature", "mass", "chest", "waist", "hips", "inseam", "gender",
+    ]
+    .map(String::from)
+    .to_vec();
+    let (mut predicted_sum, mut mean_sum, mut stature_only_sum) = (0.0f64, 0.0f64, 0.0f64);
+    for i in 0..set.bodies.len() {
+        let others = |rows: &[Vec<f64>]| -> Vec<Vec<f64>> {
+            rows.iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, r)| r.clone())
+                .collect()
+        };
+        let regression =
+            FeatureRegression::fit(names.clone(), &others(&features), &others(&coefficients))
+                .unwrap();
+        let f: Vec<f32> = features[i].iter().map(|&v| v as f32).collect();
+        let c = regression.predict_coefficients(&f);
+        let body = model.evaluate_to_vec(&c).unwrap();
+        predicted_sum += f64::from(vertex_errors(&body, &set.bodies[i]).0);
+        mean_sum += f64::from(vertex_errors(model.mean(), &set.bodies[i]).0);
+        let stature_rows = |rows: &[Vec<f64>]| -> Vec<Vec<f64>> {
+            others(rows).into_iter().map(|r| vec![r[0], r[1]]).collect()
+        };
+        let two = FeatureRegression::fit(
+            vec!["stature".into(), "mass".into()],
+            &stature_rows(&features),
+            &others(&coefficients),
+        )
+        .unwrap();
+        let c = two.predict_coefficients(&f[..2]);
+        stature_only_sum +=
+            f64::from(vertex_errors(&model.evaluate_to_vec(&c).unwrap(), &set.bodies[i]).0);
+    }
+    let k = set.bodies.len() as f64;
+    let (predicted, mean, two) = (predicted_sum / k, mean_sum / k, stature_only_sum / k);
+    println!(
+        "leave-one-out mean vertex error: all 7 features {:.2} mm, stature + mass {:.2} mm, the mean body {:.2} mm",
+        1e3 * predicted,
+        1e3 * two,
+        1e3 * mean
+    );
+    assert!(predicted < 0.5 * mean, "{predicted} vs {mean}");
+}
+
+fn data_dir() -> PathBuf {
+    std::env::var_os("PCABODY_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| {
             PathBuf::from(concat!(
                 env!("CARGO_MANIFEST_DIR"),
                 "/../shared/data/makehuman-bodies"
             ))
-        });
-    read_registered_set(&[dir], None, &|_, _| {}).expect("the MakeHuman bodies (set PCABODY_DATA)")
+        })
 }
 
 #[test]
