@@ -31,10 +31,12 @@ use bevy::utils::Parallel;
 use thiserror::Error;
 
 use crate::format::{self, FormatError};
+use crate::measure::{Measurement, Measurements};
 use crate::model::{BodyModel, BodyModelScratch, interpolate_coefficients};
 use crate::normals::NormalSolver;
 use crate::random::NormalRng;
 use crate::render_mesh::RenderLayout;
+use crate::semantic::{Target, TargetError, TargetOptions};
 
 /// Adds the [`BodyModel`] asset, its `.pcabody` loader and the [`BodyShape`] systems.
 ///
@@ -169,6 +171,39 @@ impl BodyShape {
             model: a.model.clone(),
             coefficients: interpolate_coefficients(&a.coefficients, &b.coefficients, alpha),
         }
+    }
+
+    /// This body's measurements; `model` is the loaded asset of [`Self::model`] (from
+    /// `Res<Assets<BodyModel>>`).
+    pub fn measure(&self, model: &BodyModel) -> Result<Measurements, TargetError> {
+        model.measure(&self.coefficients)
+    }
+
+    /// Moves this body to the nearest one whose measured values equal `targets` ("1.80 m,
+    /// 75 kg"; see [`BodyModel::fit_targets`]); the mesh follows on the next update. On error the
+    /// coefficients are left as they were.
+    pub fn apply_targets(
+        &mut self,
+        model: &BodyModel,
+        targets: &[Target],
+        options: &TargetOptions,
+    ) -> Result<(), TargetError> {
+        self.coefficients = model.fit_targets(&self.coefficients, targets, options)?;
+        Ok(())
+    }
+
+    /// Sets one measurement while stature, mass and the girths keep their values (a slider in
+    /// real units; see [`BodyModel::edit_measurement`]). On error nothing changes.
+    pub fn set_measurement(
+        &mut self,
+        model: &BodyModel,
+        measurement: Measurement,
+        value: f32,
+        options: &TargetOptions,
+    ) -> Result<(), TargetError> {
+        self.coefficients =
+            model.edit_measurement(&self.coefficients, measurement, value, options)?;
+        Ok(())
     }
 }
 

@@ -10,7 +10,7 @@ use bevy_pca_body::plugin::{
     BodyModelLoaderError, BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt,
 };
 use bevy_pca_body::render_mesh::RenderLayout;
-use bevy_pca_body::{BodyModel, format};
+use bevy_pca_body::{BodyModel, Measurement, Target, TargetOptions, format};
 
 const SHIPPED: &str = "bodies/makehuman.pcabody";
 
@@ -365,4 +365,45 @@ fn reloading_the_model_file_reshapes_live_entities() {
         (mesh_positions(app, entity)[0][1] - before[0][1] - 0.1).abs() < 1e-4
     });
     assert_mesh_is_model_body(&app, entity, &handle, &[1.0]);
+}
+
+#[test]
+fn semantic_targets_reshape_the_entity_mesh() {
+    let mut app = shipped_app();
+    let handle = load(&mut app, SHIPPED);
+    let entity = app.world_mut().spawn(BodyShape::mean(handle.clone())).id();
+    settle(&mut app);
+    let targets = [
+        Target::new(Measurement::Stature, 1.80),
+        Target::new(Measurement::Mass, 75.0),
+    ];
+    let model = app
+        .world()
+        .resource::<Assets<BodyModel>>()
+        .get(&handle)
+        .unwrap()
+        .clone();
+    app.world_mut()
+        .get_mut::<BodyShape>(entity)
+        .unwrap()
+        .apply_targets(&model, &targets, &TargetOptions::default())
+        .unwrap();
+    settle(&mut app);
+    let positions = mesh_positions(&app, entity);
+    let (lo, hi) = positions.iter().fold((f32::MAX, f32::MIN), |(lo, hi), p| {
+        (lo.min(p[1]), hi.max(p[1]))
+    });
+    assert!((hi - lo - 1.80).abs() < 1e-3, "mesh stature {}", hi - lo);
+    let shape = app.world().get::<BodyShape>(entity).unwrap();
+    assert!((shape.measure(&model).unwrap().mass - 75.0).abs() < 0.1);
+    // an unreachable request leaves the body as it was
+    let before = shape.coefficients.clone();
+    let mut shape = app.world_mut().get_mut::<BodyShape>(entity).unwrap();
+    let giant = [Target::new(Measurement::Stature, 3.0)];
+    assert!(
+        shape
+            .apply_targets(&model, &giant, &TargetOptions::default())
+            .is_err()
+    );
+    assert_eq!(shape.coefficients, before);
 }
