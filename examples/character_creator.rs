@@ -1,4 +1,5 @@
-//! The character creator: sliders over the principal components, random bodies, a morph
+//! The character creator: sliders over the principal components, body sliders in real units
+//! (stature and girths in cm, mass in kg, solved exactly on the measured mesh), random bodies, a morph
 //! between two stored bodies, presets, OBJ export, and (with `--train-dir`) the source report's
 //! build panel that rebuilds the model in the background and swaps it in live.
 //!
@@ -19,7 +20,8 @@ use bevy_egui::{
 };
 use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
 use bevy_pca_body::{
-    BodyModel, BuildOptions, ComponentSelection, build_model, read_model, read_registered_set,
+    BodyModel, BuildOptions, ComponentSelection, Measurement, Measurements, TargetOptions,
+    build_model, read_model, read_registered_set,
 };
 use common::{OrbitCamera, ScreenshotRequest};
 
@@ -69,6 +71,11 @@ struct Creator {
     export_path: String,
     status: String,
     train: Option<TrainPanel>,
+    /// The measurements of the coefficients they were taken for.
+    measured: Option<(Vec<f32>, Measurements)>,
+    /// The body sliders' values (cm, kg), and the one being dragged (solved on release).
+    body_values: [f32; 5],
+    body_drag: Option<usize>,
 }
 
 impl Default for Creator {
@@ -88,6 +95,9 @@ impl Default for Creator {
             export_path: "body.obj".into(),
             status: String::new(),
             train: None,
+            measured: None,
+            body_values: [0.0; 5],
+            body_drag: None,
         }
     }
 }
@@ -303,6 +313,10 @@ fn panel(
                     }
                 });
                 ui.separator();
+                if let Some(c) = body_section(ui, creator, model, &current) {
+                    edited = Some(c);
+                }
+                ui.separator();
                 ui.heading("Morph");
                 ui.horizontal(|ui| {
                     if ui.button("Store A").clicked() {
@@ -384,6 +398,82 @@ fn panel(
             });
         });
     Ok(())
+}
+
+/// The "Body" section: stature, mass and girths as sliders in real units. Releasing a slider
+/// solves for the nearest body with that measured value while the others are held
+/// ([`BodyModel::edit_measurement`]); gender moves along the feature regression (Allen's edit).
+fn body_section(
+    ui: &mut egui::Ui,
+    creator: &mut Creator,
+    model: &BodyModel,
+    current: &[f32],
+) -> Option<Vec<f32>> {
+    ui.heading("Body");
+    if creator.measured.as_ref().is_none_or(|(c, _)| c != current) {
+        creator.measured = model.measure(current).ok().map(|m| (current.to_vec(), m));
+    }
+    let Some((_, measured)) = creator.measured else {
+        ui.label("this model has no measurement landmarks");
+        return None;
+    };
+    let rows = [
+        (Measurement::Stature, "stature (cm)", 140.0..=210.0, 100.0),
+        (Measurement::Mass, "mass (kg)", 35.0..=130.0, 1.0),
+        (Measurement::Chest, "chest (cm)", 70.0..=140.0, 100.0),
+        (Measurement::Waist, "waist (cm)", 55.0..=130.0, 100.0),
+        (Measurement::Hips, "hips (cm)", 75.0..=140.0, 100.0),
+    ];
+    let mut edited = None;
+    for (i, (measurement, label, range, scale)) in rows.into_iter().enumerate() {
+        let shown = measured.get(measurement) * scale;
+        if creator.body_drag != Some(i) {
+            creator.body_values[i] = shown;
+        }
+        let r = ui.add(
+            egui::Slider::new(&mut creator.body_values[i], range)
+                .text(label)
+                .fixed_decimals(1),
+        );
+        if r.drag_started() {
+            creator.body_drag = Some(i);
+        }
+        if r.drag_stopped() || (r.changed() && !r.dragged()) {
+            creator.body_drag = None;
+            let value = creator.body_values[i] / scale;
+            match model.edit_measurement(current, measurement, value, &TargetOptions::default()) {
+                Ok(c) => {
+                    creator.undo.push(current.to_vec());
+                    creator.status = format!("{label}: {:.1}", creator.body_values[i]);
+                    edited = Some(c);
+                }
+                Err(e) => creator.status = e.to_string(),
+            }
+        }
+    }
+    ui.label(format!(
+        "inseam {:.1} cm, volume {:.1} L (release a slider to solve; the others are held)",
+        100.0 * measured.inseam,
+        1e3 * measured.volume
+    ));
+    if let Some(regression) = model.semantics().map(|s| &s.regression)
+        && let Ok(g) = regression.feature_index("gender")
+    {
+        let predicted = regression.predict_features(current)[g];
+        let mut value = predicted;
+        let r = ui.add(
+            egui::Slider::new(&mut value, 0.0..=1.0)
+                .text("gender (0 female, 1 male; regression)")
+                .fixed_decimals(2),
+        );
+        if r.drag_started() {
+            creator.undo.push(current.to_vec());
+        }
+        if r.changed() {
+            edited = Some(regression.edit(current, g, value - predicted));
+        }
+    }
+    edited
 }
 
 fn load_preset(path: &str, model: &BodyModel) -> Result<Vec<f32>, String> {

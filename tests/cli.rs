@@ -165,3 +165,43 @@ fn failures_exit_non_zero_with_one_line() {
     }
     assert!(!dir.path().join("x.pcabody").exists());
 }
+
+#[test]
+fn measure_and_generate_with_height_and_mass_targets() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let body = dir.path().join("tall.obj");
+    ok(&[
+        "generate",
+        model,
+        "-o",
+        s(&body),
+        "--height",
+        "1.95",
+        "--mass",
+        "110",
+    ]);
+    let json = ok(&["measure", s(&body), "--model", model, "--json"]);
+    let measured: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let m = &measured[0];
+    for key in [
+        "file", "stature", "volume", "mass", "chest", "waist", "hips", "inseam",
+    ] {
+        assert!(m.get(key).is_some(), "{key} missing in {m}");
+    }
+    assert!((m["stature"].as_f64().unwrap() - 1.95).abs() < 1e-3, "{m}");
+    assert!((m["mass"].as_f64().unwrap() - 110.0).abs() < 0.1, "{m}");
+    // landmarks found on the mesh itself give the same stature and mass
+    let json = ok(&["measure", s(&body), "--json"]);
+    let own: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert!((own[0]["mass"].as_f64().unwrap() - 110.0).abs() < 0.1);
+    let out = pcabody(&["generate", model, "-o", s(&body), "--mass", "400"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8(out.stderr).unwrap();
+    assert!(stderr.contains("out of reach"), "{stderr}");
+    let out = pcabody(&["measure", s(&dir.path().join("missing.obj"))]);
+    assert!(!out.status.success());
+}

@@ -6,8 +6,8 @@ use std::time::Instant;
 
 use bevy_pca_body::{
     BodyModel, BuildOptions, BuildStage, ComponentSelection, Landmarks, Measurement, Measurements,
-    Measurer, SamplingMethod, SemanticError, Semantics, Target, TargetOptions, WeightScheme,
-    build_model, format, read_model, read_obj, read_registered_set, write_model, write_obj,
+    Measurer, SamplingMethod, Semantics, Target, TargetOptions, WeightScheme, build_model, format,
+    read_model, read_obj, read_registered_set, write_model, write_obj,
 };
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -379,7 +379,7 @@ fn build(
             };
             match Semantics::build(&model, &set.bodies, &extra, args.density) {
                 Ok(semantics) => model.with_semantics(Some(semantics)).map_err(err)?,
-                Err(SemanticError::Measure(e)) if args.features.is_none() => {
+                Err(e) if args.features.is_none() => {
                     eprintln!(
                         "warning: no semantic controls: {e} (--no-semantics skips this step)"
                     );
