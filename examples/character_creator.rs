@@ -5,7 +5,7 @@
 //!
 //! ```sh
 //! cargo run --release --example character_creator [MODEL.pcabody] [--coefficients 2,-1,0.5]
-//!     [--train-dir DIR] [--screenshot PATH [--frames N]]
+//!     [--height 1.80] [--mass 75] [--train-dir DIR] [--screenshot PATH [--frames N]]
 //! ```
 //! Drag in the view to orbit, scroll to zoom.
 
@@ -20,7 +20,7 @@ use bevy_egui::{
 };
 use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
 use bevy_pca_body::{
-    BodyModel, BuildOptions, ComponentSelection, Measurement, Measurements, TargetOptions,
+    BodyModel, BuildOptions, ComponentSelection, Measurement, Measurements, Target, TargetOptions,
     build_model, read_model, read_registered_set,
 };
 use common::{OrbitCamera, ScreenshotRequest};
@@ -76,6 +76,8 @@ struct Creator {
     /// The body sliders' values (cm, kg), and the one being dragged (solved on release).
     body_values: [f32; 5],
     body_drag: Option<usize>,
+    /// `--height` / `--mass` from the command line, applied once the model is loaded.
+    pending_targets: Vec<Target>,
 }
 
 impl Default for Creator {
@@ -98,6 +100,7 @@ impl Default for Creator {
             measured: None,
             body_values: [0.0; 5],
             body_drag: None,
+            pending_targets: Vec::new(),
         }
     }
 }
@@ -143,7 +146,14 @@ fn setup(
             ..default()
         },
     ));
-    let flags = ["--coefficients", "--train-dir", "--screenshot", "--frames"];
+    let flags = [
+        "--coefficients",
+        "--height",
+        "--mass",
+        "--train-dir",
+        "--screenshot",
+        "--frames",
+    ];
     creator.model = match common::positional(&flags) {
         Some(path) => match read_model(path.as_ref()) {
             Ok(model) => models.add(model),
@@ -161,6 +171,16 @@ fn setup(
                 .collect()
         })
         .unwrap_or_default();
+    for (flag, measurement) in [
+        ("--height", Measurement::Stature),
+        ("--mass", Measurement::Mass),
+    ] {
+        if let Some(value) = common::flag(flag).and_then(|v| v.parse().ok()) {
+            creator
+                .pending_targets
+                .push(Target::new(measurement, value));
+        }
+    }
     if let Some(dir) = common::flag("--train-dir") {
         creator.train = Some(TrainPanel {
             dir: dir.into(),
@@ -222,6 +242,13 @@ fn panel(
                     ui.label("loading the model…");
                     return;
                 };
+                if !creator.pending_targets.is_empty() {
+                    let targets = std::mem::take(&mut creator.pending_targets);
+                    if let Err(e) = shape.apply_targets(model, &targets, &TargetOptions::default())
+                    {
+                        creator.status = e.to_string();
+                    }
+                }
                 let m = model.component_count();
                 let vertices = if bodies.contains(entity) {
                     model.vertex_count()
@@ -278,8 +305,10 @@ fn panel(
                         .enumerate()
                     {
                         let share = 100.0 * share;
+                        // ±3 σ, widened when the body sliders went further
+                        let reach = value.abs().max(3.0);
                         let r = ui.add(
-                            egui::Slider::new(value, -3.0..=3.0)
+                            egui::Slider::new(value, -reach..=reach)
                                 .text(format!("PC {} ({share:.1} %)", i + 1)),
                         );
                         if r.drag_started() {
@@ -438,8 +467,11 @@ fn body_section(
         if r.drag_started() {
             creator.body_drag = Some(i);
         }
+        let moved = (creator.body_values[i] - shown).abs() >= 0.05;
         if r.drag_stopped() || (r.changed() && !r.dragged()) {
             creator.body_drag = None;
+        }
+        if moved && (r.drag_stopped() || (r.changed() && !r.dragged())) {
             let value = creator.body_values[i] / scale;
             match model.edit_measurement(current, measurement, value, &TargetOptions::default()) {
                 Ok(c) => {
@@ -461,15 +493,17 @@ fn body_section(
     {
         let predicted = regression.predict_features(current)[g];
         let mut value = predicted;
-        let r = ui.add(
-            egui::Slider::new(&mut value, 0.0..=1.0)
-                .text("gender (0 female, 1 male; regression)")
-                .fixed_decimals(2),
-        );
+        let r = ui
+            .add(
+                egui::Slider::new(&mut value, 0.0..=1.0)
+                    .text("gender (regression)")
+                    .fixed_decimals(2),
+            )
+            .on_hover_text("0 female, 1 male: Allen's edit along the feature regression");
         if r.drag_started() {
             creator.undo.push(current.to_vec());
         }
-        if r.changed() {
+        if r.changed() && (value - predicted).abs() >= 0.005 {
             edited = Some(regression.edit(current, g, value - predicted));
         }
     }
