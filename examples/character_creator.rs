@@ -493,9 +493,10 @@ fn body_section(
     {
         let predicted = regression.predict_features(current)[g];
         let mut value = predicted;
+        let range = predicted.min(0.0)..=predicted.max(1.0);
         let r = ui
             .add(
-                egui::Slider::new(&mut value, 0.0..=1.0)
+                egui::Slider::new(&mut value, range)
                     .text("gender (regression)")
                     .fixed_decimals(2),
             )
