@@ -13,16 +13,21 @@ fn semantic(c: &mut Criterion) {
     let model = read_model(path.as_ref()).expect("the shipped model");
     let body = model.evaluate_to_vec(&[]).unwrap();
     let measurer = model.measurer().unwrap();
-    c.bench_function("measure one body (stature, volume, 3 girths, inseam)", |b| {
-        b.iter(|| measurer.measure(black_box(&body)).unwrap())
-    });
+    c.bench_function(
+        "measure one body (stature, volume, 3 girths, inseam)",
+        |b| b.iter(|| measurer.measure(black_box(&body)).unwrap()),
+    );
     let options = TargetOptions::default();
     let targets = [
         Target::new(Measurement::Stature, 1.80),
         Target::new(Measurement::Mass, 75.0),
     ];
     c.bench_function("fit targets 1.80 m, 75 kg from the mean", |b| {
-        b.iter(|| model.fit_targets(&[], black_box(&targets), &options).unwrap())
+        b.iter(|| {
+            model
+                .fit_targets(&[], black_box(&targets), &options)
+                .unwrap()
+        })
     });
     let start = model.sample(11, 1, Some(2.0)).remove(0);
     let stature = model.measure(&start).unwrap().stature;

@@ -222,10 +222,10 @@ impl Landmarks {
         let mut narrowest: Option<(f32, f32)> = None;
         for step in 0..=40 {
             let height = low + (high - low) * (0.15 + 0.7 * step as f32 / 40.0);
-            if let Some(girth) = slicer.torso_girth(positions, height) {
-                if narrowest.is_none_or(|(_, g)| girth < g) {
-                    narrowest = Some((height, girth));
-                }
+            if let Some(girth) = slicer.torso_girth(positions, height)
+                && narrowest.is_none_or(|(_, g)| girth < g)
+            {
+                narrowest = Some((height, girth));
             }
         }
         let (height, _) = narrowest.ok_or(MeasureError::NoLandmark("waist"))?;
@@ -482,27 +482,9 @@ pub fn convex_perimeter(points: &[[f32; 2]]) -> f32 {
     if p.len() < 2 {
         return 0.0;
     }
-    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
-        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
-    };
     let mut hull: Vec<[f64; 2]> = Vec::with_capacity(2 * p.len());
-    for pass in 0..2 {
-        let start = hull.len();
-        let iter: Box<dyn Iterator<Item = &[f64; 2]>> = if pass == 0 {
-            Box::new(p.iter())
-        } else {
-            Box::new(p.iter().rev())
-        };
-        for &q in iter {
-            while hull.len() >= start + 2
-                && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
-            {
-                hull.pop();
-            }
-            hull.push(q);
-        }
-        hull.pop();
-    }
+    half_hull(p.iter(), &mut hull);
+    half_hull(p.iter().rev(), &mut hull);
     let n = hull.len();
     let perimeter: f64 = (0..n)
         .map(|i| {
@@ -511,4 +493,21 @@ pub fn convex_perimeter(points: &[[f32; 2]]) -> f32 {
         })
         .sum();
     perimeter as f32
+}
+
+/// Appends one chain of the monotone-chain hull (lower for increasing x, upper for decreasing),
+/// without its last point (the first of the next chain).
+fn half_hull<'a>(points: impl Iterator<Item = &'a [f64; 2]>, hull: &mut Vec<[f64; 2]>) {
+    let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
+        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+    };
+    let start = hull.len();
+    for &q in points {
+        while hull.len() >= start + 2 && cross(hull[hull.len() - 2], hull[hull.len() - 1], q) <= 0.0
+        {
+            hull.pop();
+        }
+        hull.push(q);
+    }
+    hull.pop();
 }

@@ -63,8 +63,14 @@ fn the_version_rule_unknown_chunks_are_skipped_and_old_files_load() {
     let m = model(Some(60));
     let mut parts = chunks(&to_bytes(&m));
     // A file from a later writer, with a chunk this reader does not know, still loads.
-    parts.insert(1, (*b"SEMA", vec![1, 2, 3, 4, 5]));
+    parts.insert(1, (*b"XTRA", vec![1, 2, 3, 4, 5]));
     assert_eq!(from_bytes(&container(FORMAT_VERSION, &parts)).unwrap(), m);
+    // A known optional chunk that is damaged is an error, not silently dropped.
+    parts[1].0 = *b"SEMA";
+    assert!(matches!(
+        from_bytes(&container(FORMAT_VERSION, &parts)),
+        Err(FormatError::Corrupt { chunk, .. }) if chunk == "SEMA"
+    ));
     // Version 1 files without the optional upsampling chunk (unsampled models) load.
     let dense = model(None);
     let dense_parts = chunks(&to_bytes(&dense));

@@ -9,7 +9,9 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use bevy_pca_body::format::{from_bytes, to_bytes};
 use bevy_pca_body::random::NormalRng;
-use bevy_pca_body::{BuildOptions, ComponentSelection, build_model};
+use bevy_pca_body::{
+    BuildOptions, ComponentSelection, FeatureRegression, Landmarks, Semantics, build_model,
+};
 
 struct LargestAllocation;
 
@@ -41,7 +43,26 @@ fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
         ..Default::default()
     };
     let model = build_model(&common::set(8, 3), &options, &mut |_| {}).unwrap();
+    // a SEMA chunk too, so its decoding is fuzzed (sphere bodies have no landmarks to find)
+    let features: Vec<Vec<f64>> = (0..8).map(|i| vec![i as f64, (i * i) as f64]).collect();
+    let coefficients: Vec<Vec<f64>> = (0..8)
+        .map(|i| (0..4).map(|j| ((i + j) % 3) as f64 - 1.0).collect())
+        .collect();
+    let regression =
+        FeatureRegression::fit(vec!["a".into(), "b".into()], &features, &coefficients).unwrap();
+    let semantics = Semantics {
+        landmarks: Landmarks {
+            crotch: 0,
+            hips: 1,
+            waist: 2,
+            chest: 3,
+        },
+        density: 985.0,
+        regression,
+    };
+    let model = model.with_semantics(Some(semantics)).unwrap();
     let valid = to_bytes(&model);
+    assert_eq!(from_bytes(&valid).unwrap(), model);
     let mut rng = NormalRng::new(99);
     let mut below = |n: usize| (rng.next_u64() % n.max(1) as u64) as usize;
     let mut rejected = 0;

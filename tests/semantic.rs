@@ -276,3 +276,14 @@ fn semantics_are_validated_against_the_model() {
     // without stored semantics the landmarks are found on the mean: the same measurements
     assert_eq!(plain.measure(&[]).unwrap(), model.measure(&[]).unwrap());
 }
+
+#[test]
+fn semantics_survive_a_write_and_read() {
+    let model = shipped();
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("copy.pcabody");
+    bevy_pca_body::write_model(&path, &model).unwrap();
+    let copy = read_model(&path).unwrap();
+    assert_eq!(copy.semantics(), model.semantics());
+    assert_eq!(copy, model);
+}
