@@ -54,9 +54,11 @@
 
 mod atomic;
 pub mod build;
+pub mod fit;
 pub mod format;
 pub mod measure;
 pub mod model;
+pub mod nicp;
 pub mod normals;
 pub mod obj;
 mod pca;
@@ -64,6 +66,7 @@ pub mod random;
 pub mod render_mesh;
 pub mod sampling;
 pub mod semantic;
+pub mod surface;
 pub mod topology;
 pub mod upsample;
 
@@ -71,6 +74,7 @@ pub mod upsample;
 pub mod plugin;
 
 pub use build::{BuildError, BuildOptions, BuildStage, ComponentSelection, build_model};
+pub use fit::{FitError, FitOptions, Marker, ScanFit, fit_scan, read_markers};
 pub use format::{FormatError, read_model, write_model};
 pub use measure::{Landmarks, MeasureError, Measurement, Measurements, Measurer};
 pub use model::{

@@ -5,9 +5,10 @@ use std::process::ExitCode;
 use std::time::Instant;
 
 use bevy_pca_body::{
-    BodyModel, BuildOptions, BuildStage, ComponentSelection, Landmarks, Measurement, Measurements,
-    Measurer, SamplingMethod, Semantics, Target, TargetOptions, WeightScheme, build_model, format,
-    read_model, read_obj, read_registered_set, write_model, write_obj,
+    BodyModel, BuildOptions, BuildStage, ComponentSelection, FitOptions, Landmarks, Measurement,
+    Measurements, Measurer, SamplingMethod, Semantics, Target, TargetOptions, WeightScheme,
+    build_model, fit_scan, format, read_markers, read_model, read_obj, read_registered_set,
+    write_model, write_obj,
 };
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -139,6 +140,25 @@ enum Command {
         #[arg(short, long)]
         output: Option<PathBuf>,
     },
+    /// Fit the model to range scans (any triangle meshes) with their markers: meshes in the
+    /// model's topology.
+    Fit {
+        model: PathBuf,
+        #[arg(required = true)]
+        scans: Vec<PathBuf>,
+        /// A marker file, or a folder where `scan_XXX.obj` has `markers_XXX.json`.
+        #[arg(long)]
+        markers: PathBuf,
+        /// Folder for the fitted OBJ files (same names as the scans).
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Stop after the model fit (no per-vertex refinement).
+        #[arg(long)]
+        no_refine: bool,
+        /// Print one JSON document.
+        #[arg(long)]
+        json: bool,
+    },
     /// Write a morph sequence between two registered meshes (through their coefficients).
     Interpolate {
         model: PathBuf,
@@ -250,6 +270,14 @@ fn run(cli: Cli) -> CliResult {
             });
             build(&inputs, limit, &output, &options, semantics.as_ref())
         }
+        Command::Fit {
+            model,
+            scans,
+            markers,
+            output,
+            no_refine,
+            json,
+        } => fit(&model, &scans, &markers, &output, !no_refine, json),
         Command::Measure {
             meshes,
             model,
@@ -761,4 +789,90 @@ fn feature_columns(
         }
     }
     Ok(out)
+}
+
+/// The marker file of `scan`: `markers` itself, or in the folder `markers`, `markers_XXX.json`
+/// for `scan_XXX.obj` (else `<scan stem>.json`).
+fn marker_file(markers: &Path, scan: &Path) -> PathBuf {
+    if !markers.is_dir() {
+        return markers.to_path_buf();
+    }
+    let stem = scan
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    match stem.strip_prefix("scan_") {
+        Some(id) => markers.join(format!("markers_{id}.json")),
+        None => markers.join(format!("{stem}.json")),
+    }
+}
+
+fn fit(
+    model_path: &Path,
+    scans: &[PathBuf],
+    markers: &Path,
+    output: &Path,
+    refine: bool,
+    as_json: bool,
+) -> CliResult {
+    let model = read_model(model_path).map_err(err)?;
+    std::fs::create_dir_all(output).map_err(|e| format!("{}: {e}", output.display()))?;
+    let options = FitOptions {
+        refine,
+        ..Default::default()
+    };
+    let bar = ProgressBar::new(scans.len() as u64).with_style(
+        ProgressStyle::with_template("fitting {msg} [{bar:30}] {pos}/{len}")
+            .expect("a valid template")
+            .progress_chars("=> "),
+    );
+    let mut results = Vec::new();
+    for scan_path in scans {
+        bar.set_message(scan_path.display().to_string());
+        let named = |e: &dyn std::fmt::Display| format!("{}: {e}", scan_path.display());
+        let scan = read_obj(scan_path).map_err(err)?;
+        let markers = read_markers(&marker_file(markers, scan_path)).map_err(err)?;
+        let fitted = fit_scan(&model, &scan, &markers, &options).map_err(|e| named(&e))?;
+        let name = scan_path
+            .file_name()
+            .map_or_else(|| "fit.obj".into(), |n| n.to_owned());
+        let comment = format!(
+            "fit of {} by pcabody\ncoefficients {}",
+            scan_path.display(),
+            join(&fitted.coefficients)
+        );
+        write_obj(
+            &output.join(name),
+            &fitted.positions,
+            model.topology(),
+            &comment,
+        )
+        .map_err(err)?;
+        bar.inc(1);
+        if !as_json {
+            bar.suspend(|| {
+                println!(
+                    "{}: scan → fit {:.3} mm (model fit {:.3} mm), {:.2} s",
+                    scan_path.display(),
+                    1e3 * fitted.mean_surface_distance,
+                    1e3 * fitted.model_mean_surface_distance,
+                    fitted.seconds
+                )
+            });
+        }
+        results.push(json!({
+            "file": scan_path.display().to_string(),
+            "mean_surface_distance": fitted.mean_surface_distance,
+            "model_mean_surface_distance": fitted.model_mean_surface_distance,
+            "coefficients": fitted.coefficients,
+            "rotation": fitted.rotation,
+            "translation": fitted.translation,
+            "seconds": fitted.seconds,
+        }));
+    }
+    bar.finish_and_clear();
+    if as_json {
+        println!("{}", serde_json::to_string_pretty(&results).map_err(err)?);
+    }
+    Ok(())
 }
