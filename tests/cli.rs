@@ -205,3 +205,78 @@ fn measure_and_generate_with_height_and_mass_targets() {
     let out = pcabody(&["measure", s(&dir.path().join("missing.obj"))]);
     assert!(!out.status.success());
 }
+
+#[test]
+fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
+    let dir = tempfile::tempdir().unwrap();
+    let model_path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let model = bevy_pca_body::read_model(model_path.as_ref()).unwrap();
+    // a body of the model as a scan of its own: triangles only, moved 10 cm
+    let body = model.evaluate_to_vec(&[1.0, -0.5, 0.5]).unwrap();
+    let moved: Vec<[f32; 3]> = body.iter().map(|p| [p[0] + 0.1, p[1], p[2]]).collect();
+    let triangles = model.topology().triangles();
+    let topology = bevy_pca_body::MeshTopology {
+        face_arities: vec![3; triangles.len()],
+        indices: triangles.concat(),
+        uvs: Vec::new(),
+        uv_indices: Vec::new(),
+    };
+    let scan = dir.path().join("scan_000.obj");
+    bevy_pca_body::write_obj(&scan, &moved, &topology, "a test scan").unwrap();
+    let markers: Vec<serde_json::Value> = (0..30)
+        .map(|k| {
+            let v = (k * 443) % body.len();
+            serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": moved[v]})
+        })
+        .collect();
+    std::fs::write(
+        dir.path().join("markers_000.json"),
+        serde_json::json!({ "markers": markers }).to_string(),
+    )
+    .unwrap();
+    let out = dir.path().join("fits");
+    let json = ok(&[
+        "fit",
+        model_path,
+        s(&scan),
+        "--markers",
+        s(dir.path()),
+        "-o",
+        s(&out),
+        "--json",
+    ]);
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    let r = &report[0];
+    for key in ["file", "mean_surface_distance", "coefficients", "seconds"] {
+        assert!(r.get(key).is_some(), "{key} missing in {r}");
+    }
+    assert!(r["mean_surface_distance"].as_f64().unwrap() < 1e-3, "{r}");
+    let fitted = bevy_pca_body::read_obj(&out.join("scan_000.obj")).unwrap();
+    assert_eq!(fitted.positions.len(), model.vertex_count());
+    assert_eq!(fitted.topology.indices, model.topology().indices);
+    let err = bevy_pca_body::model::vertex_errors(&fitted.positions, &moved).0;
+    assert!(err < 1e-3, "mean vertex error {err} m");
+    // a marker file naming a vertex the model lacks: one error line, no output written
+    std::fs::write(
+        dir.path().join("markers_000.json"),
+        r#"{"markers": [{"name": "x", "vertex": 999999, "position": [0, 0, 0]}]}"#,
+    )
+    .unwrap();
+    let out2 = dir.path().join("fits2");
+    let failed = pcabody(&[
+        "fit",
+        model_path,
+        s(&scan),
+        "--markers",
+        s(dir.path()),
+        "-o",
+        s(&out2),
+    ]);
+    assert!(!failed.status.success());
+    let stderr = String::from_utf8(failed.stderr).unwrap();
+    assert!(stderr.contains("999999"), "{stderr}");
+    assert!(!out2.join("scan_000.obj").exists());
+}

@@ -74,14 +74,19 @@ pub fn default_plugins(title: &str, screenshot: bool) -> impl PluginGroup {
         })
 }
 
-/// Counts frames once the bodies are in place, then takes the screenshot and exits; exits with
-/// an error if no body appeared within two minutes (a model that failed to load).
+/// Marks an entity of a scene without bodies as ready to be photographed.
+#[derive(Component)]
+pub struct SceneReady;
+
+/// Counts frames once the bodies (or [`SceneReady`] entities) are in place, then takes the
+/// screenshot and exits; exits with an error if nothing appeared within two minutes (a model
+/// that failed to load).
 pub fn screenshot_when_ready(
     mut commands: Commands,
     request: Option<Res<ScreenshotRequest>>,
     mut frames: Local<u32>,
     mut taken: Local<bool>,
-    ready: Query<(), With<bevy_pca_body::plugin::BodyShapeMesh>>,
+    ready: Query<(), Or<(With<bevy_pca_body::plugin::BodyShapeMesh>, With<SceneReady>)>>,
     time: Res<Time<Real>>,
     mut exit: MessageWriter<AppExit>,
 ) {
