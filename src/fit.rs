@@ -175,12 +175,12 @@ struct Pose {
 }
 
 impl Pose {
-    fn to_scan(&self, p: &[f32; 3]) -> [f32; 3] {
+    fn to_scan(self, p: &[f32; 3]) -> [f32; 3] {
         let y = self.r * v64(p) + self.t;
         [y.x as f32, y.y as f32, y.z as f32]
     }
 
-    fn to_model(&self, p: &[f32; 3]) -> Vector3<f64> {
+    fn to_model(self, p: &[f32; 3]) -> Vector3<f64> {
         self.r.transpose() * (v64(p) - self.t)
     }
 }

@@ -78,6 +78,9 @@ pub fn default_plugins(title: &str, screenshot: bool) -> impl PluginGroup {
 #[derive(Component)]
 pub struct SceneReady;
 
+/// A built body or a [`SceneReady`] entity.
+type ReadyFilter = Or<(With<bevy_pca_body::plugin::BodyShapeMesh>, With<SceneReady>)>;
+
 /// Counts frames once the bodies (or [`SceneReady`] entities) are in place, then takes the
 /// screenshot and exits; exits with an error if nothing appeared within two minutes (a model
 /// that failed to load).
@@ -86,7 +89,7 @@ pub fn screenshot_when_ready(
     request: Option<Res<ScreenshotRequest>>,
     mut frames: Local<u32>,
     mut taken: Local<bool>,
-    ready: Query<(), Or<(With<bevy_pca_body::plugin::BodyShapeMesh>, With<SceneReady>)>>,
+    ready: Query<(), ReadyFilter>,
     time: Res<Time<Real>>,
     mut exit: MessageWriter<AppExit>,
 ) {
