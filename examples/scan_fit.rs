@@ -220,7 +220,7 @@ fn setup(
             &scan.positions,
             scan.topology.triangles(),
             scan_material,
-            -0.75,
+            -1.1,
         ),
         (
             &fit.model_positions,

@@ -7,6 +7,11 @@
 //! on a subset of sample vertices and carry the result to every vertex through a cached
 //! [`UpsamplingMap`] (K neighbours, least-squares weights, never across a gap between body parts).
 //!
+//! Semantic controls ([`measure`], [`semantic`]) measure a body — stature, volume and mass,
+//! chest, waist and hip girths, inseam — and find the body nearest to a given one with measured
+//! values such as "1.80 m, 75 kg" ([`BodyModel::fit_targets`]). Template fitting ([`fit`]) turns
+//! a range scan and its markers into a mesh in the model's topology.
+//!
 //! # Quick start: the library
 //!
 //! ```
@@ -20,6 +25,13 @@
 //! model.evaluate(&coefficients, &mut scratch, &mut body)?; // allocation-free after the first call
 //! let projection = model.project(&body)?; // back to coefficients
 //! assert!(projection.max_error < 1e-4);
+//!
+//! // 1.80 m and 75 kg, measured on the mesh, starting from the mean body
+//! use bevy_pca_body::{Measurement, Target, TargetOptions};
+//! let targets = [Target::new(Measurement::Stature, 1.80), Target::new(Measurement::Mass, 75.0)];
+//! let tall = model.fit_targets(&[], &targets, &TargetOptions::default())?;
+//! let measured = model.measure(&tall)?;
+//! assert!((measured.stature - 1.80).abs() < 1e-3 && (measured.mass - 75.0).abs() < 0.1);
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
