@@ -10,7 +10,8 @@
 //!    points, with robust (Cauchy) weights and a Gaussian prior on the coefficients.
 //! 3. **Non-rigid refinement**: one affine transform per template vertex, data + smoothness +
 //!    marker terms ([`crate::nicp`]), with a smoothness weight that starts stiff and relaxes
-//!    (Amberg et al.'s optimal-step non-rigid ICP) and a marker weight that fades with it.
+//!    (Amberg et al.'s optimal-step non-rigid ICP) and a marker weight that fades with it; each
+//!    step's sparse normal equations are solved by faer's sparse Cholesky.
 //!
 //! Correspondences are rejected where the scan is farther than [`FitOptions::max_distance`] or
 //! its normal disagrees by more than [`FitOptions::max_normal_angle`]: holes then follow the
@@ -103,6 +104,9 @@ pub enum FitError {
     /// The model rejected an evaluation.
     #[error(transparent)]
     Model(#[from] BodyModelError),
+    /// The refinement's linear system failed.
+    #[error(transparent)]
+    Solve(#[from] crate::nicp::SolveError),
 }
 
 /// How a scan is fitted; the defaults are tuned on the shared scans (metres).
@@ -118,8 +122,6 @@ pub struct FitOptions {
     pub stiffness: Vec<f64>,
     /// Correspondence updates per smoothness weight.
     pub iterations_per_stiffness: usize,
-    /// Conjugate-gradient iterations per solve (warm-started).
-    pub cg_iterations: usize,
     /// Farthest accepted scan point at the end of the model fit (it starts at 8 cm), model units.
     pub model_max_distance: f32,
     /// Farthest accepted scan point in the refinement, model units.
@@ -138,7 +140,6 @@ impl Default for FitOptions {
             marker_weight: 2.0,
             stiffness: vec![50.0, 20.0, 10.0, 5.0],
             iterations_per_stiffness: 3,
-            cg_iterations: 60,
             model_max_distance: 0.02,
             max_distance: 0.01,
             max_normal_angle: 60.0,
@@ -235,7 +236,7 @@ pub fn fit_scan(
     };
     let (coefficients, model_fit) = fitter.model_fit(&mut pose)?;
     let refined = if options.refine {
-        fitter.refine(&model_fit, &pose)
+        fitter.refine(&model_fit, &pose)?
     } else {
         model_fit.clone()
     };
@@ -461,7 +462,7 @@ impl Fitter<'_> {
     }
 
     /// Stage 3: per-vertex affine refinement of `template` (model frame) toward the scan.
-    fn refine(&self, template: &[[f32; 3]], pose: &Pose) -> Vec<[f32; 3]> {
+    fn refine(&self, template: &[[f32; 3]], pose: &Pose) -> Result<Vec<[f32; 3]>, FitError> {
         let n = template.len();
         // centred, so that the affine transforms' linear and translation parts are balanced
         let centre = template.iter().fold([0.0f64; 3], |mut s, p| {
@@ -512,20 +513,13 @@ impl Fitter<'_> {
                     }
                     weights[v] = w;
                 }
-                system.solve(
-                    alpha,
-                    &weights,
-                    &targets,
-                    &mut transforms,
-                    self.options.cg_iterations,
-                    1e-6,
-                );
+                system.solve(alpha, &weights, &targets, &mut transforms)?;
                 system.apply(&transforms, &mut deformed);
                 for (o, d) in x.iter_mut().zip(&deformed) {
                     *o = std::array::from_fn(|a| (f64::from(d[a]) + centre[a]) as f32);
                 }
             }
         }
-        x
+        Ok(x)
     }
 }

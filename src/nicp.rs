@@ -6,10 +6,14 @@
 //!
 //! with `u_i` the data (and marker) targets and `w_i` their weights (zero in scan holes). The
 //! normal equations `(α L ⊗ G² + Σ w_i d_i d_iᵀ) X = Σ w_i d_i u_iᵀ` are sparse (the template's
-//! edges); they are solved by conjugate gradients with a 4 × 4 block-Jacobi preconditioner,
-//! warm-started from the previous solution, never as a dense matrix.
+//! edges, 4 × 4 blocks); faer's sparse Cholesky factorises them (the symbolic analysis, with its
+//! fill-reducing ordering, once per template; the numeric factorisation per solve), never as a
+//! dense matrix.
 
-use nalgebra::{Matrix4, Vector4};
+use faer::linalg::solvers::Solve;
+use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
+use faer::sparse::{SparseColMat, Triplet};
+use faer::{Mat, Side};
 
 /// One affine transform: rows x, y, z, translation; columns the output x, y, z.
 pub type Affine = [[f64; 3]; 4];
@@ -30,7 +34,15 @@ pub struct AffineSystem {
     neighbours: Vec<u32>,
     /// Weight of the translation row in the smoothness term (γ²).
     gamma2: f64,
+    /// The Cholesky analysis of the matrix's (fixed) sparsity pattern.
+    symbolic: SymbolicLlt<usize>,
 }
+
+/// The system could not be factorised (a vertex with neither edges nor data, or a non-finite
+/// weight).
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("the refinement's normal equations could not be factorised: {0}")]
+pub struct SolveError(String);
 
 impl AffineSystem {
     /// `edges` are undirected vertex pairs of `template`, each once.
@@ -53,12 +65,56 @@ impl AffineSystem {
             neighbours[fill[b]] = e[0];
             fill[b] += 1;
         }
-        Self {
+        let mut system = Self {
             template: template.iter().map(|p| p.map(f64::from)).collect(),
             start,
             neighbours,
             gamma2: gamma * gamma,
+            symbolic: SymbolicLlt::try_new(
+                SparseColMat::<usize, f64>::try_new_from_triplets(0, 0, &[])
+                    .expect("an empty matrix")
+                    .symbolic(),
+                Side::Lower,
+            )
+            .expect("an empty analysis"),
+        };
+        let pattern = system.matrix(1.0, &vec![1.0; n]);
+        system.symbolic = SymbolicLlt::try_new(pattern.symbolic(), Side::Lower)
+            .expect("the analysis of a well-formed pattern");
+        system
+    }
+
+    /// The lower triangle of `α L ⊗ G² + Σ w_i d_i d_iᵀ`, every entry of the pattern present
+    /// (zeros included), unknown `4 i + r`.
+    fn matrix(&self, alpha: f64, w: &[f64]) -> SparseColMat<usize, f64> {
+        let n = self.len();
+        let mut entries = Vec::with_capacity(10 * n + 2 * self.neighbours.len());
+        for (i, &wi) in w.iter().enumerate().take(n) {
+            let d = self.d(i);
+            let degree = (self.start[i + 1] - self.start[i]) as f64;
+            for r in 0..4 {
+                let g = if r == 3 { self.gamma2 } else { 1.0 };
+                for c in 0..=r {
+                    let smooth = if r == c { alpha * g * degree } else { 0.0 };
+                    entries.push(Triplet::new(
+                        4 * i + r,
+                        4 * i + c,
+                        smooth + wi * d[r] * d[c],
+                    ));
+                }
+            }
+            for &j in &self.neighbours[self.start[i]..self.start[i + 1]] {
+                let j = j as usize;
+                if j < i {
+                    for r in 0..4 {
+                        let g = if r == 3 { self.gamma2 } else { 1.0 };
+                        entries.push(Triplet::new(4 * i + r, 4 * j + r, -alpha * g));
+                    }
+                }
+            }
         }
+        SparseColMat::try_new_from_triplets(4 * n, 4 * n, &entries)
+            .expect("entries within the matrix")
     }
 
     /// Number of vertices.
@@ -86,145 +142,36 @@ impl AffineSystem {
         }
     }
 
-    /// `A X` for stiffness `alpha` and data weights `w`.
-    fn multiply(&self, alpha: f64, w: &[f64], x: &[Affine], out: &mut [Affine]) {
-        for i in 0..self.len() {
-            let xi = &x[i];
-            let mut acc = [[0.0; 3]; 4];
-            let neighbours = &self.neighbours[self.start[i]..self.start[i + 1]];
-            let degree = neighbours.len() as f64;
-            for r in 0..4 {
-                for c in 0..3 {
-                    acc[r][c] = degree * xi[r][c];
-                }
-            }
-            for &j in neighbours {
-                let xj = &x[j as usize];
-                for r in 0..4 {
-                    for c in 0..3 {
-                        acc[r][c] -= xj[r][c];
-                    }
-                }
-            }
-            let d = self.d(i);
-            let mut dx = [0.0; 3];
-            for c in 0..3 {
-                dx[c] = (0..4).map(|r| d[r] * xi[r][c]).sum();
-            }
-            for r in 0..4 {
-                let g = if r == 3 { self.gamma2 } else { 1.0 };
-                for c in 0..3 {
-                    out[i][r][c] = alpha * g * acc[r][c] + w[i] * d[r] * dx[c];
-                }
-            }
-        }
-    }
-
     /// Solves the normal equations for stiffness `alpha`, weights `w` `[n]` and targets `u`
-    /// `[n]` by preconditioned conjugate gradients, starting from (and updating) `x`; stops at
-    /// `max_iterations` or when every column's residual drops below `tolerance` times its
-    /// right-hand side. Returns the iterations used.
+    /// `[n]`, writing the transforms into `x`.
     pub fn solve(
         &self,
         alpha: f64,
         w: &[f64],
         u: &[[f64; 3]],
         x: &mut [Affine],
-        max_iterations: usize,
-        tolerance: f64,
-    ) -> usize {
+    ) -> Result<(), SolveError> {
         let n = self.len();
-        let mut rhs = vec![[[0.0; 3]; 4]; n];
-        for i in 0..n {
-            let d = self.d(i);
+        let matrix = self.matrix(alpha, w);
+        let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix.as_ref(), Side::Lower)
+            .map_err(|e| SolveError(format!("{e:?}")))?;
+        let mut rhs = Mat::<f64>::from_fn(4 * n, 3, |row, c| {
+            let (i, r) = (row / 4, row % 4);
+            w[i] * self.d(i)[r] * u[i][c]
+        });
+        llt.solve_in_place(rhs.as_mut());
+        for (i, xi) in x.iter_mut().enumerate() {
             for r in 0..4 {
                 for c in 0..3 {
-                    rhs[i][r][c] = w[i] * d[r] * u[i][c];
+                    xi[r][c] = rhs[(4 * i + r, c)];
                 }
             }
         }
-        let preconditioner: Vec<Matrix4<f64>> = (0..n)
-            .map(|i| {
-                let degree = (self.start[i + 1] - self.start[i]) as f64;
-                let d = Vector4::from(self.d(i));
-                let g = Matrix4::from_diagonal(&Vector4::new(1.0, 1.0, 1.0, self.gamma2));
-                let block = g * (alpha * degree) + d * d.transpose() * w[i];
-                block.try_inverse().unwrap_or_else(|| {
-                    Matrix4::from_diagonal(&block.diagonal().map(|v| 1.0 / v.max(1e-30)))
-                })
-            })
-            .collect();
-        let precondition = |r: &[Affine], z: &mut [Affine]| {
-            for i in 0..n {
-                for c in 0..3 {
-                    let v = Vector4::new(r[i][0][c], r[i][1][c], r[i][2][c], r[i][3][c]);
-                    let p = preconditioner[i] * v;
-                    for row in 0..4 {
-                        z[i][row][c] = p[row];
-                    }
-                }
-            }
-        };
-        let dot = |a: &[Affine], b: &[Affine]| {
-            let mut s = [0.0; 3];
-            for (ai, bi) in a.iter().zip(b) {
-                for r in 0..4 {
-                    for c in 0..3 {
-                        s[c] += ai[r][c] * bi[r][c];
-                    }
-                }
-            }
-            s
-        };
-        let mut residual = vec![[[0.0; 3]; 4]; n];
-        self.multiply(alpha, w, x, &mut residual);
-        for (r, b) in residual.iter_mut().zip(&rhs) {
-            for row in 0..4 {
-                for c in 0..3 {
-                    r[row][c] = b[row][c] - r[row][c];
-                }
-            }
+        if x.iter().flatten().flatten().all(|v| v.is_finite()) {
+            Ok(())
+        } else {
+            Err(SolveError("a non-finite solution".into()))
         }
-        let target: Vec<f64> = dot(&rhs, &rhs)
-            .iter()
-            .map(|b| (tolerance * tolerance * b).max(1e-300))
-            .collect();
-        let mut z = vec![[[0.0; 3]; 4]; n];
-        precondition(&residual, &mut z);
-        let mut p = z.clone();
-        let mut rz = dot(&residual, &z);
-        let mut ap = vec![[[0.0; 3]; 4]; n];
-        for iteration in 0..max_iterations {
-            let rr = dot(&residual, &residual);
-            if (0..3).all(|c| rr[c] <= target[c]) {
-                return iteration;
-            }
-            self.multiply(alpha, w, &p, &mut ap);
-            let pap = dot(&p, &ap);
-            let step: [f64; 3] =
-                std::array::from_fn(|c| if pap[c] > 0.0 { rz[c] / pap[c] } else { 0.0 });
-            for i in 0..n {
-                for row in 0..4 {
-                    for c in 0..3 {
-                        x[i][row][c] += step[c] * p[i][row][c];
-                        residual[i][row][c] -= step[c] * ap[i][row][c];
-                    }
-                }
-            }
-            precondition(&residual, &mut z);
-            let rz_new = dot(&residual, &z);
-            let beta: [f64; 3] =
-                std::array::from_fn(|c| if rz[c] > 0.0 { rz_new[c] / rz[c] } else { 0.0 });
-            for i in 0..n {
-                for row in 0..4 {
-                    for c in 0..3 {
-                        p[i][row][c] = z[i][row][c] + beta[c] * p[i][row][c];
-                    }
-                }
-            }
-            rz = rz_new;
-        }
-        max_iterations
     }
 }
 
@@ -233,9 +180,9 @@ mod tests {
     use super::*;
     use nalgebra::DMatrix;
 
-    /// The conjugate-gradient solution against a dense solve of the same energy.
+    /// The sparse Cholesky solution against a dense solve of the same energy.
     #[test]
-    fn conjugate_gradients_match_a_dense_solve() {
+    fn the_sparse_solve_matches_a_dense_solve() {
         // a 4 × 3 grid of vertices with its edges
         let mut template = Vec::new();
         for y in 0..3 {
@@ -271,7 +218,7 @@ mod tests {
             .collect();
         let alpha = 0.8;
         let mut x = vec![IDENTITY; n];
-        system.solve(alpha, &w, &u, &mut x, 2000, 1e-12);
+        system.solve(alpha, &w, &u, &mut x).unwrap();
         // dense normal equations, unknown index 4 i + r, one column per output axis
         let mut a = DMatrix::<f64>::zeros(4 * n, 4 * n);
         let mut b = DMatrix::<f64>::zeros(4 * n, 3);
