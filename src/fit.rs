@@ -270,54 +270,38 @@ pub fn fit_scan(
 }
 
 /// Stage 1: the rotation and translation of the best similarity from the mean's marker vertices
-/// to the scan's markers (Umeyama 1991).
+/// to the scan's markers (Umeyama 1991; the rotation does not depend on the scale, which is left
+/// to the coefficients): `t = b̄ − R ā`. Fails when the markers do not span a plane.
 fn align(mean: &[[f32; 3]], markers: &[Marker]) -> Result<Pose, FitError> {
+    let too_few = FitError::TooFewMarkers(markers.len());
+    if markers.len() < 3 {
+        return Err(too_few);
+    }
     let pairs: Vec<(Vector3<f64>, Vector3<f64>)> = markers
         .iter()
         .map(|m| (v64(&mean[m.vertex as usize]), v64(&m.position)))
         .collect();
-    let (r, t, _) = weighted_similarity(&pairs, &vec![1.0; pairs.len()])
-        .ok_or(FitError::TooFewMarkers(pairs.len()))?;
-    Ok(Pose { r, t })
-}
-
-/// The weighted similarity `b ≈ s R a + t`: `(R, b̄ − R ā, s)`; `None` when the points do not
-/// span a plane.
-fn weighted_similarity(
-    pairs: &[(Vector3<f64>, Vector3<f64>)],
-    weights: &[f64],
-) -> Option<(Matrix3<f64>, Vector3<f64>, f64)> {
-    let total: f64 = weights.iter().sum();
-    if pairs.len() < 3 || total <= 0.0 {
-        return None;
-    }
-    let (mut ca, mut cb) = (Vector3::zeros(), Vector3::zeros());
-    for ((a, b), w) in pairs.iter().zip(weights) {
-        ca += a * *w;
-        cb += b * *w;
-    }
-    ca /= total;
-    cb /= total;
-    let mut cov = Matrix3::zeros();
-    let mut var = 0.0;
-    for ((a, b), w) in pairs.iter().zip(weights) {
-        cov += (b - cb) * (a - ca).transpose() * *w;
-        var += (a - ca).norm_squared() * w;
-    }
+    let count = pairs.len() as f64;
+    let ca = pairs.iter().map(|(a, _)| a).sum::<Vector3<f64>>() / count;
+    let cb = pairs.iter().map(|(_, b)| b).sum::<Vector3<f64>>() / count;
+    let cov: Matrix3<f64> = pairs
+        .iter()
+        .map(|(a, b)| (b - cb) * (a - ca).transpose())
+        .sum();
     let svd = cov.svd(true, true);
-    let (u, v_t) = (svd.u?, svd.v_t?);
-    let mut sorted = svd.singular_values;
-    if sorted[1].min(sorted[0]) <= 1e-12 * sorted.max().max(1e-300) {
-        return None;
+    let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
+        return Err(too_few);
+    };
+    let sorted = svd.singular_values;
+    if sorted[1] <= 1e-12 * sorted[0].max(1e-300) {
+        return Err(too_few);
     }
     let mut d = Matrix3::identity();
     if (u * v_t).determinant() < 0.0 {
         d[(2, 2)] = -1.0;
-        sorted[2] = -sorted[2];
     }
     let r = u * d * v_t;
-    let scale = if var > 0.0 { sorted.sum() / var } else { 1.0 };
-    Some((r, cb - r * ca, scale))
+    Ok(Pose { r, t: cb - r * ca })
 }
 
 /// What the model fit and the refinement share.
