@@ -24,7 +24,7 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::Deserialize;
 use thiserror::Error;
 
-use crate::model::{BodyModel, BodyModelError, BodyModelScratch};
+use crate::model::{BodyModel, BodyModelError, BodyModelScratch, first_non_finite};
 use crate::nicp::{AffineSystem, IDENTITY};
 use crate::normals::NormalSolver;
 use crate::obj::ObjMesh;
@@ -205,11 +205,7 @@ pub fn fit_scan(
             faces: triangles.len(),
         });
     }
-    if let Some(v) = scan
-        .positions
-        .iter()
-        .position(|p| !p.iter().all(|c| c.is_finite()))
-    {
+    if let Some(v) = first_non_finite(&scan.positions) {
         return Err(FitError::NonFiniteScan(v));
     }
     let n = model.vertex_count();

@@ -22,6 +22,7 @@ use std::str::FromStr;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use crate::model::first_non_finite;
 use crate::topology::MeshTopology;
 
 /// Average density of the human body used to turn volume into mass, kg/m³.
@@ -310,10 +311,7 @@ impl Measurer {
                 expected: self.vertices,
             });
         }
-        if let Some(v) = positions
-            .iter()
-            .position(|p| !p.iter().all(|c| c.is_finite()))
-        {
+        if let Some(v) = first_non_finite(positions) {
             return Err(MeasureError::NonFinite(v));
         }
         let (floor, top) = vertical_extent(positions);
@@ -344,10 +342,7 @@ fn check_positions(positions: &[[f32; 3]], topology: &MeshTopology) -> Result<()
             expected,
         });
     }
-    match positions
-        .iter()
-        .position(|p| !p.iter().all(|c| c.is_finite()))
-    {
+    match first_non_finite(positions) {
         Some(v) => Err(MeasureError::NonFinite(v)),
         None => Ok(()),
     }

@@ -150,11 +150,7 @@ impl BodyModel {
         if n == 0 {
             return Err(BodyModelError::NoVertices);
         }
-        if let Some(v) = parts
-            .mean
-            .iter()
-            .position(|p| !p.iter().all(|c| c.is_finite()))
-        {
+        if let Some(v) = first_non_finite(&parts.mean) {
             return Err(BodyModelError::NonFiniteMean(v));
         }
         parts.topology.validate(n)?;
@@ -522,7 +518,7 @@ impl BodyModel {
                 expected: n,
             });
         }
-        if positions.iter().any(|p| !p.iter().all(|c| c.is_finite())) {
+        if first_non_finite(positions).is_some() {
             return Err(BodyModelError::NonFiniteInput("a mesh vertex"));
         }
         let m = self.component_count();
@@ -672,6 +668,11 @@ pub fn interpolate_coefficients(a: &[f32], b: &[f32], alpha: f32) -> Vec<f32> {
     (0..a.len().max(b.len()))
         .map(|i| alpha * at(a, i) + (1.0 - alpha) * at(b, i))
         .collect()
+}
+
+/// The first point with a NaN or infinite coordinate.
+pub fn first_non_finite(points: &[[f32; 3]]) -> Option<usize> {
+    points.iter().position(|p| !p.iter().all(|c| c.is_finite()))
 }
 
 /// Mean, max and RMS Euclidean distance between corresponding vertices.
