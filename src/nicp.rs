@@ -15,6 +15,8 @@ use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, Side};
 
+use crate::topology::Rows;
+
 /// One affine transform: rows x, y, z, translation; columns the output x, y, z.
 pub type Affine = [[f64; 3]; 4];
 
@@ -29,9 +31,8 @@ pub const IDENTITY: Affine = [
 /// The template and its edge graph.
 pub struct AffineSystem {
     template: Vec<[f64; 3]>,
-    /// Neighbours of each vertex (CSR): `neighbours[start[v]..start[v + 1]]`.
-    start: Vec<usize>,
-    neighbours: Vec<u32>,
+    /// Neighbours of each vertex.
+    neighbours: Rows<u32>,
     /// Weight of the translation row in the smoothness term (γ²).
     gamma2: f64,
     /// The Cholesky analysis of the matrix's (fixed) sparsity pattern.
@@ -48,73 +49,23 @@ impl AffineSystem {
     /// `edges` are undirected vertex pairs of `template`, each once.
     pub fn new(template: &[[f32; 3]], edges: &[[u32; 2]], gamma: f64) -> Self {
         let n = template.len();
-        let mut start = vec![0usize; n + 1];
-        for e in edges {
-            start[e[0] as usize + 1] += 1;
-            start[e[1] as usize + 1] += 1;
-        }
-        for v in 0..n {
-            start[v + 1] += start[v];
-        }
-        let mut fill = start.clone();
-        let mut neighbours = vec![0u32; start[n]];
-        for e in edges {
-            let (a, b) = (e[0] as usize, e[1] as usize);
-            neighbours[fill[a]] = e[1];
-            fill[a] += 1;
-            neighbours[fill[b]] = e[0];
-            fill[b] += 1;
-        }
-        let mut system = Self {
-            template: template.iter().map(|p| p.map(f64::from)).collect(),
-            start,
-            neighbours,
-            gamma2: gamma * gamma,
-            symbolic: SymbolicLlt::try_new(
-                SparseColMat::<usize, f64>::try_new_from_triplets(0, 0, &[])
-                    .expect("an empty matrix")
-                    .symbolic(),
-                Side::Lower,
-            )
-            .expect("an empty analysis"),
-        };
-        let pattern = system.matrix(1.0, &vec![1.0; n]);
-        system.symbolic = SymbolicLlt::try_new(pattern.symbolic(), Side::Lower)
+        let template: Vec<[f64; 3]> = template.iter().map(|p| p.map(f64::from)).collect();
+        let neighbours = Rows::group(
+            n,
+            edges
+                .iter()
+                .flat_map(|&[a, b]| [(a as usize, b), (b as usize, a)]),
+        );
+        let gamma2 = gamma * gamma;
+        let pattern = normal_matrix(&template, &neighbours, gamma2, 1.0, &vec![1.0; n]);
+        let symbolic = SymbolicLlt::try_new(pattern.symbolic(), Side::Lower)
             .expect("the analysis of a well-formed pattern");
-        system
-    }
-
-    /// The lower triangle of `α L ⊗ G² + Σ w_i d_i d_iᵀ`, every entry of the pattern present
-    /// (zeros included), unknown `4 i + r`.
-    fn matrix(&self, alpha: f64, w: &[f64]) -> SparseColMat<usize, f64> {
-        let n = self.len();
-        let mut entries = Vec::with_capacity(10 * n + 2 * self.neighbours.len());
-        for (i, &wi) in w.iter().enumerate().take(n) {
-            let d = self.d(i);
-            let degree = (self.start[i + 1] - self.start[i]) as f64;
-            for r in 0..4 {
-                let g = if r == 3 { self.gamma2 } else { 1.0 };
-                for c in 0..=r {
-                    let smooth = if r == c { alpha * g * degree } else { 0.0 };
-                    entries.push(Triplet::new(
-                        4 * i + r,
-                        4 * i + c,
-                        smooth + wi * d[r] * d[c],
-                    ));
-                }
-            }
-            for &j in &self.neighbours[self.start[i]..self.start[i + 1]] {
-                let j = j as usize;
-                if j < i {
-                    for r in 0..4 {
-                        let g = if r == 3 { self.gamma2 } else { 1.0 };
-                        entries.push(Triplet::new(4 * i + r, 4 * j + r, -alpha * g));
-                    }
-                }
-            }
+        Self {
+            template,
+            neighbours,
+            gamma2,
+            symbolic,
         }
-        SparseColMat::try_new_from_triplets(4 * n, 4 * n, &entries)
-            .expect("entries within the matrix")
     }
 
     /// Number of vertices.
@@ -128,8 +79,7 @@ impl AffineSystem {
     }
 
     fn d(&self, i: usize) -> [f64; 4] {
-        let v = self.template[i];
-        [v[0], v[1], v[2], 1.0]
+        homogeneous(self.template[i])
     }
 
     /// The deformed vertices `[v_i 1] X_i`.
@@ -152,7 +102,7 @@ impl AffineSystem {
         x: &mut [Affine],
     ) -> Result<(), SolveError> {
         let n = self.len();
-        let matrix = self.matrix(alpha, w);
+        let matrix = normal_matrix(&self.template, &self.neighbours, self.gamma2, alpha, w);
         let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix.as_ref(), Side::Lower)
             .map_err(|e| SolveError(format!("{e:?}")))?;
         let mut rhs = Mat::<f64>::from_fn(4 * n, 3, |row, c| {
@@ -173,6 +123,49 @@ impl AffineSystem {
             Err(SolveError("a non-finite solution".into()))
         }
     }
+}
+
+/// The lower triangle of `α L ⊗ G² + Σ w_i d_i d_iᵀ`, every entry of the pattern present
+/// (zeros included), unknown `4 i + r`.
+fn normal_matrix(
+    template: &[[f64; 3]],
+    neighbours: &Rows<u32>,
+    gamma2: f64,
+    alpha: f64,
+    w: &[f64],
+) -> SparseColMat<usize, f64> {
+    let n = template.len();
+    let mut entries = Vec::with_capacity(10 * n + neighbours.total());
+    for (i, &wi) in w.iter().enumerate().take(n) {
+        let d = homogeneous(template[i]);
+        let degree = neighbours.row(i).len() as f64;
+        for r in 0..4 {
+            let g = if r == 3 { gamma2 } else { 1.0 };
+            for c in 0..=r {
+                let smooth = if r == c { alpha * g * degree } else { 0.0 };
+                entries.push(Triplet::new(
+                    4 * i + r,
+                    4 * i + c,
+                    smooth + wi * d[r] * d[c],
+                ));
+            }
+        }
+        for &j in neighbours.row(i) {
+            let j = j as usize;
+            if j < i {
+                for r in 0..4 {
+                    let g = if r == 3 { gamma2 } else { 1.0 };
+                    entries.push(Triplet::new(4 * i + r, 4 * j + r, -alpha * g));
+                }
+            }
+        }
+    }
+    SparseColMat::try_new_from_triplets(4 * n, 4 * n, &entries).expect("entries within the matrix")
+}
+
+/// `[v 1]`.
+fn homogeneous(v: [f64; 3]) -> [f64; 4] {
+    [v[0], v[1], v[2], 1.0]
 }
 
 #[cfg(test)]

@@ -3,13 +3,14 @@
 
 use kiddo::{KdTree, SquaredEuclidean};
 
+use crate::topology::Rows;
+
 /// A triangle mesh prepared for closest-point queries.
 pub struct Surface {
     positions: Vec<[f32; 3]>,
     triangles: Vec<[u32; 3]>,
-    /// Triangles around each vertex (CSR): `around[start[v]..start[v + 1]]`.
-    start: Vec<u32>,
-    around: Vec<u32>,
+    /// Triangles around each vertex.
+    around: Rows<u32>,
     /// Per triangle, which of its edges (a b, b c, c a) border a hole (belong to no other
     /// triangle).
     open_edges: Vec<[bool; 3]>,
@@ -20,23 +21,13 @@ impl Surface {
     /// `triangles` index `positions`; indices must be in range (the caller validates).
     pub fn new(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Self {
         let n = positions.len();
-        let mut count = vec![0u32; n + 1];
-        for t in triangles {
-            for &v in t {
-                count[v as usize + 1] += 1;
-            }
-        }
-        for v in 0..n {
-            count[v + 1] += count[v];
-        }
-        let mut fill = count.clone();
-        let mut around = vec![0u32; count[n] as usize];
-        for (i, t) in triangles.iter().enumerate() {
-            for &v in t {
-                around[fill[v as usize] as usize] = i as u32;
-                fill[v as usize] += 1;
-            }
-        }
+        let around = Rows::group(
+            n,
+            triangles
+                .iter()
+                .enumerate()
+                .flat_map(|(i, t)| t.map(|v| (v as usize, i as u32))),
+        );
         let mut edge_count: std::collections::HashMap<(u32, u32), u32> =
             std::collections::HashMap::with_capacity(3 * triangles.len());
         let key = |a: u32, b: u32| (a.min(b), a.max(b));
@@ -56,7 +47,6 @@ impl Surface {
         Self {
             positions: positions.to_vec(),
             triangles: triangles.to_vec(),
-            start: count,
             around,
             open_edges,
             tree,
@@ -71,7 +61,7 @@ impl Surface {
         let mut best: Option<Closest> = None;
         for hit in self.tree.nearest_n::<SquaredEuclidean>(q, k.max(1)) {
             let v = hit.item as usize;
-            for &t in &self.around[self.start[v] as usize..self.start[v + 1] as usize] {
+            for &t in self.around.row(v) {
                 let [a, b, c] = self.triangles[t as usize].map(|i| self.positions[i as usize]);
                 let point = closest_on_triangle(q, &a, &b, &c);
                 let distance = dist(q, &point);

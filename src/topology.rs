@@ -185,3 +185,41 @@ impl MeshTopology {
         edges
     }
 }
+
+/// Values grouped by a key in compressed rows (CSR): row `k` holds the values of the pairs with
+/// key `k`, in their input order. The vertex adjacencies of the upsampling map, the
+/// closest-point surface and the fitting refinement.
+#[derive(Clone, Debug, PartialEq)]
+pub(crate) struct Rows<T> {
+    offsets: Vec<usize>,
+    values: Vec<T>,
+}
+
+impl<T> Rows<T> {
+    /// Groups `(key, value)` pairs with `key < keys`.
+    pub(crate) fn group(keys: usize, pairs: impl IntoIterator<Item = (usize, T)>) -> Self {
+        let mut pairs: Vec<(usize, T)> = pairs.into_iter().collect();
+        pairs.sort_by_key(|&(key, _)| key); // stable: input order within a row
+        let mut offsets = vec![0usize; keys + 1];
+        for &(key, _) in &pairs {
+            offsets[key + 1] += 1;
+        }
+        for k in 0..keys {
+            offsets[k + 1] += offsets[k];
+        }
+        Self {
+            offsets,
+            values: pairs.into_iter().map(|(_, value)| value).collect(),
+        }
+    }
+
+    /// Row `k`.
+    pub(crate) fn row(&self, k: usize) -> &[T] {
+        &self.values[self.offsets[k]..self.offsets[k + 1]]
+    }
+
+    /// Values in all rows.
+    pub(crate) fn total(&self) -> usize {
+        self.values.len()
+    }
+}

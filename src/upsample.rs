@@ -11,7 +11,7 @@ use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::topology::MeshTopology;
+use crate::topology::{MeshTopology, Rows};
 
 /// For every model vertex, `neighbours` sample slots and their weights. Row `v` is
 /// `indices[v*K..(v+1)*K]` (indices into the model's sample list) and the matching `weights`.
@@ -524,41 +524,25 @@ fn least_squares_weights(input: &MapInput<'_>, slots: &[u32], v: usize, idw: &[f
 
 /// The mean surface as a graph (compressed adjacency with edge lengths).
 struct SurfaceGraph {
-    offsets: Vec<u32>,
-    neighbours: Vec<(u32, f32)>,
+    /// Per vertex, its neighbours and the edge lengths.
+    neighbours: Rows<(u32, f32)>,
 }
 
 impl SurfaceGraph {
     fn new(positions: &[[f32; 3]], topology: &MeshTopology) -> Self {
-        let n = positions.len();
         let edges = topology.edges();
-        let mut degree = vec![0u32; n + 1];
-        for &[a, b] in &edges {
-            degree[a as usize + 1] += 1;
-            degree[b as usize + 1] += 1;
-        }
-        for i in 0..n {
-            degree[i + 1] += degree[i];
-        }
-        let offsets = degree;
-        let mut fill = offsets.clone();
-        let mut neighbours = vec![(0u32, 0f32); 2 * edges.len()];
-        for &[a, b] in &edges {
+        let pairs = edges.iter().flat_map(|&[a, b]| {
             let length = glam::Vec3::from_array(positions[a as usize])
                 .distance(glam::Vec3::from_array(positions[b as usize]));
-            neighbours[fill[a as usize] as usize] = (b, length);
-            fill[a as usize] += 1;
-            neighbours[fill[b as usize] as usize] = (a, length);
-            fill[b as usize] += 1;
-        }
+            [(a as usize, (b, length)), (b as usize, (a, length))]
+        });
         Self {
-            offsets,
-            neighbours,
+            neighbours: Rows::group(positions.len(), pairs),
         }
     }
 
     fn around(&self, v: usize) -> &[(u32, f32)] {
-        &self.neighbours[self.offsets[v] as usize..self.offsets[v + 1] as usize]
+        self.neighbours.row(v)
     }
 }
 
