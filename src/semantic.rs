@@ -450,16 +450,19 @@ pub(crate) fn solve_targets(
             .map(|((f, t), tol)| ((t - f) / tol).powi(2))
             .sum()
     };
+    // every measured value within its tolerance
+    let met = |f: &[f64]| {
+        f.iter()
+            .zip(&t)
+            .zip(&tol)
+            .all(|((f, t), tol)| (t - f).abs() <= *tol)
+    };
     let p = targets.len();
     let mut c = c0.clone();
     let mut f = measure(&c)?;
     const STEP: f64 = 0.02;
     for _ in 0..options.max_iterations {
-        if f.iter()
-            .zip(&t)
-            .zip(&tol)
-            .all(|((f, t), tol)| (t - f).abs() <= *tol)
-        {
+        if met(&f) {
             return Ok(c.iter().map(|&v| v as f32).collect());
         }
         let mut jacobian = DMatrix::<f64>::zeros(p, m);
@@ -509,11 +512,7 @@ pub(crate) fn solve_targets(
             break;
         }
     }
-    if f.iter()
-        .zip(&t)
-        .zip(&tol)
-        .all(|((f, t), tol)| (t - f).abs() <= *tol)
-    {
+    if met(&f) {
         return Ok(c.iter().map(|&v| v as f32).collect());
     }
     let worst = (0..p)

@@ -160,14 +160,8 @@ fn fit_all(
     figures
 }
 
-fn unmoved(_: usize) -> (Rotation3<f32>, Vector3<f32>) {
-    (Rotation3::identity(), Vector3::zeros())
-}
-
-#[test]
-#[ignore = "needs ../shared/data (bodies and scans)"]
-fn scans_are_fitted_within_the_error_bounds() {
-    let figures = fit_all(&held_out_model(60), "60 components", unmoved);
+/// Issue 7's bounds on every scan: mean vertex error ≤ 2 mm, ≤ 4 mm over the hole vertices.
+fn assert_within_bounds(figures: &Figures) {
     assert!(
         figures.worst[0] <= 0.002,
         "mean vertex error {} m",
@@ -178,6 +172,17 @@ fn scans_are_fitted_within_the_error_bounds() {
         "hole vertex error {} m",
         figures.worst[1]
     );
+}
+
+fn unmoved(_: usize) -> (Rotation3<f32>, Vector3<f32>) {
+    (Rotation3::identity(), Vector3::zeros())
+}
+
+#[test]
+#[ignore = "needs ../shared/data (bodies and scans)"]
+fn scans_are_fitted_within_the_error_bounds() {
+    let figures = fit_all(&held_out_model(60), "60 components", unmoved);
+    assert_within_bounds(&figures);
     // a smaller model leaves more to the refinement, which must then gain
     let small = fit_all(&held_out_model(20), "20 components", unmoved);
     assert!(
@@ -214,14 +219,5 @@ fn fits_survive_random_rigid_moves() {
         );
     }
     let figures = fit_all(&held_out_model(60), "moved, 60 components", |i| motions[i]);
-    assert!(
-        figures.worst[0] <= 0.002,
-        "mean vertex error {} m",
-        figures.worst[0]
-    );
-    assert!(
-        figures.worst[1] <= 0.004,
-        "hole vertex error {} m",
-        figures.worst[1]
-    );
+    assert_within_bounds(&figures);
 }
