@@ -291,7 +291,9 @@ impl BodyModel {
         value: f32,
         options: &TargetOptions,
     ) -> Result<Vec<f32>, TargetError> {
-        let now = self.measure(current)?;
+        // one measurer for both steps (a model without semantics detects its landmarks each time)
+        let measurer = self.measurer()?;
+        let now = measurer.measure(&self.evaluate_to_vec(current)?)?;
         let mut targets = vec![Target::new(measurement, value)];
         targets.extend(
             Measurement::HELD
@@ -299,7 +301,7 @@ impl BodyModel {
                 .filter(|&&m| m != measurement)
                 .map(|&m| Target::new(m, now.get(m))),
         );
-        self.fit_targets(current, &targets, options)
+        crate::semantic::solve_targets(self, &measurer, current, &targets, options)
     }
 
     /// The model's data.
