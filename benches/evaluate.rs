@@ -1,11 +1,16 @@
 //! Evaluating one body of the shipped model (13380 vertices, 20 components): through the
 //! upsampling map (the product path), the plain reference map, and the dense baked basis.
+#![expect(
+    missing_docs,
+    reason = "criterion_group! defines an undocumented public function"
+)]
 
 use std::hint::black_box;
 
-use bevy_pca_body::normals::NormalSolver;
-use bevy_pca_body::render_mesh::RenderLayout;
-use bevy_pca_body::{BodyModelScratch, read_model};
+use bevy_pca_body::geometry::NormalSolver;
+use bevy_pca_body::geometry::RenderLayout;
+use bevy_pca_body::io::read_model;
+use bevy_pca_body::model::BodyModelScratch;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn evaluate(c: &mut Criterion) {

@@ -1,11 +1,15 @@
 //! The recompute system in a headless app (no GPU): 1000 entities of the shipped model, with all
 //! of them changed in a frame, and with one changed among them. A frame includes change
 //! detection, parallel evaluation and normals, and the in-place write into each mesh.
+#![expect(
+    missing_docs,
+    reason = "criterion_group! defines an undocumented public function"
+)]
 
 use bevy::asset::{AssetPlugin, AssetServer, Assets, Handle};
 use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
-use bevy_pca_body::BodyModel;
+use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
 use criterion::{Criterion, criterion_group, criterion_main};
 

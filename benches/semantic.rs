@@ -1,8 +1,14 @@
 //! Semantic controls on the shipped model: measuring one body, and solving exact targets.
+#![expect(
+    missing_docs,
+    reason = "criterion_group! defines an undocumented public function"
+)]
 
 use std::hint::black_box;
 
-use bevy_pca_body::{Measurement, Target, TargetOptions, read_model};
+use bevy_pca_body::geometry::Measurement;
+use bevy_pca_body::io::read_model;
+use bevy_pca_body::semantic::{Target, TargetOptions};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 fn semantic(c: &mut Criterion) {

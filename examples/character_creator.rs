@@ -18,11 +18,11 @@ use bevy_egui::egui::{self, LayerId, UiBuilder};
 use bevy_egui::{
     EguiContexts, EguiGlobalSettings, EguiPlugin, EguiPrimaryContextPass, PrimaryEguiContext,
 };
+use bevy_pca_body::geometry::{Measurement, Measurements};
+use bevy_pca_body::io::{read_model, read_registered_set};
+use bevy_pca_body::model::{BodyModel, BuildOptions, ComponentSelection, build_model};
 use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
-use bevy_pca_body::{
-    BodyModel, BuildOptions, ComponentSelection, Measurement, Measurements, Target, TargetOptions,
-    build_model, read_model, read_registered_set,
-};
+use bevy_pca_body::semantic::{Target, TargetOptions};
 use common::{OrbitCamera, ScreenshotRequest};
 
 const PANEL_WIDTH: f32 = 330.0;
@@ -400,7 +400,7 @@ fn panel(
                                 let comment = format!(
                                     "bevy_pca_body character creator\ncoefficients {current:?}"
                                 );
-                                match bevy_pca_body::write_obj(
+                                match bevy_pca_body::io::write_obj(
                                     creator.export_path.as_ref(),
                                     &positions,
                                     model.topology(),

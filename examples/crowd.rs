@@ -10,9 +10,9 @@ use std::time::{Duration, Instant};
 
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
-use bevy_pca_body::BodyModel;
+use bevy_pca_body::core::NormalRng;
+use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
-use bevy_pca_body::random::NormalRng;
 use common::{OrbitCamera, ScreenshotRequest};
 
 fn main() -> AppExit {

@@ -5,7 +5,7 @@
 
 use bevy::asset::{AssetPlugin, AssetServer, Assets, Handle};
 use bevy::prelude::*;
-use bevy_pca_body::BodyModel;
+use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::BodyModelPlugin;
 
 fn main() {
@@ -49,7 +49,7 @@ fn main() {
             .expect("sampled coefficients are valid");
         let path = out.join(format!("body_seed{seed}.obj"));
         let comment = format!("bevy_pca_body generate example, seed {seed}");
-        bevy_pca_body::write_obj(&path, &positions, model.topology(), &comment)
+        bevy_pca_body::io::write_obj(&path, &positions, model.topology(), &comment)
             .expect("the OBJ can be written");
         println!("{}", path.display());
     }

@@ -15,13 +15,13 @@ use bevy::asset::RenderAssetUsages;
 use bevy::mesh::{Indices, PrimitiveTopology};
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
-use bevy_pca_body::model::vertex_errors;
-use bevy_pca_body::normals::NormalSolver;
-use bevy_pca_body::random::NormalRng;
-use bevy_pca_body::{
-    BodyModel, FitOptions, Marker, MeshTopology, ObjMesh, fit_scan, read_markers, read_model,
-    read_obj,
-};
+use bevy_pca_body::core::MeshTopology;
+use bevy_pca_body::core::NormalRng;
+use bevy_pca_body::core::vertex_errors;
+use bevy_pca_body::fit::{FitOptions, Marker, fit_scan, read_markers};
+use bevy_pca_body::geometry::NormalSolver;
+use bevy_pca_body::io::{ObjMesh, read_model, read_obj};
+use bevy_pca_body::model::BodyModel;
 use common::{OrbitCamera, ScreenshotRequest};
 
 fn main() -> AppExit {

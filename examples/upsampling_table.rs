@@ -6,10 +6,12 @@
 use std::path::PathBuf;
 use std::time::Instant;
 
-use bevy_pca_body::model::vertex_errors;
-use bevy_pca_body::{
+use bevy_pca_body::core::vertex_errors;
+use bevy_pca_body::io;
+use bevy_pca_body::io::read_registered_set;
+use bevy_pca_body::model::{
     BodyModel, BodyModelScratch, BuildOptions, ComponentSelection, SamplingMethod, WeightScheme,
-    build_model, format, read_registered_set,
+    build_model,
 };
 
 fn main() {
@@ -110,7 +112,7 @@ fn row(
             start.elapsed().as_secs_f64() * 1e4
         })
         .fold(f64::INFINITY, f64::min);
-    let kb = format::to_bytes(model).len() as f64 / 1024.0;
+    let kb = io::to_bytes(model).len() as f64 / 1024.0;
     println!(
         "| {samples} | {sampling} | {scheme} | {:.3} | {:.2} | {over} | {kb:.0} | {micros:.0} |",
         1e3 * mean / bodies.len() as f64,

@@ -1,21 +1,30 @@
 //! PCA body-shape spaces (Allen, Curless & Popović 2003, "The space of human body shapes") as a
 //! small geometry library and a Bevy plugin.
 //!
-//! A [`BodyModel`] is a mean body, principal components ordered by variance and their standard
-//! deviations, built from registered meshes (same vertices and faces) by [`build_model`]. A body
-//! is `mean + Σ cᵢ σᵢ uᵢ` with coefficients `c` in standard deviations. A model may run its PCA
-//! on a subset of sample vertices and carry the result to every vertex through a cached
-//! [`UpsamplingMap`] (K neighbours, least-squares weights, never across a gap between body parts).
+//! A [`BodyModel`](model::BodyModel) is a mean body, principal components ordered by variance
+//! and their standard deviations, built from registered meshes (same vertices and faces) by
+//! [`build_model`](model::build_model). A body is `mean + Σ cᵢ σᵢ uᵢ` with coefficients `c` in
+//! standard deviations. A model may run its PCA on a subset of sample vertices and carry the
+//! result to every vertex through a cached [`UpsamplingMap`](model::UpsamplingMap) (K
+//! neighbours, least-squares weights, never across a gap between body parts).
 //!
-//! Semantic controls ([`measure`], [`semantic`]) measure a body — stature, volume and mass,
-//! chest, waist and hip girths, inseam — and find the body nearest to a given one with measured
-//! values such as "1.80 m, 75 kg" ([`BodyModel::fit_targets`]). Template fitting ([`fit`]) turns
+//! Semantic controls ([`geometry::Measurer`], [`semantic`]) measure a body — stature, volume and
+//! mass, chest, waist and hip girths, inseam — and find the body nearest to a given one with
+//! measured values such as "1.80 m, 75 kg"
+//! ([`BodyModel::fit_targets`](model::BodyModel::fit_targets)). Template fitting ([`fit`]) turns
 //! a range scan and its markers into a mesh in the model's topology.
+//!
+//! # Layout
+//!
+//! One folder per concern, imports pointing one way (a test keeps it so):
+//! [`core`] → [`geometry`] → [`model`] → [`semantic`] → [`io`] → [`fit`] → `plugin`
+//! (feature `bevy`). Every item has one public path, in its folder's module; [`prelude`] gathers
+//! what a game uses daily.
 //!
 //! # Quick start: the library
 //!
 //! ```
-//! use bevy_pca_body::{BodyModelScratch, read_model};
+//! use bevy_pca_body::prelude::*;
 //!
 //! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bodies/makehuman.pcabody");
 //! let model = read_model(path.as_ref())?;
@@ -27,7 +36,6 @@
 //! assert!(projection.max_error < 1e-4);
 //!
 //! // 1.80 m and 75 kg, measured on the mesh, starting from the mean body
-//! use bevy_pca_body::{Measurement, Target, TargetOptions};
 //! let targets = [Target::new(Measurement::Stature, 1.80), Target::new(Measurement::Mass, 75.0)];
 //! let tall = model.fit_targets(&[], &targets, &TargetOptions::default())?;
 //! let measured = model.measure(&tall)?;
@@ -40,7 +48,7 @@
 //! ```
 //! # #[cfg(feature = "bevy")] {
 //! use bevy::prelude::*;
-//! use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
+//! use bevy_pca_body::prelude::*;
 //!
 //! let mut app = App::new();
 //! app.add_plugins((
@@ -60,42 +68,28 @@
 //! app.update();
 //! # }
 //! ```
-// One measured exception, bounds-check-free neighbour loads in `upsample::accumulate_row`
-// (see its comment); everything else is safe code.
-#![deny(unsafe_code)]
+// One measured exception, bounds-check-free neighbour loads in `model::upsample`'s
+// `accumulate_row` (see its SAFETY comment); everything else is safe code (`unsafe_code = "deny"`
+// in Cargo.toml's lints).
 
-mod atomic;
-pub mod build;
+pub mod core;
 pub mod fit;
-pub mod format;
-pub mod measure;
+pub mod geometry;
+pub mod io;
 pub mod model;
-pub mod nicp;
-pub mod normals;
-pub mod obj;
-mod pca;
-pub mod random;
-pub mod render_mesh;
-pub mod sampling;
 pub mod semantic;
-pub mod surface;
-pub mod topology;
-pub mod upsample;
 
 #[cfg(feature = "bevy")]
 pub mod plugin;
 
-pub use build::{BuildError, BuildOptions, BuildStage, ComponentSelection, build_model};
-pub use fit::{FitError, FitOptions, Marker, ScanFit, fit_scan, read_markers};
-pub use format::{FormatError, read_model, write_model};
-pub use measure::{Landmarks, MeasureError, Measurement, Measurements, Measurer};
-pub use model::{
-    BodyModel, BodyModelError, BodyModelParts, BodyModelScratch, Projection, UpsamplingInfo,
-};
-pub use obj::{ObjError, ObjMesh, RegisteredSet, read_obj, read_registered_set, write_obj};
-pub use sampling::SamplingMethod;
-pub use semantic::{
-    FeatureRegression, SemanticError, Semantics, Target, TargetError, TargetOptions,
-};
-pub use topology::MeshTopology;
-pub use upsample::{UpsamplingMap, WeightScheme};
+/// What a game uses daily: `use bevy_pca_body::prelude::*;`.
+pub mod prelude {
+    pub use crate::geometry::{Measurement, Measurements};
+    pub use crate::io::{read_model, write_model};
+    pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch};
+    #[cfg(feature = "bevy")]
+    pub use crate::plugin::{
+        BodyModelPlugin, BodyModelSettings, BodyShape, BodyShapeMesh, BodyShapeSystems,
+    };
+    pub use crate::semantic::{Target, TargetOptions};
+}

@@ -85,7 +85,7 @@ fn build_info_generate_project_interpolate() {
         "--coefficients",
         "1.5,-1,0.5",
     ]);
-    let generated = bevy_pca_body::read_obj(&one).unwrap();
+    let generated = bevy_pca_body::io::read_obj(&one).unwrap();
     assert_eq!(
         generated.topology.face_arities,
         common::topology().face_arities
@@ -213,19 +213,19 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
         env!("CARGO_MANIFEST_DIR"),
         "/assets/bodies/makehuman.pcabody"
     );
-    let model = bevy_pca_body::read_model(model_path.as_ref()).unwrap();
+    let model = bevy_pca_body::io::read_model(model_path.as_ref()).unwrap();
     // a body of the model as a scan of its own: triangles only, moved 10 cm
     let body = model.evaluate_to_vec(&[1.0, -0.5, 0.5]).unwrap();
     let moved: Vec<[f32; 3]> = body.iter().map(|p| [p[0] + 0.1, p[1], p[2]]).collect();
     let triangles = model.topology().triangles();
-    let topology = bevy_pca_body::MeshTopology {
+    let topology = bevy_pca_body::core::MeshTopology {
         face_arities: vec![3; triangles.len()],
         indices: triangles.concat(),
         uvs: Vec::new(),
         uv_indices: Vec::new(),
     };
     let scan = dir.path().join("scan_000.obj");
-    bevy_pca_body::write_obj(&scan, &moved, &topology, "a test scan").unwrap();
+    bevy_pca_body::io::write_obj(&scan, &moved, &topology, "a test scan").unwrap();
     let markers: Vec<serde_json::Value> = (0..30)
         .map(|k| {
             let v = (k * 443) % body.len();
@@ -254,10 +254,10 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
         assert!(r.get(key).is_some(), "{key} missing in {r}");
     }
     assert!(r["mean_surface_distance"].as_f64().unwrap() < 1e-3, "{r}");
-    let fitted = bevy_pca_body::read_obj(&out.join("scan_000.obj")).unwrap();
+    let fitted = bevy_pca_body::io::read_obj(&out.join("scan_000.obj")).unwrap();
     assert_eq!(fitted.positions.len(), model.vertex_count());
     assert_eq!(fitted.topology.indices, model.topology().indices);
-    let err = bevy_pca_body::model::vertex_errors(&fitted.positions, &moved).0;
+    let err = bevy_pca_body::core::vertex_errors(&fitted.positions, &moved).0;
     assert!(err < 1e-3, "mean vertex error {err} m");
     // a marker file naming a vertex the model lacks: one error line, no output written
     std::fs::write(

@@ -2,10 +2,11 @@
 //! re-triangulated, noisy, with a hole, moved by a rigid transform, with noisy markers — must
 //! come back as that body in the model's topology.
 
-use bevy_pca_body::random::NormalRng;
-use bevy_pca_body::{
-    BodyModel, FitError, FitOptions, Marker, MeshTopology, ObjMesh, fit_scan, read_model,
-};
+use bevy_pca_body::core::MeshTopology;
+use bevy_pca_body::core::NormalRng;
+use bevy_pca_body::fit::{FitError, FitOptions, Marker, fit_scan};
+use bevy_pca_body::io::{ObjMesh, read_model};
+use bevy_pca_body::model::BodyModel;
 use nalgebra::{Rotation3, Vector3};
 
 fn shipped() -> BodyModel {
@@ -202,7 +203,7 @@ fn bad_scans_and_markers_are_typed_errors() {
     let bad = dir.path().join("markers.json");
     std::fs::write(&bad, b"{\"markers\": [{\"vertex\": 1}]}").unwrap();
     assert!(matches!(
-        bevy_pca_body::read_markers(&bad),
-        Err(FitError::Markers { .. })
+        bevy_pca_body::fit::read_markers(&bad),
+        Err(FitError::MarkerJson { .. })
     ));
 }

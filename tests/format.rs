@@ -2,10 +2,10 @@
 
 mod common;
 
-use bevy_pca_body::format::{FORMAT_VERSION, MAGIC, from_bytes, to_bytes};
-use bevy_pca_body::{
-    BodyModel, BodyModelError, BuildOptions, ComponentSelection, FormatError, UpsamplingMap,
-    build_model, read_model, write_model,
+use bevy_pca_body::io::{FORMAT_VERSION, MAGIC, from_bytes, to_bytes};
+use bevy_pca_body::io::{FormatError, read_model, write_model};
+use bevy_pca_body::model::{
+    BodyModel, BodyModelError, BuildOptions, ComponentSelection, UpsamplingMap, build_model,
 };
 
 fn model(samples: Option<usize>) -> BodyModel {
@@ -153,7 +153,7 @@ fn damaged_files_get_typed_errors() {
 #[test]
 fn inconsistent_parts_are_rejected_by_name() {
     let good = model(Some(60)).into_parts();
-    let check = |edit: &dyn Fn(&mut bevy_pca_body::BodyModelParts),
+    let check = |edit: &dyn Fn(&mut bevy_pca_body::model::BodyModelParts),
                  expect: &dyn Fn(&BodyModelError) -> bool| {
         let mut parts = good.clone();
         edit(&mut parts);
@@ -191,10 +191,16 @@ fn inconsistent_parts_are_rejected_by_name() {
         matches!(e, BodyModelError::NonFiniteBasis(7))
     });
     check(&|p| p.samples[1] = p.samples[0], &|e| {
-        matches!(e, BodyModelError::Samples(_))
+        matches!(e, BodyModelError::RepeatedSample(_))
     });
     check(&|p| p.samples[1] = 1_000_000, &|e| {
-        matches!(e, BodyModelError::Samples(_))
+        matches!(
+            e,
+            BodyModelError::SampleOutOfRange {
+                vertex: 1_000_000,
+                ..
+            }
+        )
     });
     check(
         &|p| {

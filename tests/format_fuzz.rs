@@ -1,16 +1,21 @@
 //! Thousands of random and mutated byte strings through the `.pcabody` loader: it never panics
 //! and never makes an allocation much larger than its input. One test in this binary, because
 //! the allocation counter is process-wide.
+#![expect(
+    unsafe_code,
+    reason = "a global allocator that records the largest request"
+)]
 
 mod common;
 
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use bevy_pca_body::format::{from_bytes, to_bytes};
-use bevy_pca_body::random::NormalRng;
-use bevy_pca_body::{
-    BuildOptions, ComponentSelection, FeatureRegression, Landmarks, Semantics, build_model,
+use bevy_pca_body::core::NormalRng;
+use bevy_pca_body::geometry::Landmarks;
+use bevy_pca_body::io::{from_bytes, to_bytes};
+use bevy_pca_body::model::{
+    BuildOptions, ComponentSelection, FeatureRegression, Semantics, build_model,
 };
 
 struct LargestAllocation;
@@ -21,13 +26,16 @@ static LARGEST: AtomicUsize = AtomicUsize::new(0);
 unsafe impl GlobalAlloc for LargestAllocation {
     unsafe fn alloc(&self, layout: Layout) -> *mut u8 {
         LARGEST.fetch_max(layout.size(), Ordering::Relaxed);
+        // SAFETY: the caller's contract for `alloc`, passed on unchanged.
         unsafe { System.alloc(layout) }
     }
     unsafe fn dealloc(&self, ptr: *mut u8, layout: Layout) {
+        // SAFETY: `ptr` came from `System` through this allocator with this `layout`.
         unsafe { System.dealloc(ptr, layout) }
     }
     unsafe fn realloc(&self, ptr: *mut u8, layout: Layout, new_size: usize) -> *mut u8 {
         LARGEST.fetch_max(new_size, Ordering::Relaxed);
+        // SAFETY: the caller's contract for `realloc`, passed on unchanged.
         unsafe { System.realloc(ptr, layout, new_size) }
     }
 }

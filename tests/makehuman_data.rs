@@ -4,10 +4,11 @@
 
 use std::path::PathBuf;
 
-use bevy_pca_body::model::vertex_errors;
-use bevy_pca_body::{
-    BuildOptions, ComponentSelection, FeatureRegression, Landmarks, Measurer, RegisteredSet,
-    WeightScheme, build_model, read_registered_set,
+use bevy_pca_body::core::vertex_errors;
+use bevy_pca_body::geometry::{Landmarks, Measurer};
+use bevy_pca_body::io::read_registered_set;
+use bevy_pca_body::model::{
+    BuildOptions, ComponentSelection, FeatureRegression, RegisteredSet, WeightScheme, build_model,
 };
 
 fn data() -> RegisteredSet {

@@ -3,12 +3,13 @@
 
 mod common;
 
-use bevy_pca_body::model::vertex_errors;
-use bevy_pca_body::upsample::{MapInput, build_map};
-use bevy_pca_body::{
+use bevy_pca_body::core::MeshTopology;
+use bevy_pca_body::core::vertex_errors;
+use bevy_pca_body::model::{
     BodyModel, BodyModelError, BodyModelScratch, BuildError, BuildOptions, ComponentSelection,
-    MeshTopology, SamplingMethod, WeightScheme, build_model,
+    SamplingMethod, WeightScheme, build_model,
 };
+use bevy_pca_body::model::{MapInput, build_map};
 
 fn full_model(k: usize, components: usize) -> BodyModel {
     let options = BuildOptions {
@@ -285,7 +286,7 @@ fn build_rejects_too_few_identical_or_bad_options() {
         assert!(
             matches!(
                 build_model(&set, &options, &mut |_| {}),
-                Err(BuildError::InvalidOption(_))
+                Err(BuildError::InvalidOption { .. })
             ),
             "{options:?}"
         );
@@ -452,7 +453,8 @@ fn padded_map_path_matches_the_reference_for_any_k_and_checks_its_input_length()
         let weights: Vec<f32> = (0..n * k as usize)
             .map(|i| (i % 5) as f32 * 0.1 - 0.15)
             .collect();
-        let map = bevy_pca_body::UpsamplingMap::new(k, indices, weights, n, samples).unwrap();
+        let map =
+            bevy_pca_body::model::UpsamplingMap::new(k, indices, weights, n, samples).unwrap();
         let base: Vec<[f32; 3]> = (0..n).map(|i| [i as f32, 1.0, -(i as f32)]).collect();
         let d: Vec<[f32; 3]> = (0..samples)
             .map(|s| [s as f32 * 0.5, 1.0 - s as f32, 0.25])

@@ -5,8 +5,8 @@ mod common;
 use std::fs;
 use std::path::PathBuf;
 
-use bevy_pca_body::obj::collect_obj_paths;
-use bevy_pca_body::{ObjError, read_obj, read_registered_set};
+use bevy_pca_body::io::collect_obj_paths;
+use bevy_pca_body::io::{ObjError, read_obj, read_registered_set};
 
 fn no_progress(_: usize, _: usize) {}
 

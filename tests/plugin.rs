@@ -6,11 +6,14 @@ use std::path::Path;
 use bevy::asset::{AssetEvent, AssetPlugin, AssetServer, Assets, Handle, LoadState};
 use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
 use bevy::prelude::*;
+use bevy_pca_body::geometry::Measurement;
+use bevy_pca_body::geometry::RenderLayout;
+use bevy_pca_body::io;
+use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
     BodyModelLoaderError, BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt,
 };
-use bevy_pca_body::render_mesh::RenderLayout;
-use bevy_pca_body::{BodyModel, Measurement, Target, TargetOptions, format};
+use bevy_pca_body::semantic::{Target, TargetOptions};
 
 const SHIPPED: &str = "bodies/makehuman.pcabody";
 
@@ -338,13 +341,13 @@ fn despawning_frees_the_meshes() {
 fn reloading_the_model_file_reshapes_live_entities() {
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("body.pcabody");
-    let shipped = format::read_model(
+    let shipped = io::read_model(
         &Path::new(env!("CARGO_MANIFEST_DIR"))
             .join("assets")
             .join(SHIPPED),
     )
     .unwrap();
-    format::write_model(&path, &shipped).unwrap();
+    io::write_model(&path, &shipped).unwrap();
     let mut app = app(dir.path().to_str().unwrap());
     let handle = load(&mut app, "body.pcabody");
     let entity = app
@@ -359,7 +362,7 @@ fn reloading_the_model_file_reshapes_live_entities() {
         p[1] += 0.1;
     }
     let lifted = BodyModel::from_parts(parts).unwrap();
-    format::write_model(&path, &lifted).unwrap();
+    io::write_model(&path, &lifted).unwrap();
     app.world().resource::<AssetServer>().reload("body.pcabody");
     update_until(&mut app, 2000, |app| {
         (mesh_positions(app, entity)[0][1] - before[0][1] - 0.1).abs() < 1e-4

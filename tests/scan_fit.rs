@@ -6,12 +6,11 @@
 
 use std::path::PathBuf;
 
-use bevy_pca_body::random::NormalRng;
-use bevy_pca_body::surface::Surface;
-use bevy_pca_body::{
-    BodyModel, BuildOptions, ComponentSelection, FitOptions, Marker, ObjMesh, build_model,
-    fit_scan, read_markers, read_obj, read_registered_set,
-};
+use bevy_pca_body::core::NormalRng;
+use bevy_pca_body::fit::{FitOptions, Marker, fit_scan, read_markers};
+use bevy_pca_body::geometry::Surface;
+use bevy_pca_body::io::{ObjMesh, read_obj, read_registered_set};
+use bevy_pca_body::model::{BodyModel, BuildOptions, ComponentSelection, build_model};
 use nalgebra::{Rotation3, Vector3};
 
 fn folder(var: &str, default: &str) -> PathBuf {

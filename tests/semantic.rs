@@ -2,11 +2,12 @@
 //! the shipped model (built from the 120 MakeHuman bodies with `--features params.csv`) for the
 //! targets.
 
-use bevy_pca_body::measure::convex_perimeter;
-use bevy_pca_body::{
-    BodyModel, BodyModelError, Landmarks, MeasureError, Measurement, Measurer, MeshTopology,
-    SemanticError, Target, TargetError, TargetOptions, read_model,
-};
+use bevy_pca_body::core::MeshTopology;
+use bevy_pca_body::geometry::convex_perimeter;
+use bevy_pca_body::geometry::{Landmarks, MeasureError, Measurement, Measurer};
+use bevy_pca_body::io::read_model;
+use bevy_pca_body::model::{BodyModel, BodyModelError, RegressionError};
+use bevy_pca_body::semantic::{SemanticError, Target, TargetError, TargetOptions};
 
 fn shipped() -> BodyModel {
     let path = concat!(
@@ -214,7 +215,7 @@ fn allens_edit_moves_along_the_regression() {
     assert!((predicted[mass] - regression.feature_means[mass]).abs() < 2.0);
     assert!(matches!(
         regression.feature_index("shoe size"),
-        Err(SemanticError::UnknownFeature(..))
+        Err(SemanticError::UnknownFeature { .. })
     ));
 }
 
@@ -261,15 +262,18 @@ fn semantics_are_validated_against_the_model() {
     semantics.landmarks.waist = model.vertex_count() as u32;
     assert!(matches!(
         model.clone().with_semantics(Some(semantics)),
-        Err(BodyModelError::Semantics(SemanticError::Measure(
+        Err(BodyModelError::Landmarks(
             MeasureError::LandmarkOutOfRange { name: "waist", .. }
-        )))
+        ))
     ));
     let mut semantics = model.semantics().unwrap().clone();
     semantics.regression.to_features.pop();
     assert!(matches!(
         model.clone().with_semantics(Some(semantics)),
-        Err(BodyModelError::Semantics(SemanticError::Shape(_)))
+        Err(BodyModelError::Regression(RegressionError::ArrayLength {
+            array: "to_features",
+            ..
+        }))
     ));
     let plain = model.clone().with_semantics(None).unwrap();
     assert!(plain.semantics().is_none());
@@ -282,7 +286,7 @@ fn semantics_survive_a_write_and_read() {
     let model = shipped();
     let dir = tempfile::tempdir().unwrap();
     let path = dir.path().join("copy.pcabody");
-    bevy_pca_body::write_model(&path, &model).unwrap();
+    bevy_pca_body::io::write_model(&path, &model).unwrap();
     let copy = read_model(&path).unwrap();
     assert_eq!(copy.semantics(), model.semantics());
     assert_eq!(copy, model);

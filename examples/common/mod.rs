@@ -1,6 +1,9 @@
 //! Shared by the windowed examples: command-line flags, the scene (orbit camera, three-point
 //! light, ground), skin materials, and `--screenshot` (render N frames, save a PNG, exit).
-#![allow(dead_code)]
+#![allow(
+    dead_code,
+    reason = "each binary that includes this module uses a part of it"
+)]
 
 use std::path::PathBuf;
 use std::time::{Duration, Instant};

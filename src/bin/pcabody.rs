@@ -4,15 +4,18 @@ use std::path::{Path, PathBuf};
 use std::process::ExitCode;
 use std::time::Instant;
 
-use bevy_pca_body::{
-    BodyModel, BuildOptions, BuildStage, ComponentSelection, FitOptions, Landmarks, Measurement,
-    Measurements, Measurer, SamplingMethod, Semantics, Target, TargetOptions, WeightScheme,
-    build_model, fit_scan, format, read_markers, read_model, read_obj, read_registered_set,
-    write_model, write_obj,
+use bevy_pca_body::fit::{FitOptions, fit_scan, read_markers};
+use bevy_pca_body::geometry::{Landmarks, Measurement, Measurements, Measurer};
+use bevy_pca_body::io;
+use bevy_pca_body::io::{read_model, read_obj, read_registered_set, write_model, write_obj};
+use bevy_pca_body::model::{
+    BodyModel, BuildError, BuildOptions, BuildStage, ComponentSelection, SamplingMethod, Semantics,
+    WeightScheme, build_model,
 };
+use bevy_pca_body::semantic::{Target, TargetOptions};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
-use serde_json::json;
+use serde::Serialize;
 
 #[derive(Parser)]
 #[command(
@@ -72,7 +75,7 @@ enum Command {
         )]
         feature_columns: Vec<String>,
         /// Body density for mass, kg/m³.
-        #[arg(long, default_value_t = bevy_pca_body::measure::DEFAULT_DENSITY)]
+        #[arg(long, default_value_t = bevy_pca_body::geometry::DEFAULT_DENSITY)]
         density: f32,
     },
     /// Measure meshes: stature, volume, mass, chest, waist and hip girths, inseam.
@@ -225,6 +228,84 @@ type CliResult = Result<(), String>;
 
 fn err(e: impl std::fmt::Display) -> String {
     e.to_string()
+}
+
+/// A build error in the tool's words: an out-of-range option named by its flag.
+fn build_error(e: BuildError) -> String {
+    match e {
+        BuildError::InvalidOption {
+            option,
+            value,
+            expected,
+        } => format!("--{} must be {expected}, got {value}", option.name()),
+        e => e.to_string(),
+    }
+}
+
+/// Prints `value` as pretty JSON on standard output.
+fn print_json(value: &impl Serialize) -> CliResult {
+    println!("{}", serde_json::to_string_pretty(value).map_err(err)?);
+    Ok(())
+}
+
+/// `info --json`.
+#[derive(Serialize)]
+struct InfoReport<'a> {
+    vertices: usize,
+    faces: usize,
+    uvs: usize,
+    components: usize,
+    samples: usize,
+    training_bodies: u32,
+    std_devs: &'a [f32],
+    explained_variance: &'a [f32],
+    cumulative_variance: &'a [f32],
+    file_bytes: u64,
+    training_bytes: u64,
+    compression_ratio: f64,
+    format_version: u32,
+    upsampling: Option<UpsamplingReport<'a>>,
+    semantics: Option<SemanticsReport<'a>>,
+}
+
+/// The upsampling map in `info --json`.
+#[derive(Serialize)]
+struct UpsamplingReport<'a> {
+    samples: usize,
+    neighbours: usize,
+    scheme: &'a str,
+    sampling: &'a str,
+    training_mean_error: f32,
+    training_max_error: f32,
+}
+
+/// The semantic data in `info --json`.
+#[derive(Serialize)]
+struct SemanticsReport<'a> {
+    features: &'a [String],
+    feature_means: &'a [f32],
+    density: f32,
+    landmarks: Landmarks,
+    mean_body: Option<Measurements>,
+}
+
+/// One result per input file in `--json` output: `{"file": …, …the report's fields}`.
+#[derive(Serialize)]
+struct FileReport<T> {
+    file: String,
+    #[serde(flatten)]
+    report: T,
+}
+
+/// `fit --json`, per scan.
+#[derive(Serialize)]
+struct FitReport {
+    mean_surface_distance: f32,
+    model_mean_surface_distance: f32,
+    coefficients: Vec<f32>,
+    rotation: [[f32; 3]; 3],
+    translation: [f32; 3],
+    seconds: f64,
 }
 
 fn run(cli: Cli) -> CliResult {
@@ -396,7 +477,7 @@ fn build(
             BuildStage::Upsampling => "upsampling map".into(),
         });
     })
-    .map_err(err)?;
+    .map_err(build_error)?;
     let model = match semantics {
         None => model,
         Some(args) => {
@@ -460,36 +541,38 @@ fn info(path: &Path, as_json: bool) -> CliResult {
     let training_bytes = model.training_set_bytes();
     let compression = training_bytes as f64 / file_bytes as f64;
     let cumulative = model.cumulative_variance();
-    let upsampling = model.upsampling().map(|(map, info)| {
-        json!({
-            "samples": model.sample_count(),
-            "neighbours": map.neighbours(),
-            "scheme": info.scheme,
-            "sampling": info.sampling,
-            "training_mean_error": info.training_mean_error,
-            "training_max_error": info.training_max_error,
-        })
-    });
     if as_json {
-        let doc = json!({
-            "vertices": model.vertex_count(),
-            "faces": model.topology().face_count(),
-            "uvs": model.topology().uvs.len(),
-            "components": model.component_count(),
-            "samples": model.sample_count(),
-            "training_bodies": model.training_bodies(),
-            "std_devs": model.std_devs(),
-            "explained_variance": model.explained_variance(),
-            "cumulative_variance": cumulative,
-            "file_bytes": file_bytes,
-            "training_bytes": training_bytes,
-            "compression_ratio": compression,
-            "format_version": format::FORMAT_VERSION,
-            "upsampling": upsampling,
-            "semantics": semantics_json(&model),
-        });
-        println!("{}", serde_json::to_string_pretty(&doc).map_err(err)?);
-        return Ok(());
+        let report = InfoReport {
+            vertices: model.vertex_count(),
+            faces: model.topology().face_count(),
+            uvs: model.topology().uvs.len(),
+            components: model.component_count(),
+            samples: model.sample_count(),
+            training_bodies: model.training_bodies(),
+            std_devs: model.std_devs(),
+            explained_variance: model.explained_variance(),
+            cumulative_variance: &cumulative,
+            file_bytes,
+            training_bytes,
+            compression_ratio: compression,
+            format_version: io::FORMAT_VERSION,
+            upsampling: model.upsampling().map(|(map, info)| UpsamplingReport {
+                samples: model.sample_count(),
+                neighbours: map.neighbours(),
+                scheme: &info.scheme,
+                sampling: &info.sampling,
+                training_mean_error: info.training_mean_error,
+                training_max_error: info.training_max_error,
+            }),
+            semantics: model.semantics().map(|s| SemanticsReport {
+                features: &s.regression.names,
+                feature_means: &s.regression.feature_means,
+                density: s.density,
+                landmarks: s.landmarks,
+                mean_body: model.measure(&[]).ok(),
+            }),
+        };
+        return print_json(&report);
     }
     println!("{}", path.display());
     println!(
@@ -604,16 +687,13 @@ fn project(path: &Path, meshes: &[PathBuf], as_json: bool, output: Option<&Path>
                 join(&projection.coefficients)
             );
         }
-        results.push(json!({
-            "file": mesh_path.display().to_string(),
-            "coefficients": projection.coefficients,
-            "mean_error": projection.mean_error,
-            "max_error": projection.max_error,
-            "rms_error": projection.rms_error,
-        }));
+        results.push(FileReport {
+            file: mesh_path.display().to_string(),
+            report: projection,
+        });
     }
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&results).map_err(err)?);
+        print_json(&results)?;
     }
     Ok(())
 }
@@ -630,37 +710,6 @@ fn describe(m: &Measurements) -> String {
         m.hips,
         m.inseam
     )
-}
-
-fn measurements_json(m: &Measurements) -> serde_json::Value {
-    json!({
-        "stature": m.stature,
-        "volume": m.volume,
-        "mass": m.mass,
-        "chest": m.chest,
-        "waist": m.waist,
-        "hips": m.hips,
-        "inseam": m.inseam,
-    })
-}
-
-fn semantics_json(model: &BodyModel) -> serde_json::Value {
-    let Some(s) = model.semantics() else {
-        return serde_json::Value::Null;
-    };
-    let mean = model.measure(&[]).ok().map(|m| measurements_json(&m));
-    json!({
-        "features": s.regression.names,
-        "feature_means": s.regression.feature_means,
-        "density": s.density,
-        "landmarks": {
-            "crotch": s.landmarks.crotch,
-            "hips": s.landmarks.hips,
-            "waist": s.landmarks.waist,
-            "chest": s.landmarks.chest,
-        },
-        "mean_body": mean,
-    })
 }
 
 fn measure(
@@ -698,7 +747,7 @@ fn measure(
                         &mesh.topology,
                         mesh.positions.len(),
                         landmarks,
-                        density.unwrap_or(bevy_pca_body::measure::DEFAULT_DENSITY),
+                        density.unwrap_or(bevy_pca_body::geometry::DEFAULT_DENSITY),
                     )
                 })
                 .and_then(|measurer| measurer.measure(&mesh.positions)),
@@ -707,12 +756,13 @@ fn measure(
         if !as_json {
             println!("{}: {}", path.display(), describe(&measured));
         }
-        let mut doc = measurements_json(&measured);
-        doc["file"] = json!(path.display().to_string());
-        results.push(doc);
+        results.push(FileReport {
+            file: path.display().to_string(),
+            report: measured,
+        });
     }
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&results).map_err(err)?);
+        print_json(&results)?;
     }
     Ok(())
 }
@@ -860,19 +910,21 @@ fn fit(
                 )
             });
         }
-        results.push(json!({
-            "file": scan_path.display().to_string(),
-            "mean_surface_distance": fitted.mean_surface_distance,
-            "model_mean_surface_distance": fitted.model_mean_surface_distance,
-            "coefficients": fitted.coefficients,
-            "rotation": fitted.rotation,
-            "translation": fitted.translation,
-            "seconds": fitted.seconds,
-        }));
+        results.push(FileReport {
+            file: scan_path.display().to_string(),
+            report: FitReport {
+                mean_surface_distance: fitted.mean_surface_distance,
+                model_mean_surface_distance: fitted.model_mean_surface_distance,
+                coefficients: fitted.coefficients,
+                rotation: fitted.rotation,
+                translation: fitted.translation,
+                seconds: fitted.seconds,
+            },
+        });
     }
     bar.finish_and_clear();
     if as_json {
-        println!("{}", serde_json::to_string_pretty(&results).map_err(err)?);
+        print_json(&results)?;
     }
     Ok(())
 }

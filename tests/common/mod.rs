@@ -1,11 +1,15 @@
 //! Synthetic registered bodies for tests: a closed latitude-longitude sphere (quads, triangle
 //! fans at the poles, a UV seam) deformed by a few random shape modes.
-#![allow(dead_code)]
+#![allow(
+    dead_code,
+    reason = "each binary that includes this module uses a part of it"
+)]
 
 use std::path::{Path, PathBuf};
 
-use bevy_pca_body::random::NormalRng;
-use bevy_pca_body::{MeshTopology, write_obj};
+use bevy_pca_body::core::MeshTopology;
+use bevy_pca_body::core::NormalRng;
+use bevy_pca_body::io::write_obj;
 
 pub const RINGS: usize = 12;
 pub const SEGMENTS: usize = 24;
@@ -109,8 +113,8 @@ pub fn write_bodies(dir: &Path, bodies: &[Vec<[f32; 3]>]) -> Vec<PathBuf> {
 }
 
 /// A registered set in memory.
-pub fn set(k: usize, seed: u64) -> bevy_pca_body::RegisteredSet {
-    bevy_pca_body::RegisteredSet {
+pub fn set(k: usize, seed: u64) -> bevy_pca_body::model::RegisteredSet {
+    bevy_pca_body::model::RegisteredSet {
         paths: (0..k)
             .map(|i| PathBuf::from(format!("body_{i:03}.obj")))
             .collect(),

@@ -19,11 +19,11 @@ use std::collections::HashMap;
 use std::fmt;
 use std::str::FromStr;
 
+use glam::{DVec2, DVec3, Vec2};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::model::first_non_finite;
-use crate::topology::MeshTopology;
+use crate::core::{MeshTopology, first_non_finite};
 
 /// Average density of the human body used to turn volume into mass, kg/m³.
 pub const DEFAULT_DENSITY: f32 = 985.0;
@@ -56,7 +56,7 @@ impl Measurement {
         Measurement::Inseam,
     ];
 
-    /// The measurements [`BodyModel::edit_measurement`](crate::BodyModel::edit_measurement)
+    /// The measurements [`BodyModel::edit_measurement`](crate::model::BodyModel::edit_measurement)
     /// holds while it changes one of them (the inseam follows the stature).
     pub const HELD: [Measurement; 5] = [
         Measurement::Stature,
@@ -67,6 +67,7 @@ impl Measurement {
     ];
 
     /// The name used in files, JSON and on the command line.
+    #[must_use]
     pub fn name(self) -> &'static str {
         match self {
             Measurement::Stature => "stature",
@@ -79,6 +80,7 @@ impl Measurement {
     }
 
     /// The unit of the value: `"kg"` for mass, `"m"` for the others.
+    #[must_use]
     pub fn unit(self) -> &'static str {
         match self {
             Measurement::Mass => "kg",
@@ -110,17 +112,25 @@ impl FromStr for Measurement {
 /// The measurements of one body (metres, cubic metres, kilograms).
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
 pub struct Measurements {
+    /// Highest minus lowest vertex, m.
     pub stature: f32,
+    /// Enclosed volume, m³.
     pub volume: f32,
+    /// Volume × density, kg.
     pub mass: f32,
+    /// Chest girth, m.
     pub chest: f32,
+    /// Waist girth, m.
     pub waist: f32,
+    /// Hip girth, m.
     pub hips: f32,
+    /// Crotch height above the lowest vertex, m.
     pub inseam: f32,
 }
 
 impl Measurements {
     /// One measurement.
+    #[must_use]
     pub fn get(&self, m: Measurement) -> f32 {
         match m {
             Measurement::Stature => self.stature,
@@ -133,6 +143,7 @@ impl Measurements {
     }
 
     /// The values in the order of [`Measurement::ALL`].
+    #[must_use]
     pub fn to_vec(&self) -> Vec<f32> {
         Measurement::ALL.iter().map(|&m| self.get(m)).collect()
     }
@@ -143,15 +154,23 @@ impl Measurements {
 pub enum MeasureError {
     /// The positions do not match the topology.
     #[error("{found} positions for a mesh of {expected} vertices")]
-    VertexCount { found: usize, expected: usize },
+    VertexCount {
+        /// Positions given.
+        found: usize,
+        /// Vertices of the mesh.
+        expected: usize,
+    },
     /// A position is NaN or infinite.
     #[error("vertex {0} has a non-finite coordinate")]
     NonFinite(usize),
     /// A landmark names a vertex the mesh does not have.
     #[error("landmark {name} is vertex {index}, but the mesh has {vertices} vertices")]
     LandmarkOutOfRange {
+        /// The landmark or girth.
         name: &'static str,
+        /// The vertex it names.
         index: u32,
+        /// The vertex count of the mesh or model.
         vertices: usize,
     },
     /// The template does not look like a standing body in the expected axes.
@@ -161,7 +180,12 @@ pub enum MeasureError {
     NoLandmark(&'static str),
     /// A horizontal section missed the torso.
     #[error("the section at y = {height} m for the {name} girth does not cross the symmetry plane")]
-    NoSection { name: &'static str, height: f32 },
+    NoSection {
+        /// The landmark or girth.
+        name: &'static str,
+        /// Height of the section, m.
+        height: f32,
+    },
     /// The density is not a positive finite number.
     #[error("density {0} kg/m³ is not a positive finite number")]
     BadDensity(f32),
@@ -294,11 +318,13 @@ impl Measurer {
     }
 
     /// The landmarks in use.
+    #[must_use]
     pub fn landmarks(&self) -> Landmarks {
         self.landmarks
     }
 
     /// Density in kg/m³.
+    #[must_use]
     pub fn density(&self) -> f32 {
         self.density
     }
@@ -372,15 +398,11 @@ impl Slicer {
 
     /// Signed enclosed volume `Σ a · (b × c) / 6`, m³ (positive for outward faces).
     fn volume(&self, positions: &[[f32; 3]]) -> f64 {
-        let p = |i: u32| positions[i as usize].map(f64::from);
+        let p = |i: u32| DVec3::from(positions[i as usize].map(f64::from));
         let sum: f64 = self
             .triangles
             .iter()
-            .map(|&[a, b, c]| {
-                let (a, b, c) = (p(a), p(b), p(c));
-                a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
-                    + a[2] * (b[0] * c[1] - b[1] * c[0])
-            })
+            .map(|&[a, b, c]| p(a).dot(p(b).cross(p(c))))
             .sum();
         sum / 6.0
     }
@@ -455,7 +477,7 @@ impl Section {
             let entry = parts.entry(r).or_insert((false, false, 0.0));
             entry.0 |= p[0] < 0.0 || q[0] < 0.0;
             entry.1 |= p[0] > 0.0 || q[0] > 0.0;
-            entry.2 += ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2)).sqrt();
+            entry.2 += Vec2::from(p).distance(Vec2::from(q));
         }
         let (&torso, _) = parts
             .iter()
@@ -470,6 +492,7 @@ impl Section {
 }
 
 /// Perimeter of the convex hull of 2-D points (Andrew's monotone chain), in the points' units.
+#[must_use]
 pub fn convex_perimeter(points: &[[f32; 2]]) -> f32 {
     let mut p: Vec<[f64; 2]> = points.iter().map(|q| q.map(f64::from)).collect();
     p.sort_by(|a, b| a[0].total_cmp(&b[0]).then(a[1].total_cmp(&b[1])));
@@ -482,10 +505,7 @@ pub fn convex_perimeter(points: &[[f32; 2]]) -> f32 {
     half_hull(p.iter().rev(), &mut hull);
     let n = hull.len();
     let perimeter: f64 = (0..n)
-        .map(|i| {
-            let (a, b) = (hull[i], hull[(i + 1) % n]);
-            ((a[0] - b[0]).powi(2) + (a[1] - b[1]).powi(2)).sqrt()
-        })
+        .map(|i| DVec2::from(hull[i]).distance(DVec2::from(hull[(i + 1) % n])))
         .sum();
     perimeter as f32
 }
@@ -494,7 +514,8 @@ pub fn convex_perimeter(points: &[[f32; 2]]) -> f32 {
 /// without its last point (the first of the next chain).
 fn half_hull<'a>(points: impl Iterator<Item = &'a [f64; 2]>, hull: &mut Vec<[f64; 2]>) {
     let cross = |o: [f64; 2], a: [f64; 2], b: [f64; 2]| {
-        (a[0] - o[0]) * (b[1] - o[1]) - (a[1] - o[1]) * (b[0] - o[0])
+        let o = DVec2::from(o);
+        (DVec2::from(a) - o).perp_dot(DVec2::from(b) - o)
     };
     let start = hull.len();
     for &q in points {

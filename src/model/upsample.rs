@@ -11,7 +11,7 @@ use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::topology::{MeshTopology, Rows};
+use crate::core::{MeshTopology, Rows};
 
 /// For every model vertex, `neighbours` sample slots and their weights. Row `v` is
 /// `indices[v*K..(v+1)*K]` (indices into the model's sample list) and the matching `weights`.
@@ -75,10 +75,15 @@ pub enum UpsamplingMapError {
         "the upsampling map has {indices} indices and {weights} weights, expected {expected} ({vertices} vertices × {neighbours})"
     )]
     Length {
+        /// Neighbour indices stored.
         indices: usize,
+        /// Neighbour weights stored.
         weights: usize,
+        /// Values expected (vertices × neighbours).
         expected: usize,
+        /// The vertex count of the mesh or model.
         vertices: usize,
+        /// Neighbours per vertex (K).
         neighbours: u32,
     },
     /// A row names a sample that does not exist.
@@ -86,13 +91,19 @@ pub enum UpsamplingMapError {
         "vertex {vertex} of the upsampling map names sample {index}, but there are {samples} samples"
     )]
     SampleOutOfRange {
+        /// The vertex whose row is wrong.
         vertex: usize,
+        /// The sample index it names.
         index: u32,
+        /// The sample count.
         samples: usize,
     },
     /// A weight is NaN or infinite.
     #[error("vertex {vertex} of the upsampling map has a non-finite weight")]
-    NonFiniteWeight { vertex: usize },
+    NonFiniteWeight {
+        /// The vertex whose row is wrong.
+        vertex: usize,
+    },
 }
 
 impl UpsamplingMap {
@@ -150,22 +161,26 @@ impl UpsamplingMap {
     }
 
     /// K, the neighbours per vertex.
+    #[must_use]
     pub fn neighbours(&self) -> usize {
         self.neighbours as usize
     }
 
     /// Number of vertices the map produces.
+    #[must_use]
     pub fn vertex_count(&self) -> usize {
         self.indices.len() / self.neighbours.max(1) as usize
     }
 
     /// Sample slots of vertex `v`, `[K]`.
+    #[must_use]
     pub fn row_indices(&self, v: usize) -> &[u32] {
         let k = self.neighbours as usize;
         &self.indices[v * k..(v + 1) * k]
     }
 
     /// Weights of vertex `v`, `[K]`.
+    #[must_use]
     pub fn row_weights(&self, v: usize) -> &[f32] {
         let k = self.neighbours as usize;
         &self.weights[v * k..(v + 1) * k]
@@ -175,6 +190,10 @@ impl UpsamplingMap {
     ///
     /// `base` and `out` are `[vertices]`, `displacements` is `[samples]`. This is the plain
     /// reference; [`Self::apply_padded`] is the fast path.
+    ///
+    /// # Panics
+    /// If `out` or `base` is not `[vertices]`, or `displacements` is shorter than the largest
+    /// sample index the map names.
     pub fn apply(&self, base: &[[f32; 3]], displacements: &[[f32; 3]], out: &mut [[f32; 3]]) {
         let k = self.neighbours as usize;
         assert_eq!(out.len(), self.vertex_count(), "output length");
@@ -204,7 +223,10 @@ impl UpsamplingMap {
     /// If `out` or `base` is not `[vertices]`, or `displacements` is shorter than the largest
     /// sample index the map names (the one check that lets the rows skip per-neighbour bounds
     /// checks).
-    #[allow(unsafe_code)]
+    #[expect(
+        unsafe_code,
+        reason = "calls accumulate_row after the one bound check that makes it sound"
+    )]
     pub fn apply_padded(
         &self,
         base: &[[f32; 3]],
@@ -241,7 +263,10 @@ impl UpsamplingMap {
 
     /// The rows of [`Self::apply_padded`] for a compile-time K; `displacements.len() >=
     /// index_bound` has been checked.
-    #[allow(unsafe_code)]
+    #[expect(
+        unsafe_code,
+        reason = "calls accumulate_row; its caller checked the bound"
+    )]
     fn apply_rows<const K: usize>(
         &self,
         base: &[[f32; 3]],
@@ -272,7 +297,10 @@ impl UpsamplingMap {
 /// guarantees it: all of the map's indices are below `index_bound` (computed from the indices
 /// themselves in `from_rows`, the only constructor; the fields are private and never
 /// mutated), and it asserts `displacements.len() >= index_bound` before reading any row.
-#[allow(unsafe_code)]
+#[expect(
+    unsafe_code,
+    reason = "bounds-check-free neighbour loads, measured: 62 → 50 µs per body"
+)]
 #[inline(always)]
 unsafe fn accumulate_row(
     base: [f32; 3],
@@ -351,6 +379,7 @@ pub struct MapInput<'a> {
 }
 
 /// Builds the map for `scheme` with `neighbours` (K) per vertex. Runs on all cores.
+#[must_use]
 pub fn build_map(input: &MapInput<'_>, scheme: WeightScheme, neighbours: usize) -> UpsamplingMap {
     let n = input.mean.len();
     let k = if scheme == WeightScheme::Barycentric {

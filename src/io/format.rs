@@ -27,11 +27,10 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::atomic::write_atomically;
-use crate::model::{BodyModel, BodyModelError, BodyModelParts, UpsamplingInfo};
-use crate::semantic::Semantics;
-use crate::topology::MeshTopology;
-use crate::upsample::UpsamplingMap;
+use crate::core::{MeshTopology, write_atomically};
+use crate::model::{
+    BodyModel, BodyModelError, BodyModelParts, Semantics, UpsamplingInfo, UpsamplingMap,
+};
 
 /// First bytes of every `.pcabody` file.
 pub const MAGIC: [u8; 8] = *b"PCABODY\0";
@@ -51,7 +50,9 @@ pub enum FormatError {
     /// The file could not be read or written.
     #[error("{path}: {source}")]
     Io {
+        /// The file.
         path: PathBuf,
+        /// Why.
         source: std::io::Error,
     },
     /// The file does not start with the `.pcabody` magic bytes.
@@ -59,12 +60,20 @@ pub enum FormatError {
     BadMagic,
     /// The file was written by a newer, incompatible format version.
     #[error("format version {found} is not supported (this build reads versions 1 to {supported})")]
-    UnsupportedVersion { found: u32, supported: u32 },
+    UnsupportedVersion {
+        /// The file's version.
+        found: u32,
+        /// The newest version this build reads.
+        supported: u32,
+    },
     /// The file ends before a header, chunk header or chunk payload does.
     #[error("truncated file: {what} needs {needed} bytes but only {available} remain")]
     Truncated {
+        /// What was being read.
         what: String,
+        /// Bytes needed.
         needed: u64,
+        /// Bytes left in the file.
         available: u64,
     },
     /// The chunk count is implausible.
@@ -78,7 +87,12 @@ pub enum FormatError {
     MissingChunk(String),
     /// A chunk's payload does not decode, or is longer than its content.
     #[error("chunk {chunk:?} is corrupt: {reason}")]
-    Corrupt { chunk: String, reason: String },
+    Corrupt {
+        /// The chunk tag.
+        chunk: String,
+        /// What is wrong with it.
+        reason: String,
+    },
     /// Bytes follow the last chunk.
     #[error("{0} unexpected bytes after the last chunk")]
     TrailingBytes(usize),
@@ -113,6 +127,7 @@ fn tag_name(tag: [u8; 4]) -> String {
 }
 
 /// Encodes a model as `.pcabody` bytes.
+#[must_use]
 pub fn to_bytes(model: &BodyModel) -> Vec<u8> {
     let p = model.parts();
     let mut chunks: Vec<([u8; 4], Vec<u8>)> = vec![
@@ -154,7 +169,7 @@ fn encode<T: Serialize>(value: &T) -> Vec<u8> {
 }
 
 /// Lays out a container from raw chunks (also used by tests to write other versions).
-pub(crate) fn write_container(version: u32, chunks: &[([u8; 4], Vec<u8>)]) -> Vec<u8> {
+fn write_container(version: u32, chunks: &[([u8; 4], Vec<u8>)]) -> Vec<u8> {
     let mut out = Vec::with_capacity(16 + chunks.iter().map(|c| 12 + c.1.len()).sum::<usize>());
     out.extend_from_slice(&MAGIC);
     out.extend_from_slice(&version.to_le_bytes());
@@ -216,7 +231,10 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
     for index in 0..count {
         let header = input.take(12, || format!("the header of chunk {index}"))?;
         let tag = [header[0], header[1], header[2], header[3]];
-        let len = u64::from_le_bytes(header[4..12].try_into().expect("8 bytes"));
+        let len = header[4..12]
+            .iter()
+            .rev()
+            .fold(0u64, |len, &b| (len << 8) | u64::from(b)); // little-endian
         let payload = input.take(len, || format!("chunk {:?}", tag_name(tag)))?;
         match tag {
             TAG_MESH => set_once(&mut mesh, decode::<MeshChunk>(tag, payload)?, tag)?,

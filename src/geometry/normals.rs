@@ -1,6 +1,6 @@
 //! Allocation-free area-weighted vertex normals over a fixed triangulation.
 
-use crate::topology::MeshTopology;
+use crate::core::MeshTopology;
 
 /// The faces of a topology, prepared once; [`Self::compute`] then writes normals in place.
 ///
@@ -17,6 +17,7 @@ pub struct NormalSolver {
 impl NormalSolver {
     /// Prepares the faces of `topology` (polygons with more than four corners are fanned into
     /// triangles).
+    #[must_use]
     pub fn new(topology: &MeshTopology) -> Self {
         let mut solver = Self::default();
         for (first, arity) in topology.faces() {
@@ -33,6 +34,10 @@ impl NormalSolver {
 
     /// Unit area-weighted normals of `positions` into `out` (same length). Vertices with no area
     /// around them get +Y. Allocates nothing.
+    ///
+    /// # Panics
+    /// If `positions` and `out` differ in length, or are shorter than the topology this solver
+    /// was made for.
     pub fn compute(&self, positions: &[[f32; 3]], out: &mut [[f32; 3]]) {
         assert_eq!(
             positions.len(),

@@ -3,7 +3,7 @@
 
 use std::collections::HashMap;
 
-use crate::topology::MeshTopology;
+use crate::core::MeshTopology;
 
 /// How a model's welded vertices map to render vertices.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -18,6 +18,7 @@ pub struct RenderLayout {
 
 impl RenderLayout {
     /// Splits vertices along UV seams. Without UVs the render vertices are the model vertices.
+    #[must_use]
     pub fn new(topology: &MeshTopology) -> Self {
         let corners = topology.triangle_corners();
         if !topology.has_uvs() {
@@ -57,6 +58,7 @@ impl RenderLayout {
     }
 
     /// Number of render vertices.
+    #[must_use]
     pub fn vertex_count(&self) -> usize {
         self.render_to_model.len()
     }

@@ -11,8 +11,8 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use thiserror::Error;
 
-use crate::atomic::write_atomically;
-use crate::topology::{MeshTopology, TopologyError};
+use crate::core::{MeshTopology, TopologyError, write_atomically};
+use crate::model::RegisteredSet;
 
 /// One mesh read from an OBJ file.
 #[derive(Clone, Debug, PartialEq)]
@@ -23,42 +23,53 @@ pub struct ObjMesh {
     pub topology: MeshTopology,
 }
 
-/// A set of registered meshes: same vertex count, vertex order and faces.
-#[derive(Clone, Debug)]
-pub struct RegisteredSet {
-    /// The files, in the (sorted) order they were read.
-    pub paths: Vec<PathBuf>,
-    /// The shared faces and UVs (those of the first file).
-    pub topology: MeshTopology,
-    /// Positions of every body, `[bodies][vertices]`.
-    pub bodies: Vec<Vec<[f32; 3]>>,
-}
-
 /// Why an OBJ file or a registered set could not be read.
 #[derive(Debug, Error)]
 pub enum ObjError {
     /// The file could not be read or written.
     #[error("{path}: {source}")]
-    Io { path: PathBuf, source: io::Error },
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: io::Error,
+    },
     /// tobj rejected the file.
     #[error("{path}: not a valid OBJ file: {source}")]
     Parse {
+        /// The file.
         path: PathBuf,
+        /// Why.
         source: tobj::LoadError,
     },
     /// The file holds no faces.
     #[error("{path}: no faces")]
-    NoGeometry { path: PathBuf },
+    NoGeometry {
+        /// The file.
+        path: PathBuf,
+    },
     /// The file holds several objects or groups; a registered mesh is one object.
     #[error("{path}: {count} objects/groups, a registered mesh must be a single object")]
-    MultipleObjects { path: PathBuf, count: usize },
+    MultipleObjects {
+        /// The file.
+        path: PathBuf,
+        /// Objects and groups in the file.
+        count: usize,
+    },
     /// A coordinate is NaN or infinite.
     #[error("{path}: vertex {vertex} has a non-finite coordinate")]
-    NonFinite { path: PathBuf, vertex: usize },
+    NonFinite {
+        /// The file.
+        path: PathBuf,
+        /// The vertex index.
+        vertex: usize,
+    },
     /// The faces are inconsistent.
     #[error("{path}: {source}")]
     Topology {
+        /// The file.
         path: PathBuf,
+        /// Why.
         source: TopologyError,
     },
     /// No input files were given or a folder holds no `.obj` file.
@@ -67,26 +78,39 @@ pub enum ObjError {
     /// A mesh has a different vertex count than the first of the set.
     #[error("{path}: {found} vertices, but {reference} has {expected}")]
     VertexCountMismatch {
+        /// The file.
         path: PathBuf,
+        /// The first file of the set, whose topology every other file must match.
         reference: PathBuf,
+        /// The reference file's value.
         expected: usize,
+        /// This file's value.
         found: usize,
     },
     /// A mesh has a different face count than the first of the set.
     #[error("{path}: {found} faces, but {reference} has {expected}")]
     FaceCountMismatch {
+        /// The file.
         path: PathBuf,
+        /// The first file of the set, whose topology every other file must match.
         reference: PathBuf,
+        /// The reference file's value.
         expected: usize,
+        /// This file's value.
         found: usize,
     },
     /// A face differs from the same face of the first mesh of the set.
     #[error("{path}: face {face} is {found:?}, but in {reference} it is {expected:?}")]
     FaceMismatch {
+        /// The file.
         path: PathBuf,
+        /// The first file of the set, whose topology every other file must match.
         reference: PathBuf,
+        /// The face index.
         face: usize,
+        /// The reference file's value.
         expected: Vec<u32>,
+        /// This file's value.
         found: Vec<u32>,
     },
 }
@@ -280,6 +304,9 @@ pub fn collect_obj_paths(
 /// Reads a registered set: every file of `inputs` (see [`collect_obj_paths`]), on all cores,
 /// checking that each has the vertex count and faces of the first. `progress(done, total)` is
 /// called from the reading threads after each file.
+///
+/// # Panics
+/// If `progress` panics on a reading thread (the panic is passed on).
 pub fn read_registered_set(
     inputs: &[PathBuf],
     limit: Option<usize>,

@@ -6,18 +6,18 @@ use thiserror::Error;
 
 use std::borrow::Cow;
 
-use crate::measure::{Landmarks, MeasureError, Measurement, Measurements, Measurer};
-use crate::random::NormalRng;
-use crate::semantic::{SemanticError, Semantics, Target, TargetError, TargetOptions};
-use crate::topology::{MeshTopology, TopologyError};
-use crate::upsample::{UpsamplingMap, UpsamplingMapError};
+use crate::core::{MeshTopology, NormalRng, TopologyError, first_non_finite, vertex_errors};
+use crate::geometry::{DEFAULT_DENSITY, Landmarks, MeasureError, Measurer};
+
+use super::semantics::{RegressionError, Semantics};
+use super::upsample::{UpsamplingMap, UpsamplingMapError};
 
 /// How the upsampling map of a sampled model was made and how well it reproduced the training set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct UpsamplingInfo {
-    /// Weight scheme name (see [`crate::upsample::WeightScheme`]).
+    /// Weight scheme name (see [`crate::model::WeightScheme`]).
     pub scheme: String,
-    /// Sampling method name (see [`crate::sampling::SamplingMethod`]).
+    /// Sampling method name (see [`crate::model::SamplingMethod`]).
     pub sampling: String,
     /// Mean vertex error when the training bodies' sample displacements are upsampled (model units).
     pub training_mean_error: f32,
@@ -78,21 +78,51 @@ pub enum BodyModelError {
     Topology(#[from] TopologyError),
     /// A standard deviation is not a positive finite number.
     #[error("standard deviation {index} is {value}, expected a positive finite number")]
-    BadStdDev { index: usize, value: f32 },
+    BadStdDev {
+        /// The component.
+        index: usize,
+        /// The value given.
+        value: f32,
+    },
     /// Per-component arrays disagree in length.
     #[error("{std_devs} standard deviations but {explained} explained-variance entries")]
-    ComponentCount { std_devs: usize, explained: usize },
-    /// The sample list is empty, too long, repeats a vertex or names a missing one.
-    #[error("sample set: {0}")]
-    Samples(String),
+    ComponentCount {
+        /// Standard deviations stored.
+        std_devs: usize,
+        /// Explained-variance entries stored.
+        explained: usize,
+    },
+    /// The sample list is empty or longer than the vertex list.
+    #[error("{samples} samples for {vertices} vertices")]
+    SampleCount {
+        /// Samples given.
+        samples: usize,
+        /// The vertex count of the mesh or model.
+        vertices: usize,
+    },
+    /// A vertex is sampled twice.
+    #[error("vertex {0} is sampled twice")]
+    RepeatedSample(u32),
+    /// A sample names a vertex the model does not have.
+    #[error("sample vertex {vertex} is out of range ({vertices} vertices)")]
+    SampleOutOfRange {
+        /// The vertex named.
+        vertex: u32,
+        /// The vertex count of the mesh or model.
+        vertices: usize,
+    },
     /// The basis array has the wrong length.
     #[error(
         "the basis has {found} values, expected {expected} ({components} components × 3 × {samples} samples)"
     )]
     BasisLength {
+        /// Values stored.
         found: usize,
+        /// Values expected.
         expected: usize,
+        /// The component count of the model.
         components: usize,
+        /// The sample count.
         samples: usize,
     },
     /// The basis holds NaN or infinite values.
@@ -103,22 +133,51 @@ pub enum BodyModelError {
     Upsampling(#[from] UpsamplingMapError),
     /// A sampled model without an upsampling map.
     #[error("the model has {samples} samples of {vertices} vertices but no upsampling map")]
-    MissingUpsampling { samples: usize, vertices: usize },
+    MissingUpsampling {
+        /// The sample count.
+        samples: usize,
+        /// The vertex count of the mesh or model.
+        vertices: usize,
+    },
     /// More coefficients than the model has components.
     #[error("{found} coefficients given, but the model has {components} components")]
-    TooManyCoefficients { found: usize, components: usize },
+    TooManyCoefficients {
+        /// Coefficients given.
+        found: usize,
+        /// The component count of the model.
+        components: usize,
+    },
     /// A coefficient is NaN or infinite.
     #[error("coefficient {index} is {value}, not a finite number")]
-    NonFiniteCoefficient { index: usize, value: f32 },
+    NonFiniteCoefficient {
+        /// The coefficient.
+        index: usize,
+        /// The value given.
+        value: f32,
+    },
     /// A mesh or buffer has a different vertex count than the model.
     #[error("{found} vertices given, but the model has {expected}")]
-    VertexCount { found: usize, expected: usize },
+    VertexCount {
+        /// Vertices given.
+        found: usize,
+        /// Vertices (or samples) of the model.
+        expected: usize,
+    },
     /// A value given to an operation is NaN or infinite.
     #[error("{0} is not finite")]
     NonFiniteInput(&'static str),
-    /// The semantic data does not fit the model.
-    #[error("semantics: {0}")]
-    Semantics(#[from] SemanticError),
+    /// The stored feature regression does not fit the model.
+    #[error("feature regression: {0}")]
+    Regression(#[from] RegressionError),
+    /// The stored landmarks or density do not fit the model.
+    #[error("semantic landmarks: {0}")]
+    Landmarks(#[source] MeasureError),
+    /// Measuring a body failed.
+    #[error(transparent)]
+    Measure(#[from] MeasureError),
+    /// The least-squares system of a projection could not be solved (a degenerate basis).
+    #[error("the projection's normal equations are singular: {0}")]
+    SingularProjection(&'static str),
 }
 
 /// The result of [`BodyModel::project`]: the closest body of the model to a mesh.
@@ -170,23 +229,21 @@ impl BodyModel {
         }
         let s = parts.samples.len();
         if s == 0 || s > n {
-            return Err(BodyModelError::Samples(format!(
-                "{s} samples for {n} vertices"
-            )));
+            return Err(BodyModelError::SampleCount {
+                samples: s,
+                vertices: n,
+            });
         }
         let mut seen = vec![false; n];
         for &v in &parts.samples {
             match seen.get_mut(v as usize) {
                 Some(flag) if !*flag => *flag = true,
-                Some(_) => {
-                    return Err(BodyModelError::Samples(format!(
-                        "vertex {v} is sampled twice"
-                    )));
-                }
+                Some(_) => return Err(BodyModelError::RepeatedSample(v)),
                 None => {
-                    return Err(BodyModelError::Samples(format!(
-                        "sample vertex {v} is out of range"
-                    )));
+                    return Err(BodyModelError::SampleOutOfRange {
+                        vertex: v,
+                        vertices: n,
+                    });
                 }
             }
         }
@@ -224,7 +281,7 @@ impl BodyModel {
                 semantics.regression.validate(m)?;
                 let measurer =
                     Measurer::new(&parts.topology, n, semantics.landmarks, semantics.density)
-                        .map_err(SemanticError::from)?;
+                        .map_err(BodyModelError::Landmarks)?;
                 Some(measurer)
             }
             None => None,
@@ -241,6 +298,7 @@ impl BodyModel {
     }
 
     /// Landmarks, density and feature regression, when the model has them.
+    #[must_use]
     pub fn semantics(&self) -> Option<&Semantics> {
         self.parts.semantics.as_ref()
     }
@@ -256,100 +314,67 @@ impl BodyModel {
             &self.parts.topology,
             self.vertex_count(),
             landmarks,
-            crate::measure::DEFAULT_DENSITY,
+            DEFAULT_DENSITY,
         )
         .map(Cow::Owned)
     }
 
-    /// Measurements of the body with these coefficients.
-    pub fn measure(&self, coefficients: &[f32]) -> Result<Measurements, TargetError> {
-        let body = self.evaluate_to_vec(coefficients)?;
-        Ok(self.measurer()?.measure(&body)?)
-    }
-
-    /// The body nearest to `current` (smallest change of coefficients) whose measured values
-    /// equal `targets`, each within [`TargetOptions::tolerance`]. Gauss-Newton on the measured
-    /// values, with forward-difference Jacobians; coefficients stay within
-    /// ±[`TargetOptions::coefficient_limit`]. Returns `[m]` coefficients.
-    pub fn fit_targets(
-        &self,
-        current: &[f32],
-        targets: &[Target],
-        options: &TargetOptions,
-    ) -> Result<Vec<f32>, TargetError> {
-        self.check_coefficients(current)?;
-        let measurer = self.measurer()?;
-        crate::semantic::solve_targets(self, &measurer, current, targets, options)
-    }
-
-    /// Sets one measurement to `value` while stature, mass, chest, waist and hips (the others
-    /// among them) keep their current measured values: [`Self::fit_targets`] with those held.
-    pub fn edit_measurement(
-        &self,
-        current: &[f32],
-        measurement: Measurement,
-        value: f32,
-        options: &TargetOptions,
-    ) -> Result<Vec<f32>, TargetError> {
-        // one measurer for both steps (a model without semantics detects its landmarks each time)
-        let measurer = self.measurer()?;
-        let now = measurer.measure(&self.evaluate_to_vec(current)?)?;
-        let mut targets = vec![Target::new(measurement, value)];
-        targets.extend(
-            Measurement::HELD
-                .iter()
-                .filter(|&&m| m != measurement)
-                .map(|&m| Target::new(m, now.get(m))),
-        );
-        crate::semantic::solve_targets(self, &measurer, current, &targets, options)
-    }
-
     /// The model's data.
+    #[must_use]
     pub fn parts(&self) -> &BodyModelParts {
         &self.parts
     }
 
     /// Consumes the model, returning its data.
+    #[must_use]
     pub fn into_parts(self) -> BodyModelParts {
         self.parts
     }
 
     /// Number of vertices, n.
+    #[must_use]
     pub fn vertex_count(&self) -> usize {
         self.parts.mean.len()
     }
 
     /// Number of principal components, m.
+    #[must_use]
     pub fn component_count(&self) -> usize {
         self.parts.std_devs.len()
     }
 
     /// Number of sample vertices, s (n for an unsampled model).
+    #[must_use]
     pub fn sample_count(&self) -> usize {
         self.parts.samples.len()
     }
 
     /// The mean body, `[n]`.
+    #[must_use]
     pub fn mean(&self) -> &[[f32; 3]] {
         &self.parts.mean
     }
 
     /// Faces and UVs.
+    #[must_use]
     pub fn topology(&self) -> &MeshTopology {
         &self.parts.topology
     }
 
     /// Standard deviation of each component, `[m]` (model units).
+    #[must_use]
     pub fn std_devs(&self) -> &[f32] {
         &self.parts.std_devs
     }
 
     /// Share of the total training variance explained by each component, `[m]`.
+    #[must_use]
     pub fn explained_variance(&self) -> &[f32] {
         &self.parts.explained_variance
     }
 
     /// Cumulative explained variance, `[m]`.
+    #[must_use]
     pub fn cumulative_variance(&self) -> Vec<f32> {
         let mut sum = 0.0f64;
         self.parts
@@ -363,16 +388,19 @@ impl BodyModel {
     }
 
     /// Number of training bodies (k).
+    #[must_use]
     pub fn training_bodies(&self) -> u32 {
         self.parts.training_bodies
     }
 
     /// The sample → vertex map and its build figures, `None` for an unsampled model.
+    #[must_use]
     pub fn upsampling(&self) -> Option<(&UpsamplingMap, &UpsamplingInfo)> {
         self.parts.upsampling.as_ref().map(|(m, i)| (m, i))
     }
 
     /// Component `i` over the samples, `[3s]` (`x y z` per sample); see [`BodyModelParts::basis`].
+    #[must_use]
     pub fn component(&self, i: usize) -> &[f32] {
         let len = 3 * self.sample_count();
         &self.parts.basis[i * len..(i + 1) * len]
@@ -475,6 +503,10 @@ impl BodyModel {
 
     /// Component `i` carried to every vertex (through the upsampling map when sampled), `[n]`,
     /// times `scale`.
+    ///
+    /// # Panics
+    /// If `i` is not below [`Self::component_count`].
+    #[must_use]
     pub fn full_component(&self, i: usize, scale: f32) -> Vec<[f32; 3]> {
         let mut coefficients = vec![0.0; i + 1];
         coefficients[i] = scale / self.parts.std_devs[i];
@@ -492,6 +524,11 @@ impl BodyModel {
     /// The same model with its components baked to full resolution (map × sample basis): no
     /// upsampling map, a dense `m × 3n` basis. Evaluates to the same bodies (to f32 rounding)
     /// and uses `n / s` times the basis memory. For a model that is already dense, a clone.
+    ///
+    /// # Panics
+    /// Never for a model made by [`Self::from_parts`]: baking a valid model gives a valid one
+    /// (the `expect` states that invariant).
+    #[must_use]
     pub fn to_dense(&self) -> BodyModel {
         if self.parts.upsampling.is_none() {
             return self.clone();
@@ -547,7 +584,7 @@ impl BodyModel {
             None => {
                 normal
                     .pseudo_inverse(1e-12)
-                    .map_err(|_| BodyModelError::NonFiniteInput("the basis"))?
+                    .map_err(BodyModelError::SingularProjection)?
                     * rhs
             }
         };
@@ -564,6 +601,7 @@ impl BodyModel {
 
     /// `count` random coefficient vectors from N(0, 1) per component, reproducible for a `seed`;
     /// with `clip = Some(k)` every value is clamped to ±k standard deviations.
+    #[must_use]
     pub fn sample(&self, seed: u64, count: usize, clip: Option<f32>) -> Vec<Vec<f32>> {
         let mut rng = NormalRng::new(seed);
         (0..count)
@@ -622,7 +660,8 @@ impl BodyModel {
     }
 
     /// Bytes of the k training meshes stored plainly (each with f32 positions, u32 corner and UV
-    /// indices and f32 UVs), the figure [`crate::format`]'s file size is compared with.
+    /// indices and f32 UVs), the figure [`crate::io`]'s file size is compared with.
+    #[must_use]
     pub fn training_set_bytes(&self) -> u64 {
         let t = &self.parts.topology;
         let per_mesh = 12 * self.vertex_count()
@@ -665,28 +704,10 @@ fn accumulate_components(out: &mut [f32], basis: &[f32], coefficients: &[f32], s
 
 /// The source report's interpolation `α a + (1 − α) b` of two coefficient vectors, unchecked;
 /// the shorter one is padded with zeros. [`BodyModel::interpolate`] validates its inputs first.
+#[must_use]
 pub fn interpolate_coefficients(a: &[f32], b: &[f32], alpha: f32) -> Vec<f32> {
     let at = |v: &[f32], i: usize| v.get(i).copied().unwrap_or(0.0);
     (0..a.len().max(b.len()))
         .map(|i| alpha * at(a, i) + (1.0 - alpha) * at(b, i))
         .collect()
-}
-
-/// The first point with a NaN or infinite coordinate.
-pub fn first_non_finite(points: &[[f32; 3]]) -> Option<usize> {
-    points.iter().position(|p| !p.iter().all(|c| c.is_finite()))
-}
-
-/// Mean, max and RMS Euclidean distance between corresponding vertices.
-pub fn vertex_errors(a: &[[f32; 3]], b: &[[f32; 3]]) -> (f32, f32, f32) {
-    let (mut sum, mut sum_sq, mut max) = (0.0f64, 0.0f64, 0.0f64);
-    for (p, q) in a.iter().zip(b) {
-        let d2: f64 = (0..3).map(|i| f64::from(p[i] - q[i]).powi(2)).sum();
-        let d = d2.sqrt();
-        sum += d;
-        sum_sq += d2;
-        max = max.max(d);
-    }
-    let n = a.len().max(1) as f64;
-    ((sum / n) as f32, max as f32, (sum_sq / n).sqrt() as f32)
 }

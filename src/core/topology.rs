@@ -30,42 +30,71 @@ pub enum TopologyError {
     NoFaces,
     /// A face has fewer than three corners.
     #[error("face {face} has {arity} corners (at least 3 needed)")]
-    DegenerateFace { face: usize, arity: u32 },
+    DegenerateFace {
+        /// The face index.
+        face: usize,
+        /// Its corner count.
+        arity: u32,
+    },
     /// The face arities do not add up to the number of corner indices.
     #[error("the face arities add up to {expected} corners but {found} corner indices are stored")]
-    CornerCount { expected: u64, found: usize },
+    CornerCount {
+        /// What was expected.
+        expected: u64,
+        /// What was found.
+        found: usize,
+    },
     /// UV indices are present but not one per corner.
     #[error("{found} UV indices for {expected} corners")]
-    UvCornerCount { expected: usize, found: usize },
+    UvCornerCount {
+        /// What was expected.
+        expected: usize,
+        /// What was found.
+        found: usize,
+    },
     /// A corner names a vertex the model does not have.
     #[error("corner {corner} names vertex {index} but the mesh has {vertices} vertices")]
     VertexOutOfRange {
+        /// The corner (index into the corner list).
         corner: usize,
+        /// The index the corner names.
         index: u32,
+        /// The vertex count of the mesh or model.
         vertices: usize,
     },
     /// A corner names a UV the model does not have.
     #[error("corner {corner} names UV {index} but the mesh has {uvs} UVs")]
     UvOutOfRange {
+        /// The corner (index into the corner list).
         corner: usize,
+        /// The index the corner names.
         index: u32,
+        /// The UV count.
         uvs: usize,
     },
     /// A UV coordinate is NaN or infinite.
     #[error("UV {index} is not finite")]
-    NonFiniteUv { index: usize },
+    NonFiniteUv {
+        /// The UV index.
+        index: usize,
+    },
     /// A vertex is used by no face.
     #[error("vertex {index} is used by no face")]
-    UnusedVertex { index: usize },
+    UnusedVertex {
+        /// The vertex index.
+        index: usize,
+    },
 }
 
 impl MeshTopology {
     /// Number of faces.
+    #[must_use]
     pub fn face_count(&self) -> usize {
         self.face_arities.len()
     }
 
     /// Whether the mesh has texture coordinates.
+    #[must_use]
     pub fn has_uvs(&self) -> bool {
         !self.uvs.is_empty()
     }
@@ -152,6 +181,7 @@ impl MeshTopology {
 
     /// Fan triangulation in corner space: each triangle as three corner positions (indices into
     /// `indices` and `uv_indices`), `a b c`, `a c d`, … for every face.
+    #[must_use]
     pub fn triangle_corners(&self) -> Vec<[u32; 3]> {
         let mut triangles = Vec::with_capacity(self.indices.len());
         for (first, arity) in self.faces() {
@@ -163,6 +193,7 @@ impl MeshTopology {
     }
 
     /// Fan triangulation in model vertex indices, `[triangles]`.
+    #[must_use]
     pub fn triangles(&self) -> Vec<[u32; 3]> {
         self.triangle_corners()
             .into_iter()
@@ -171,6 +202,7 @@ impl MeshTopology {
     }
 
     /// Undirected edges of the faces (each polygon's boundary), sorted and without duplicates.
+    #[must_use]
     pub fn edges(&self) -> Vec<[u32; 2]> {
         let mut edges = Vec::with_capacity(self.indices.len());
         for (first, arity) in self.faces() {

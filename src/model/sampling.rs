@@ -40,6 +40,10 @@ impl FromStr for SamplingMethod {
 /// Farthest point sampling: `count` distinct vertex indices of `positions`, starting from
 /// `seeds` (kept first, in order) or, when there are none, from the vertex farthest from the
 /// centroid. O(n · count).
+///
+/// # Panics
+/// If a seed is not a vertex index of `positions`.
+#[must_use]
 pub fn farthest_point_samples(positions: &[[f32; 3]], count: usize, seeds: &[u32]) -> Vec<u32> {
     let n = positions.len();
     let count = count.min(n);

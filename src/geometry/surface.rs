@@ -1,9 +1,10 @@
 //! Closest points on a triangle mesh: a kiddo kd-tree over the vertices, then the exact
 //! point–triangle distance over the triangles around the nearest vertices.
 
+use glam::Vec3;
 use kiddo::{KdTree, SquaredEuclidean};
 
-use crate::topology::Rows;
+use crate::core::Rows;
 
 /// A triangle mesh prepared for closest-point queries.
 pub struct Surface {
@@ -19,6 +20,7 @@ pub struct Surface {
 
 impl Surface {
     /// `triangles` index `positions`; indices must be in range (the caller validates).
+    #[must_use]
     pub fn new(positions: &[[f32; 3]], triangles: &[[u32; 3]]) -> Self {
         let n = positions.len();
         let around = Rows::group(
@@ -57,6 +59,7 @@ impl Surface {
     /// vertices (exact when the closest point lies on one of those triangles, which holds for
     /// any `q` near a mesh of fairly even triangles). `None` when those vertices have no
     /// triangles.
+    #[must_use]
     pub fn closest(&self, q: &[f32; 3], k: usize) -> Option<Closest> {
         let mut best: Option<Closest> = None;
         for hit in self.tree.nearest_n::<SquaredEuclidean>(q, k.max(1)) {
@@ -64,7 +67,7 @@ impl Surface {
             for &t in self.around.row(v) {
                 let [a, b, c] = self.triangles[t as usize].map(|i| self.positions[i as usize]);
                 let point = closest_on_triangle(q, &a, &b, &c);
-                let distance = dist(q, &point);
+                let distance = Vec3::from(*q).distance(point.into());
                 if best.as_ref().is_none_or(|b| distance < b.distance) {
                     best = Some(Closest {
                         point,
@@ -77,32 +80,21 @@ impl Surface {
         }
         if let Some(hit) = &mut best {
             let tri = self.triangles[hit.triangle].map(|i| self.positions[i as usize]);
+            let point = Vec3::from(hit.point);
             hit.on_border = (0..3).any(|k| {
+                let (a, b) = (Vec3::from(tri[k]), Vec3::from(tri[(k + 1) % 3]));
                 self.open_edges[hit.triangle][k]
-                    && dist(
-                        &closest_on_segment(&hit.point, &tri[k], &tri[(k + 1) % 3]),
-                        &hit.point,
-                    ) < 1e-6
+                    && closest_on_segment(point, a, b).distance(point) < 1e-6
             });
         }
         best
     }
 
     /// Unit normal of triangle `t` (counter-clockwise = outward); zero for a degenerate one.
+    #[must_use]
     pub fn triangle_normal(&self, t: usize) -> [f32; 3] {
-        let [a, b, c] = self.triangles[t].map(|i| self.positions[i as usize]);
-        let (u, v) = (sub(&b, &a), sub(&c, &a));
-        let n = [
-            u[1] * v[2] - u[2] * v[1],
-            u[2] * v[0] - u[0] * v[2],
-            u[0] * v[1] - u[1] * v[0],
-        ];
-        let len = dot(&n, &n).sqrt();
-        if len > 0.0 {
-            n.map(|x| x / len)
-        } else {
-            [0.0; 3]
-        }
+        let [a, b, c] = self.triangles[t].map(|i| Vec3::from(self.positions[i as usize]));
+        (b - a).cross(c - a).normalize_or_zero().to_array()
     }
 }
 
@@ -120,67 +112,54 @@ pub struct Closest {
 }
 
 /// The closest point to `p` on the segment `ab`.
-fn closest_on_segment(p: &[f32; 3], a: &[f32; 3], b: &[f32; 3]) -> [f32; 3] {
-    let ab = sub(b, a);
-    let len2 = dot(&ab, &ab);
+fn closest_on_segment(p: Vec3, a: Vec3, b: Vec3) -> Vec3 {
+    let ab = b - a;
+    let len2 = ab.length_squared();
     let t = if len2 > 0.0 {
-        (dot(&sub(p, a), &ab) / len2).clamp(0.0, 1.0)
+        ((p - a).dot(ab) / len2).clamp(0.0, 1.0)
     } else {
         0.0
     };
-    [a[0] + t * ab[0], a[1] + t * ab[1], a[2] + t * ab[2]]
-}
-
-fn sub(a: &[f32; 3], b: &[f32; 3]) -> [f32; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-
-fn dot(a: &[f32; 3], b: &[f32; 3]) -> f32 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-
-fn dist(a: &[f32; 3], b: &[f32; 3]) -> f32 {
-    let d = sub(a, b);
-    dot(&d, &d).sqrt()
+    a + t * ab
 }
 
 /// The closest point to `p` on triangle `abc` (Ericson, Real-Time Collision Detection, 5.1.5).
+#[must_use]
 pub fn closest_on_triangle(p: &[f32; 3], a: &[f32; 3], b: &[f32; 3], c: &[f32; 3]) -> [f32; 3] {
-    let along =
-        |o: &[f32; 3], d: &[f32; 3], t: f32| [o[0] + t * d[0], o[1] + t * d[1], o[2] + t * d[2]];
-    let (ab, ac, ap) = (sub(b, a), sub(c, a), sub(p, a));
-    let (d1, d2) = (dot(&ab, &ap), dot(&ac, &ap));
+    let (p, a, b, c) = (
+        Vec3::from(*p),
+        Vec3::from(*a),
+        Vec3::from(*b),
+        Vec3::from(*c),
+    );
+    let (ab, ac, ap) = (b - a, c - a, p - a);
+    let (d1, d2) = (ab.dot(ap), ac.dot(ap));
     if d1 <= 0.0 && d2 <= 0.0 {
-        return *a;
+        return a.to_array();
     }
-    let bp = sub(p, b);
-    let (d3, d4) = (dot(&ab, &bp), dot(&ac, &bp));
+    let bp = p - b;
+    let (d3, d4) = (ab.dot(bp), ac.dot(bp));
     if d3 >= 0.0 && d4 <= d3 {
-        return *b;
+        return b.to_array();
     }
     let vc = d1 * d4 - d3 * d2;
     if vc <= 0.0 && d1 >= 0.0 && d3 <= 0.0 {
-        return along(a, &ab, d1 / (d1 - d3));
+        return (a + d1 / (d1 - d3) * ab).to_array();
     }
-    let cp = sub(p, c);
-    let (d5, d6) = (dot(&ab, &cp), dot(&ac, &cp));
+    let cp = p - c;
+    let (d5, d6) = (ab.dot(cp), ac.dot(cp));
     if d6 >= 0.0 && d5 <= d6 {
-        return *c;
+        return c.to_array();
     }
     let vb = d5 * d2 - d1 * d6;
     if vb <= 0.0 && d2 >= 0.0 && d6 <= 0.0 {
-        return along(a, &ac, d2 / (d2 - d6));
+        return (a + d2 / (d2 - d6) * ac).to_array();
     }
     let va = d3 * d6 - d5 * d4;
     if va <= 0.0 && (d4 - d3) >= 0.0 && (d5 - d6) >= 0.0 {
-        let bc = sub(c, b);
-        return along(b, &bc, (d4 - d3) / ((d4 - d3) + (d5 - d6)));
+        return (b + (d4 - d3) / ((d4 - d3) + (d5 - d6)) * (c - b)).to_array();
     }
     let denom = 1.0 / (va + vb + vc);
     let (v, w) = (vb * denom, vc * denom);
-    [
-        a[0] + ab[0] * v + ac[0] * w,
-        a[1] + ab[1] * v + ac[1] * w,
-        a[2] + ab[2] * v + ac[2] * w,
-    ]
+    (a + ab * v + ac * w).to_array()
 }

@@ -3,11 +3,25 @@
 use nalgebra::DMatrix;
 use thiserror::Error;
 
-use crate::model::{BodyModel, BodyModelError, BodyModelParts, UpsamplingInfo};
-use crate::obj::RegisteredSet;
-use crate::pca::thin_pca;
-use crate::sampling::{SamplingMethod, farthest_point_samples};
-use crate::upsample::{MapInput, UpsamplingMap, WeightScheme, build_map, training_error};
+use std::path::PathBuf;
+
+use crate::core::MeshTopology;
+
+use super::body_model::{BodyModel, BodyModelError, BodyModelParts, UpsamplingInfo};
+use super::pca::thin_pca;
+use super::sampling::{SamplingMethod, farthest_point_samples};
+use super::upsample::{MapInput, UpsamplingMap, WeightScheme, build_map, training_error};
+
+/// A set of registered meshes: same vertex count, vertex order and faces.
+#[derive(Clone, Debug)]
+pub struct RegisteredSet {
+    /// The files, in the (sorted) order they were read.
+    pub paths: Vec<PathBuf>,
+    /// The shared faces and UVs (those of the first file).
+    pub topology: MeshTopology,
+    /// Positions of every body, `[bodies][vertices]`.
+    pub bodies: Vec<Vec<[f32; 3]>>,
+}
 
 /// How many principal components to keep.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -49,7 +63,12 @@ impl Default for BuildOptions {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum BuildStage {
     /// Choosing sample vertices; `round` of `rounds` refinement rounds.
-    Sampling { round: usize, rounds: usize },
+    Sampling {
+        /// The current refinement round (0 for the initial farthest point sampling).
+        round: usize,
+        /// Refinement rounds in all.
+        rounds: usize,
+    },
     /// Solving the PCA.
     Pca,
     /// Building and measuring the upsampling map.
@@ -61,16 +80,58 @@ pub enum BuildStage {
 pub enum BuildError {
     /// PCA needs at least two bodies.
     #[error("{found} mesh(es) given, at least 2 are needed to build a shape space")]
-    TooFewMeshes { found: usize },
+    TooFewMeshes {
+        /// Meshes given.
+        found: usize,
+    },
     /// An option is out of range.
-    #[error("invalid option: {0}")]
-    InvalidOption(String),
+    #[error("{option} = {value} is out of range, expected {expected}")]
+    InvalidOption {
+        /// Which option of [`BuildOptions`].
+        option: BuildOption,
+        /// The value given.
+        value: f64,
+        /// The accepted range, in words.
+        expected: String,
+    },
     /// The bodies are all identical: there is no variation to model.
     #[error("the meshes are all identical, there is no shape variation to model")]
     NoVariation,
     /// The result did not validate (a bug if it happens).
     #[error(transparent)]
     Model(#[from] BodyModelError),
+}
+
+/// An option of [`BuildOptions`], as named in a [`BuildError::InvalidOption`].
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum BuildOption {
+    /// [`ComponentSelection::Count`].
+    Components,
+    /// [`ComponentSelection::Variance`].
+    Variance,
+    /// [`BuildOptions::samples`].
+    Samples,
+    /// [`BuildOptions::neighbours`].
+    Neighbours,
+}
+
+impl BuildOption {
+    /// The option's name in words (`components`, `variance`, `samples`, `neighbours`).
+    #[must_use]
+    pub fn name(self) -> &'static str {
+        match self {
+            Self::Components => "components",
+            Self::Variance => "variance",
+            Self::Samples => "samples",
+            Self::Neighbours => "neighbours",
+        }
+    }
+}
+
+impl std::fmt::Display for BuildOption {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
 }
 
 /// Share of the sample budget chosen by farthest point sampling before error-driven refinement.
@@ -91,30 +152,37 @@ pub fn build_model(
     let n = set.bodies[0].len();
     match options.components {
         ComponentSelection::Count(0) => {
-            return Err(BuildError::InvalidOption(
-                "--components must be at least 1".into(),
-            ));
+            return Err(BuildError::InvalidOption {
+                option: BuildOption::Components,
+                value: 0.0,
+                expected: "at least 1".into(),
+            });
         }
         ComponentSelection::Variance(f) if !(f > 0.0 && f <= 1.0) => {
-            return Err(BuildError::InvalidOption(format!(
-                "--variance must be in (0, 1], got {f}"
-            )));
+            return Err(BuildError::InvalidOption {
+                option: BuildOption::Variance,
+                value: f,
+                expected: "a fraction in (0, 1]".into(),
+            });
         }
         _ => {}
     }
     if options.neighbours == 0 || options.neighbours > 64 {
-        return Err(BuildError::InvalidOption(format!(
-            "--neighbours must be in 1..=64, got {}",
-            options.neighbours
-        )));
+        return Err(BuildError::InvalidOption {
+            option: BuildOption::Neighbours,
+            value: options.neighbours as f64,
+            expected: "1..=64".into(),
+        });
     }
     let mean = mean_body(&set.bodies);
     let mean32: Vec<[f32; 3]> = mean.iter().map(|p| p.map(|c| c as f32)).collect();
     let sample_count = match options.samples {
         Some(s) if s == 0 || s > n => {
-            return Err(BuildError::InvalidOption(format!(
-                "--samples must be in 1..={n}, got {s}"
-            )));
+            return Err(BuildError::InvalidOption {
+                option: BuildOption::Samples,
+                value: s as f64,
+                expected: format!("1..={n} (the vertex count)"),
+            });
         }
         Some(s) if s < n => Some(s),
         _ => None,

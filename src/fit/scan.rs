@@ -9,7 +9,7 @@
 //!    coefficients and the rigid pose, alternately, from markers plus point-to-plane closest
 //!    points, with robust (Cauchy) weights and a Gaussian prior on the coefficients.
 //! 3. **Non-rigid refinement**: one affine transform per template vertex, data + smoothness +
-//!    marker terms ([`crate::nicp`]), with a smoothness weight that starts stiff and relaxes
+//!    marker terms ([`refine`](crate::fit)), with a smoothness weight that starts stiff and relaxes
 //!    (Amberg et al.'s optimal-step non-rigid ICP) and a marker weight that fades with it; each
 //!    step's sparse normal equations are solved by faer's sparse Cholesky.
 //!
@@ -24,16 +24,19 @@ use nalgebra::{DMatrix, DVector, Matrix3, Vector3};
 use serde::Deserialize;
 use thiserror::Error;
 
-use crate::model::{BodyModel, BodyModelError, BodyModelScratch, first_non_finite};
-use crate::nicp::{AffineSystem, IDENTITY};
-use crate::normals::NormalSolver;
-use crate::obj::ObjMesh;
-use crate::surface::Surface;
+use crate::core::first_non_finite;
+use crate::geometry::{NormalSolver, Surface};
+use crate::io::ObjMesh;
+use crate::model::{BodyModel, BodyModelError, BodyModelScratch};
+
+use super::refine::{AffineSystem, IDENTITY, SolveError};
 
 /// A marker: template vertex `vertex` sits at `position` on the scan.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Marker {
+    /// The marker's name.
     pub name: String,
+    /// The template vertex the marker names.
     pub vertex: u32,
     /// Scan units and frame.
     pub position: [f32; 3],
@@ -55,13 +58,13 @@ struct MarkerEntry {
 /// Reads a marker file: JSON `{"markers": [{"name", "vertex", "position": [x, y, z]}, …]}`
 /// (the format of the shared scans; other keys are ignored).
 pub fn read_markers(path: &Path) -> Result<Vec<Marker>, FitError> {
-    let text = std::fs::read_to_string(path).map_err(|e| FitError::Markers {
+    let text = std::fs::read_to_string(path).map_err(|source| FitError::MarkerFile {
         path: path.into(),
-        reason: e.to_string(),
+        source,
     })?;
-    let file: MarkerFile = serde_json::from_str(&text).map_err(|e| FitError::Markers {
+    let file: MarkerFile = serde_json::from_str(&text).map_err(|source| FitError::MarkerJson {
         path: path.into(),
-        reason: e.to_string(),
+        source,
     })?;
     Ok(file
         .markers
@@ -79,7 +82,12 @@ pub fn read_markers(path: &Path) -> Result<Vec<Marker>, FitError> {
 pub enum FitError {
     /// The scan has no vertices or no faces.
     #[error("the scan is empty ({vertices} vertices, {faces} faces)")]
-    EmptyScan { vertices: usize, faces: usize },
+    EmptyScan {
+        /// Scan vertices.
+        vertices: usize,
+        /// Scan faces.
+        faces: usize,
+    },
     /// A scan coordinate is NaN or infinite.
     #[error("scan vertex {0} has a non-finite coordinate")]
     NonFiniteScan(usize),
@@ -88,8 +96,11 @@ pub enum FitError {
         "marker {name:?} names template vertex {vertex}, but the model has {vertices} vertices"
     )]
     MarkerVertex {
+        /// The marker's name.
         name: String,
+        /// The template vertex the marker names.
         vertex: u32,
+        /// The vertex count of the mesh or model.
         vertices: usize,
     },
     /// A marker position is NaN or infinite.
@@ -99,14 +110,29 @@ pub enum FitError {
     #[error("{0} usable markers: the alignment needs at least 3, not all on one line")]
     TooFewMarkers(usize),
     /// The marker file could not be read.
-    #[error("{}: {reason}", path.display())]
-    Markers { path: PathBuf, reason: String },
+    #[error("{}: {source}", path.display())]
+    MarkerFile {
+        /// The marker file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+    /// The marker file is not the expected JSON.
+    #[error("{}: not a marker file: {source}", path.display())]
+    MarkerJson {
+        /// The marker file.
+        path: PathBuf,
+        /// Why.
+        #[source]
+        source: serde_json::Error,
+    },
     /// The model rejected an evaluation.
     #[error(transparent)]
     Model(#[from] BodyModelError),
     /// The refinement's linear system failed.
     #[error(transparent)]
-    Solve(#[from] crate::nicp::SolveError),
+    Solve(#[from] SolveError),
 }
 
 /// How a scan is fitted; the defaults are tuned on the shared scans (metres).
@@ -159,6 +185,7 @@ pub struct ScanFit {
     pub coefficients: Vec<f32>,
     /// Model frame → scan frame: `y = R x + t`.
     pub rotation: [[f32; 3]; 3],
+    /// Translation of the model into the scan, scan units.
     pub translation: [f32; 3],
     /// Mean distance from the scan's vertices to the fitted surface.
     pub mean_surface_distance: f32,

@@ -15,7 +15,7 @@ use faer::sparse::linalg::solvers::{Llt, SymbolicLlt};
 use faer::sparse::{SparseColMat, Triplet};
 use faer::{Mat, Side};
 
-use crate::topology::Rows;
+use crate::core::Rows;
 
 /// One affine transform: rows x, y, z, translation; columns the output x, y, z.
 pub type Affine = [[f64; 3]; 4];
@@ -39,14 +39,24 @@ pub struct AffineSystem {
     symbolic: SymbolicLlt<usize>,
 }
 
-/// The system could not be factorised (a vertex with neither edges nor data, or a non-finite
-/// weight).
-#[derive(Debug, Clone, PartialEq, thiserror::Error)]
-#[error("the refinement's normal equations could not be factorised: {0}")]
-pub struct SolveError(String);
+/// Why the refinement's linear system could not be solved.
+#[derive(Debug, Clone, Copy, thiserror::Error)]
+pub enum SolveError {
+    /// The system could not be factorised (a vertex with neither edges nor data, or a
+    /// non-finite weight).
+    #[error("the refinement's normal equations could not be factorised: {0}")]
+    Factorisation(#[source] faer::sparse::linalg::LltError),
+    /// The factorisation succeeded but the solution has NaN or infinite values.
+    #[error("the refinement's solution is not finite")]
+    NonFiniteSolution,
+}
 
 impl AffineSystem {
     /// `edges` are undirected vertex pairs of `template`, each once.
+    ///
+    /// # Panics
+    /// If an edge names a vertex outside `template`.
+    #[must_use]
     pub fn new(template: &[[f32; 3]], edges: &[[u32; 2]], gamma: f64) -> Self {
         let n = template.len();
         let template: Vec<[f64; 3]> = template.iter().map(|p| p.map(f64::from)).collect();
@@ -69,11 +79,13 @@ impl AffineSystem {
     }
 
     /// Number of vertices.
+    #[must_use]
     pub fn len(&self) -> usize {
         self.template.len()
     }
 
     /// True when there are no vertices.
+    #[must_use]
     pub fn is_empty(&self) -> bool {
         self.template.is_empty()
     }
@@ -104,7 +116,7 @@ impl AffineSystem {
         let n = self.len();
         let matrix = normal_matrix(&self.template, &self.neighbours, self.gamma2, alpha, w);
         let llt = Llt::try_new_with_symbolic(self.symbolic.clone(), matrix.as_ref(), Side::Lower)
-            .map_err(|e| SolveError(format!("{e:?}")))?;
+            .map_err(SolveError::Factorisation)?;
         let mut rhs = Mat::<f64>::from_fn(4 * n, 3, |row, c| {
             let (i, r) = (row / 4, row % 4);
             w[i] * self.d(i)[r] * u[i][c]
@@ -120,7 +132,7 @@ impl AffineSystem {
         if x.iter().flatten().flatten().all(|v| v.is_finite()) {
             Ok(())
         } else {
-            Err(SolveError("a non-finite solution".into()))
+            Err(SolveError::NonFiniteSolution)
         }
     }
 }

@@ -14,6 +14,7 @@ pub struct NormalRng {
 
 impl NormalRng {
     /// A generator for `seed`; the same seed always gives the same sequence.
+    #[must_use]
     pub fn new(seed: u64) -> Self {
         let mut x = seed;
         let mut next = || {

@@ -1,0 +1,13 @@
+//! Foundations every other layer builds on: mesh topology, point helpers, the seeded random
+//! source and atomic file writes. Imports nothing from the crate.
+
+mod atomic;
+mod points;
+mod random;
+mod topology;
+
+pub(crate) use atomic::write_atomically;
+pub use points::{first_non_finite, vertex_errors};
+pub use random::NormalRng;
+pub(crate) use topology::Rows;
+pub use topology::{MeshTopology, TopologyError};

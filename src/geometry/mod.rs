@@ -1,0 +1,14 @@
+//! Geometry over a mesh in the model's topology: vertex normals, closest points on a surface,
+//! the render layout (UV seams split) and body measurements. Builds on [`crate::core`].
+
+mod measure;
+mod normals;
+mod render_layout;
+mod surface;
+
+pub use measure::{
+    DEFAULT_DENSITY, Landmarks, MeasureError, Measurement, Measurements, Measurer, convex_perimeter,
+};
+pub use normals::NormalSolver;
+pub use render_layout::RenderLayout;
+pub use surface::{Closest, Surface, closest_on_triangle};

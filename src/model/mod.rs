@@ -1,0 +1,25 @@
+//! The shape space: [`BodyModel`] (evaluate, project, sample, interpolate), how it is built from
+//! a [`RegisteredSet`] (PCA, sampling, the upsampling map) and the semantic data it stores.
+//! Builds on [`crate::core`] and [`crate::geometry`].
+
+mod body_model;
+mod build;
+mod pca;
+mod sampling;
+mod semantics;
+mod upsample;
+
+pub use body_model::{
+    BodyModel, BodyModelError, BodyModelParts, BodyModelScratch, Projection, UpsamplingInfo,
+    interpolate_coefficients,
+};
+pub use build::{
+    BuildError, BuildOption, BuildOptions, BuildStage, ComponentSelection, RegisteredSet,
+    build_model,
+};
+pub use sampling::{SamplingMethod, farthest_point_samples};
+pub use semantics::{FeatureRegression, RegressionError, Semantics};
+pub use upsample::{
+    MapInput, TrainingError, UpsamplingMap, UpsamplingMapError, WeightScheme, build_map,
+    training_error,
+};

@@ -1,0 +1,168 @@
+//! The components: [`BodyShape`] (written by users) and [`BodyShapeMesh`] (written by the
+//! plugin), and the [`BodyShapeMeshRebuilt`] message.
+
+use bevy::asset::{AssetId, Handle};
+use bevy::camera::visibility::Visibility;
+use bevy::ecs::prelude::*;
+use bevy::mesh::{Mesh, Mesh3d};
+use bevy::reflect::{Reflect, std_traits::ReflectDefault};
+use bevy::transform::components::Transform;
+
+use crate::core::NormalRng;
+use crate::geometry::{Measurement, Measurements};
+use crate::model::{BodyModel, BodyModelError, interpolate_coefficients};
+use crate::semantic::{Target, TargetError, TargetOptions};
+
+/// The component users write: which model, and the body's coefficients in standard deviations
+/// (c ~ N(0, 1) over the training population; fewer than the model's components means the rest
+/// are zero). Spawning it alone gives a renderable entity; add a material of your choice.
+#[derive(Component, Reflect, Clone, Debug, Default, PartialEq)]
+#[reflect(Component, Default, Clone)]
+#[require(Mesh3d, Transform, Visibility)]
+pub struct BodyShape {
+    /// The model asset.
+    pub model: Handle<BodyModel>,
+    /// Coefficients in standard deviations.
+    pub coefficients: Vec<f32>,
+}
+
+impl BodyShape {
+    /// A body of `model` with these coefficients.
+    pub fn new(model: Handle<BodyModel>, coefficients: impl Into<Vec<f32>>) -> Self {
+        Self {
+            model,
+            coefficients: coefficients.into(),
+        }
+    }
+
+    /// The mean body of `model`.
+    #[must_use]
+    pub fn mean(model: Handle<BodyModel>) -> Self {
+        Self {
+            model,
+            coefficients: Vec::new(),
+        }
+    }
+
+    /// A random body: `components` values from N(0, 1), reproducible for `seed`, clamped to
+    /// ±`clip` standard deviations when given (use no more components than the model has).
+    #[must_use]
+    pub fn random(
+        model: Handle<BodyModel>,
+        components: usize,
+        seed: u64,
+        clip: Option<f32>,
+    ) -> Self {
+        Self {
+            model,
+            coefficients: NormalRng::new(seed).coefficients(components, clip),
+        }
+    }
+
+    /// The source report's interpolation `α a + (1 − α) b` of two bodies' coefficients (the model
+    /// of `a` is kept; missing values are zero).
+    #[must_use]
+    pub fn interpolate(a: &BodyShape, b: &BodyShape, alpha: f32) -> Self {
+        Self {
+            model: a.model.clone(),
+            coefficients: interpolate_coefficients(&a.coefficients, &b.coefficients, alpha),
+        }
+    }
+
+    /// This body's measurements; `model` is the loaded asset of [`Self::model`] (from
+    /// `Res<Assets<BodyModel>>`).
+    pub fn measure(&self, model: &BodyModel) -> Result<Measurements, BodyModelError> {
+        model.measure(&self.coefficients)
+    }
+
+    /// Moves this body to the nearest one whose measured values equal `targets` ("1.80 m,
+    /// 75 kg"; see [`BodyModel::fit_targets`]); the mesh follows on the next update. On error the
+    /// coefficients are left as they were.
+    pub fn apply_targets(
+        &mut self,
+        model: &BodyModel,
+        targets: &[Target],
+        options: &TargetOptions,
+    ) -> Result<(), TargetError> {
+        self.coefficients = model.fit_targets(&self.coefficients, targets, options)?;
+        Ok(())
+    }
+
+    /// Sets one measurement while stature, mass and the girths keep their values (a slider in
+    /// real units; see [`BodyModel::edit_measurement`]). On error nothing changes.
+    pub fn set_measurement(
+        &mut self,
+        model: &BodyModel,
+        measurement: Measurement,
+        value: f32,
+        options: &TargetOptions,
+    ) -> Result<(), TargetError> {
+        self.coefficients =
+            model.edit_measurement(&self.coefficients, measurement, value, options)?;
+        Ok(())
+    }
+}
+
+/// Written by the plugin, not by users: the entity's own mesh and the buffers it is
+/// recomputed in (so an update allocates nothing after the first).
+#[derive(Component, Debug)]
+pub struct BodyShapeMesh {
+    pub(super) mesh: Handle<Mesh>,
+    pub(super) model: AssetId<BodyModel>,
+    /// The mesh's own position and normal data while lent to the parallel step (empty otherwise).
+    pub(super) render_positions: Vec<[f32; 3]>,
+    pub(super) render_normals: Vec<[f32; 3]>,
+    /// Where this frame's reshape stands.
+    pub(super) state: ReshapeState,
+}
+
+/// Where an entity's reshape stands within one run of [`BodyShapeSystems`](super::BodyShapeSystems).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub(super) enum ReshapeState {
+    /// Nothing to do this frame.
+    #[default]
+    Idle,
+    /// To be reshaped, but its mesh's buffers could not be lent (no main-world data, or a
+    /// missing attribute).
+    Marked,
+    /// To be reshaped, with the mesh's buffers lent; no new shape yet (or its coefficients were
+    /// rejected, so the buffers still hold the last good shape).
+    Lent,
+    /// A new shape was written into the lent buffers.
+    Reshaped,
+}
+
+impl BodyShapeMesh {
+    /// A fresh record for `mesh`, shaped by `model`, with nothing lent.
+    pub(super) fn new(mesh: Handle<Mesh>, model: AssetId<BodyModel>) -> Self {
+        Self {
+            mesh,
+            model,
+            render_positions: Vec::new(),
+            render_normals: Vec::new(),
+            state: ReshapeState::Idle,
+        }
+    }
+
+    /// The entity's own mesh (also in its [`Mesh3d`]).
+    #[must_use]
+    pub fn mesh(&self) -> &Handle<Mesh> {
+        &self.mesh
+    }
+
+    /// The model the mesh was last shaped by.
+    #[must_use]
+    pub fn model(&self) -> AssetId<BodyModel> {
+        self.model
+    }
+}
+
+/// Written after an entity's body mesh has been built or reshaped (read it after
+/// [`BodyShapeSystems`] to attach things to the new shape).
+#[derive(Message, Clone, Debug, PartialEq, Eq)]
+pub struct BodyShapeMeshRebuilt {
+    /// The entity with the [`BodyShape`].
+    pub entity: Entity,
+    /// Its mesh.
+    pub mesh: AssetId<Mesh>,
+}

@@ -1,0 +1,116 @@
+//! The Bevy plugin: `.pcabody` files as assets, a [`BodyShape`] per entity, and a system that
+//! rewrites each entity's own mesh in place through the model's upsampling map.
+//!
+//! Data flow each frame, all in [`PostUpdate`] inside [`BodyShapeSystems`] (which runs before
+//! [`AssetEventSystems`], so the meshes' bounds are refreshed in the same frame):
+//! 1. model asset events refresh the per-model render layout (UV-seam split, triangles);
+//! 2. entities whose model has loaded get their own mesh ([`BodyShapeMesh`]);
+//! 3. entities whose [`BodyShape`] changed, or whose model was (re)loaded, borrow their mesh's
+//!    position and normal buffers (a `Vec` swap, no copy);
+//! 4. they are evaluated in parallel (model positions through the upsampling map, welded
+//!    normals) and scattered into those buffers, in place;
+//! 5. the buffers go back to the meshes, and a [`BodyShapeMeshRebuilt`] message is written for
+//!    each reshaped entity.
+
+use bevy::app::{App, Plugin, PostUpdate};
+use bevy::asset::{AssetApp, AssetEventSystems, RenderAssetUsages};
+use bevy::ecs::prelude::*;
+
+use crate::model::BodyModel;
+
+mod components;
+mod layout;
+mod loader;
+mod systems;
+
+pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
+pub use loader::{BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError};
+
+use systems::{
+    BodyModelLayouts, attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
+    return_mesh_buffers,
+};
+
+/// Adds the [`BodyModel`] asset, its `.pcabody` loader and the [`BodyShape`] systems.
+///
+/// ```no_run
+/// use bevy::prelude::*;
+/// use bevy_pca_body::prelude::*;
+/// App::new().add_plugins((DefaultPlugins, BodyModelPlugin::default()));
+/// ```
+#[derive(Clone, Debug)]
+pub struct BodyModelPlugin {
+    /// Recompute vertex normals whenever positions change (default `true`). Turn off only when
+    /// the material does not use normals.
+    pub normals: bool,
+    /// Render asset usages of the per-entity meshes; always includes `MAIN_WORLD`, which the
+    /// in-place rewrite needs (default: main and render world).
+    pub mesh_usages: RenderAssetUsages,
+}
+
+impl Default for BodyModelPlugin {
+    fn default() -> Self {
+        Self {
+            normals: true,
+            mesh_usages: RenderAssetUsages::default(),
+        }
+    }
+}
+
+impl BodyModelPlugin {
+    /// Whether normals are recomputed with positions.
+    #[must_use]
+    pub fn with_normals(mut self, normals: bool) -> Self {
+        self.normals = normals;
+        self
+    }
+
+    /// Render asset usages of the per-entity meshes (`MAIN_WORLD` is always added).
+    #[must_use]
+    pub fn with_mesh_usages(mut self, usages: RenderAssetUsages) -> Self {
+        self.mesh_usages = usages | RenderAssetUsages::MAIN_WORLD;
+        self
+    }
+}
+
+/// The plugin's settings as a resource (written by [`BodyModelPlugin`]).
+#[derive(Resource, Clone, Debug)]
+pub struct BodyModelSettings {
+    /// See [`BodyModelPlugin::normals`].
+    pub normals: bool,
+    /// See [`BodyModelPlugin::mesh_usages`].
+    pub mesh_usages: RenderAssetUsages,
+}
+
+impl Plugin for BodyModelPlugin {
+    fn build(&self, app: &mut App) {
+        app.init_asset::<BodyModel>()
+            .init_asset_loader::<BodyModelLoader>()
+            .register_type::<BodyShape>()
+            .add_message::<BodyShapeMeshRebuilt>()
+            .insert_resource(BodyModelSettings {
+                normals: self.normals,
+                mesh_usages: self.mesh_usages | RenderAssetUsages::MAIN_WORLD,
+            })
+            .init_resource::<BodyModelLayouts>()
+            .configure_sets(PostUpdate, BodyShapeSystems.before(AssetEventSystems))
+            .add_systems(
+                PostUpdate,
+                (
+                    refresh_layouts,
+                    attach_body_meshes,
+                    lend_mesh_buffers,
+                    compute_body_shapes,
+                    return_mesh_buffers,
+                )
+                    .chain()
+                    .in_set(BodyShapeSystems),
+            );
+    }
+}
+
+/// The systems that reshape body meshes, in [`PostUpdate`], before [`AssetEventSystems`].
+/// Order systems that edit [`BodyShape`] before this set (for example in `Update`) to see the
+/// result in the same frame; read [`BodyShapeMeshRebuilt`] after it.
+#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
+pub struct BodyShapeSystems;

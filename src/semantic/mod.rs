@@ -1,0 +1,9 @@
+//! Semantic controls: the feature regression (fitted at build time, Allen's edit) and exact
+//! targets solved on measured values, with the [`BodyModel`](crate::model::BodyModel) methods
+//! `measure`, `fit_targets` and `edit_measurement`. Builds on [`crate::model`].
+
+mod regression;
+mod targets;
+
+pub use regression::SemanticError;
+pub use targets::{Target, TargetError, TargetOptions};
