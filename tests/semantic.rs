@@ -291,3 +291,44 @@ fn semantics_survive_a_write_and_read() {
     assert_eq!(copy.semantics(), model.semantics());
     assert_eq!(copy, model);
 }
+
+#[test]
+fn names_round_trip_and_unknown_names_are_typed_errors() {
+    use bevy_pca_body::core::UnknownName;
+    use bevy_pca_body::model::{SamplingMethod, WeightScheme};
+    for m in Measurement::ALL {
+        assert_eq!(m.name().parse::<Measurement>(), Ok(m));
+    }
+    let err: UnknownName = "height".parse::<Measurement>().unwrap_err();
+    assert_eq!(err.given, "height");
+    assert_eq!(err.expected, Measurement::ALL.map(|m| m.name()).as_slice());
+    for scheme in [
+        WeightScheme::Barycentric,
+        WeightScheme::InverseDistance,
+        WeightScheme::LeastSquares,
+    ] {
+        assert_eq!(scheme.to_string().parse::<WeightScheme>(), Ok(scheme));
+        assert!(err_lists::<WeightScheme>(&scheme.to_string()));
+    }
+    for method in [SamplingMethod::Fps, SamplingMethod::Refine] {
+        assert_eq!(method.to_string().parse::<SamplingMethod>(), Ok(method));
+        assert!(err_lists::<SamplingMethod>(&method.to_string()));
+    }
+    assert_eq!(
+        "idw".parse::<WeightScheme>(),
+        Ok(WeightScheme::InverseDistance)
+    );
+    assert!(
+        "cubic"
+            .parse::<WeightScheme>()
+            .unwrap_err()
+            .to_string()
+            .contains("least-squares")
+    );
+}
+
+/// `name` is among the names an unknown name's error lists.
+fn err_lists<T: std::str::FromStr<Err = bevy_pca_body::core::UnknownName>>(name: &str) -> bool {
+    let err = "no such name".parse::<T>().err().unwrap();
+    err.expected.contains(&name)
+}

@@ -2,11 +2,14 @@
 //! source and atomic file writes. Imports nothing from the crate.
 
 mod atomic;
+mod names;
 mod points;
 mod random;
 mod topology;
 
 pub(crate) use atomic::write_atomically;
+pub use names::UnknownName;
+pub(crate) use names::parse_name;
 pub use points::{first_non_finite, vertex_errors};
 pub use random::NormalRng;
 pub(crate) use topology::Rows;

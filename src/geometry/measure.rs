@@ -23,7 +23,7 @@ use glam::{DVec2, DVec3, Vec2};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::core::{MeshTopology, first_non_finite};
+use crate::core::{MeshTopology, UnknownName, first_non_finite, parse_name};
 
 /// Average density of the human body used to turn volume into mass, kg/m³.
 pub const DEFAULT_DENSITY: f32 = 985.0;
@@ -96,16 +96,12 @@ impl fmt::Display for Measurement {
 }
 
 impl FromStr for Measurement {
-    type Err = String;
+    type Err = UnknownName;
 
     fn from_str(s: &str) -> Result<Self, Self::Err> {
-        Measurement::ALL
-            .into_iter()
-            .find(|m| m.name() == s)
-            .ok_or_else(|| {
-                let names: Vec<_> = Measurement::ALL.iter().map(|m| m.name()).collect();
-                format!("unknown measurement {s:?} (known: {})", names.join(", "))
-            })
+        const NAMES: [&str; 6] = ["stature", "mass", "chest", "waist", "hips", "inseam"];
+        let table = Measurement::ALL.map(|m| (m.name(), m));
+        parse_name("measurement", s, &table, &NAMES)
     }
 }
 

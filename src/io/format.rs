@@ -91,7 +91,8 @@ pub enum FormatError {
         /// The chunk tag.
         chunk: String,
         /// What is wrong with it.
-        reason: String,
+        #[source]
+        reason: ChunkDamage,
     },
     /// Bytes follow the last chunk.
     #[error("{0} unexpected bytes after the last chunk")]
@@ -276,18 +277,27 @@ fn set_once<T>(slot: &mut Option<T>, value: T, tag: [u8; 4]) -> Result<(), Forma
 }
 
 fn decode<'a, T: Deserialize<'a>>(tag: [u8; 4], payload: &'a [u8]) -> Result<T, FormatError> {
-    let corrupt = |reason: String| FormatError::Corrupt {
+    let corrupt = |reason: ChunkDamage| FormatError::Corrupt {
         chunk: tag_name(tag),
         reason,
     };
-    let (value, rest) = postcard::take_from_bytes(payload).map_err(|e| corrupt(e.to_string()))?;
+    let (value, rest) =
+        postcard::take_from_bytes(payload).map_err(|e| corrupt(ChunkDamage::Undecodable(e)))?;
     if !rest.is_empty() {
-        return Err(corrupt(format!(
-            "{} bytes left after its content",
-            rest.len()
-        )));
+        return Err(corrupt(ChunkDamage::TrailingBytes(rest.len())));
     }
     Ok(value)
+}
+
+/// What is wrong with a chunk's payload, in a [`FormatError::Corrupt`].
+#[derive(Debug, Error)]
+pub enum ChunkDamage {
+    /// The payload does not decode as the chunk's content.
+    #[error("{0}")]
+    Undecodable(#[from] postcard::Error),
+    /// Bytes are left after the chunk's content.
+    #[error("{0} bytes left after its content")]
+    TrailingBytes(usize),
 }
 
 /// Reads a `.pcabody` file.

@@ -5,7 +5,7 @@ mod format;
 mod obj;
 
 pub use format::{
-    FORMAT_VERSION, FormatError, MAGIC, from_bytes, read_model, to_bytes, write_model,
+    ChunkDamage, FORMAT_VERSION, FormatError, MAGIC, from_bytes, read_model, to_bytes, write_model,
 };
 pub use obj::{
     ObjError, ObjMesh, collect_obj_paths, read_obj, read_obj_bytes, read_registered_set, write_obj,

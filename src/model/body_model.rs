@@ -424,6 +424,20 @@ impl BodyModel {
         Ok(())
     }
 
+    /// Checks the coefficients and an output buffer of `found` points against `expected`.
+    fn check_call(
+        &self,
+        coefficients: &[f32],
+        found: usize,
+        expected: usize,
+    ) -> Result<(), BodyModelError> {
+        self.check_coefficients(coefficients)?;
+        if found != expected {
+            return Err(BodyModelError::VertexCount { found, expected });
+        }
+        Ok(())
+    }
+
     /// Sample displacements from the mean, `out = Σ_i c_i σ_i u_i`, `out: [s]`.
     /// Missing coefficients are zero.
     pub fn sample_displacements(
@@ -431,13 +445,7 @@ impl BodyModel {
         coefficients: &[f32],
         out: &mut [[f32; 3]],
     ) -> Result<(), BodyModelError> {
-        self.check_coefficients(coefficients)?;
-        if out.len() != self.sample_count() {
-            return Err(BodyModelError::VertexCount {
-                found: out.len(),
-                expected: self.sample_count(),
-            });
-        }
+        self.check_call(coefficients, out.len(), self.sample_count())?;
         out.fill([0.0; 3]);
         accumulate_components(
             out.as_flattened_mut(),
@@ -457,13 +465,7 @@ impl BodyModel {
         scratch: &mut BodyModelScratch,
         out: &mut [[f32; 3]],
     ) -> Result<(), BodyModelError> {
-        self.check_coefficients(coefficients)?;
-        if out.len() != self.vertex_count() {
-            return Err(BodyModelError::VertexCount {
-                found: out.len(),
-                expected: self.vertex_count(),
-            });
-        }
+        self.check_call(coefficients, out.len(), self.vertex_count())?;
         match &self.parts.upsampling {
             None => {
                 out.copy_from_slice(&self.parts.mean);

@@ -3,6 +3,8 @@
 use std::fmt;
 use std::str::FromStr;
 
+use crate::core::{UnknownName, parse_name};
+
 /// How sample vertices are chosen.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum SamplingMethod {
@@ -25,15 +27,10 @@ impl fmt::Display for SamplingMethod {
 }
 
 impl FromStr for SamplingMethod {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "fps" => Ok(Self::Fps),
-            "refine" => Ok(Self::Refine),
-            other => Err(format!(
-                "unknown sampling method {other:?} (expected fps or refine)"
-            )),
-        }
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        let table = [("fps", Self::Fps), ("refine", Self::Refine)];
+        parse_name("sampling method", s, &table, &["fps", "refine"])
     }
 }
 

@@ -11,7 +11,7 @@ use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::core::{MeshTopology, Rows};
+use crate::core::{MeshTopology, Rows, UnknownName, parse_name};
 
 /// For every model vertex, `neighbours` sample slots and their weights. Row `v` is
 /// `indices[v*K..(v+1)*K]` (indices into the model's sample list) and the matching `weights`.
@@ -345,16 +345,17 @@ impl fmt::Display for WeightScheme {
 }
 
 impl FromStr for WeightScheme {
-    type Err = String;
-    fn from_str(s: &str) -> Result<Self, String> {
-        match s {
-            "barycentric" => Ok(Self::Barycentric),
-            "inverse-distance" | "idw" => Ok(Self::InverseDistance),
-            "least-squares" | "ls" => Ok(Self::LeastSquares),
-            other => Err(format!(
-                "unknown weight scheme {other:?} (expected barycentric, inverse-distance or least-squares)"
-            )),
-        }
+    type Err = UnknownName;
+    fn from_str(s: &str) -> Result<Self, UnknownName> {
+        let table = [
+            ("barycentric", Self::Barycentric),
+            ("inverse-distance", Self::InverseDistance),
+            ("idw", Self::InverseDistance),
+            ("least-squares", Self::LeastSquares),
+            ("ls", Self::LeastSquares),
+        ];
+        let expected = &["barycentric", "inverse-distance", "least-squares"];
+        parse_name("weight scheme", s, &table, expected)
     }
 }
 
