@@ -20,7 +20,7 @@ fn evaluate(c: &mut Criterion) {
     );
     let sampled = read_model(path.as_ref()).expect("the shipped model");
     let dense = sampled.to_dense();
-    let coefficients = sampled.sample(1, 1, Some(3.0)).remove(0);
+    let coefficients = sampled.sample(1, 1, Some(3.0)).unwrap().remove(0);
     let mut out = vec![[0.0; 3]; sampled.vertex_count()];
     let mut scratch = BodyModelScratch::default();
     let name = |what: &str| {

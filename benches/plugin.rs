@@ -50,7 +50,9 @@ fn crowd_app() -> (App, Vec<Entity>) {
     let entities: Vec<Entity> = (0..ENTITIES as u64)
         .map(|seed| {
             app.world_mut()
-                .spawn(BodyShape::random(handle.clone(), 20, seed, Some(3.0)))
+                .spawn(
+                    BodyShape::random(handle.clone(), 20, seed, Some(3.0)).expect("a valid clip"),
+                )
                 .id()
         })
         .collect();

@@ -35,7 +35,7 @@ fn semantic(c: &mut Criterion) {
                 .unwrap()
         })
     });
-    let start = model.sample(11, 1, Some(2.0)).remove(0);
+    let start = model.sample(11, 1, Some(2.0)).unwrap().remove(0);
     let stature = model.measure(&start).unwrap().stature;
     c.bench_function("stature slider +5 cm, mass and girths held", |b| {
         b.iter(|| {

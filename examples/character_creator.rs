@@ -44,7 +44,10 @@ fn main() -> AppExit {
             common::orbit_camera,
             common::viewport_beside_panel,
             finish_rebuild,
-            common::screenshot_when_ready,
+            (
+                common::exit_if_a_model_failed,
+                common::screenshot_when_ready,
+            ),
         ),
     );
     common::add_update_timing(&mut app);
@@ -325,7 +328,7 @@ fn panel(
                     if ui.button("Random").clicked() {
                         creator.seed = creator.seed.wrapping_add(1);
                         creator.undo.push(current.clone());
-                        edited = Some(model.sample(creator.seed, 1, Some(3.0)).remove(0));
+                        edited = Some(model.sample(creator.seed, 1, Some(3.0)).unwrap().remove(0));
                     }
                     ui.label("seed");
                     ui.add(egui::DragValue::new(&mut creator.seed));

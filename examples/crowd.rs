@@ -40,7 +40,10 @@ fn main() -> AppExit {
             common::orbit_camera,
             redraw,
             first_frame,
-            common::screenshot_when_ready,
+            (
+                common::exit_if_a_model_failed,
+                common::screenshot_when_ready,
+            ),
         ),
     )
     .add_systems(EguiPrimaryContextPass, status);
@@ -92,7 +95,7 @@ fn setup(
         let seed = crowd.rng.next_u64();
         let tone = tones[(crowd.rng.next_u64() % tones.len() as u64) as usize].clone();
         commands.spawn((
-            BodyShape::random(crowd.model.clone(), 20, seed, Some(2.5)),
+            BodyShape::random(crowd.model.clone(), 20, seed, Some(2.5)).expect("a valid clip"),
             MeshMaterial3d(tone),
             Transform::from_translation(place(i, count)),
         ));
@@ -116,7 +119,8 @@ fn redraw(
     if keys.just_pressed(KeyCode::KeyR) {
         for mut shape in &mut shapes {
             let seed = crowd.rng.next_u64();
-            *shape = BodyShape::random(shape.model.clone(), 20, seed, Some(2.5));
+            *shape =
+                BodyShape::random(shape.model.clone(), 20, seed, Some(2.5)).expect("a valid clip");
         }
     }
     if keys.pressed(KeyCode::Space) {
@@ -124,7 +128,8 @@ fn redraw(
         let pick = (crowd.rng.next_u64() % count) as usize;
         let seed = crowd.rng.next_u64();
         if let Some(mut shape) = shapes.iter_mut().nth(pick) {
-            *shape = BodyShape::random(shape.model.clone(), 20, seed, Some(2.5));
+            *shape =
+                BodyShape::random(shape.model.clone(), 20, seed, Some(2.5)).expect("a valid clip");
         }
     }
 }

@@ -17,7 +17,14 @@ fn main() {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
-        AssetPlugin::default(),
+        // the crate's own assets/ unless BEVY_ASSET_ROOT says otherwise
+        match std::env::var_os("BEVY_ASSET_ROOT") {
+            Some(_) => AssetPlugin::default(),
+            None => AssetPlugin {
+                file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").into(),
+                ..Default::default()
+            },
+        },
         bevy::mesh::MeshPlugin,
         BodyModelPlugin::default(),
     ));
@@ -43,7 +50,7 @@ fn main() {
     };
     std::fs::create_dir_all(&out).expect("the output folder can be created");
     for seed in 0..count {
-        let coefficients = model.sample(seed, 1, Some(2.5)).remove(0);
+        let coefficients = model.sample(seed, 1, Some(2.5)).unwrap().remove(0);
         let positions = model
             .evaluate_to_vec(&coefficients)
             .expect("sampled coefficients are valid");

@@ -35,7 +35,11 @@ fn main() -> AppExit {
     .add_systems(Startup, setup)
     .add_systems(
         Update,
-        (common::orbit_camera, common::screenshot_when_ready),
+        (
+            common::orbit_camera,
+            common::exit_if_a_model_failed,
+            common::screenshot_when_ready,
+        ),
     )
     .add_systems(EguiPrimaryContextPass, caption);
     if let Some(request) = screenshot {
@@ -61,7 +65,7 @@ fn model_path() -> std::path::PathBuf {
 /// A scan made from a random body of `model`: triangles only, a 6 cm hole on the belly, 1 mm of
 /// noise; 60 markers with 5 mm of noise; and the true body.
 fn synthetic_scan(model: &BodyModel) -> (ObjMesh, Vec<Marker>, Vec<[f32; 3]>) {
-    let c = model.sample(3, 1, Some(2.0)).remove(0);
+    let c = model.sample(3, 1, Some(2.0)).unwrap().remove(0);
     let body = model.evaluate_to_vec(&c).expect("a valid sample");
     let mut rng = NormalRng::new(7);
     let belly = body

@@ -37,7 +37,7 @@ fn main() {
         ..Default::default()
     };
     let full = build_model(&set, &options, &mut |_| {}).expect("full model");
-    let bodies = full.sample(2026, 200, Some(3.0));
+    let bodies = full.sample(2026, 200, Some(3.0)).unwrap();
     let reference: Vec<Vec<[f32; 3]>> = bodies
         .iter()
         .map(|c| full.evaluate_to_vec(c).unwrap())

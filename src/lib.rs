@@ -28,7 +28,7 @@
 //!
 //! let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bodies/makehuman.pcabody");
 //! let model = read_model(path.as_ref())?;
-//! let coefficients = model.sample(7, 1, Some(3.0)).remove(0); // a random body within ±3 σ
+//! let coefficients = model.sample(7, 1, Some(3.0))?.remove(0); // a random body within ±3 σ
 //! let mut body = vec![[0.0f32; 3]; model.vertex_count()];
 //! let mut scratch = BodyModelScratch::default();
 //! model.evaluate(&coefficients, &mut scratch, &mut body)?; // allocation-free after the first call

@@ -259,6 +259,45 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
     assert_eq!(fitted.topology.indices, model.topology().indices);
     let err = bevy_pca_body::core::vertex_errors(&fitted.positions, &moved).0;
     assert!(err < 1e-3, "mean vertex error {err} m");
+    // the same scan and markers in millimetres: refused as they are, fitted with --scan-units mm
+    let mm: Vec<[f32; 3]> = moved.iter().map(|p| p.map(|c| 1000.0 * c)).collect();
+    let mm_dir = dir.path().join("mm");
+    std::fs::create_dir(&mm_dir).unwrap();
+    let mm_scan = mm_dir.join("scan_000.obj");
+    bevy_pca_body::io::write_obj(&mm_scan, &mm, &topology, "a test scan in mm").unwrap();
+    let mm_markers: Vec<serde_json::Value> = (0..30)
+        .map(|k| {
+            let v = (k * 443) % body.len();
+            serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": mm[v]})
+        })
+        .collect();
+    std::fs::write(
+        mm_dir.join("markers_000.json"),
+        serde_json::json!({ "markers": mm_markers }).to_string(),
+    )
+    .unwrap();
+    let mm_out = dir.path().join("fits_mm");
+    let args = [
+        "fit",
+        model_path,
+        s(&mm_scan),
+        "--markers",
+        s(&mm_dir),
+        "-o",
+        s(&mm_out),
+    ];
+    let refused = pcabody(&args);
+    assert!(!refused.status.success());
+    assert!(String::from_utf8_lossy(&refused.stderr).contains("other units"));
+    let mut with_units = args.to_vec();
+    with_units.extend(["--scan-units", "mm"]);
+    ok(&with_units);
+    let fitted_mm = bevy_pca_body::io::read_obj(&mm_out.join("scan_000.obj")).unwrap();
+    let err_mm = bevy_pca_body::core::vertex_errors(&fitted_mm.positions, &mm).0;
+    assert!(
+        err_mm < 1.0,
+        "mean vertex error {err_mm} mm, written in the scan's units"
+    );
     // a marker file naming a vertex the model lacks: one error line, no output written
     std::fs::write(
         dir.path().join("markers_000.json"),
@@ -279,4 +318,138 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
     let stderr = String::from_utf8(failed.stderr).unwrap();
     assert!(stderr.contains("999999"), "{stderr}");
     assert!(!out2.join("scan_000.obj").exists());
+}
+
+#[test]
+fn absurd_generate_arguments_are_one_line_errors_and_write_nothing() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let out = dir.path().join("out");
+    let o = s(&out);
+    for (args, says) in [
+        (vec!["--random", "--clip", "NaN"], "clip"),
+        (vec!["--random", "--clip=-1"], "clip"),
+        (
+            vec!["--random", "--count", "18446744073709551615"],
+            "more than",
+        ),
+        (vec!["--random", "--count", "1000001"], "more than"),
+        (vec!["--coefficients", "1e38"], "beyond"),
+        (vec!["--coefficients", "2,inf"], "not a finite"),
+        (vec!["--count", "3"], "--random"),
+    ] {
+        let mut all = vec!["generate", model, "-o", o];
+        all.extend(&args);
+        let result = pcabody(&all);
+        let stderr = String::from_utf8(result.stderr).unwrap();
+        assert!(!result.status.success(), "{args:?} succeeded");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        assert!(!out.exists(), "{args:?} wrote {}", out.display());
+    }
+    // many bodies stream: the estimate comes first, then every file
+    ok(&["generate", model, "-o", o, "--random", "--count", "12"]);
+    assert_eq!(std::fs::read_dir(&out).unwrap().count(), 12);
+}
+
+#[test]
+fn colliding_or_input_overwriting_outputs_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let (a, b) = (dir.path().join("a"), dir.path().join("b"));
+    for folder in [&a, &b] {
+        std::fs::create_dir(folder).unwrap();
+        ok(&["generate", model, "-o", s(&folder.join("body.obj"))]);
+    }
+    let before = std::fs::read(a.join("body.obj")).unwrap();
+    let out = dir.path().join("out");
+    let both = pcabody(&[
+        "project",
+        model,
+        s(&a.join("body.obj")),
+        s(&b.join("body.obj")),
+        "-o",
+        s(&out),
+    ]);
+    assert!(!both.status.success());
+    assert!(String::from_utf8_lossy(&both.stderr).contains("would both be written"));
+    assert!(!out.exists());
+    let own = pcabody(&["project", model, s(&a.join("body.obj")), "-o", s(&a)]);
+    assert!(!own.status.success());
+    assert!(String::from_utf8_lossy(&own.stderr).contains("would overwrite the input"));
+    assert_eq!(std::fs::read(a.join("body.obj")).unwrap(), before);
+}
+
+#[test]
+fn build_checks_its_density_and_output_before_working() {
+    let dir = tempfile::tempdir().unwrap();
+    let meshes = dir.path().join("meshes");
+    std::fs::create_dir(&meshes).unwrap();
+    common::write_bodies(&meshes, &common::bodies(6, 3));
+    let model = dir.path().join("m.pcabody");
+    for (args, says) in [
+        (vec!["--density", "NaN"], "--density"),
+        (vec!["--density=-3"], "--density"),
+    ] {
+        let mut all = vec!["build", s(&meshes), "-o", s(&model)];
+        all.extend(&args);
+        let out = pcabody(&all);
+        assert!(!out.status.success(), "{args:?}");
+        assert!(String::from_utf8_lossy(&out.stderr).contains(says));
+    }
+    let nowhere = dir.path().join("missing/m.pcabody");
+    let out = pcabody(&["build", s(&meshes), "-o", s(&nowhere)]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("does not exist"));
+    assert!(!model.exists());
+}
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_generate_leaves_no_temporary_files() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let out = dir.path().join("many");
+    for signal in ["INT", "TERM"] {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_pcabody"))
+            .args([
+                "generate",
+                model,
+                "-o",
+                s(&out),
+                "--random",
+                "--count",
+                "5000",
+            ])
+            .stderr(std::process::Stdio::null())
+            .spawn()
+            .unwrap();
+        // wait until it is writing, then interrupt it
+        let start = std::time::Instant::now();
+        while std::fs::read_dir(&out).map_or(0, |d| d.count()) < 3 {
+            assert!(start.elapsed().as_secs() < 60, "no files written");
+            std::thread::sleep(std::time::Duration::from_millis(20));
+        }
+        let killed = Command::new("kill")
+            .args([&format!("-{signal}"), &child.id().to_string()])
+            .status()
+            .unwrap();
+        assert!(killed.success());
+        let status = child.wait().unwrap();
+        assert!(!status.success(), "{signal}: {status:?}");
+        let temporaries: Vec<_> = std::fs::read_dir(&out)
+            .unwrap()
+            .flatten()
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+            .collect();
+        assert!(temporaries.is_empty(), "{signal}: {temporaries:?}");
+    }
 }

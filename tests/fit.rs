@@ -34,7 +34,7 @@ fn synthetic_scan(
     rotation: Rotation3<f32>,
     shift: Vector3<f32>,
 ) -> Synthetic {
-    let c = model.sample(seed, 1, Some(2.0)).remove(0);
+    let c = model.sample(seed, 1, Some(2.0)).unwrap().remove(0);
     let body = model.evaluate_to_vec(&c).unwrap();
     let mut rng = NormalRng::new(seed + 100);
     let centre = body
@@ -206,4 +206,59 @@ fn bad_scans_and_markers_are_typed_errors() {
         bevy_pca_body::fit::read_markers(&bad),
         Err(FitError::MarkerJson { .. })
     ));
+}
+
+#[test]
+fn scans_the_model_cannot_fit_are_named_not_fitted() {
+    let model = shipped();
+    let case = synthetic_scan(&model, 2, Rotation3::identity(), Vector3::zeros());
+    let options = FitOptions {
+        refine: false,
+        model_iterations: 2,
+        ..Default::default()
+    };
+    // a scan in millimetres with markers in metres, and the other way round
+    let mut mm = case.scan.clone();
+    for c in mm.positions.as_flattened_mut() {
+        *c *= 1000.0;
+    }
+    assert!(matches!(
+        fit_scan(&model, &mm, &case.markers, &options),
+        Err(FitError::MarkersOffScan { .. })
+    ));
+    let mut markers_mm = case.markers.clone();
+    for m in &mut markers_mm {
+        m.position = m.position.map(|c| c * 1000.0);
+    }
+    match fit_scan(&model, &mm, &markers_mm, &options) {
+        Err(FitError::ScaleMismatch { ratio }) => assert!((900.0..1100.0).contains(&ratio)),
+        other => panic!("expected ScaleMismatch, got {other:?}"),
+    }
+    // the scan rotated but its markers left where they were
+    let turned = synthetic_scan(
+        &model,
+        2,
+        Rotation3::from_euler_angles(0.0, 1.2, 0.0),
+        Vector3::zeros(),
+    );
+    assert!(matches!(
+        fit_scan(&model, &turned.scan, &case.markers, &options),
+        Err(FitError::MarkersOffScan { .. })
+    ));
+    // one triangle is not a scan
+    let one = ObjMesh {
+        positions: case.scan.positions[..3].to_vec(),
+        topology: MeshTopology {
+            face_arities: vec![3],
+            indices: vec![0, 1, 2],
+            ..MeshTopology::default()
+        },
+    };
+    assert!(matches!(
+        fit_scan(&model, &one, &case.markers, &options),
+        Err(FitError::ScanTooSmall { vertices: 3, .. })
+    ));
+    // and the good scan still fits
+    let fitted = fit_scan(&model, &case.scan, &case.markers, &options).unwrap();
+    assert!(fitted.mean_surface_distance < options.model_max_distance);
 }

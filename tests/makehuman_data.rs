@@ -214,7 +214,7 @@ fn default_upsampling_stays_within_bounds_of_the_full_model() {
         ..Default::default()
     };
     let full = build_model(&set, &options, &mut |_| {}).unwrap();
-    let bodies = full.sample(2026, 200, Some(3.0));
+    let bodies = full.sample(2026, 200, Some(3.0)).unwrap();
     let measure = |weights| {
         let options = BuildOptions {
             samples: Some(1500),

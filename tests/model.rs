@@ -184,11 +184,11 @@ fn project_recovers_model_bodies() {
 #[test]
 fn sampling_is_seeded_and_clipped() {
     let model = full_model(12, 8);
-    let a = model.sample(42, 5, None);
-    assert_eq!(a, model.sample(42, 5, None));
-    assert_ne!(a, model.sample(43, 5, None));
+    let a = model.sample(42, 5, None).unwrap();
+    assert_eq!(a, model.sample(42, 5, None).unwrap());
+    assert_ne!(a, model.sample(43, 5, None).unwrap());
     assert!(a.iter().all(|c| c.len() == 8));
-    let clipped = model.sample(7, 200, Some(1.0));
+    let clipped = model.sample(7, 200, Some(1.0)).unwrap();
     assert!(clipped.iter().flatten().all(|c| c.abs() <= 1.0));
     assert!(
         clipped.iter().flatten().any(|c| c.abs() == 1.0),
@@ -312,7 +312,7 @@ fn sampled_model_gives_the_mean_at_zero_and_matches_the_reference_paths() {
         let dense = model.to_dense();
         let mut displacements = vec![[0.0; 3]; model.sample_count()];
         let mut reference = vec![[0.0; 3]; model.vertex_count()];
-        for c in model.sample(5, 10, Some(3.0)) {
+        for c in model.sample(5, 10, Some(3.0)).unwrap() {
             let fast = model.evaluate_to_vec(&c).unwrap();
             model.sample_displacements(&c, &mut displacements).unwrap();
             map.apply(model.mean(), &displacements, &mut reference);
@@ -359,7 +359,7 @@ fn least_squares_map_reproduces_the_full_model_closely() {
         };
         let model = build_model(&set, &options, &mut |_| {}).unwrap();
         let mut worst = 0f32;
-        for c in full.sample(9, 50, Some(3.0)) {
+        for c in full.sample(9, 50, Some(3.0)).unwrap() {
             let (_, max, _) = vertex_errors(
                 &model.evaluate_to_vec(&c).unwrap(),
                 &full.evaluate_to_vec(&c).unwrap(),

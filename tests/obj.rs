@@ -202,3 +202,28 @@ fn bad_files_get_typed_errors() {
         Err(ObjError::NoInputs(_))
     ));
 }
+
+#[test]
+fn a_stray_non_utf8_byte_does_not_reject_the_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let bodies = common::bodies(1, 5);
+    let path = &common::write_bodies(dir.path(), &bodies)[0];
+    let clean = read_obj(path).unwrap();
+    // a Latin-1 comment, as editors write them
+    let mut bytes = b"# caf\xe9 body, \xa9 2026\n".to_vec();
+    bytes.extend(fs::read(path).unwrap());
+    fs::write(path, bytes).unwrap();
+    assert_eq!(read_obj(path).unwrap(), clean);
+}
+
+#[cfg(unix)]
+#[test]
+fn a_symlinked_duplicate_is_read_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let paths = common::write_bodies(dir.path(), &common::bodies(3, 8));
+    std::os::unix::fs::symlink(&paths[0], dir.path().join("zz_copy.obj")).unwrap();
+    let listed = collect_obj_paths(&[dir.path().to_path_buf()], None).unwrap();
+    assert_eq!(listed, paths);
+    let twice = collect_obj_paths(&[dir.path().to_path_buf(), dir.path().to_path_buf()], None);
+    assert_eq!(twice.unwrap(), paths);
+}

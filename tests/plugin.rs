@@ -195,7 +195,7 @@ fn changing_one_entity_rewrites_only_its_mesh() {
     let entities: Vec<Entity> = (0..3)
         .map(|i| {
             app.world_mut()
-                .spawn(BodyShape::random(handle.clone(), 10, i, Some(3.0)))
+                .spawn(BodyShape::random(handle.clone(), 10, i, Some(3.0)).expect("a valid clip"))
                 .id()
         })
         .collect();
@@ -327,7 +327,7 @@ fn despawning_frees_the_meshes() {
     for cycle in 0..1000u64 {
         let entity = app
             .world_mut()
-            .spawn(BodyShape::random(handle.clone(), 5, cycle, None))
+            .spawn(BodyShape::random(handle.clone(), 5, cycle, None).expect("a valid clip"))
             .id();
         app.update();
         assert!(app.world().get::<BodyShapeMesh>(entity).is_some());

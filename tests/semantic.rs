@@ -160,7 +160,7 @@ fn exact_stature_and_mass_targets_are_met() {
         assert!((m.mass - mass).abs() < 0.1, "{mass} kg: got {}", m.mass);
     }
     // three targets at once, from a random body
-    let start = model.sample(3, 1, Some(2.0)).remove(0);
+    let start = model.sample(3, 1, Some(2.0)).unwrap().remove(0);
     let targets = [
         Target::new(Measurement::Stature, 1.80),
         Target::new(Measurement::Mass, 75.0),
@@ -175,7 +175,7 @@ fn exact_stature_and_mass_targets_are_met() {
 fn the_stature_slider_keeps_the_mass() {
     let model = shipped();
     let options = TargetOptions::default();
-    let start = model.sample(11, 1, Some(2.0)).remove(0);
+    let start = model.sample(11, 1, Some(2.0)).unwrap().remove(0);
     let before = model.measure(&start).unwrap();
     for delta in [0.08f32, -0.06] {
         let c = model

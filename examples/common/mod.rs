@@ -58,6 +58,38 @@ impl ScreenshotRequest {
     }
 }
 
+/// The asset folder: `$BEVY_ASSET_ROOT/assets` when that is set (Bevy's rule), else this crate's
+/// own `assets/`, so the examples find the model wherever their binaries are run from.
+pub fn asset_plugin() -> bevy::asset::AssetPlugin {
+    if std::env::var_os("BEVY_ASSET_ROOT").is_some() {
+        return bevy::asset::AssetPlugin::default();
+    }
+    bevy::asset::AssetPlugin {
+        file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").into(),
+        ..default()
+    }
+}
+
+/// In screenshot mode, exits at once with the error when a body's model failed to load (instead
+/// of waiting for bodies that will never come).
+pub fn exit_if_a_model_failed(
+    request: Option<Res<ScreenshotRequest>>,
+    shapes: Query<&bevy_pca_body::plugin::BodyShape>,
+    server: Res<AssetServer>,
+    mut exit: MessageWriter<AppExit>,
+) {
+    if request.is_none() {
+        return;
+    }
+    for shape in &shapes {
+        if let Some(bevy::asset::LoadState::Failed(err)) = server.get_load_state(&shape.model) {
+            error!("the body model failed to load, no screenshot: {err}");
+            exit.write(AppExit::error());
+            return;
+        }
+    }
+}
+
 /// DefaultPlugins with a titled window; synchronous pipeline compilation for screenshots, so
 /// the frame that is saved has everything drawn.
 pub fn default_plugins(title: &str, screenshot: bool) -> impl PluginGroup {
@@ -70,6 +102,7 @@ pub fn default_plugins(title: &str, screenshot: bool) -> impl PluginGroup {
             }),
             ..default()
         })
+        .set(asset_plugin())
         .set(RenderPlugin {
             synchronous_pipeline_compilation: screenshot,
             render_creation: WgpuSettings::default().into(),

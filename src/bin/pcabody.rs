@@ -7,10 +7,12 @@ use std::time::Instant;
 use bevy_pca_body::fit::{FitOptions, fit_scan, read_markers};
 use bevy_pca_body::geometry::{Landmarks, Measurement, Measurements, Measurer};
 use bevy_pca_body::io;
-use bevy_pca_body::io::{read_model, read_obj, read_registered_set, write_model, write_obj};
+use bevy_pca_body::io::{
+    read_model, read_obj, read_registered_set, write_model, write_obj, write_obj_to,
+};
 use bevy_pca_body::model::{
-    BodyModel, BuildError, BuildOptions, BuildStage, ComponentSelection, SamplingMethod, Semantics,
-    WeightScheme, build_model,
+    BodyModel, BodyModelScratch, BuildError, BuildOptions, BuildStage, ComponentSelection,
+    SamplingMethod, Semantics, WeightScheme, build_model,
 };
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use clap::{Parser, Subcommand};
@@ -122,8 +124,8 @@ enum Command {
         /// Seed of --random.
         #[arg(long, default_value_t = 0)]
         seed: u64,
-        /// Number of random bodies.
-        #[arg(long, default_value_t = 1)]
+        /// Number of random bodies (with --random), at most 1,000,000.
+        #[arg(long, default_value_t = 1, requires = "random")]
         count: usize,
         /// Clip random coefficients at ±k standard deviations.
         #[arg(long)]
@@ -158,6 +160,10 @@ enum Command {
         /// Stop after the model fit (no per-vertex refinement).
         #[arg(long)]
         no_refine: bool,
+        /// Units of the scans and their markers (the model's are metres); the fits are written
+        /// in the scans' units.
+        #[arg(long, value_enum, default_value_t = Units::M)]
+        scan_units: Units,
         /// Print one JSON document.
         #[arg(long)]
         json: bool,
@@ -215,6 +221,13 @@ impl TargetArgs {
 }
 
 fn main() -> ExitCode {
+    // an interrupted write leaves no temporary file (the target is untouched either way)
+    let cleanup = ctrlc::set_handler(|| bevy_pca_body::core::exit_removing_temporary_files(130));
+    if let Err(e) = cleanup {
+        eprintln!(
+            "warning: no signal handler ({e}): an interrupted write may leave a temporary file"
+        );
+    }
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
         Err(message) => {
@@ -357,8 +370,17 @@ fn run(cli: Cli) -> CliResult {
             markers,
             output,
             no_refine,
+            scan_units,
             json,
-        } => fit(&model, &scans, &markers, &output, !no_refine, json),
+        } => fit(
+            &model,
+            &scans,
+            &markers,
+            &output,
+            !no_refine,
+            scan_units.metres(),
+            json,
+        ),
         Command::Measure {
             meshes,
             model,
@@ -378,24 +400,33 @@ fn run(cli: Cli) -> CliResult {
             targets,
         } => {
             let model = read_model(&model).map_err(err)?;
-            let mut bodies = if random {
-                model.sample(seed, count, clip)
-            } else if !alpha.is_empty() {
-                vec![model.alpha_to_coefficients(&alpha).map_err(err)?]
-            } else {
-                vec![coefficients]
-            };
             let targets = targets.targets();
-            if !targets.is_empty() {
-                for (i, body) in bodies.iter_mut().enumerate() {
-                    *body = model
-                        .fit_targets(body, &targets, &TargetOptions::default())
-                        .map_err(|e| format!("body {i}: {e}"))?;
-                    let measured = model.measure(body).map_err(err)?;
-                    eprintln!("body {i}: {}", describe(&measured));
+            // one body at a time: any count runs in the memory of one body
+            let chosen: Box<dyn Iterator<Item = Vec<f32>>> = if random {
+                check_body_count("--count", count)?;
+                Box::new(model.samples(seed, clip).map_err(err)?.take(count))
+            } else if !alpha.is_empty() {
+                Box::new(std::iter::once(
+                    model.alpha_to_coefficients(&alpha).map_err(err)?,
+                ))
+            } else {
+                Box::new(std::iter::once(coefficients))
+            };
+            let total = if random { count } else { 1 };
+            let bodies = chosen.enumerate().map(|(i, body)| {
+                if targets.is_empty() {
+                    return Ok(body);
                 }
-            }
-            write_bodies(&model, &bodies, &output, |i| format!("body_{i:03}.obj"))
+                let body = model
+                    .fit_targets(&body, &targets, &TargetOptions::default())
+                    .map_err(|e| format!("body {i}: {e}"))?;
+                let measured = model.measure(&body).map_err(err)?;
+                eprintln!("body {i}: {}", describe(&measured));
+                Ok(body)
+            });
+            write_bodies(&model, bodies, total, &output, |i| {
+                format!("body_{i:03}.obj")
+            })
         }
         Command::Project {
             model,
@@ -413,6 +444,7 @@ fn run(cli: Cli) -> CliResult {
             if steps < 2 {
                 return Err("--steps must be at least 2".into());
             }
+            check_body_count("--steps", steps)?;
             let model = read_model(&model).map_err(err)?;
             let ca = model
                 .project(&read_obj(&a).map_err(err)?.positions)
@@ -422,12 +454,15 @@ fn run(cli: Cli) -> CliResult {
                 .project(&read_obj(&b).map_err(err)?.positions)
                 .map_err(err)?
                 .coefficients;
-            let bodies = (0..steps)
-                .map(|i| model.interpolate(&cb, &ca, i as f32 / (steps - 1) as f32))
-                .collect::<Result<Vec<_>, _>>()
-                .map_err(err)?;
+            let bodies = (0..steps).map(|i| {
+                model
+                    .interpolate(&cb, &ca, i as f32 / (steps - 1) as f32)
+                    .map_err(err)
+            });
             std::fs::create_dir_all(&output).map_err(|e| format!("{}: {e}", output.display()))?;
-            write_bodies(&model, &bodies, &output, |i| format!("step_{i:03}.obj"))
+            write_bodies(&model, bodies, steps, &output, |i| {
+                format!("step_{i:03}.obj")
+            })
         }
     }
 }
@@ -452,6 +487,15 @@ fn build(
     options: &BuildOptions,
     semantics: Option<&SemanticArgs>,
 ) -> CliResult {
+    if let Some(args) = semantics
+        && !(args.density.is_finite() && args.density > 0.0)
+    {
+        return Err(format!(
+            "--density must be a positive number of kg/m³, got {}",
+            args.density
+        ));
+    }
+    check_writable_folder(output)?;
     let start = Instant::now();
     let bar = ProgressBar::new(0).with_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len}")
@@ -620,27 +664,123 @@ fn info(path: &Path, as_json: bool) -> CliResult {
     Ok(())
 }
 
+/// The output file in `dir` of each input (its file name, `fallback` without one), refusing two
+/// inputs that would share an output and an output that is one of the inputs.
+fn output_paths(inputs: &[PathBuf], dir: &Path, fallback: &str) -> Result<Vec<PathBuf>, String> {
+    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
+        (Ok(a), Ok(b)) => a == b,
+        _ => a == b,
+    };
+    let outputs: Vec<PathBuf> = inputs
+        .iter()
+        .map(|p| dir.join(p.file_name().unwrap_or(fallback.as_ref())))
+        .collect();
+    for (i, out) in outputs.iter().enumerate() {
+        if let Some(j) = outputs[..i].iter().position(|o| o == out) {
+            return Err(format!(
+                "{} and {} would both be written to {}",
+                inputs[j].display(),
+                inputs[i].display(),
+                out.display()
+            ));
+        }
+        if let Some(input) = inputs.iter().find(|input| same(input, out)) {
+            return Err(format!(
+                "{} would overwrite the input {}",
+                out.display(),
+                input.display()
+            ));
+        }
+    }
+    Ok(outputs)
+}
+
+/// Fails early, before any work, when `output` cannot be written: its folder is missing or is
+/// not a folder, or `output` itself is a folder.
+fn check_writable_folder(output: &Path) -> CliResult {
+    let dir = match output.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    };
+    if !dir.is_dir() {
+        return Err(format!(
+            "{}: the folder {} does not exist",
+            output.display(),
+            dir.display()
+        ));
+    }
+    if output.is_dir() {
+        return Err(format!("{}: is a folder, not a file", output.display()));
+    }
+    Ok(())
+}
+
+/// The most bodies one `generate` or `interpolate` writes (about 1.3 TB of OBJ files for the
+/// shipped model): beyond it a count is taken for a mistake.
+const MAX_BODIES: usize = 1_000_000;
+
+fn check_body_count(flag: &str, count: usize) -> CliResult {
+    if count > MAX_BODIES {
+        return Err(format!(
+            "{flag} {count} is more than the {MAX_BODIES} bodies one run writes"
+        ));
+    }
+    Ok(())
+}
+
+/// Writes `total` bodies as they come (one body in memory at a time): to `output` itself for
+/// one body unless it is a folder, else into the folder `output` as `name(i)`. Many bodies get
+/// a progress bar and, up front, the disk space they will take.
 fn write_bodies(
     model: &BodyModel,
-    bodies: &[Vec<f32>],
+    bodies: impl Iterator<Item = Result<Vec<f32>, String>>,
+    total: usize,
     output: &Path,
     name: impl Fn(usize) -> String,
 ) -> CliResult {
-    let single = bodies.len() == 1 && !output.is_dir();
+    let single = total == 1 && !output.is_dir();
     if !single {
         std::fs::create_dir_all(output).map_err(|e| format!("{}: {e}", output.display()))?;
     }
-    for (i, coefficients) in bodies.iter().enumerate() {
-        let positions = model.evaluate_to_vec(coefficients).map_err(err)?;
+    let mut positions = vec![[0.0f32; 3]; model.vertex_count()];
+    let mut scratch = BodyModelScratch::default();
+    let quiet = total > 10;
+    let bar = ProgressBar::hidden();
+    for (i, coefficients) in bodies.enumerate() {
+        let coefficients = coefficients?;
+        model
+            .evaluate(&coefficients, &mut scratch, &mut positions)
+            .map_err(|e| format!("body {i}: {e}"))?;
         let path = if single {
             output.to_path_buf()
         } else {
             output.join(name(i))
         };
-        let comment = format!("generated by pcabody\ncoefficients {}", join(coefficients));
+        let comment = format!("generated by pcabody\ncoefficients {}", join(&coefficients));
+        if i == 0 && quiet {
+            let mut bytes = Vec::new();
+            write_obj_to(&mut bytes, &positions, model.topology(), &comment).map_err(err)?;
+            eprintln!(
+                "writing {total} bodies to {}: about {:.1} GB",
+                output.display(),
+                bytes.len() as f64 * total as f64 / 1e9
+            );
+            bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
+            bar.set_length(total as u64);
+            bar.set_style(
+                ProgressStyle::with_template("writing [{bar:30}] {pos}/{len} ({eta} left)")
+                    .expect("a valid template")
+                    .progress_chars("=> "),
+            );
+        }
         write_obj(&path, &positions, model.topology(), &comment).map_err(err)?;
-        eprintln!("{}", path.display());
+        if quiet {
+            bar.inc(1);
+        } else {
+            eprintln!("{}", path.display());
+        }
     }
+    bar.finish_and_clear();
     Ok(())
 }
 
@@ -654,28 +794,29 @@ fn join(values: &[f32]) -> String {
 
 fn project(path: &Path, meshes: &[PathBuf], as_json: bool, output: Option<&Path>) -> CliResult {
     let model = read_model(path).map_err(err)?;
+    let outputs = match output {
+        Some(dir) => output_paths(meshes, dir, "mesh.obj")?,
+        None => Vec::new(),
+    };
     if let Some(dir) = output {
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
     let mut results = Vec::new();
-    for mesh_path in meshes {
+    for (i, mesh_path) in meshes.iter().enumerate() {
         let mesh = read_obj(mesh_path).map_err(err)?;
         let projection = model
             .project(&mesh.positions)
             .map_err(|e| format!("{}: {e}", mesh_path.display()))?;
-        if let Some(dir) = output {
+        if let Some(out) = outputs.get(i) {
             let reconstruction = model
                 .evaluate_to_vec(&projection.coefficients)
                 .map_err(err)?;
-            let name = mesh_path
-                .file_name()
-                .map_or_else(|| "mesh.obj".into(), |n| n.to_owned());
             let comment = format!(
                 "projection of {}\ncoefficients {}",
                 mesh_path.display(),
                 join(&projection.coefficients)
             );
-            write_obj(&dir.join(name), &reconstruction, model.topology(), &comment).map_err(err)?;
+            write_obj(out, &reconstruction, model.topology(), &comment).map_err(err)?;
         }
         if !as_json {
             println!(
@@ -857,15 +998,46 @@ fn marker_file(markers: &Path, scan: &Path) -> PathBuf {
     }
 }
 
+/// Length units of `fit --scan-units`.
+#[derive(Clone, Copy, Debug, clap::ValueEnum)]
+enum Units {
+    /// Metres.
+    M,
+    /// Centimetres.
+    Cm,
+    /// Millimetres.
+    Mm,
+}
+
+impl Units {
+    /// One unit in metres.
+    fn metres(self) -> f32 {
+        match self {
+            Units::M => 1.0,
+            Units::Cm => 0.01,
+            Units::Mm => 0.001,
+        }
+    }
+}
+
+/// `points` times `factor`, in place.
+fn scale(points: &mut [[f32; 3]], factor: f32) {
+    for c in points.as_flattened_mut() {
+        *c *= factor;
+    }
+}
+
 fn fit(
     model_path: &Path,
     scans: &[PathBuf],
     markers: &Path,
     output: &Path,
     refine: bool,
+    unit: f32,
     as_json: bool,
 ) -> CliResult {
     let model = read_model(model_path).map_err(err)?;
+    let outputs = output_paths(scans, output, "fit.obj")?;
     std::fs::create_dir_all(output).map_err(|e| format!("{}: {e}", output.display()))?;
     let options = FitOptions {
         refine,
@@ -877,27 +1049,23 @@ fn fit(
             .progress_chars("=> "),
     );
     let mut results = Vec::new();
-    for scan_path in scans {
+    for (scan_path, out) in scans.iter().zip(&outputs) {
         bar.set_message(scan_path.display().to_string());
         let named = |e: &dyn std::fmt::Display| format!("{}: {e}", scan_path.display());
-        let scan = read_obj(scan_path).map_err(err)?;
-        let markers = read_markers(&marker_file(markers, scan_path)).map_err(err)?;
-        let fitted = fit_scan(&model, &scan, &markers, &options).map_err(|e| named(&e))?;
-        let name = scan_path
-            .file_name()
-            .map_or_else(|| "fit.obj".into(), |n| n.to_owned());
+        let mut scan = read_obj(scan_path).map_err(err)?;
+        let mut markers = read_markers(&marker_file(markers, scan_path)).map_err(err)?;
+        scale(&mut scan.positions, unit);
+        for marker in &mut markers {
+            scale(std::slice::from_mut(&mut marker.position), unit);
+        }
+        let mut fitted = fit_scan(&model, &scan, &markers, &options).map_err(|e| named(&e))?;
+        scale(&mut fitted.positions, 1.0 / unit);
         let comment = format!(
             "fit of {} by pcabody\ncoefficients {}",
             scan_path.display(),
             join(&fitted.coefficients)
         );
-        write_obj(
-            &output.join(name),
-            &fitted.positions,
-            model.topology(),
-            &comment,
-        )
-        .map_err(err)?;
+        write_obj(out, &fitted.positions, model.topology(), &comment).map_err(err)?;
         bar.inc(1);
         if !as_json {
             bar.suspend(|| {

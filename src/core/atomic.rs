@@ -2,15 +2,96 @@
 
 use std::fs;
 use std::io::{self, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+
+/// Temporary files being written now, for [`remove_temporary_files`].
+static IN_FLIGHT: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
+
+/// Removes the temporary files of the writes in progress and exits the process with `code`:
+/// for a signal handler (SIGINT, SIGTERM), so an interrupted write leaves nothing behind. No
+/// write can create a temporary file once this has begun.
+pub fn exit_removing_temporary_files(code: i32) -> ! {
+    let mut in_flight = lock_in_flight();
+    for path in in_flight.drain(..) {
+        let _ = fs::remove_file(path);
+    }
+    std::process::exit(code) // with the lock held: no new temporary file can appear
+}
+
+fn lock_in_flight() -> std::sync::MutexGuard<'static, Vec<PathBuf>> {
+    IN_FLIGHT
+        .lock()
+        .unwrap_or_else(std::sync::PoisonError::into_inner)
+}
+
+/// Creates `tmp` and records it, as one step under the lock.
+fn create_tracked(tmp: &Path) -> io::Result<fs::File> {
+    let mut in_flight = lock_in_flight();
+    let file = fs::File::create(tmp)?;
+    in_flight.push(tmp.to_path_buf());
+    Ok(file)
+}
+
+fn untrack(tmp: &Path) {
+    let mut in_flight = lock_in_flight();
+    if let Some(i) = in_flight.iter().position(|p| p == tmp) {
+        in_flight.swap_remove(i);
+    }
+}
+
+/// Removes `.{name}.{pid}.tmp` files in `dir` left by writers of this naming that are no longer
+/// running (killed before they could clean up). Linux only (it asks `/proc`).
+fn remove_stale_temporaries(dir: &Path, name: &std::ffi::OsStr) {
+    if !cfg!(target_os = "linux") {
+        return;
+    }
+    let Some(name) = name.to_str() else { return };
+    let prefix = format!(".{name}.");
+    let Ok(entries) = fs::read_dir(dir) else {
+        return;
+    };
+    for entry in entries.flatten() {
+        let file = entry.file_name();
+        let Some(pid) = file
+            .to_str()
+            .and_then(|f| f.strip_prefix(&prefix))
+            .and_then(|f| f.strip_suffix(".tmp"))
+            .and_then(|pid| pid.parse::<u32>().ok())
+        else {
+            continue;
+        };
+        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+            let _ = fs::remove_file(entry.path());
+        }
+    }
+}
 
 /// Writes a file atomically: `write` fills a temporary file in the target's directory, which is
-/// synced and renamed over `path` only when everything succeeded. On error the target is untouched
-/// and the temporary file is removed.
+/// synced and renamed over the target only when everything succeeded. On error the target is
+/// untouched and the temporary file is removed.
+///
+/// - A symbolic link is followed: its target is replaced and the link stays a link.
+/// - An existing file keeps its permissions (a read-only or 0600 file stays so).
+/// - A target that exists but is not a regular file (a directory, a device such as
+///   `/dev/null`, a FIFO) is refused with [`io::ErrorKind::InvalidInput`] before anything is
+///   written.
 pub fn write_atomically(
     path: &Path,
     write: impl FnOnce(&mut dyn Write) -> io::Result<()>,
 ) -> io::Result<()> {
+    let path = follow_links(path)?;
+    let existing = match fs::metadata(&path) {
+        Ok(meta) if !meta.is_file() => {
+            return Err(io::Error::new(
+                io::ErrorKind::InvalidInput,
+                format!("{} exists and is not a regular file", path.display()),
+            ));
+        }
+        Ok(meta) => Some(meta.permissions()),
+        Err(e) if e.kind() == io::ErrorKind::NotFound => None,
+        Err(e) => return Err(e),
+    };
     let dir = match path.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir,
         _ => Path::new("."),
@@ -22,18 +103,44 @@ pub fn write_atomically(
     tmp_name.push(name);
     tmp_name.push(format!(".{}.tmp", std::process::id()));
     let tmp = dir.join(tmp_name);
+    remove_stale_temporaries(dir, name);
     let result = (|| {
-        let file = fs::File::create(&tmp)?;
+        let file = create_tracked(&tmp)?;
         let mut writer = io::BufWriter::new(file);
         write(&mut writer)?;
         let file = writer.into_inner().map_err(|e| e.into_error())?;
         file.sync_all()?;
-        fs::rename(&tmp, path)
+        if let Some(permissions) = existing {
+            file.set_permissions(permissions)?;
+        }
+        fs::rename(&tmp, &path)
     })();
     if result.is_err() {
         let _ = fs::remove_file(&tmp);
     }
+    untrack(&tmp);
     result
+}
+
+/// `path` with symbolic links followed to the file they name (which need not exist yet).
+fn follow_links(path: &Path) -> io::Result<PathBuf> {
+    let mut path = path.to_path_buf();
+    for _ in 0..40 {
+        match fs::symlink_metadata(&path) {
+            Ok(meta) if meta.file_type().is_symlink() => {
+                let target = fs::read_link(&path)?;
+                path = match path.parent() {
+                    Some(dir) if target.is_relative() => dir.join(target),
+                    _ => target,
+                };
+            }
+            _ => return Ok(path),
+        }
+    }
+    Err(io::Error::new(
+        io::ErrorKind::InvalidInput,
+        format!("{}: too many levels of symbolic links", path.display()),
+    ))
 }
 
 #[cfg(test)]
@@ -51,6 +158,73 @@ mod tests {
         });
         assert!(err.is_err());
         assert_eq!(fs::read(&path).unwrap(), b"old");
+        assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
+    }
+
+    #[cfg(unix)]
+    #[test]
+    fn links_are_followed_and_modes_kept() {
+        use std::os::unix::fs::{PermissionsExt, symlink};
+        let dir = tempfile::tempdir().unwrap();
+        let target = dir.path().join("target.obj");
+        fs::write(&target, b"old").unwrap();
+        fs::set_permissions(&target, fs::Permissions::from_mode(0o600)).unwrap();
+        let link = dir.path().join("link.obj");
+        symlink("target.obj", &link).unwrap();
+        write_atomically(&link, |w| w.write_all(b"new")).unwrap();
+        assert!(
+            fs::symlink_metadata(&link)
+                .unwrap()
+                .file_type()
+                .is_symlink()
+        );
+        assert_eq!(fs::read(&target).unwrap(), b"new");
+        let mode = fs::metadata(&target).unwrap().permissions().mode() & 0o777;
+        assert_eq!(mode, 0o600);
+        // a dangling link gets its target created
+        let dangling = dir.path().join("dangling.obj");
+        symlink("made.obj", &dangling).unwrap();
+        write_atomically(&dangling, |w| w.write_all(b"made")).unwrap();
+        assert_eq!(fs::read(dir.path().join("made.obj")).unwrap(), b"made");
+        // a loop of links is an error, not a hang
+        symlink("loop_b", dir.path().join("loop_a")).unwrap();
+        symlink("loop_a", dir.path().join("loop_b")).unwrap();
+        assert!(write_atomically(&dir.path().join("loop_a"), |w| w.write_all(b"x")).is_err());
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn stale_temporaries_of_dead_writers_are_removed() {
+        let dir = tempfile::tempdir().unwrap();
+        // pid_max is at most 2^22 on Linux: this writer cannot be running
+        let stale = dir.path().join(".out.obj.4294967.tmp");
+        let alive = dir
+            .path()
+            .join(format!(".out.obj.{}.tmp", std::process::id()));
+        let other = dir.path().join(".other.obj.4294967.tmp");
+        for f in [&stale, &other] {
+            fs::write(f, b"half").unwrap();
+        }
+        write_atomically(&dir.path().join("out.obj"), |w| w.write_all(b"x")).unwrap();
+        assert!(!stale.exists(), "the dead writer's file is gone");
+        assert!(!alive.exists(), "this writer's own temporary was renamed");
+        assert!(other.exists(), "another file's temporary is left alone");
+        assert!(lock_in_flight().is_empty(), "nothing left in flight");
+    }
+
+    #[test]
+    fn outputs_that_are_not_regular_files_are_refused() {
+        let dir = tempfile::tempdir().unwrap();
+        let sub = dir.path().join("a_folder");
+        fs::create_dir(&sub).unwrap();
+        let err = write_atomically(&sub, |w| w.write_all(b"x")).unwrap_err();
+        assert_eq!(err.kind(), io::ErrorKind::InvalidInput);
+        assert!(sub.is_dir());
+        #[cfg(unix)]
+        {
+            let err = write_atomically(Path::new("/dev/null"), |w| w.write_all(b"x")).unwrap_err();
+            assert_eq!(err.kind(), io::ErrorKind::InvalidInput);
+        }
         assert_eq!(fs::read_dir(dir.path()).unwrap().count(), 1);
     }
 }

@@ -7,10 +7,11 @@ mod points;
 mod random;
 mod topology;
 
+pub use atomic::exit_removing_temporary_files;
 pub(crate) use atomic::write_atomically;
 pub use names::UnknownName;
 pub(crate) use names::parse_name;
 pub use points::{first_non_finite, vertex_errors};
-pub use random::NormalRng;
+pub use random::{InvalidClip, NormalRng, check_clip};
 pub(crate) use topology::Rows;
 pub use topology::{MeshTopology, TopologyError};

@@ -49,13 +49,20 @@ impl NormalRng {
         (self.next_u64() >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
     }
 
-    /// `count` coefficients from N(0, 1) as f32, each clamped to ±`clip` when given.
-    pub fn coefficients(&mut self, count: usize, clip: Option<f32>) -> Vec<f32> {
+    /// `count` coefficients from N(0, 1) as f32, each clamped to ±`clip` when given (infinity
+    /// clamps nothing). A NaN or negative clip is an [`InvalidClip`] error and draws nothing.
+    pub fn coefficients(
+        &mut self,
+        count: usize,
+        clip: Option<f32>,
+    ) -> Result<Vec<f32>, InvalidClip> {
+        Ok(self.clamped(count, check_clip(clip)?))
+    }
+
+    /// `count` coefficients from N(0, 1) clamped to ±`limit` (≥ 0, possibly infinite).
+    pub(crate) fn clamped(&mut self, count: usize, limit: f32) -> Vec<f32> {
         (0..count)
-            .map(|_| {
-                let c = self.next_normal() as f32;
-                clip.map_or(c, |k| c.clamp(-k.abs(), k.abs()))
-            })
+            .map(|_| (self.next_normal() as f32).clamp(-limit, limit))
             .collect()
     }
 
@@ -74,6 +81,23 @@ impl NormalRng {
                 return u * factor;
             }
         }
+    }
+}
+
+/// A clip that is NaN or negative: coefficients cannot be clamped to it.
+#[derive(Clone, Copy, Debug, PartialEq, thiserror::Error)]
+#[error("clip {0} is not a number of standard deviations ≥ 0")]
+pub struct InvalidClip(pub f32);
+
+/// The clamp limit of `clip`: its value (≥ 0, possibly infinite), or infinity for `None`.
+///
+/// # Errors
+/// [`InvalidClip`] for a NaN or negative clip.
+pub fn check_clip(clip: Option<f32>) -> Result<f32, InvalidClip> {
+    match clip {
+        None => Ok(f32::INFINITY),
+        Some(k) if k >= 0.0 => Ok(k),
+        Some(k) => Err(InvalidClip(k)),
     }
 }
 

@@ -5,4 +5,4 @@ mod refine;
 mod scan;
 
 pub use refine::{Affine, AffineSystem, IDENTITY, SolveError};
-pub use scan::{FitError, FitOptions, Marker, ScanFit, fit_scan, read_markers};
+pub use scan::{FitError, FitOptions, MIN_SCAN_VERTICES, Marker, ScanFit, fit_scan, read_markers};

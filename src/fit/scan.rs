@@ -127,12 +127,121 @@ pub enum FitError {
         #[source]
         source: serde_json::Error,
     },
+    /// The markers spread over a much larger or smaller region than the model's marker
+    /// vertices: the scan (or its markers) is in other units, e.g. millimetres for a model in
+    /// metres.
+    #[error(
+        "the scan's markers spread {ratio:.3} times as wide as the model's: the scan or its markers are in other units than the model (allowed: 0.5 to 2)"
+    )]
+    ScaleMismatch {
+        /// Marker spread of the scan over that of the model (RMS distance to the centroid).
+        ratio: f64,
+    },
+    /// The markers are not on the scan (markers of another scan, or not moved with it).
+    #[error(
+        "the markers lie off the scan: their median distance to its surface is {median_distance:.3} model units, more than {limit:.3}"
+    )]
+    MarkersOffScan {
+        /// Median distance of the markers to the scan surface, model units.
+        median_distance: f32,
+        /// The largest accepted median (a tenth of the markers' spread).
+        limit: f32,
+    },
+    /// The scan covers too little of a body to fit one.
+    #[error(
+        "the scan is too small to fit a body: {vertices} vertices spanning {coverage:.2} of the body's size (at least {MIN_SCAN_VERTICES} vertices and a quarter of its size)"
+    )]
+    ScanTooSmall {
+        /// Scan vertices.
+        vertices: usize,
+        /// Bounding-box diagonal of the scan over that of the model's mean at the markers' scale.
+        coverage: f64,
+    },
+    /// The fit ended far from the scan: the result would be nonsense.
+    #[error(
+        "the fit failed: its mean distance to the scan is {mean_distance:.4} model units, more than {limit:.4}"
+    )]
+    Failed {
+        /// Mean distance from the scan to the fitted surface, model units.
+        mean_distance: f32,
+        /// The largest accepted ([`FitOptions::model_max_distance`]).
+        limit: f32,
+    },
     /// The model rejected an evaluation.
     #[error(transparent)]
     Model(#[from] BodyModelError),
     /// The refinement's linear system failed.
     #[error(transparent)]
     Solve(#[from] SolveError),
+}
+
+/// Fewest scan vertices a fit accepts.
+pub const MIN_SCAN_VERTICES: usize = 100;
+
+/// RMS distance of points to their centroid.
+fn spread(points: impl Iterator<Item = Vector3<f64>> + Clone) -> f64 {
+    let count = points.clone().count().max(1) as f64;
+    let centroid = points.clone().sum::<Vector3<f64>>() / count;
+    (points.map(|p| (p - centroid).norm_squared()).sum::<f64>() / count).sqrt()
+}
+
+/// Bounding-box diagonal of points.
+fn diagonal(points: &[[f32; 3]]) -> f64 {
+    let (mut lo, mut hi) = (
+        Vector3::repeat(f64::INFINITY),
+        Vector3::repeat(f64::NEG_INFINITY),
+    );
+    for p in points {
+        let p = v64(p);
+        lo = lo.inf(&p);
+        hi = hi.sup(&p);
+    }
+    (hi - lo).norm()
+}
+
+/// The checks that tell a scan the model cannot fit from a hard one: units (marker spread),
+/// coverage, markers on the scan.
+fn check_scan(
+    model: &BodyModel,
+    scan: &ObjMesh,
+    surface: &Surface,
+    markers: &[Marker],
+) -> Result<(), FitError> {
+    let model_spread = spread(
+        markers
+            .iter()
+            .map(|m| v64(&model.mean()[m.vertex as usize])),
+    );
+    let scan_spread = spread(markers.iter().map(|m| v64(&m.position)));
+    let ratio = scan_spread / model_spread;
+    if !(0.5..=2.0).contains(&ratio) {
+        return Err(FitError::ScaleMismatch { ratio });
+    }
+    let coverage = diagonal(&scan.positions) / (diagonal(model.mean()) * ratio);
+    if scan.positions.len() < MIN_SCAN_VERTICES || coverage < 0.25 {
+        return Err(FitError::ScanTooSmall {
+            vertices: scan.positions.len(),
+            coverage,
+        });
+    }
+    let mut distances: Vec<f32> = markers
+        .iter()
+        .map(|m| {
+            surface
+                .closest(&m.position, 8)
+                .map_or(f32::INFINITY, |c| c.distance)
+        })
+        .collect();
+    distances.sort_by(f32::total_cmp);
+    let median_distance = distances[distances.len() / 2];
+    let limit = (0.1 * scan_spread) as f32;
+    if median_distance.is_nan() || median_distance > limit {
+        return Err(FitError::MarkersOffScan {
+            median_distance,
+            limit,
+        });
+    }
+    Ok(())
 }
 
 /// How a scan is fitted; the defaults are tuned on the shared scans (metres).
@@ -250,6 +359,7 @@ pub fn fit_scan(
     }
     let surface = Surface::new(&scan.positions, &triangles);
     let mut pose = align(model.mean(), markers)?;
+    check_scan(model, scan, &surface, markers)?;
     let fitter = Fitter {
         model,
         surface: &surface,
@@ -276,8 +386,15 @@ pub fn fit_scan(
         (sum / scan.positions.len() as f64) as f32
     };
     let r = pose.r.map(|v| v as f32);
+    let mean_surface_distance = mean_distance(&positions);
+    if mean_surface_distance.is_nan() || mean_surface_distance > options.model_max_distance {
+        return Err(FitError::Failed {
+            mean_distance: mean_surface_distance,
+            limit: options.model_max_distance,
+        });
+    }
     Ok(ScanFit {
-        mean_surface_distance: mean_distance(&positions),
+        mean_surface_distance,
         model_mean_surface_distance: mean_distance(&model_positions),
         positions,
         model_positions,

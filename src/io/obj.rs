@@ -132,7 +132,10 @@ pub fn read_obj_bytes(bytes: &[u8], path: &Path) -> Result<ObjMesh, ObjError> {
         ignore_points: true,
         ignore_lines: true,
     };
-    let (models, _materials) = tobj::load_obj_buf(&mut io::Cursor::new(bytes), &options, |_| {
+    // tobj reads lines as UTF-8: a stray byte (in a comment, a name) would fail the whole file
+    // with no line, so invalid bytes become U+FFFD first (numbers are ASCII either way)
+    let text = String::from_utf8_lossy(bytes);
+    let (models, _materials) = tobj::load_obj_buf(&mut text.as_bytes(), &options, |_| {
         Err(tobj::LoadError::GenericFailure)
     })
     .map_err(|source| ObjError::Parse {
@@ -156,10 +159,11 @@ pub fn read_obj_bytes(bytes: &[u8], path: &Path) -> Result<ObjMesh, ObjError> {
     let mesh = models.pop().map(|m| m.mesh).unwrap_or_default();
     let tobj_count = mesh.positions.len() / 3;
     // tobj's vertex j is the file's vertex first_use[j]; renumber by ascending file index.
-    let first_use = first_use_order(bytes, mesh.indices.len()).ok_or_else(|| ObjError::Parse {
-        path: path.into(),
-        source: tobj::LoadError::FaceParseError,
-    })?;
+    let first_use =
+        first_use_order(text.as_bytes(), mesh.indices.len()).ok_or_else(|| ObjError::Parse {
+            path: path.into(),
+            source: tobj::LoadError::FaceParseError,
+        })?;
     if first_use.len() != tobj_count {
         return Err(ObjError::Parse {
             path: path.into(),
@@ -259,7 +263,8 @@ fn first_use_order(bytes: &[u8], corner_hint: usize) -> Option<Vec<usize>> {
 }
 
 /// Expands inputs (files and folders) to a sorted list of OBJ files, optionally only the first
-/// `limit`. A folder contributes its `*.obj` files (not recursive).
+/// `limit`. A folder contributes its `*.obj` files (not recursive); a file reached twice (a
+/// symbolic link beside its target, a folder given twice) is listed once.
 pub fn collect_obj_paths(
     inputs: &[PathBuf],
     limit: Option<usize>,
@@ -290,7 +295,9 @@ pub fn collect_obj_paths(
         }
     }
     paths.sort();
-    paths.dedup();
+    // a file reached twice (a symbolic link beside its target, a folder given twice) counts once
+    let mut seen = std::collections::HashSet::new();
+    paths.retain(|p| seen.insert(p.canonicalize().unwrap_or_else(|_| p.clone())));
     if let Some(limit) = limit {
         paths.truncate(limit);
     }

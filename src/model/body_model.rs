@@ -6,11 +6,24 @@ use thiserror::Error;
 
 use std::borrow::Cow;
 
-use crate::core::{MeshTopology, NormalRng, TopologyError, first_non_finite, vertex_errors};
+use crate::core::{
+    InvalidClip, MeshTopology, NormalRng, TopologyError, check_clip, first_non_finite,
+    vertex_errors,
+};
 use crate::geometry::{DEFAULT_DENSITY, Landmarks, MeasureError, Measurer};
 
 use super::semantics::{RegressionError, Semantics};
 use super::upsample::{UpsamplingMap, UpsamplingMapError};
+
+/// The largest |coefficient| a model evaluates, in standard deviations (bodies beyond ±6 σ are
+/// already far outside any training population; the bound exists so that every accepted input
+/// has a finite body).
+pub const MAX_COEFFICIENT: f32 = 1000.0;
+
+/// The largest coordinate, in model units, that any body within ±[`MAX_COEFFICIENT`] σ may
+/// reach; [`BodyModel::from_parts`] refuses models whose bound is larger, so every evaluation
+/// is finite with a wide margin (f32 reaches 3.4e38).
+pub const MAX_EXTENT: f64 = 1e9;
 
 /// How the upsampling map of a sampled model was made and how well it reproduced the training set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -147,6 +160,29 @@ pub enum BodyModelError {
         /// The component count of the model.
         components: usize,
     },
+    /// A coefficient is beyond ±[`MAX_COEFFICIENT`] standard deviations.
+    #[error("coefficient {index} is {value}, beyond the ±{MAX_COEFFICIENT} σ a model evaluates")]
+    CoefficientOutOfRange {
+        /// The coefficient.
+        index: usize,
+        /// Its value.
+        value: f32,
+    },
+    /// Some body within ±[`MAX_COEFFICIENT`] σ would leave ±[`MAX_EXTENT`] model units (huge
+    /// standard deviations, basis values, map weights or mean coordinates).
+    #[error(
+        "bodies of this model reach {bound:e} model units within ±{MAX_COEFFICIENT} σ, beyond the ±{MAX_EXTENT:e} a model may reach"
+    )]
+    Unbounded {
+        /// The largest coordinate a body within range could have (an upper bound).
+        bound: f64,
+    },
+    /// A NaN or negative clip for random coefficients.
+    #[error(transparent)]
+    Clip(#[from] InvalidClip),
+    /// More random bodies asked for than can be held in memory.
+    #[error("{0} bodies cannot be held in memory; draw them one at a time with `samples`")]
+    TooManyBodies(usize),
     /// A coefficient is NaN or infinite.
     #[error("coefficient {index} is {value}, not a finite number")]
     NonFiniteCoefficient {
@@ -275,6 +311,10 @@ impl BodyModel {
                 });
             }
             None => {}
+        }
+        let bound = reach_bound(&parts);
+        if bound.is_nan() || bound > MAX_EXTENT {
+            return Err(BodyModelError::Unbounded { bound });
         }
         let measurer = match &parts.semantics {
             Some(semantics) => {
@@ -421,6 +461,13 @@ impl BodyModel {
         {
             return Err(BodyModelError::NonFiniteCoefficient { index, value });
         }
+        if let Some((index, &value)) = coefficients
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.abs() > MAX_COEFFICIENT)
+        {
+            return Err(BodyModelError::CoefficientOutOfRange { index, value });
+        }
         Ok(())
     }
 
@@ -466,6 +513,18 @@ impl BodyModel {
         out: &mut [[f32; 3]],
     ) -> Result<(), BodyModelError> {
         self.check_call(coefficients, out.len(), self.vertex_count())?;
+        self.evaluate_unchecked(coefficients, scratch, out);
+        Ok(())
+    }
+
+    /// [`Self::evaluate`] without its checks: `coefficients` at most m finite values, `out`
+    /// `[n]`.
+    fn evaluate_unchecked(
+        &self,
+        coefficients: &[f32],
+        scratch: &mut BodyModelScratch,
+        out: &mut [[f32; 3]],
+    ) {
         match &self.parts.upsampling {
             None => {
                 out.copy_from_slice(&self.parts.mean);
@@ -493,7 +552,6 @@ impl BodyModel {
                 map.apply_padded(&self.parts.mean, &scratch.padded, out);
             }
         }
-        Ok(())
     }
 
     /// Evaluates a body into a new vector (allocates; see [`Self::evaluate`]).
@@ -504,7 +562,7 @@ impl BodyModel {
     }
 
     /// Component `i` carried to every vertex (through the upsampling map when sampled), `[n]`,
-    /// times `scale`.
+    /// times `scale` (model units; not limited to ±[`MAX_COEFFICIENT`] σ).
     ///
     /// # Panics
     /// If `i` is not below [`Self::component_count`].
@@ -512,9 +570,8 @@ impl BodyModel {
     pub fn full_component(&self, i: usize, scale: f32) -> Vec<[f32; 3]> {
         let mut coefficients = vec![0.0; i + 1];
         coefficients[i] = scale / self.parts.std_devs[i];
-        let mut out = self
-            .evaluate_to_vec(&coefficients)
-            .expect("a valid component index");
+        let mut out = vec![[0.0; 3]; self.vertex_count()];
+        self.evaluate_unchecked(&coefficients, &mut BodyModelScratch::default(), &mut out);
         for (o, m) in out.iter_mut().zip(&self.parts.mean) {
             for a in 0..3 {
                 o[a] -= m[a];
@@ -602,18 +659,54 @@ impl BodyModel {
     }
 
     /// `count` random coefficient vectors from N(0, 1) per component, reproducible for a `seed`;
-    /// with `clip = Some(k)` every value is clamped to ±k standard deviations.
-    #[must_use]
-    pub fn sample(&self, seed: u64, count: usize, clip: Option<f32>) -> Vec<Vec<f32>> {
+    /// with `clip = Some(k)` every value is clamped to ±k standard deviations. For many bodies,
+    /// [`Self::samples`] gives the same vectors one at a time, in constant memory.
+    ///
+    /// # Errors
+    /// [`BodyModelError::Clip`] for a NaN or negative clip, [`BodyModelError::TooManyBodies`]
+    /// when `count` vectors cannot be allocated.
+    pub fn sample(
+        &self,
+        seed: u64,
+        count: usize,
+        clip: Option<f32>,
+    ) -> Result<Vec<Vec<f32>>, BodyModelError> {
+        let bodies = self.samples(seed, clip)?;
+        let mut out = Vec::new();
+        let bytes = count.checked_mul(4 * self.component_count().max(1) + 24);
+        if bytes.is_none_or(|b| b > isize::MAX as usize) || out.try_reserve_exact(count).is_err() {
+            return Err(BodyModelError::TooManyBodies(count));
+        }
+        out.extend(bodies.take(count));
+        Ok(out)
+    }
+
+    /// The random coefficient vectors of [`Self::sample`] for `seed`, as an endless iterator
+    /// (take as many as needed; nothing is allocated ahead).
+    ///
+    /// # Errors
+    /// [`BodyModelError::Clip`] for a NaN or negative clip.
+    pub fn samples(
+        &self,
+        seed: u64,
+        clip: Option<f32>,
+    ) -> Result<impl Iterator<Item = Vec<f32>> + use<'_>, BodyModelError> {
+        let limit = check_clip(clip)?;
         let mut rng = NormalRng::new(seed);
-        (0..count)
-            .map(|_| self.sample_with(&mut rng, clip))
-            .collect()
+        let m = self.component_count();
+        Ok(std::iter::repeat_with(move || rng.clamped(m, limit)))
     }
 
     /// One random coefficient vector drawn from `rng` (see [`Self::sample`]).
-    pub fn sample_with(&self, rng: &mut NormalRng, clip: Option<f32>) -> Vec<f32> {
-        rng.coefficients(self.component_count(), clip)
+    ///
+    /// # Errors
+    /// [`BodyModelError::Clip`] for a NaN or negative clip.
+    pub fn sample_with(
+        &self,
+        rng: &mut NormalRng,
+        clip: Option<f32>,
+    ) -> Result<Vec<f32>, BodyModelError> {
+        Ok(rng.coefficients(self.component_count(), clip)?)
     }
 
     /// The source report's interpolation `α c₁ + (1 − α) c₂` (α = 1 gives `a`, α = 0 gives `b`);
@@ -673,6 +766,31 @@ impl BodyModel {
             + 4 * t.uv_indices.len();
         u64::from(self.parts.training_bodies) * per_mesh as u64
     }
+}
+
+/// An upper bound of |coordinate| over all bodies with |cᵢ| ≤ [`MAX_COEFFICIENT`]:
+/// `max|mean| + MAX_COEFFICIENT · Σᵢ σᵢ · max|uᵢ| · W`, W the largest row sum of |weights| of the
+/// upsampling map (1 without one). Every partial sum of an evaluation stays below it too.
+fn reach_bound(parts: &BodyModelParts) -> f64 {
+    let max_abs = |values: &[f32]| values.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
+    let len = 3 * parts.samples.len();
+    let spread: f64 = parts
+        .std_devs
+        .iter()
+        .zip(parts.basis.chunks_exact(len.max(1)))
+        .map(|(s, row)| f64::from(*s) * max_abs(row))
+        .sum();
+    let weights = parts.upsampling.as_ref().map_or(1.0, |(map, _)| {
+        (0..map.vertex_count())
+            .map(|v| {
+                map.row_weights(v)
+                    .iter()
+                    .map(|w| f64::from(w.abs()))
+                    .sum::<f64>()
+            })
+            .fold(0.0, f64::max)
+    });
+    max_abs(parts.mean.as_flattened()) + f64::from(MAX_COEFFICIENT) * spread * weights
 }
 
 /// `out += Σ_i (c_i σ_i) basis_i` with `basis` component-major rows of `out.len()` values.

@@ -10,8 +10,8 @@ mod semantics;
 mod upsample;
 
 pub use body_model::{
-    BodyModel, BodyModelError, BodyModelParts, BodyModelScratch, Projection, UpsamplingInfo,
-    interpolate_coefficients,
+    BodyModel, BodyModelError, BodyModelParts, BodyModelScratch, MAX_COEFFICIENT, MAX_EXTENT,
+    Projection, UpsamplingInfo, interpolate_coefficients,
 };
 pub use build::{
     BuildError, BuildOption, BuildOptions, BuildStage, ComponentSelection, RegisteredSet,

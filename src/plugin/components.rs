@@ -8,7 +8,7 @@ use bevy::mesh::{Mesh, Mesh3d};
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 use bevy::transform::components::Transform;
 
-use crate::core::NormalRng;
+use crate::core::{InvalidClip, NormalRng};
 use crate::geometry::{Measurement, Measurements};
 use crate::model::{BodyModel, BodyModelError, interpolate_coefficients};
 use crate::semantic::{Target, TargetError, TargetOptions};
@@ -46,17 +46,19 @@ impl BodyShape {
 
     /// A random body: `components` values from N(0, 1), reproducible for `seed`, clamped to
     /// ±`clip` standard deviations when given (use no more components than the model has).
-    #[must_use]
+    ///
+    /// # Errors
+    /// [`InvalidClip`] for a NaN or negative clip.
     pub fn random(
         model: Handle<BodyModel>,
         components: usize,
         seed: u64,
         clip: Option<f32>,
-    ) -> Self {
-        Self {
+    ) -> Result<Self, InvalidClip> {
+        Ok(Self {
             model,
-            coefficients: NormalRng::new(seed).coefficients(components, clip),
-        }
+            coefficients: NormalRng::new(seed).coefficients(components, clip)?,
+        })
     }
 
     /// The source report's interpolation `α a + (1 − α) b` of two bodies' coefficients (the model
