@@ -224,19 +224,24 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
         uvs: Vec::new(),
         uv_indices: Vec::new(),
     };
-    let scan = dir.path().join("scan_000.obj");
-    bevy_pca_body::io::write_obj(&scan, &moved, &topology, "a test scan").unwrap();
-    let markers: Vec<serde_json::Value> = (0..30)
-        .map(|k| {
-            let v = (k * 443) % body.len();
-            serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": moved[v]})
-        })
-        .collect();
-    std::fs::write(
-        dir.path().join("markers_000.json"),
-        serde_json::json!({ "markers": markers }).to_string(),
-    )
-    .unwrap();
+    // `scan_000.obj` of `points` in `folder`, with 30 markers at model vertices
+    let write_scan = |folder: &Path, points: &[[f32; 3]]| {
+        let scan = folder.join("scan_000.obj");
+        bevy_pca_body::io::write_obj(&scan, points, &topology, "a test scan").unwrap();
+        let markers: Vec<serde_json::Value> = (0..30)
+            .map(|k| {
+                let v = (k * 443) % points.len();
+                serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": points[v]})
+            })
+            .collect();
+        std::fs::write(
+            folder.join("markers_000.json"),
+            serde_json::json!({ "markers": markers }).to_string(),
+        )
+        .unwrap();
+        scan
+    };
+    let scan = write_scan(dir.path(), &moved);
     let out = dir.path().join("fits");
     let json = ok(&[
         "fit",
@@ -263,19 +268,7 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
     let mm: Vec<[f32; 3]> = moved.iter().map(|p| p.map(|c| 1000.0 * c)).collect();
     let mm_dir = dir.path().join("mm");
     std::fs::create_dir(&mm_dir).unwrap();
-    let mm_scan = mm_dir.join("scan_000.obj");
-    bevy_pca_body::io::write_obj(&mm_scan, &mm, &topology, "a test scan in mm").unwrap();
-    let mm_markers: Vec<serde_json::Value> = (0..30)
-        .map(|k| {
-            let v = (k * 443) % body.len();
-            serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": mm[v]})
-        })
-        .collect();
-    std::fs::write(
-        mm_dir.join("markers_000.json"),
-        serde_json::json!({ "markers": mm_markers }).to_string(),
-    )
-    .unwrap();
+    let mm_scan = write_scan(&mm_dir, &mm);
     let mm_out = dir.path().join("fits_mm");
     let args = [
         "fit",
