@@ -667,10 +667,9 @@ fn info(path: &Path, as_json: bool) -> CliResult {
 /// The output file in `dir` of each input (its file name, `fallback` without one), refusing two
 /// inputs that would share an output and an output that is one of the inputs.
 fn output_paths(inputs: &[PathBuf], dir: &Path, fallback: &str) -> Result<Vec<PathBuf>, String> {
-    let same = |a: &Path, b: &Path| match (a.canonicalize(), b.canonicalize()) {
-        (Ok(a), Ok(b)) => a == b,
-        _ => a == b,
-    };
+    // each path resolved once (not once per input × output pair)
+    let resolved = |p: &Path| p.canonicalize().unwrap_or_else(|_| p.to_path_buf());
+    let resolved_inputs: Vec<PathBuf> = inputs.iter().map(|p| resolved(p)).collect();
     let outputs: Vec<PathBuf> = inputs
         .iter()
         .map(|p| dir.join(p.file_name().unwrap_or(fallback.as_ref())))
@@ -684,11 +683,15 @@ fn output_paths(inputs: &[PathBuf], dir: &Path, fallback: &str) -> Result<Vec<Pa
                 out.display()
             ));
         }
-        if let Some(input) = inputs.iter().find(|input| same(input, out)) {
+        let out_resolved = resolved(out);
+        if let Some(k) = resolved_inputs
+            .iter()
+            .position(|input| *input == out_resolved)
+        {
             return Err(format!(
                 "{} would overwrite the input {}",
                 out.display(),
-                input.display()
+                inputs[k].display()
             ));
         }
     }
