@@ -1,6 +1,10 @@
 //! The recompute system in a headless app (no GPU): 1000 entities of the shipped model, with all
 //! of them changed in a frame, and with one changed among them. A frame includes change
 //! detection, parallel evaluation and normals, and the in-place write into each mesh.
+//!
+//! And 1000 walking bodies: skeletons (53 joint entities each) driven by Bevy's animation
+//! playing the built-in walk clip; a frame is animation, root motion, transform propagation and
+//! the plugin's systems (no shape change; skinning itself runs on the GPU).
 #![expect(
     missing_docs,
     reason = "criterion_group! defines an undocumented public function"
@@ -10,12 +14,19 @@ use bevy::asset::{AssetPlugin, AssetServer, Assets, Handle};
 use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_pca_body::model::BodyModel;
-use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
+use bevy_pca_body::plugin::{
+    BodyModelPlugin, BodyShape, BodyShapeMesh, BodySkeleton, BodySkeletonJoints, animation_clip,
+};
+use bevy_pca_body::rig::Motion;
 use criterion::{Criterion, criterion_group, criterion_main};
 
 const ENTITIES: usize = 1000;
 
 fn crowd_app() -> (App, Vec<Entity>) {
+    crowd_app_with(false)
+}
+
+fn crowd_app_with(walking: bool) -> (App, Vec<Entity>) {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins.set(bevy::app::TaskPoolPlugin {
@@ -32,6 +43,8 @@ fn crowd_app() -> (App, Vec<Entity>) {
             ..Default::default()
         },
         MeshPlugin,
+        TransformPlugin,
+        bevy::animation::AnimationPlugin,
         BodyModelPlugin::default(),
     ));
     app.finish();
@@ -47,13 +60,37 @@ fn crowd_app() -> (App, Vec<Entity>) {
     {
         app.update();
     }
+    let model = app
+        .world()
+        .resource::<Assets<BodyModel>>()
+        .get(&handle)
+        .unwrap()
+        .clone();
+    let clip = animation_clip(&model, &Motion::Walk.clip(&model).unwrap()).unwrap();
+    let clip = app
+        .world_mut()
+        .resource_mut::<Assets<AnimationClip>>()
+        .add(clip);
+    let (graph, node) = AnimationGraph::from_clip(clip);
+    let graph = app
+        .world_mut()
+        .resource_mut::<Assets<AnimationGraph>>()
+        .add(graph);
     let entities: Vec<Entity> = (0..ENTITIES as u64)
         .map(|seed| {
-            app.world_mut()
-                .spawn(
-                    BodyShape::random(handle.clone(), 20, seed, Some(3.0)).expect("a valid clip"),
-                )
-                .id()
+            let shape =
+                BodyShape::random(handle.clone(), 20, seed, Some(3.0)).expect("a valid clip");
+            let mut entity = app.world_mut().spawn(shape);
+            if walking {
+                let mut player = AnimationPlayer::default();
+                player
+                    .play(node)
+                    .repeat()
+                    .set_speed(0.9 + 0.2 * (seed % 7) as f32 / 7.0)
+                    .seek_to(seed as f32 * 0.013);
+                entity.insert((BodySkeleton, player, AnimationGraphHandle(graph.clone())));
+            }
+            entity.id()
         })
         .collect();
     for _ in 0..3 {
@@ -100,5 +137,22 @@ fn recompute(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, recompute);
+fn walking(c: &mut Criterion) {
+    let (mut app, _) = crowd_app_with(true);
+    let joints = app
+        .world_mut()
+        .query::<&BodySkeletonJoints>()
+        .iter(app.world())
+        .count();
+    assert_eq!(joints, ENTITIES, "every body has its skeleton");
+    let mut group = c.benchmark_group("1000 walking bodies (53 joints each)");
+    group.sample_size(20);
+    group.bench_function(
+        "frame: animation, root motion, transforms, body systems",
+        |b| b.iter(|| app.update()),
+    );
+    group.finish();
+}
+
+criterion_group!(benches, recompute, walking);
 criterion_main!(benches);

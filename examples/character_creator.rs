@@ -1,11 +1,13 @@
 //! The character creator: sliders over the principal components, body sliders in real units
 //! (stature and girths in cm, mass in kg, solved exactly on the measured mesh), random bodies, a morph
 //! between two stored bodies, presets, OBJ export, and (with `--train-dir`) the source report's
-//! build panel that rebuilds the model in the background and swaps it in live.
+//! build panel that rebuilds the model in the background and swaps it in live; a pose and
+//! animation picker (rest, T-pose, A-pose, idle, walk, wave) and a skeleton overlay.
 //!
 //! ```sh
 //! cargo run --release --example character_creator [MODEL.pcabody] [--coefficients 2,-1,0.5]
-//!     [--height 1.80] [--mass 75] [--train-dir DIR] [--screenshot PATH [--frames N]]
+//!     [--height 1.80] [--mass 75] [--pose walk] [--skeleton] [--train-dir DIR]
+//!     [--screenshot PATH [--frames N]]
 //! ```
 //! Drag in the view to orbit, scroll to zoom.
 
@@ -21,7 +23,11 @@ use bevy_egui::{
 use bevy_pca_body::geometry::{Measurement, Measurements};
 use bevy_pca_body::io::{read_model, read_registered_set};
 use bevy_pca_body::model::{BodyModel, BuildOptions, ComponentSelection, build_model};
-use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
+use bevy_pca_body::plugin::{
+    BodyModelPlugin, BodyRootMotion, BodyShape, BodyShapeMesh, BodySkeleton, BodySkeletonJoints,
+    animation_clip,
+};
+use bevy_pca_body::rig::{Motion, StillPose};
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use common::{OrbitCamera, ScreenshotRequest};
 
@@ -36,7 +42,7 @@ fn main() -> AppExit {
     ))
     .add_plugins((EguiPlugin::default(), BodyModelPlugin::default()))
     .init_resource::<Creator>()
-    .add_systems(Startup, setup)
+    .add_systems(Startup, (setup, skeleton_overlay_on_top))
     .add_systems(EguiPrimaryContextPass, panel)
     .add_systems(
         Update,
@@ -44,6 +50,8 @@ fn main() -> AppExit {
             common::orbit_camera,
             common::viewport_beside_panel,
             finish_rebuild,
+            apply_pose,
+            draw_skeleton,
             (
                 common::exit_if_a_model_failed,
                 common::screenshot_when_ready,
@@ -81,7 +89,15 @@ struct Creator {
     body_drag: Option<usize>,
     /// `--height` / `--mass` from the command line, applied once the model is loaded.
     pending_targets: Vec<Target>,
+    /// The chosen entry of [`POSES`], and the one on screen.
+    pose: usize,
+    shown_pose: Option<usize>,
+    /// Draw the bones over the body.
+    skeleton_overlay: bool,
 }
+
+/// The pose picker's entries: still poses, then clips.
+const POSES: [&str; 6] = ["rest", "t-pose", "a-pose", "idle", "walk", "wave"];
 
 impl Default for Creator {
     fn default() -> Self {
@@ -104,6 +120,9 @@ impl Default for Creator {
             body_values: [0.0; 5],
             body_drag: None,
             pending_targets: Vec::new(),
+            pose: 0,
+            shown_pose: None,
+            skeleton_overlay: false,
         }
     }
 }
@@ -156,7 +175,18 @@ fn setup(
         "--train-dir",
         "--screenshot",
         "--frames",
+        "--pose",
     ];
+    if let Some(pose) = common::flag("--pose") {
+        match POSES.iter().position(|p| *p == pose) {
+            Some(i) => creator.pose = i,
+            None => {
+                error!("--pose {pose}: expected one of {}", POSES.join(", "));
+                std::process::exit(2);
+            }
+        }
+    }
+    creator.skeleton_overlay = std::env::args().any(|a| a == "--skeleton");
     creator.model = match common::positional(&flags) {
         Some(path) => match read_model(path.as_ref()) {
             Ok(model) => models.add(model),
@@ -197,6 +227,7 @@ fn setup(
     let body = commands
         .spawn((
             BodyShape::new(creator.model.clone(), coefficients),
+            BodySkeleton,
             MeshMaterial3d(materials.add(common::skin_material(0.25))),
         ))
         .id();
@@ -349,6 +380,18 @@ fn panel(
                     edited = Some(c);
                 }
                 ui.separator();
+                ui.heading("Pose");
+                if model.rig().is_some() {
+                    ui.horizontal_wrapped(|ui| {
+                        for (i, name) in POSES.iter().enumerate() {
+                            ui.selectable_value(&mut creator.pose, i, *name);
+                        }
+                    });
+                    ui.checkbox(&mut creator.skeleton_overlay, "skeleton overlay");
+                } else {
+                    ui.label("this model has no rig (pcabody build --rig)");
+                }
+                ui.separator();
                 ui.heading("Morph");
                 ui.horizontal(|ui| {
                     if ui.button("Store A").clicked() {
@@ -430,6 +473,100 @@ fn panel(
             });
         });
     Ok(())
+}
+
+/// Shows the picked pose: a clip through the body's `AnimationPlayer`, a still pose written to
+/// the joints (the clips' graph is made once the model has loaded).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system's parameters are its data access"
+)]
+fn apply_pose(
+    mut commands: Commands,
+    mut creator: ResMut<Creator>,
+    models: Res<Assets<BodyModel>>,
+    mut clips: ResMut<Assets<AnimationClip>>,
+    mut graphs: ResMut<Assets<AnimationGraph>>,
+    skeletons: Query<&BodySkeletonJoints>,
+    mut joints: Query<(&mut Transform, Option<&mut BodyRootMotion>)>,
+    mut graph: Local<Option<(Handle<AnimationGraph>, Vec<AnimationNodeIndex>)>>,
+) {
+    let (Some(entity), Some(model)) = (creator.body, models.get(&creator.model)) else {
+        return;
+    };
+    let Ok(skeleton) = skeletons.get(entity) else {
+        return;
+    };
+    if creator.shown_pose == Some(creator.pose) {
+        return;
+    }
+    let (handle, nodes) = graph.get_or_insert_with(|| {
+        let made: Vec<Handle<AnimationClip>> = Motion::ALL
+            .iter()
+            .map(|m| {
+                let clip = m.clip(model).expect("a rigged model");
+                clips.add(animation_clip(model, &clip).expect("a valid clip"))
+            })
+            .collect();
+        let (g, nodes) = AnimationGraph::from_clips(made);
+        (graphs.add(g), nodes)
+    });
+    let pose = creator.pose;
+    if pose >= StillPose::ALL.len() {
+        let mut player = AnimationPlayer::default();
+        player.play(nodes[pose - StillPose::ALL.len()]).repeat();
+        commands
+            .entity(entity)
+            .insert((player, AnimationGraphHandle(handle.clone())));
+    } else {
+        commands.entity(entity).remove::<AnimationPlayer>();
+        let Ok(still) = StillPose::ALL[pose].pose(model) else {
+            return;
+        };
+        let rest = skeleton.rest();
+        for (b, &joint) in skeleton.joints().iter().enumerate() {
+            if let Ok((mut transform, motion)) = joints.get_mut(joint) {
+                transform.rotation = rest.local_rotation[b] * still.rotations[b];
+                if let Some(mut motion) = motion {
+                    motion.offset = still.root_translation;
+                }
+            }
+        }
+    }
+    creator.shown_pose = Some(pose);
+}
+
+/// Gizmos drawn in front of the body.
+fn skeleton_overlay_on_top(mut store: ResMut<GizmoConfigStore>) {
+    store.config_mut::<DefaultGizmoConfigGroup>().0.depth_bias = -1.0;
+}
+
+/// The skeleton overlay: a line from every joint to each child joint, drawn over the body.
+fn draw_skeleton(
+    creator: Res<Creator>,
+    skeletons: Query<&BodySkeletonJoints>,
+    globals: Query<(&GlobalTransform, &ChildOf)>,
+    mut gizmos: Gizmos,
+) {
+    let Some(skeleton) = creator.body.and_then(|e| skeletons.get(e).ok()) else {
+        return;
+    };
+    if !creator.skeleton_overlay {
+        return;
+    }
+    for &joint in skeleton.joints() {
+        let Ok((global, parent)) = globals.get(joint) else {
+            continue;
+        };
+        if let Ok((parent_global, _)) = globals.get(parent.parent()) {
+            gizmos.line(
+                parent_global.translation(),
+                global.translation(),
+                Color::srgb(1.0, 0.85, 0.1),
+            );
+        }
+        gizmos.sphere(global.translation(), 0.008, Color::srgb(0.1, 0.9, 1.0));
+    }
 }
 
 /// The "Body" section: stature, mass and girths as sliders in real units. Releasing a slider

@@ -1,6 +1,9 @@
 //! A crowd of varied characters: `--count N` bodies (default 500) from a seeded RNG, in rows on a
 //! ground plane facing the camera, each with its own skin tone.
 //!
+//! `--animate`: every body gets a skeleton and walks or idles in place with its own phase and
+//! speed (the same rotation-only clips on every body's own bone lengths).
+//!
 //! Keys: R re-draws every body; Space (held) re-draws one random body per frame, which costs one
 //! body's update, not N. `--screenshot PATH [--frames N]` saves a PNG and exits.
 
@@ -12,7 +15,10 @@ use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use bevy_pca_body::core::NormalRng;
 use bevy_pca_body::model::BodyModel;
-use bevy_pca_body::plugin::{BodyModelPlugin, BodyShape, BodyShapeMesh};
+use bevy_pca_body::plugin::{
+    BodyModelPlugin, BodyShape, BodyShapeMesh, BodySkeleton, animation_clip,
+};
+use bevy_pca_body::rig::Motion;
 use common::{OrbitCamera, ScreenshotRequest};
 
 fn main() -> AppExit {
@@ -20,6 +26,7 @@ fn main() -> AppExit {
     let count: usize = common::flag("--count")
         .and_then(|c| c.parse().ok())
         .unwrap_or(500);
+    let animate = std::env::args().any(|a| a == "--animate");
     let mut app = App::new();
     app.add_plugins(common::default_plugins(
         "bevy_pca_body: crowd",
@@ -28,6 +35,7 @@ fn main() -> AppExit {
     .add_plugins((EguiPlugin::default(), BodyModelPlugin::default()))
     .insert_resource(Crowd {
         count,
+        animate,
         rng: NormalRng::new(2026),
         model: Handle::default(),
         started: Instant::now(),
@@ -40,6 +48,7 @@ fn main() -> AppExit {
             common::orbit_camera,
             redraw,
             first_frame,
+            start_animations,
             (
                 common::exit_if_a_model_failed,
                 common::screenshot_when_ready,
@@ -57,6 +66,8 @@ fn main() -> AppExit {
 #[derive(Resource)]
 struct Crowd {
     count: usize,
+    /// Skeletons and clips (`--animate`).
+    animate: bool,
     rng: NormalRng,
     model: Handle<BodyModel>,
     started: Instant,
@@ -94,11 +105,14 @@ fn setup(
     for i in 0..count {
         let seed = crowd.rng.next_u64();
         let tone = tones[(crowd.rng.next_u64() % tones.len() as u64) as usize].clone();
-        commands.spawn((
+        let mut body = commands.spawn((
             BodyShape::random(crowd.model.clone(), 20, seed, Some(2.5)).expect("a valid clip"),
             MeshMaterial3d(tone),
             Transform::from_translation(place(i, count)),
         ));
+        if crowd.animate {
+            body.insert(BodySkeleton);
+        }
     }
     let depth = rows as f32 * 1.1;
     let orbit = OrbitCamera {
@@ -131,6 +145,59 @@ fn redraw(
             *shape =
                 BodyShape::random(shape.model.clone(), 20, seed, Some(2.5)).expect("a valid clip");
         }
+    }
+}
+
+/// Once the model has loaded: the walk and idle clips, and a player on every body; two in three
+/// walk, each with its own speed and phase.
+fn start_animations(
+    mut commands: Commands,
+    mut crowd: ResMut<Crowd>,
+    models: Res<Assets<BodyModel>>,
+    mut clips: ResMut<Assets<AnimationClip>>,
+    mut graphs: ResMut<Assets<AnimationGraph>>,
+    bodies: Query<Entity, (With<BodySkeleton>, Without<AnimationPlayer>)>,
+    mut nodes: Local<Option<(Handle<AnimationGraph>, Vec<(AnimationNodeIndex, f32)>)>>,
+) {
+    if !crowd.animate || bodies.is_empty() {
+        return;
+    }
+    let Some(model) = models.get(&crowd.model) else {
+        return;
+    };
+    let (graph, motions) = nodes.get_or_insert_with(|| {
+        let made: Vec<(Handle<AnimationClip>, f32)> = [Motion::Walk, Motion::Idle]
+            .into_iter()
+            .map(|motion| {
+                let clip = motion.clip(model).expect("the shipped model has a rig");
+                let duration = clip.duration;
+                (
+                    clips.add(animation_clip(model, &clip).expect("a valid clip")),
+                    duration,
+                )
+            })
+            .collect();
+        let (graph, indices) = AnimationGraph::from_clips(made.iter().map(|(h, _)| h.clone()));
+        let motions = indices
+            .into_iter()
+            .zip(made.iter().map(|(_, d)| *d))
+            .collect();
+        (graphs.add(graph), motions)
+    });
+    for entity in &bodies {
+        let walk = crowd.rng.next_u64() % 3 != 0;
+        let (node, duration) = motions[usize::from(!walk)];
+        let speed = 0.85 + 0.3 * (crowd.rng.next_u64() % 1000) as f32 / 1000.0;
+        let phase = (crowd.rng.next_u64() % 1000) as f32 / 1000.0;
+        let mut player = AnimationPlayer::default();
+        player
+            .play(node)
+            .repeat()
+            .set_speed(speed)
+            .seek_to(phase * duration);
+        commands
+            .entity(entity)
+            .insert((player, AnimationGraphHandle(graph.clone())));
     }
 }
 

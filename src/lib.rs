@@ -17,7 +17,7 @@
 //! # Layout
 //!
 //! One folder per concern, imports pointing one way (a test keeps it so):
-//! [`core`] → [`geometry`] → [`model`] → [`semantic`] → [`io`] → [`fit`] → `plugin`
+//! [`core`] → [`geometry`] → [`model`] → [`semantic`] / [`rig`] → [`io`] → [`fit`] → `plugin`
 //! (feature `bevy`). Every item has one public path, in its folder's module; [`prelude`] gathers
 //! what a game uses daily.
 //!
@@ -77,6 +77,7 @@ pub mod fit;
 pub mod geometry;
 pub mod io;
 pub mod model;
+pub mod rig;
 pub mod semantic;
 
 #[cfg(feature = "bevy")]
@@ -90,6 +91,8 @@ pub mod prelude {
     #[cfg(feature = "bevy")]
     pub use crate::plugin::{
         BodyModelPlugin, BodyModelSettings, BodyShape, BodyShapeMesh, BodyShapeSystems,
+        BodySkeleton, BodySkeletonJoints, animation_clip,
     };
+    pub use crate::rig::{Motion, Pose, StillPose};
     pub use crate::semantic::{Target, TargetOptions};
 }

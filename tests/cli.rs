@@ -446,3 +446,182 @@ fn an_interrupted_generate_leaves_no_temporary_files() {
         assert!(temporaries.is_empty(), "{signal}: {temporaries:?}");
     }
 }
+
+/// A three-bone rig over the synthetic bodies: joints at single vertices, every vertex skinned to
+/// bone 1 or 2 by its height.
+fn synthetic_rig(bodies: &[Vec<[f32; 3]>]) -> serde_json::Value {
+    let n = bodies[0].len();
+    let top = (0..n)
+        .max_by(|&a, &b| bodies[0][a][1].total_cmp(&bodies[0][b][1]))
+        .unwrap();
+    let bottom = (0..n)
+        .min_by(|&a, &b| bodies[0][a][1].total_cmp(&bodies[0][b][1]))
+        .unwrap();
+    let middle = (0..n)
+        .min_by(|&a, &b| {
+            let mid = 0.5 * (bodies[0][top][1] + bodies[0][bottom][1]);
+            (bodies[0][a][1] - mid)
+                .abs()
+                .total_cmp(&(bodies[0][b][1] - mid).abs())
+        })
+        .unwrap();
+    let joint = |v: usize| serde_json::json!({"vertices": [v], "weights": [1.0]});
+    let mid_y = bodies[0][middle][1];
+    serde_json::json!({
+        "format": "makehuman-body-rig/1",
+        "bones": [
+            {"name": "Root", "parent": -1, "head": 0, "tail": 1, "roll_blender": 0.0},
+            {"name": "pelvis", "parent": 0, "head": 1, "tail": 2, "roll_blender": 0.0},
+            {"name": "spine_01", "parent": 1, "head": 1, "tail": 2, "roll_blender": 0.3},
+        ],
+        "joints": [joint(bottom), joint(middle), joint(top)],
+        "skin": {
+            "bones": (0..n).map(|v| if bodies[0][v][1] < mid_y { vec![1] } else { vec![2, 1] }).collect::<Vec<_>>(),
+            "weights": (0..n).map(|v| if bodies[0][v][1] < mid_y { vec![1.0] } else { vec![0.7, 0.3] }).collect::<Vec<_>>(),
+        },
+    })
+}
+
+#[test]
+fn build_with_a_rig_then_joints_and_posed_generate() {
+    let dir = tempfile::tempdir().unwrap();
+    let meshes = dir.path().join("meshes");
+    std::fs::create_dir(&meshes).unwrap();
+    let bodies = common::bodies(12, 5);
+    let paths = common::write_bodies(&meshes, &bodies);
+    let rig = dir.path().join("rig.json");
+    std::fs::write(&rig, synthetic_rig(&bodies).to_string()).unwrap();
+    let model = dir.path().join("rigged.pcabody");
+    ok(&[
+        "build",
+        s(&meshes),
+        "-o",
+        s(&model),
+        "--components",
+        "4",
+        "--rig",
+        s(&rig),
+    ]);
+    let info: serde_json::Value =
+        serde_json::from_str(&ok(&["info", s(&model), "--json"])).unwrap();
+    assert_eq!(
+        info["rig"]["bones"],
+        serde_json::json!(["Root", "pelvis", "spine_01"])
+    );
+    assert_eq!(info["rig"]["joint_source"], "vertex rules");
+
+    // joints of a training mesh: its projection's skeleton, heads at the rule vertices
+    let report: serde_json::Value =
+        serde_json::from_str(&ok(&["joints", s(&model), s(&paths[3]), "--json"])).unwrap();
+    let bones = report[0]["bones"].as_array().unwrap();
+    assert_eq!(bones[1]["name"], "pelvis");
+    assert_eq!(bones[1]["parent"], "Root");
+    let text = ok(&["joints", s(&model), "--coefficients", "1,-0.5"]);
+    assert!(text.contains("spine_01") && text.contains("head"));
+
+    // posed output: the rest pose is the body lifted onto y = 0
+    let plain = dir.path().join("plain.obj");
+    let rest = dir.path().join("rest.obj");
+    ok(&[
+        "generate",
+        s(&model),
+        "-o",
+        s(&plain),
+        "--coefficients",
+        "1,0.5",
+    ]);
+    ok(&[
+        "generate",
+        s(&model),
+        "-o",
+        s(&rest),
+        "--coefficients",
+        "1,0.5",
+        "--pose",
+        "rest",
+    ]);
+    let plain = bevy_pca_body::io::read_obj(&plain).unwrap().positions;
+    let rest = bevy_pca_body::io::read_obj(&rest).unwrap().positions;
+    let lowest = plain.iter().map(|v| v[1]).fold(f32::INFINITY, f32::min);
+    for (p, r) in plain.iter().zip(&rest) {
+        assert!((p[1] - lowest - r[1]).abs() < 1e-4 && (p[0] - r[0]).abs() < 1e-4);
+    }
+
+    // errors: a bad pose, a rigless model, a broken rig file, missing exact joints
+    let out = dir.path().join("x.obj");
+    for (args, needle) in [
+        (
+            vec!["generate", s(&model), "-o", s(&out), "--pose", "dance"],
+            "unknown pose",
+        ),
+        (
+            vec!["generate", s(&model), "-o", s(&out), "--pose", "walk@1.5"],
+            "phase",
+        ),
+    ] {
+        let result = pcabody(&args);
+        assert!(!result.status.success());
+        assert!(
+            String::from_utf8_lossy(&result.stderr).contains(needle),
+            "{args:?}"
+        );
+    }
+    let rigless = dir.path().join("rigless.pcabody");
+    ok(&["build", s(&meshes), "-o", s(&rigless), "--components", "4"]);
+    let result = pcabody(&["joints", s(&rigless), "--coefficients", "1"]);
+    assert!(String::from_utf8_lossy(&result.stderr).contains("no rig"));
+    std::fs::write(&rig, "{\"bones\": 3}").unwrap();
+    let broken = pcabody(&["build", s(&meshes), "-o", s(&out), "--rig", s(&rig)]);
+    assert!(!broken.status.success());
+    assert!(String::from_utf8_lossy(&broken.stderr).contains("rig.json"));
+    std::fs::write(&rig, synthetic_rig(&bodies).to_string()).unwrap();
+    let joints = dir.path().join("joints.json");
+    std::fs::write(
+        &joints,
+        serde_json::json!({"bones": ["Root", "pelvis", "spine_01"], "bodies": {}}).to_string(),
+    )
+    .unwrap();
+    let missing = pcabody(&[
+        "build",
+        s(&meshes),
+        "-o",
+        s(&out),
+        "--rig",
+        s(&rig),
+        "--joints",
+        s(&joints),
+    ]);
+    assert!(String::from_utf8_lossy(&missing.stderr).contains("no joints for"));
+    assert!(!out.exists(), "nothing written on failure");
+}
+
+#[test]
+fn the_shipped_model_reports_its_skeleton() {
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let report: serde_json::Value =
+        serde_json::from_str(&ok(&["joints", model, "--coefficients", "0", "--json"])).unwrap();
+    let bones = report[0]["bones"].as_array().unwrap();
+    assert_eq!(bones.len(), 53);
+    let head = bones.iter().find(|b| b["name"] == "head").unwrap();
+    let y = head["head"][1].as_f64().unwrap();
+    assert!(
+        (1.3..1.8).contains(&y),
+        "the head joint of the mean body at {y} m"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let posed = dir.path().join("walk.obj");
+    ok(&[
+        "generate",
+        model,
+        "-o",
+        s(&posed),
+        "--height",
+        "1.8",
+        "--pose",
+        "walk@0.25",
+    ]);
+    assert!(bevy_pca_body::io::read_obj(&posed).is_ok());
+}

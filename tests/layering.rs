@@ -5,8 +5,8 @@
 use std::path::{Path, PathBuf};
 
 /// The layers, lowest first; a folder may use its own layer and those before it.
-const LAYERS: [&str; 7] = [
-    "core", "geometry", "model", "semantic", "io", "fit", "plugin",
+const LAYERS: [&str; 8] = [
+    "core", "geometry", "model", "semantic", "rig", "io", "fit", "plugin",
 ];
 
 /// One path from a lower layer to a higher one.

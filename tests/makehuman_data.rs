@@ -256,3 +256,79 @@ fn vertex_distances<'a>(a: &'a [[f32; 3]], b: &'a [[f32; 3]]) -> impl Iterator<I
         ((p[0] - q[0]).powi(2) + (p[1] - q[1]).powi(2) + (p[2] - q[2]).powi(2)).sqrt()
     })
 }
+
+fn rig_path() -> PathBuf {
+    data_dir().join("../makehuman-rig/game_engine.json")
+}
+
+/// The joint regressor fitted to the exact joints of bodies 008–119, applied to the projections
+/// of bodies 000–007 (never seen): mean and worst joint error against their exact joints, for
+/// 20 and 40 components of a sampled model as shipped (1500 samples). Prints the README's table.
+#[test]
+#[ignore = "needs ../shared/data/makehuman-bodies and ../shared/data/makehuman-rig"]
+fn joint_regressor_accuracy_on_unseen_bodies() {
+    use bevy_pca_body::io::{read_exact_joints, read_rig_source};
+    use bevy_pca_body::rig::{TrainingJoints, fit_rig};
+    let set = data();
+    let source = read_rig_source(&rig_path()).expect("the game_engine rig");
+    let names: Vec<&str> = source.bones.iter().map(|b| b.name.as_str()).collect();
+    let exact = read_exact_joints(&data_dir().join("game_engine_joints.json"), &names).unwrap();
+    let name = |i: usize| {
+        set.paths[i]
+            .file_name()
+            .unwrap()
+            .to_string_lossy()
+            .into_owned()
+    };
+    let (test, train): (Vec<usize>, Vec<usize>) = (0..set.bodies.len()).partition(|&i| i < 8);
+    assert_eq!(name(test[7]), "body_007.obj");
+    let train_set = RegisteredSet {
+        paths: train.iter().map(|&i| set.paths[i].clone()).collect(),
+        topology: set.topology.clone(),
+        bodies: train.iter().map(|&i| set.bodies[i].clone()).collect(),
+    };
+    for (components, mean_bound) in [(20, 2.0e-3), (40, 1.5e-3)] {
+        let options = BuildOptions {
+            components: ComponentSelection::Count(components),
+            samples: Some(1500),
+            ..Default::default()
+        };
+        let model = build_model(&train_set, &options, &mut |_| {}).unwrap();
+        let training: Vec<TrainingJoints> = train
+            .iter()
+            .map(|&i| TrainingJoints {
+                body: &set.bodies[i],
+                joints: &exact[&name(i)],
+            })
+            .collect();
+        let rules = fit_rig(&model, &source, None).unwrap();
+        let rig = fit_rig(&model, &source, Some(&training)).unwrap();
+        for (label, rig) in [("vertex rules", rules), ("exact joints", rig)] {
+            let model = model.clone().with_rig(Some(rig)).unwrap();
+            let (mut total, mut count, mut worst) = (0.0f64, 0usize, (0.0f32, String::new()));
+            for &i in &test {
+                let c = model.project(&set.bodies[i]).unwrap().coefficients;
+                let joints = model.joints(&c).unwrap();
+                for (p, (a, b)) in joints.iter().zip(&exact[&name(i)]).enumerate() {
+                    let e = glam::Vec3::from(*a).distance(glam::Vec3::from(*b));
+                    total += f64::from(e);
+                    count += 1;
+                    if e > worst.0 {
+                        let end = if p % 2 == 0 { "head" } else { "tail" };
+                        worst = (e, format!("{} {end} of {}", names[p / 2], name(i)));
+                    }
+                }
+            }
+            let mean = (total / count as f64) as f32;
+            println!(
+                "{components} components, {label}: mean {:.2} mm, worst {:.2} mm ({})",
+                1e3 * mean,
+                1e3 * worst.0,
+                worst.1
+            );
+            if label == "exact joints" {
+                assert!(mean < mean_bound, "{components} components: mean {mean} m");
+            }
+        }
+    }
+}

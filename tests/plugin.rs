@@ -4,6 +4,7 @@
 use std::path::Path;
 
 use bevy::asset::{AssetEvent, AssetPlugin, AssetServer, Assets, Handle, LoadState};
+use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_pca_body::geometry::Measurement;
@@ -12,7 +13,9 @@ use bevy_pca_body::io;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
     BodyModelLoaderError, BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt,
+    BodySkeleton, BodySkeletonJoints, animation_clip,
 };
+use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::{Target, TargetOptions};
 
 const SHIPPED: &str = "bodies/makehuman.pcabody";
@@ -409,4 +412,193 @@ fn semantic_targets_reshape_the_entity_mesh() {
             .is_err()
     );
     assert_eq!(shape.coefficients, before);
+}
+
+/// The headless app with transforms and animation, for skeletons.
+fn animated_app() -> App {
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").to_string(),
+            ..Default::default()
+        },
+        MeshPlugin,
+        TransformPlugin,
+        bevy::animation::AnimationPlugin,
+        BodyModelPlugin::default(),
+    ));
+    app.finish();
+    app.cleanup();
+    app
+}
+
+fn model_of(app: &App, handle: &Handle<BodyModel>) -> BodyModel {
+    app.world()
+        .resource::<Assets<BodyModel>>()
+        .get(handle)
+        .unwrap()
+        .clone()
+}
+
+/// Σ w · (joint global × inverse bind) · v for every render vertex: what the GPU draws.
+fn skinned_render_positions(app: &App, entity: Entity) -> Vec<Vec3> {
+    let world = app.world();
+    let skin = world.get::<SkinnedMesh>(entity).unwrap();
+    let inverse = world
+        .resource::<Assets<SkinnedMeshInverseBindposes>>()
+        .get(&skin.inverse_bindposes)
+        .unwrap();
+    let matrices: Vec<Mat4> = skin
+        .joints
+        .iter()
+        .zip(inverse.iter())
+        .map(|(&joint, ib)| world.get::<GlobalTransform>(joint).unwrap().to_matrix() * *ib)
+        .collect();
+    let body = world.get::<BodyShapeMesh>(entity).unwrap();
+    let mesh = world.resource::<Assets<Mesh>>().get(body.mesh()).unwrap();
+    let (
+        Some(VertexAttributeValues::Float32x3(positions)),
+        Some(VertexAttributeValues::Uint16x4(indices)),
+        Some(VertexAttributeValues::Float32x4(weights)),
+    ) = (
+        mesh.attribute(Mesh::ATTRIBUTE_POSITION),
+        mesh.attribute(Mesh::ATTRIBUTE_JOINT_INDEX),
+        mesh.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT),
+    )
+    else {
+        panic!("a skinned body mesh has positions, joint indices and weights")
+    };
+    positions
+        .iter()
+        .zip(indices)
+        .zip(weights)
+        .map(|((p, i), w)| {
+            (0..4)
+                .map(|k| w[k] * matrices[usize::from(i[k])].transform_point3(Vec3::from(*p)))
+                .sum()
+        })
+        .collect()
+}
+
+#[test]
+fn a_skeleton_entity_in_its_rest_pose_draws_the_unposed_body_on_the_ground() {
+    let mut app = animated_app();
+    let handle = load(&mut app, SHIPPED);
+    let coefficients = vec![1.0, -2.0, 0.5];
+    let entity = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(handle.clone(), coefficients.clone()),
+            BodySkeleton,
+        ))
+        .id();
+    update_until(&mut app, 50, |app| {
+        app.world().get::<BodySkeletonJoints>(entity).is_some()
+    });
+    settle(&mut app);
+    let model = model_of(&app, &handle);
+    let rest = model.evaluate_to_vec(&coefficients).unwrap();
+    let ground = model.rest_skeleton(&coefficients).unwrap().ground_offset;
+    let layout = RenderLayout::new(model.topology());
+    let drawn = skinned_render_positions(&app, entity);
+    for (p, &v) in drawn.iter().zip(&layout.render_to_model) {
+        let expected = Vec3::from(rest[v as usize]) + Vec3::Y * ground;
+        assert!(
+            p.distance(expected) <= 1e-5,
+            "vertex {v}: {p} vs {expected}"
+        );
+    }
+    let joints = app.world().get::<BodySkeletonJoints>(entity).unwrap();
+    let hand = joints
+        .joint("hand_r")
+        .expect("joints are found by bone name");
+    assert_eq!(app.world().get::<Name>(hand).unwrap().as_str(), "hand_r");
+    assert!(joints.joint("tail").is_none());
+}
+
+#[test]
+fn reshaping_while_a_clip_plays_moves_joints_and_bind_poses_in_the_same_frame() {
+    let mut app = animated_app();
+    let handle = load(&mut app, SHIPPED);
+    let model = model_of(&app, &handle);
+    let clip = animation_clip(&model, &Motion::Walk.clip(&model).unwrap()).unwrap();
+    let clip = app
+        .world_mut()
+        .resource_mut::<Assets<AnimationClip>>()
+        .add(clip);
+    let (graph, node) = AnimationGraph::from_clip(clip);
+    let graph = app
+        .world_mut()
+        .resource_mut::<Assets<AnimationGraph>>()
+        .add(graph);
+    let mut player = AnimationPlayer::default();
+    player.play(node).repeat();
+    let entity = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(handle.clone(), vec![0.5]),
+            BodySkeleton,
+            player,
+            AnimationGraphHandle(graph),
+        ))
+        .id();
+    update_until(&mut app, 50, |app| {
+        app.world().get::<BodySkeletonJoints>(entity).is_some()
+    });
+    for _ in 0..5 {
+        app.update();
+        std::thread::sleep(std::time::Duration::from_millis(20));
+    }
+    let thigh = app
+        .world()
+        .get::<BodySkeletonJoints>(entity)
+        .unwrap()
+        .joint("thigh_l")
+        .unwrap();
+    let before = app.world().get::<Transform>(thigh).unwrap().translation;
+    let new = vec![-2.0, 2.5, 1.0];
+    app.world_mut()
+        .get_mut::<BodyShape>(entity)
+        .unwrap()
+        .coefficients = new.clone();
+    app.update();
+    let expected = model.rest_skeleton(&new).unwrap();
+    let world = app.world();
+    let joints = world.get::<BodySkeletonJoints>(entity).unwrap();
+    assert_eq!(
+        joints.rest(),
+        &expected,
+        "the stored rest skeleton is the new body's"
+    );
+    for (b, &joint) in joints.joints().iter().enumerate().skip(1) {
+        let t = world.get::<Transform>(joint).unwrap().translation;
+        assert!(t.distance(expected.local_translation[b]) < 1e-6, "bone {b}");
+    }
+    assert!(
+        world
+            .get::<Transform>(thigh)
+            .unwrap()
+            .translation
+            .distance(before)
+            > 1e-3
+    );
+    let skin = world.get::<SkinnedMesh>(entity).unwrap();
+    let inverse = world
+        .resource::<Assets<SkinnedMeshInverseBindposes>>()
+        .get(&skin.inverse_bindposes)
+        .unwrap();
+    for (bind, ib) in expected.world.iter().zip(inverse.iter()) {
+        let product = Mat4::from(*bind) * *ib;
+        assert!(
+            product.abs_diff_eq(Mat4::IDENTITY, 1e-5),
+            "bind × inverse bind = {product}"
+        );
+    }
+    // the clip keeps playing: the thigh is swung away from its rest rotation
+    let player = world.get::<AnimationPlayer>(entity).unwrap();
+    assert!(!player.all_finished() && player.playing_animations().count() == 1);
+    let rotation = world.get::<Transform>(thigh).unwrap().rotation;
+    let thigh_index = model.rig().unwrap().bone_index("thigh_l").unwrap();
+    assert!(rotation.angle_between(expected.local_rotation[thigh_index]) > 0.01);
 }

@@ -12,8 +12,9 @@ use bevy_pca_body::io::{
 };
 use bevy_pca_body::model::{
     BodyModel, BodyModelScratch, BuildError, BuildOptions, BuildStage, ComponentSelection,
-    SamplingMethod, Semantics, WeightScheme, build_model,
+    RegisteredSet, Rig, SamplingMethod, Semantics, WeightScheme, build_model,
 };
+use bevy_pca_body::rig::{Motion, Pose, SkeletonError, StillPose, TrainingJoints, fit_rig};
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use clap::{Parser, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -79,6 +80,33 @@ enum Command {
         /// Body density for mass, kg/m³.
         #[arg(long, default_value_t = bevy_pca_body::geometry::DEFAULT_DENSITY)]
         density: f32,
+        /// A rig description (MakeHuman's game_engine.json layout): bones, joint rules and skin
+        /// weights, stored with a joint regressor.
+        #[arg(long)]
+        rig: Option<PathBuf>,
+        /// Exact joints of the input meshes (heads/tails per file name, as in
+        /// game_engine_joints.json): the joint regressor is fitted to them by least squares;
+        /// without, it comes from the rig's vertex rules.
+        #[arg(long, requires = "rig")]
+        joints: Option<PathBuf>,
+    },
+    /// Print each bone's head and tail (metres) for meshes (projected first) or coefficients.
+    Joints {
+        model: PathBuf,
+        /// Registered meshes to project onto the model first.
+        #[arg(required_unless_present = "coefficients")]
+        meshes: Vec<PathBuf>,
+        /// Coefficients in standard deviations, comma-separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            conflicts_with = "meshes"
+        )]
+        coefficients: Vec<f32>,
+        /// Print one JSON document.
+        #[arg(long)]
+        json: bool,
     },
     /// Measure meshes: stature, volume, mass, chest, waist and hip girths, inseam.
     Measure {
@@ -130,6 +158,10 @@ enum Command {
         /// Clip random coefficients at ±k standard deviations.
         #[arg(long)]
         clip: Option<f32>,
+        /// Write the bodies posed (CPU skinning; the model needs a rig): `rest`, `t-pose`,
+        /// `a-pose`, or a clip at a phase in [0, 1): `walk@0.25`, `idle@0.5`, `wave@0.1`.
+        #[arg(long)]
+        pose: Option<String>,
         #[command(flatten)]
         targets: TargetArgs,
     },
@@ -279,6 +311,16 @@ struct InfoReport<'a> {
     format_version: u32,
     upsampling: Option<UpsamplingReport<'a>>,
     semantics: Option<SemanticsReport<'a>>,
+    rig: Option<RigReport<'a>>,
+}
+
+/// The rig in `info --json`.
+#[derive(Serialize)]
+struct RigReport<'a> {
+    bones: Vec<&'a str>,
+    joint_source: &'a str,
+    training_mean_error: Option<f32>,
+    training_max_error: Option<f32>,
 }
 
 /// The upsampling map in `info --json`.
@@ -337,6 +379,8 @@ fn run(cli: Cli) -> CliResult {
             features,
             feature_columns,
             density,
+            rig,
+            joints,
         } => {
             let samples = match samples.as_str() {
                 "all" => None,
@@ -362,8 +406,22 @@ fn run(cli: Cli) -> CliResult {
                 columns: feature_columns,
                 density,
             });
-            build(&inputs, limit, &output, &options, semantics.as_ref())
+            let rig = rig.map(|rig| RigArgs { rig, joints });
+            build(
+                &inputs,
+                limit,
+                &output,
+                &options,
+                semantics.as_ref(),
+                rig.as_ref(),
+            )
         }
+        Command::Joints {
+            model,
+            meshes,
+            coefficients,
+            json,
+        } => joints(&model, &meshes, &coefficients, json),
         Command::Fit {
             model,
             scans,
@@ -397,9 +455,11 @@ fn run(cli: Cli) -> CliResult {
             seed,
             count,
             clip,
+            pose,
             targets,
         } => {
             let model = read_model(&model).map_err(err)?;
+            let pose = pose.map(|p| parse_pose(&model, &p)).transpose()?;
             let targets = targets.targets();
             // one body at a time: any count runs in the memory of one body
             let chosen: Box<dyn Iterator<Item = Vec<f32>>> = if random {
@@ -424,7 +484,7 @@ fn run(cli: Cli) -> CliResult {
                 eprintln!("body {i}: {}", describe(&measured));
                 Ok(body)
             });
-            write_bodies(&model, bodies, total, &output, |i| {
+            write_bodies(&model, bodies, total, &output, pose.as_ref(), |i| {
                 format!("body_{i:03}.obj")
             })
         }
@@ -460,7 +520,7 @@ fn run(cli: Cli) -> CliResult {
                     .map_err(err)
             });
             std::fs::create_dir_all(&output).map_err(|e| format!("{}: {e}", output.display()))?;
-            write_bodies(&model, bodies, steps, &output, |i| {
+            write_bodies(&model, bodies, steps, &output, None, |i| {
                 format!("step_{i:03}.obj")
             })
         }
@@ -486,6 +546,7 @@ fn build(
     output: &Path,
     options: &BuildOptions,
     semantics: Option<&SemanticArgs>,
+    rig: Option<&RigArgs>,
 ) -> CliResult {
     if let Some(args) = semantics
         && !(args.density.is_finite() && args.density > 0.0)
@@ -542,6 +603,14 @@ fn build(
             }
         }
     };
+    let model = match rig {
+        None => model,
+        Some(args) => {
+            stage.set_message("fitting the joint regressor");
+            let rig = build_rig(&model, &set, args)?;
+            model.with_rig(Some(rig)).map_err(err)?
+        }
+    };
     stage.finish_and_clear();
     if let ComponentSelection::Count(asked) = options.components
         && model.component_count() < asked
@@ -573,6 +642,150 @@ fn build(
             1e3 * info.training_mean_error,
             1e3 * info.training_max_error
         );
+    }
+    if let Some(rig) = model.rig() {
+        let r = &rig.joints;
+        let fit = match (r.training_mean_error, r.training_max_error) {
+            (Some(mean), Some(max)) => format!(
+                ": training joint error mean {:.3} mm, max {:.3} mm",
+                1e3 * mean,
+                1e3 * max
+            ),
+            _ => String::new(),
+        };
+        eprintln!(
+            "rig: {} bones, joint regressor from {}{fit}",
+            rig.bones.len(),
+            r.source
+        );
+    }
+    Ok(())
+}
+
+/// What `build` needs for the rig.
+struct RigArgs {
+    rig: PathBuf,
+    joints: Option<PathBuf>,
+}
+
+/// The rig of a freshly built model: the rig file's bones and skin, the joint regressor fitted to
+/// the exact joints of the inputs (matched by file name) or from the rig's vertex rules.
+fn build_rig(model: &BodyModel, set: &RegisteredSet, args: &RigArgs) -> Result<Rig, String> {
+    let source = io::read_rig_source(&args.rig).map_err(err)?;
+    let Some(joints_path) = &args.joints else {
+        return fit_rig(model, &source, None).map_err(|e| format!("{}: {e}", args.rig.display()));
+    };
+    let names: Vec<&str> = source.bones.iter().map(|b| b.name.as_str()).collect();
+    let exact = io::read_exact_joints(joints_path, &names).map_err(err)?;
+    let training = set
+        .paths
+        .iter()
+        .zip(&set.bodies)
+        .map(|(path, body)| {
+            let name = path.file_name().map(|n| n.to_string_lossy().into_owned());
+            let joints = name.as_ref().and_then(|n| exact.get(n)).ok_or_else(|| {
+                format!(
+                    "{}: no joints for {} (every input needs its exact joints)",
+                    joints_path.display(),
+                    path.display()
+                )
+            })?;
+            Ok(TrainingJoints { body, joints })
+        })
+        .collect::<Result<Vec<_>, String>>()?;
+    fit_rig(model, &source, Some(&training)).map_err(|e| format!("{}: {e}", args.rig.display()))
+}
+
+/// `--pose NAME` or `--pose CLIP@PHASE`.
+fn parse_pose(model: &BodyModel, given: &str) -> Result<Pose, String> {
+    match given.split_once('@') {
+        None => StillPose::from_name(given)
+            .map_err(err)?
+            .pose(model)
+            .map_err(err),
+        Some((clip, phase)) => {
+            let phase: f32 = phase
+                .parse()
+                .ok()
+                .filter(|p: &f32| (0.0..1.0).contains(p))
+                .ok_or_else(|| format!("--pose {given}: the phase must be a number in [0, 1)"))?;
+            let clip = Motion::from_name(clip)
+                .map_err(err)?
+                .clip(model)
+                .map_err(err)?;
+            Ok(clip.at_phase(phase))
+        }
+    }
+}
+
+/// `joints --json`, per body.
+#[derive(Serialize)]
+struct JointsReport {
+    bones: Vec<BoneReport>,
+}
+
+/// One bone in `joints --json`.
+#[derive(Serialize)]
+struct BoneReport {
+    name: String,
+    parent: Option<String>,
+    head: [f32; 3],
+    tail: [f32; 3],
+}
+
+fn joints(path: &Path, meshes: &[PathBuf], coefficients: &[f32], as_json: bool) -> CliResult {
+    let model = read_model(path).map_err(err)?;
+    let rig = model
+        .rig()
+        .ok_or_else(|| format!("{}: {}", path.display(), SkeletonError::NoRig))?;
+    let bodies: Vec<(String, Vec<f32>)> = if meshes.is_empty() {
+        vec![("--coefficients".into(), coefficients.to_vec())]
+    } else {
+        meshes
+            .iter()
+            .map(|mesh| {
+                let positions = read_obj(mesh).map_err(err)?.positions;
+                let projection = model
+                    .project(&positions)
+                    .map_err(|e| format!("{}: {e}", mesh.display()))?;
+                Ok((mesh.display().to_string(), projection.coefficients))
+            })
+            .collect::<Result<_, String>>()?
+    };
+    let mut reports = Vec::new();
+    for (file, coefficients) in bodies {
+        let points = model
+            .joints(&coefficients)
+            .map_err(|e| format!("{file}: {e}"))?;
+        let bones = rig
+            .bones
+            .iter()
+            .enumerate()
+            .map(|(b, bone)| BoneReport {
+                name: bone.name.clone(),
+                parent: bone.parent.map(|p| rig.bones[usize::from(p)].name.clone()),
+                head: points[2 * b],
+                tail: points[2 * b + 1],
+            })
+            .collect();
+        reports.push(FileReport {
+            file,
+            report: JointsReport { bones },
+        });
+    }
+    if as_json {
+        return print_json(&reports);
+    }
+    for report in &reports {
+        println!("{}", report.file);
+        for bone in &report.report.bones {
+            let [hx, hy, hz] = bone.head;
+            let [tx, ty, tz] = bone.tail;
+            println!(
+                "  {:<12} head {hx:8.4} {hy:8.4} {hz:8.4}  tail {tx:8.4} {ty:8.4} {tz:8.4}",
+                bone.name
+            );
+        }
     }
     Ok(())
 }
@@ -615,6 +828,12 @@ fn info(path: &Path, as_json: bool) -> CliResult {
                 landmarks: s.landmarks,
                 mean_body: model.measure(&[]).ok(),
             }),
+            rig: model.rig().map(|r| RigReport {
+                bones: r.bones.iter().map(|b| b.name.as_str()).collect(),
+                joint_source: &r.joints.source,
+                training_mean_error: r.joints.training_mean_error,
+                training_max_error: r.joints.training_max_error,
+            }),
         };
         return print_json(&report);
     }
@@ -641,6 +860,13 @@ fn info(path: &Path, as_json: bool) -> CliResult {
             1e3 * info.training_max_error
         ),
         None => println!("  all vertices sampled (no upsampling map)"),
+    }
+    if let Some(rig) = model.rig() {
+        println!(
+            "  rig: {} bones, joint regressor from {}",
+            rig.bones.len(),
+            rig.joints.source
+        );
     }
     println!(
         "  {:>4} {:>12} {:>10} {:>11}",
@@ -739,6 +965,7 @@ fn write_bodies(
     bodies: impl Iterator<Item = Result<Vec<f32>, String>>,
     total: usize,
     output: &Path,
+    pose: Option<&Pose>,
     name: impl Fn(usize) -> String,
 ) -> CliResult {
     let single = total == 1 && !output.is_dir();
@@ -751,9 +978,16 @@ fn write_bodies(
     let bar = ProgressBar::hidden();
     for (i, coefficients) in bodies.enumerate() {
         let coefficients = coefficients?;
-        model
-            .evaluate(&coefficients, &mut scratch, &mut positions)
-            .map_err(|e| format!("body {i}: {e}"))?;
+        match pose {
+            None => model
+                .evaluate(&coefficients, &mut scratch, &mut positions)
+                .map_err(err),
+            Some(pose) => model
+                .pose(&coefficients, pose)
+                .map(|p| positions = p)
+                .map_err(err),
+        }
+        .map_err(|e| format!("body {i}: {e}"))?;
         let path = if single {
             output.to_path_buf()
         } else {

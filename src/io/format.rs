@@ -11,8 +11,9 @@
 //! index), `PCA ` (standard deviations, explained variance, training body count, sample vertex
 //! indices, unit basis over the samples), `UPSM` (upsampling map and its build figures; only in
 //! sampled models), `SEMA` (measurement landmarks, density and the feature regression; only in
-//! models built with semantics; added without a version change, see below). `MESH` and `PCA `
-//! are required.
+//! models built with semantics; added without a version change, see below), `RIG ` (bones, skin
+//! weights and the joint regressor; only in models built with a rig; added the same way). `MESH`
+//! and `PCA ` are required.
 //!
 //! **Version rule.** New data is added as new chunks without changing the version: readers skip
 //! chunks they do not know, so older readers open newer files and every file written since
@@ -29,7 +30,7 @@ use thiserror::Error;
 
 use crate::core::{MeshTopology, write_atomically};
 use crate::model::{
-    BodyModel, BodyModelError, BodyModelParts, Semantics, UpsamplingInfo, UpsamplingMap,
+    BodyModel, BodyModelError, BodyModelParts, Rig, Semantics, UpsamplingInfo, UpsamplingMap,
 };
 
 /// First bytes of every `.pcabody` file.
@@ -41,6 +42,7 @@ const TAG_MESH: [u8; 4] = *b"MESH";
 const TAG_PCA: [u8; 4] = *b"PCA ";
 const TAG_UPSAMPLING: [u8; 4] = *b"UPSM";
 const TAG_SEMANTICS: [u8; 4] = *b"SEMA";
+const TAG_RIG: [u8; 4] = *b"RIG ";
 /// More chunks than this is a corrupt count.
 const MAX_CHUNKS: u32 = 1024;
 
@@ -162,6 +164,9 @@ pub fn to_bytes(model: &BodyModel) -> Vec<u8> {
     if let Some(semantics) = &p.semantics {
         chunks.push((TAG_SEMANTICS, encode(semantics)));
     }
+    if let Some(rig) = &p.rig {
+        chunks.push((TAG_RIG, encode(rig)));
+    }
     write_container(FORMAT_VERSION, &chunks)
 }
 
@@ -228,7 +233,8 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
     if count > MAX_CHUNKS {
         return Err(FormatError::ChunkCount(count));
     }
-    let (mut mesh, mut pca, mut upsampling, mut semantics) = (None, None, None, None);
+    let (mut mesh, mut pca, mut upsampling, mut semantics, mut rig) =
+        (None, None, None, None, None);
     for index in 0..count {
         let header = input.take(12, || format!("the header of chunk {index}"))?;
         let tag = [header[0], header[1], header[2], header[3]];
@@ -246,6 +252,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
                 tag,
             )?,
             TAG_SEMANTICS => set_once(&mut semantics, decode::<Semantics>(tag, payload)?, tag)?,
+            TAG_RIG => set_once(&mut rig, decode::<Rig>(tag, payload)?, tag)?,
             _ => {} // a chunk added by a later version: skipped (see the version rule)
         }
     }
@@ -264,6 +271,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
         basis: pca.basis,
         upsampling: upsampling.map(|u| (u.map, u.info)),
         semantics,
+        rig,
     };
     Ok(BodyModel::from_parts(parts)?)
 }

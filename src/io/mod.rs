@@ -1,8 +1,9 @@
-//! Files: the `.pcabody` model format and OBJ meshes (registered sets in, bodies out), all
-//! written atomically. Builds on [`crate::model`].
+//! Files: the `.pcabody` model format, OBJ meshes (registered sets in, bodies out) and rig
+//! descriptions in MakeHuman's JSON; everything written atomically. Builds on [`crate::model`].
 
 mod format;
 mod obj;
+mod rig_json;
 
 pub use format::{
     ChunkDamage, FORMAT_VERSION, FormatError, MAGIC, from_bytes, read_model, to_bytes, write_model,
@@ -11,3 +12,4 @@ pub use obj::{
     ObjError, ObjMesh, collect_obj_paths, read_obj, read_obj_bytes, read_registered_set, write_obj,
     write_obj_to,
 };
+pub use rig_json::{RigFileError, read_exact_joints, read_rig_source};

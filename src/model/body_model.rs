@@ -12,6 +12,7 @@ use crate::core::{
 };
 use crate::geometry::{DEFAULT_DENSITY, Landmarks, MeasureError, Measurer};
 
+use super::rig::{Rig, RigError};
 use super::semantics::{RegressionError, Semantics};
 use super::upsample::{UpsamplingMap, UpsamplingMapError};
 
@@ -62,6 +63,8 @@ pub struct BodyModelParts {
     pub upsampling: Option<(UpsamplingMap, UpsamplingInfo)>,
     /// Landmarks, density and the feature regression; `None` for a model built without them.
     pub semantics: Option<Semantics>,
+    /// Bones, skin weights and the joint regressor; `None` for a model built without a rig.
+    pub rig: Option<Rig>,
 }
 
 /// A PCA body-shape space: `x = mean + Σ_i c_i σ_i u_i`, with coefficients `c` in standard
@@ -205,6 +208,9 @@ pub enum BodyModelError {
     /// The stored feature regression does not fit the model.
     #[error("feature regression: {0}")]
     Regression(#[from] RegressionError),
+    /// The stored rig does not fit the model.
+    #[error("rig: {0}")]
+    Rig(#[from] RigError),
     /// The stored landmarks or density do not fit the model.
     #[error("semantic landmarks: {0}")]
     Landmarks(#[source] MeasureError),
@@ -326,6 +332,9 @@ impl BodyModel {
             }
             None => None,
         };
+        if let Some(rig) = &parts.rig {
+            rig.validate(n, m)?;
+        }
         Ok(Self { parts, measurer })
     }
 
@@ -335,6 +344,17 @@ impl BodyModel {
             semantics,
             ..self.parts
         })
+    }
+
+    /// The same model with `rig` (validated), replacing any it had.
+    pub fn with_rig(self, rig: Option<Rig>) -> Result<Self, BodyModelError> {
+        Self::from_parts(BodyModelParts { rig, ..self.parts })
+    }
+
+    /// Bones, skin weights and joint regressor, when the model has them.
+    #[must_use]
+    pub fn rig(&self) -> Option<&Rig> {
+        self.parts.rig.as_ref()
     }
 
     /// Landmarks, density and feature regression, when the model has them.

@@ -270,6 +270,7 @@ pub fn build_model(
         basis,
         upsampling,
         semantics: None,
+        rig: None,
     };
     Ok(BodyModel::from_parts(parts)?)
 }

@@ -1,10 +1,11 @@
 //! The shape space: [`BodyModel`] (evaluate, project, sample, interpolate), how it is built from
-//! a [`RegisteredSet`] (PCA, sampling, the upsampling map) and the semantic data it stores.
+//! a [`RegisteredSet`] (PCA, sampling, the upsampling map) and the semantic and rig data it stores.
 //! Builds on [`crate::core`] and [`crate::geometry`].
 
 mod body_model;
 mod build;
 mod pca;
+mod rig;
 mod sampling;
 mod semantics;
 mod upsample;
@@ -17,6 +18,7 @@ pub use build::{
     BuildError, BuildOption, BuildOptions, BuildStage, ComponentSelection, RegisteredSet,
     build_model,
 };
+pub use rig::{Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, Rig, RigError, SkinInfluences};
 pub use sampling::{SamplingMethod, farthest_point_samples};
 pub use semantics::{FeatureRegression, RegressionError, Semantics};
 pub use upsample::{

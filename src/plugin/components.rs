@@ -116,6 +116,8 @@ pub struct BodyShapeMesh {
     pub(super) render_normals: Vec<[f32; 3]>,
     /// Where this frame's reshape stands.
     pub(super) state: ReshapeState,
+    /// The lowest vertex height of the current shape (the skeleton's ground offset lifts it to 0).
+    pub(super) lowest: f32,
 }
 
 /// Where an entity's reshape stands within one run of [`BodyShapeSystems`](super::BodyShapeSystems).
@@ -143,6 +145,7 @@ impl BodyShapeMesh {
             render_positions: Vec::new(),
             render_normals: Vec::new(),
             state: ReshapeState::Idle,
+            lowest: 0.0,
         }
     }
 

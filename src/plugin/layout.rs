@@ -1,6 +1,9 @@
 //! What the plugin derives once per model: the render layout and the normal solver.
 
+use std::sync::Arc;
+
 use bevy::asset::RenderAssetUsages;
+use bevy::math::Quat;
 use bevy::mesh::{Indices, Mesh, PrimitiveTopology};
 
 use crate::geometry::{NormalSolver, RenderLayout};
@@ -11,13 +14,44 @@ use crate::model::BodyModel;
 pub(super) struct ModelLayout {
     pub(super) render: RenderLayout,
     pub(super) normals: NormalSolver,
+    /// For a model with a rig.
+    pub(super) skin: Option<SkinLayout>,
+}
+
+/// What skeleton entities of a rigged model share.
+#[derive(Debug)]
+pub(super) struct SkinLayout {
+    /// The rig's rest rotations (the same for every body).
+    pub(super) rest_rotations: Vec<Quat>,
+    /// Bone names, in the rig's order.
+    pub(super) names: Arc<[String]>,
+    /// `JOINT_INDEX` per render vertex.
+    pub(super) joint_indices: Vec<[u16; 4]>,
+    /// `JOINT_WEIGHT` per render vertex.
+    pub(super) joint_weights: Vec<[f32; 4]>,
 }
 
 impl ModelLayout {
     pub(super) fn new(model: &BodyModel) -> Self {
+        let render = RenderLayout::new(model.topology());
+        let skin = model.rig().map(|rig| SkinLayout {
+            rest_rotations: rig.rest_rotations(),
+            names: rig.bones.iter().map(|b| b.name.clone()).collect(),
+            joint_indices: render
+                .render_to_model
+                .iter()
+                .map(|&v| rig.skin[v as usize].bones)
+                .collect(),
+            joint_weights: render
+                .render_to_model
+                .iter()
+                .map(|&v| rig.skin[v as usize].weights)
+                .collect(),
+        });
         Self {
-            render: RenderLayout::new(model.topology()),
             normals: NormalSolver::new(model.topology()),
+            render,
+            skin,
         }
     }
 

@@ -10,22 +10,34 @@
 //! 4. they are evaluated in parallel (model positions through the upsampling map, welded
 //!    normals) and scattered into those buffers, in place;
 //! 5. the buffers go back to the meshes, and a [`BodyShapeMeshRebuilt`] message is written for
-//!    each reshaped entity.
+//!    each reshaped entity;
+//! 6. entities with a [`BodySkeleton`] get their joint entities, skin attributes and
+//!    `SkinnedMesh` once, and after each reshape their joints' rest translations and inverse bind
+//!    poses follow the new shape (still before transform propagation, so the same frame shows
+//!    mesh and skeleton together);
+//! 7. after animation ([`AnimationSystems`]), each root joint's translation is set from the
+//!    body's ground offset and its [`BodyRootMotion`].
 
-use bevy::app::{App, Plugin, PostUpdate};
+use bevy::app::{AnimationSystems, App, Plugin, PostUpdate};
 use bevy::asset::{AssetApp, AssetEventSystems, RenderAssetUsages};
 use bevy::ecs::prelude::*;
+use bevy::transform::TransformSystems;
 
 use crate::model::BodyModel;
 
+mod animation;
 mod components;
 mod layout;
 mod loader;
+mod skeleton;
 mod systems;
 
+pub use animation::animation_clip;
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 pub use loader::{BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError};
+pub use skeleton::{BodyRootMotion, BodySkeleton, BodySkeletonJoints};
 
+use skeleton::{apply_root_motion, attach_skeletons, update_skeletons};
 use systems::{
     BodyModelLayouts, attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
     return_mesh_buffers,
@@ -87,13 +99,20 @@ impl Plugin for BodyModelPlugin {
         app.init_asset::<BodyModel>()
             .init_asset_loader::<BodyModelLoader>()
             .register_type::<BodyShape>()
+            .register_type::<BodySkeleton>()
+            .register_type::<BodyRootMotion>()
             .add_message::<BodyShapeMeshRebuilt>()
             .insert_resource(BodyModelSettings {
                 normals: self.normals,
                 mesh_usages: self.mesh_usages | RenderAssetUsages::MAIN_WORLD,
             })
             .init_resource::<BodyModelLayouts>()
-            .configure_sets(PostUpdate, BodyShapeSystems.before(AssetEventSystems))
+            .configure_sets(
+                PostUpdate,
+                BodyShapeSystems
+                    .before(AssetEventSystems)
+                    .before(TransformSystems::Propagate),
+            )
             .add_systems(
                 PostUpdate,
                 (
@@ -102,9 +121,18 @@ impl Plugin for BodyModelPlugin {
                     lend_mesh_buffers,
                     compute_body_shapes,
                     return_mesh_buffers,
+                    attach_skeletons,
+                    update_skeletons,
                 )
                     .chain()
                     .in_set(BodyShapeSystems),
+            )
+            .add_systems(
+                PostUpdate,
+                apply_root_motion
+                    .after(AnimationSystems)
+                    .after(BodyShapeSystems)
+                    .before(TransformSystems::Propagate),
             );
     }
 }

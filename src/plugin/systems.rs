@@ -10,6 +10,7 @@ use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
 use bevy::utils::Parallel;
 
 use crate::model::{BodyModel, BodyModelScratch};
+use crate::rig::lowest_y;
 
 use super::BodyModelSettings;
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, ReshapeState};
@@ -21,6 +22,13 @@ pub(super) struct BodyModelLayouts {
     layouts: HashMap<AssetId<BodyModel>, Arc<ModelLayout>>,
     /// Models (re)loaded this frame: their entities are reshaped.
     reloaded: HashSet<AssetId<BodyModel>>,
+}
+
+impl BodyModelLayouts {
+    /// The layout of a loaded model.
+    pub(super) fn get(&self, id: AssetId<BodyModel>) -> Option<&ModelLayout> {
+        self.layouts.get(&id).map(|l| &**l)
+    }
 }
 
 pub(super) fn refresh_layouts(
@@ -81,9 +89,13 @@ pub(super) fn attach_body_meshes(
         };
         let normals = vec![[0.0, 1.0, 0.0]; model.vertex_count()];
         let mesh = meshes.add(layout.mesh(model.mean(), &normals, settings.mesh_usages));
-        commands
-            .entity(entity)
-            .insert((Mesh3d(mesh.clone()), BodyShapeMesh::new(mesh, id)));
+        commands.entity(entity).insert((
+            Mesh3d(mesh.clone()),
+            BodyShapeMesh {
+                lowest: lowest_y(model.mean()),
+                ..BodyShapeMesh::new(mesh, id)
+            },
+        ));
     }
 }
 
@@ -192,6 +204,7 @@ pub(super) fn compute_body_shapes(
             return; // the lent buffers still hold the last good shape
         }
         layout.render.scatter(positions, &mut body.render_positions);
+        body.lowest = lowest_y(positions);
         if settings.normals {
             normals.resize(model.vertex_count(), [0.0; 3]);
             layout.normals.compute(positions, normals);
@@ -257,6 +270,7 @@ pub(super) fn return_mesh_buffers(
         };
         let mut normals = vec![[0.0; 3]; positions.len()];
         layout.normals.compute(&positions, &mut normals);
+        body.lowest = lowest_y(&positions);
         if meshes
             .insert(
                 &body.mesh,

@@ -1,0 +1,238 @@
+//! Skeletons in Bevy: [`BodySkeleton`] (opt-in, written by users) gives a body named joint
+//! entities that Bevy's animation drives, skin weights on its mesh and a `SkinnedMesh` with its own
+//! inverse bind poses; [`BodySkeletonJoints`] (written by the plugin) keeps them; the systems move
+//! the joints' rest translations and the inverse bind poses when the shape changes, in the same
+//! frame, and apply [`BodyRootMotion`] after animation.
+
+use std::sync::Arc;
+
+use bevy::animation::{AnimatedBy, AnimationTargetId};
+use bevy::asset::{AssetId, Assets, Handle};
+use bevy::ecs::name::Name;
+use bevy::ecs::prelude::*;
+use bevy::log::warn;
+use bevy::math::{Mat4, Vec3};
+use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
+use bevy::mesh::{Mesh, VertexAttributeValues};
+use bevy::reflect::{Reflect, std_traits::ReflectDefault};
+use bevy::transform::components::Transform;
+
+use crate::model::BodyModel;
+use crate::rig::RestSkeleton;
+
+use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
+use super::systems::BodyModelLayouts;
+
+/// Opt-in, next to a [`BodyShape`] whose model has a rig: the entity gets joint entities (its
+/// descendants, one per bone, with `Name` and `AnimationTargetId` from the bone path, animated by
+/// this entity's `AnimationPlayer`), skin weights on its mesh and a `SkinnedMesh`. Its feet stand
+/// on y = 0 in the rest pose.
+#[derive(Component, Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[reflect(Component, Default)]
+pub struct BodySkeleton;
+
+/// Written by the plugin: an entity's joint entities, its inverse bind poses and its rest
+/// skeleton (this body's bone offsets). Find a joint to parent things to with [`Self::joint`].
+#[derive(Component, Debug)]
+pub struct BodySkeletonJoints {
+    joints: Vec<Entity>,
+    names: Arc<[String]>,
+    inverse_bindposes: Handle<SkinnedMeshInverseBindposes>,
+    rest: RestSkeleton,
+    model: AssetId<BodyModel>,
+}
+
+impl BodySkeletonJoints {
+    /// The joint entities, one per bone in the rig's order.
+    #[must_use]
+    pub fn joints(&self) -> &[Entity] {
+        &self.joints
+    }
+
+    /// The joint entity of the bone called `name` (e.g. `hand_r` to hold something).
+    #[must_use]
+    pub fn joint(&self, name: &str) -> Option<Entity> {
+        self.names
+            .iter()
+            .position(|n| n == name)
+            .map(|b| self.joints[b])
+    }
+
+    /// This body's rest skeleton (updated when its shape changes).
+    #[must_use]
+    pub fn rest(&self) -> &RestSkeleton {
+        &self.rest
+    }
+
+    /// The inverse bind poses asset of this entity's `SkinnedMesh`.
+    #[must_use]
+    pub fn inverse_bindposes(&self) -> &Handle<SkinnedMeshInverseBindposes> {
+        &self.inverse_bindposes
+    }
+}
+
+/// On the root joint: root motion in hip heights (see [`crate::rig::Pose::root_translation`]),
+/// animatable with `animated_field!(BodyRootMotion::offset)`; the plugin sets the root's
+/// translation from it after animation, so a clip's bob or stride scales with each body.
+#[derive(Component, Reflect, Clone, Copy, Debug, Default, PartialEq)]
+#[reflect(Component, Default)]
+pub struct BodyRootMotion {
+    /// Root translation in hip heights.
+    pub offset: Vec3,
+}
+
+fn inverse_bindposes(rest: &RestSkeleton) -> Vec<Mat4> {
+    rest.world.iter().map(|w| Mat4::from(w.inverse())).collect()
+}
+
+/// Gives skeleton entities whose body mesh exists their joints, skin attributes and `SkinnedMesh`.
+pub(super) fn attach_skeletons(
+    mut commands: Commands,
+    shapes: Query<
+        (Entity, &BodyShape, &BodyShapeMesh),
+        (With<BodySkeleton>, Without<BodySkeletonJoints>),
+    >,
+    models: Res<Assets<BodyModel>>,
+    layouts: Res<BodyModelLayouts>,
+    mut meshes: ResMut<Assets<Mesh>>,
+    mut bindposes: ResMut<Assets<SkinnedMeshInverseBindposes>>,
+) {
+    for (entity, shape, body) in &shapes {
+        let id = body.model();
+        let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
+            continue;
+        };
+        let (Some(rig), Some(skin)) = (model.rig(), layout.skin.as_ref()) else {
+            warn!("{entity}: BodySkeleton on a body whose model has no rig (build it with --rig)");
+            commands.entity(entity).remove::<BodySkeleton>();
+            continue;
+        };
+        let Ok(joints) = model.joints(&shape.coefficients) else {
+            continue; // bad coefficients: the shape system warns; try again when they change
+        };
+        let rest = rig.rest_skeleton(&joints, &skin.rest_rotations, body.lowest);
+        let Some(mut mesh) = meshes.get_mut(body.mesh()) else {
+            continue;
+        };
+        mesh.insert_attribute(
+            Mesh::ATTRIBUTE_JOINT_INDEX,
+            VertexAttributeValues::Uint16x4(skin.joint_indices.clone()),
+        );
+        mesh.insert_attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT, skin.joint_weights.clone());
+        let mut entities: Vec<Entity> = Vec::with_capacity(rig.bones.len());
+        for (b, bone) in rig.bones.iter().enumerate() {
+            let path = rig.bone_path(b);
+            let mut translation = rest.local_translation[b];
+            if b == 0 {
+                translation += rest.root_offset(Vec3::ZERO);
+            }
+            let transform =
+                Transform::from_translation(translation).with_rotation(rest.local_rotation[b]);
+            let parent = bone.parent.map_or(entity, |p| entities[usize::from(p)]);
+            let mut joint = commands.spawn((
+                Name::new(bone.name.clone()),
+                transform,
+                AnimationTargetId::from_iter(path),
+                AnimatedBy(entity),
+                ChildOf(parent),
+            ));
+            if b == 0 {
+                joint.insert(BodyRootMotion::default());
+            }
+            entities.push(joint.id());
+        }
+        let inverse = bindposes.add(SkinnedMeshInverseBindposes::from(inverse_bindposes(&rest)));
+        commands.entity(entity).insert((
+            SkinnedMesh {
+                inverse_bindposes: inverse.clone(),
+                joints: entities.clone(),
+            },
+            BodySkeletonJoints {
+                joints: entities,
+                names: skin.names.clone(),
+                inverse_bindposes: inverse,
+                rest,
+                model: id,
+            },
+        ));
+    }
+}
+
+/// Moves the joints of reshaped bodies to their new rest translations and rewrites their inverse
+/// bind poses (rotations are left to animation; the rest rotations are the same for every body).
+pub(super) fn update_skeletons(
+    mut rebuilt: MessageReader<BodyShapeMeshRebuilt>,
+    mut bodies: Query<(&BodyShape, &BodyShapeMesh, &mut BodySkeletonJoints)>,
+    mut transforms: Query<&mut Transform>,
+    models: Res<Assets<BodyModel>>,
+    layouts: Res<BodyModelLayouts>,
+    mut bindposes: ResMut<Assets<SkinnedMeshInverseBindposes>>,
+    mut commands: Commands,
+) {
+    for message in rebuilt.read() {
+        let Ok((shape, body, mut skeleton)) = bodies.get_mut(message.entity) else {
+            continue;
+        };
+        let id = body.model();
+        let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
+            continue;
+        };
+        let (Some(rig), Some(skin)) = (model.rig(), layout.skin.as_ref()) else {
+            continue;
+        };
+        if skeleton.model != id && rig.bones.len() != skeleton.joints.len() {
+            // another rig: start again with fresh joints
+            for &joint in &skeleton.joints {
+                commands.entity(joint).despawn();
+            }
+            commands
+                .entity(message.entity)
+                .remove::<(BodySkeletonJoints, SkinnedMesh)>();
+            continue;
+        }
+        let Ok(joints) = model.joints(&shape.coefficients) else {
+            continue;
+        };
+        let rest = rig.rest_skeleton(&joints, &skin.rest_rotations, body.lowest);
+        for (b, &joint) in skeleton.joints.iter().enumerate().skip(1) {
+            if let Ok(mut transform) = transforms.get_mut(joint) {
+                transform.translation = rest.local_translation[b];
+            }
+        }
+        if bindposes
+            .insert(
+                &skeleton.inverse_bindposes,
+                SkinnedMeshInverseBindposes::from(inverse_bindposes(&rest)),
+            )
+            .is_err()
+        {
+            warn!(
+                "{}: its inverse bind poses could not be replaced",
+                message.entity
+            );
+        }
+        skeleton.rest = rest;
+        skeleton.model = id;
+        skeleton.names = skin.names.clone();
+    }
+}
+
+/// Sets each root joint's translation from its rest offset, the body's ground offset and its
+/// [`BodyRootMotion`] (after animation wrote it).
+pub(super) fn apply_root_motion(
+    skeletons: Query<&BodySkeletonJoints>,
+    mut roots: Query<(&BodyRootMotion, &mut Transform)>,
+) {
+    for skeleton in &skeletons {
+        let Some(&root) = skeleton.joints.first() else {
+            continue;
+        };
+        if let Ok((motion, mut transform)) = roots.get_mut(root) {
+            let rest = &skeleton.rest;
+            let translation = rest.local_translation[0] + rest.root_offset(motion.offset);
+            if transform.translation != translation {
+                transform.translation = translation;
+            }
+        }
+    }
+}

@@ -1,0 +1,16 @@
+//! Skeletons that follow the shape: the joint regressor `J(c)` fitted at build time, a body's
+//! rest skeleton, rotation-only poses and clips, and linear blend skinning on the CPU. The data a
+//! model stores is [`crate::model::Rig`]; this layer builds and uses it. Builds on
+//! [`crate::model`].
+
+mod fit;
+mod motion;
+mod pose;
+mod skeleton;
+mod skinning;
+
+pub use fit::{BoneSource, JointRule, RigFitError, RigSource, TrainingJoints, fit_rig};
+pub use motion::{Clip, Motion, StillPose};
+pub use pose::Pose;
+pub use skeleton::{RestSkeleton, SkeletonError, bone_rest_rotation, lowest_y};
+pub use skinning::skin_vertices;

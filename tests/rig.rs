@@ -1,0 +1,320 @@
+//! The skeleton on the shipped model: joints that follow the shape, the rest skeleton, CPU
+//! skinning against a plain reference, bone lengths and ground contact over a walk cycle, and the
+//! rig chunk in the model file.
+
+use bevy_pca_body::geometry::Measurement;
+use bevy_pca_body::io::{from_bytes, read_model, to_bytes};
+use bevy_pca_body::model::{BodyModel, BodyModelError, RigError};
+use bevy_pca_body::rig::{Motion, Pose, SkeletonError, StillPose};
+use bevy_pca_body::semantic::{Target, TargetOptions};
+use glam::{DMat4, DQuat, DVec3, Quat, Vec3};
+
+fn model() -> BodyModel {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    read_model(path.as_ref()).unwrap()
+}
+
+fn body_of_stature(model: &BodyModel, metres: f32) -> Vec<f32> {
+    let target = [Target::new(Measurement::Stature, metres)];
+    model
+        .fit_targets(&[], &target, &TargetOptions::default())
+        .unwrap()
+}
+
+fn max_distance(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| Vec3::from(*p).distance(Vec3::from(*q)))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn the_shipped_model_has_the_game_engine_rig() {
+    let model = model();
+    let rig = model.rig().expect("the shipped model is built with --rig");
+    assert_eq!(rig.bones.len(), 53);
+    assert_eq!(rig.bones[0].name, "Root");
+    for name in [
+        "pelvis", "spine_01", "thigh_l", "calf_r", "hand_l", "head", "ball_r",
+    ] {
+        assert!(rig.bone_index(name).is_some(), "{name}");
+    }
+    assert_eq!(
+        rig.bone_path(rig.bone_index("calf_l").unwrap()),
+        ["Root", "pelvis", "thigh_l", "calf_l"]
+    );
+    assert_eq!(rig.joints.source, "exact joints");
+}
+
+#[test]
+fn identity_pose_reproduces_the_unposed_body_on_the_ground() {
+    let model = model();
+    for coefficients in [vec![], vec![2.0, -1.5, 1.0, 0.5], vec![-2.5, 2.0, -1.0]] {
+        let rest = model.evaluate_to_vec(&coefficients).unwrap();
+        let skeleton = model.rest_skeleton(&coefficients).unwrap();
+        let lifted: Vec<[f32; 3]> = rest
+            .iter()
+            .map(|v| [v[0], v[1] + skeleton.ground_offset, v[2]])
+            .collect();
+        let posed = model
+            .pose(&coefficients, &Pose::rest(model.rig().unwrap().bones.len()))
+            .unwrap();
+        let error = max_distance(&posed, &lifted);
+        assert!(error <= 1e-5, "{coefficients:?}: {error} m");
+        let lowest = posed.iter().map(|v| v[1]).fold(f32::INFINITY, f32::min);
+        assert!(lowest.abs() < 1e-6, "feet at {lowest} m");
+    }
+}
+
+/// The plain reference: world matrices by explicit recursion in f64 `DMat4`, inverse rest
+/// matrices by general 4 × 4 inversion, a weighted sum of transformed points.
+fn reference_skinning(model: &BodyModel, coefficients: &[f32], pose: &Pose) -> Vec<[f32; 3]> {
+    let rig = model.rig().unwrap();
+    let skeleton = model.rest_skeleton(coefficients).unwrap();
+    let rest = model.evaluate_to_vec(coefficients).unwrap();
+    let dq = |q: Quat| DQuat::from_xyzw(q.x.into(), q.y.into(), q.z.into(), q.w.into());
+    let dv = |v: Vec3| DVec3::new(v.x.into(), v.y.into(), v.z.into());
+    fn world(rig: &bevy_pca_body::model::Rig, locals: &[DMat4], b: usize) -> DMat4 {
+        match rig.bones[b].parent {
+            None => locals[b],
+            Some(p) => world(rig, locals, usize::from(p)) * locals[b],
+        }
+    }
+    let locals: Vec<DMat4> = (0..rig.bones.len())
+        .map(|b| {
+            let mut t = dv(skeleton.local_translation[b]);
+            if b == 0 {
+                t += DVec3::new(0.0, skeleton.ground_offset.into(), 0.0)
+                    + dv(pose.root_translation) * f64::from(skeleton.hip_height);
+            }
+            DMat4::from_translation(t)
+                * DMat4::from_quat(dq(skeleton.local_rotation[b]) * dq(pose.rotations[b]))
+        })
+        .collect();
+    let matrices: Vec<DMat4> = (0..rig.bones.len())
+        .map(|b| {
+            let rest_world = DMat4::from_translation(dv(skeleton.heads[b]))
+                * DMat4::from_quat(dq(rig.rest_rotations()[b]));
+            world(rig, &locals, b) * rest_world.inverse()
+        })
+        .collect();
+    rest.iter()
+        .zip(&rig.skin)
+        .map(|(v, influences)| {
+            let mut p = DVec3::ZERO;
+            for k in 0..4 {
+                let w = f64::from(influences.weights[k]);
+                p += w * matrices[usize::from(influences.bones[k])]
+                    .transform_point3(dv(Vec3::from(*v)));
+            }
+            [p.x as f32, p.y as f32, p.z as f32]
+        })
+        .collect()
+}
+
+#[test]
+fn cpu_skinning_equals_the_plain_reference_loop() {
+    let model = model();
+    let walk = Motion::Walk.clip(&model).unwrap();
+    let wave = Motion::Wave.clip(&model).unwrap();
+    let t_pose = StillPose::TPose.pose(&model).unwrap();
+    for (coefficients, pose) in [
+        (vec![1.0, -0.5, 0.25], walk.at_phase(0.3)),
+        (vec![-1.5, 1.0], wave.at_phase(0.7)),
+        (vec![0.5; 10], t_pose),
+    ] {
+        let fast = model.pose(&coefficients, &pose).unwrap();
+        let reference = reference_skinning(&model, &coefficients, &pose);
+        let error = max_distance(&fast, &reference);
+        assert!(error <= 1e-5, "{error} m");
+    }
+}
+
+#[test]
+fn every_bone_keeps_its_length_over_a_walk_cycle_on_short_and_tall_bodies() {
+    let model = model();
+    let rig = model.rig().unwrap();
+    let walk = Motion::Walk.clip(&model).unwrap();
+    let short = body_of_stature(&model, 1.50);
+    let tall = body_of_stature(&model, 1.95);
+    let thigh = rig.bone_index("thigh_l").unwrap();
+    let mut thigh_lengths = Vec::new();
+    for coefficients in [&short, &tall] {
+        let skeleton = model.rest_skeleton(coefficients).unwrap();
+        let lengths: Vec<f32> = (0..rig.bones.len())
+            .map(|b| skeleton.heads[b].distance(skeleton.tails[b]))
+            .collect();
+        // offsets from each parent's head, i.e. the bones as the joints see them
+        let offsets: Vec<f32> = skeleton
+            .local_translation
+            .iter()
+            .map(|t| t.length())
+            .collect();
+        for k in 0..64 {
+            let pose = walk.at_phase(k as f32 / 64.0);
+            let (heads, tails) = skeleton.posed_joints(rig, &pose);
+            for (b, bone) in rig.bones.iter().enumerate() {
+                let length = heads[b].distance(tails[b]);
+                assert!(
+                    (length - lengths[b]).abs() <= 1e-4,
+                    "{} at key {k}",
+                    bone.name
+                );
+                if let Some(p) = bone.parent {
+                    let offset = heads[b].distance(heads[usize::from(p)]);
+                    assert!((offset - offsets[b]).abs() <= 1e-4, "{} offset", bone.name);
+                }
+            }
+        }
+        thigh_lengths.push(lengths[thigh]);
+    }
+    // the skeleton follows the shape: the tall body's thigh is longer
+    assert!(
+        thigh_lengths[1] > thigh_lengths[0] * 1.15,
+        "thighs {thigh_lengths:?}"
+    );
+}
+
+#[test]
+fn feet_touch_the_ground_at_the_walks_contact_phases() {
+    let model = model();
+    let rig = model.rig().unwrap();
+    let walk = Motion::Walk.clip(&model).unwrap();
+    let foot_vertices = |side: &str| -> Vec<usize> {
+        let bones = [
+            rig.bone_index(&format!("foot_{side}")).unwrap() as u16,
+            rig.bone_index(&format!("ball_{side}")).unwrap() as u16,
+        ];
+        rig.skin
+            .iter()
+            .enumerate()
+            .filter(|(_, s)| bones.contains(&s.bones[0]))
+            .map(|(v, _)| v)
+            .collect()
+    };
+    for stature in [1.50, 1.95] {
+        let coefficients = body_of_stature(&model, stature);
+        for (phase, side) in [(0.0, "l"), (0.5, "r")] {
+            let posed = model.pose(&coefficients, &walk.at_phase(phase)).unwrap();
+            let lowest = foot_vertices(side)
+                .into_iter()
+                .map(|v| posed[v][1])
+                .fold(f32::INFINITY, f32::min);
+            assert!(
+                lowest.abs() <= 0.01,
+                "{stature} m body, phase {phase}: foot_{side} lowest at {lowest} m"
+            );
+            println!("{stature} m body, phase {phase}: foot_{side} lowest at {lowest:.4} m");
+            let everything = posed.iter().map(|v| v[1]).fold(f32::INFINITY, f32::min);
+            assert!(
+                everything >= -0.01,
+                "{stature} m: a vertex {everything} m below the ground"
+            );
+        }
+    }
+}
+
+#[test]
+fn still_poses_and_clips_move_the_arms_and_legs() {
+    let model = model();
+    let rig = model.rig().unwrap();
+    let skeleton = model.rest_skeleton(&[]).unwrap();
+    let hand = rig.bone_index("hand_l").unwrap();
+    let (heads, _) = skeleton.posed_joints(rig, &StillPose::TPose.pose(&model).unwrap());
+    let shoulder = rig.bone_index("upperarm_l").unwrap();
+    // in the T-pose the left hand is level with the shoulder and out to the left (+X)
+    assert!(
+        (heads[hand].y - heads[shoulder].y).abs() < 0.02,
+        "{:?}",
+        heads[hand]
+    );
+    assert!(heads[hand].x > heads[shoulder].x + 0.45);
+    let wave = Motion::Wave.clip(&model).unwrap();
+    let (heads, _) = skeleton.posed_joints(rig, &wave.at_phase(0.25));
+    let head = rig.bone_index("head").unwrap();
+    let right_hand = rig.bone_index("hand_r").unwrap();
+    assert!(
+        heads[right_hand].y > heads[head].y,
+        "the waving hand is above the head"
+    );
+    for motion in Motion::ALL {
+        let clip = motion.clip(&model).unwrap();
+        assert_eq!(Motion::from_name(motion.name()).unwrap(), motion);
+        assert!(
+            clip.keys
+                .iter()
+                .all(|pose| pose.check(rig.bones.len()).is_ok())
+        );
+        // looping: the end blends into the start
+        let end = clip.sample(clip.duration - 1e-4);
+        let start = clip.sample(0.0);
+        for (a, b) in end.rotations.iter().zip(&start.rotations) {
+            assert!(a.angle_between(*b) < 0.01);
+        }
+    }
+    assert!(Motion::from_name("dance").is_err());
+}
+
+#[test]
+fn bad_poses_and_rigless_models_are_typed_errors() {
+    let model = model();
+    let b = model.rig().unwrap().bones.len();
+    assert_eq!(
+        model.pose(&[], &Pose::rest(b - 1)).unwrap_err(),
+        SkeletonError::PoseLength {
+            found: b - 1,
+            expected: b
+        }
+    );
+    let mut nan = Pose::rest(b);
+    nan.rotations[3] = Quat::from_xyzw(f32::NAN, 0.0, 0.0, 1.0);
+    assert_eq!(
+        model.pose(&[], &nan).unwrap_err(),
+        SkeletonError::NonFinitePose("rotation")
+    );
+    assert!(matches!(
+        model.joints(&[f32::INFINITY]).unwrap_err(),
+        SkeletonError::Model(BodyModelError::NonFiniteCoefficient { .. })
+    ));
+    let rigless = model.clone().with_rig(None).unwrap();
+    assert_eq!(rigless.joints(&[]).unwrap_err(), SkeletonError::NoRig);
+    assert_eq!(
+        Motion::Walk.clip(&rigless).unwrap_err(),
+        SkeletonError::NoRig
+    );
+}
+
+#[test]
+fn the_rig_chunk_round_trips_and_is_validated() {
+    let model = model();
+    let bytes = to_bytes(&model);
+    assert_eq!(from_bytes(&bytes).unwrap(), model);
+    // a model without a rig still writes and reads (older files have no RIG chunk)
+    let rigless = model.clone().with_rig(None).unwrap();
+    assert!(from_bytes(&to_bytes(&rigless)).unwrap().rig().is_none());
+    // damaged rigs are refused by name
+    let mut rig = model.rig().unwrap().clone();
+    rig.bones[5].parent = Some(40);
+    assert!(matches!(
+        model.clone().with_rig(Some(rig)).unwrap_err(),
+        BodyModelError::Rig(RigError::BadParent { index: 5, .. })
+    ));
+    let mut rig = model.rig().unwrap().clone();
+    rig.skin[7].weights = [0.5, 0.1, 0.0, 0.0];
+    assert!(matches!(
+        model.clone().with_rig(Some(rig)).unwrap_err(),
+        BodyModelError::Rig(RigError::BadSkin { vertex: 7, .. })
+    ));
+    let mut rig = model.rig().unwrap().clone();
+    rig.joints.directions.pop();
+    assert!(matches!(
+        model.clone().with_rig(Some(rig)).unwrap_err(),
+        BodyModelError::Rig(RigError::RegressorLength {
+            array: "directions",
+            ..
+        })
+    ));
+}
