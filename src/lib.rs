@@ -12,7 +12,9 @@
 //! mass, chest, waist and hip girths, inseam — and find the body nearest to a given one with
 //! measured values such as "1.80 m, 75 kg"
 //! ([`BodyModel::fit_targets`](model::BodyModel::fit_targets)). Template fitting ([`fit`]) turns
-//! a range scan and its markers into a mesh in the model's topology.
+//! a range scan and its markers into a mesh in the model's topology. A model built with a rig
+//! ([`rig`]) gives every body its own skeleton — joints linear in the coefficients — with skin
+//! weights, rotation-only poses and clips that fit every body's proportions, and CPU skinning.
 //!
 //! # Layout
 //!

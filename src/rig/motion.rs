@@ -168,6 +168,9 @@ impl StillPose {
     }
 }
 
+/// How far the walk and the idle lower the arms from the rest pose's A, radians.
+const ARMS_DOWN: f32 = 0.55;
+
 /// Writes poses as rotations about the model's axes relative to the parent.
 struct Author<'a> {
     rig: &'a Rig,
@@ -250,11 +253,12 @@ impl<'a> Author<'a> {
                 &format!("foot_{side}"),
                 Quat::from_rotation_x(swing - flex),
             );
-            // arms swing against the legs, elbows a little bent
+            // arms lowered from the rest pose's A, swinging against the legs, elbows a little bent
             self.turn(
                 &mut pose,
                 &format!("upperarm_{side}"),
-                Quat::from_rotation_x(0.35 * sign * w.cos()),
+                Quat::from_rotation_x(0.35 * sign * w.cos())
+                    * Quat::from_rotation_z(-sign * ARMS_DOWN),
             );
             self.turn(
                 &mut pose,
@@ -294,7 +298,7 @@ impl<'a> Author<'a> {
             self.turn(
                 &mut pose,
                 &format!("upperarm_{side}"),
-                Quat::from_rotation_z(x * 0.02 * breath),
+                Quat::from_rotation_z(x * (0.02 * breath - ARMS_DOWN)),
             );
         }
         pose
