@@ -148,6 +148,9 @@ fn redraw(
     }
 }
 
+/// The crowd's animation graph and its (node, clip duration) per motion.
+type CrowdClips = (Handle<AnimationGraph>, Vec<(AnimationNodeIndex, f32)>);
+
 /// Once the model has loaded: the walk and idle clips, and a player on every body; two in three
 /// walk, each with its own speed and phase.
 fn start_animations(
@@ -157,7 +160,7 @@ fn start_animations(
     mut clips: ResMut<Assets<AnimationClip>>,
     mut graphs: ResMut<Assets<AnimationGraph>>,
     bodies: Query<Entity, (With<BodySkeleton>, Without<AnimationPlayer>)>,
-    mut nodes: Local<Option<(Handle<AnimationGraph>, Vec<(AnimationNodeIndex, f32)>)>>,
+    mut nodes: Local<Option<CrowdClips>>,
 ) {
     if !crowd.animate || bodies.is_empty() {
         return;
@@ -185,7 +188,7 @@ fn start_animations(
         (graphs.add(graph), motions)
     });
     for entity in &bodies {
-        let walk = crowd.rng.next_u64() % 3 != 0;
+        let walk = !crowd.rng.next_u64().is_multiple_of(3);
         let (node, duration) = motions[usize::from(!walk)];
         let speed = 0.85 + 0.3 * (crowd.rng.next_u64() % 1000) as f32 / 1000.0;
         let phase = (crowd.rng.next_u64() % 1000) as f32 / 1000.0;

@@ -14,6 +14,10 @@ use super::skeleton::BodyRootMotion;
 /// `clip` as a looping Bevy `AnimationClip` for bodies of `model` with a [`super::BodySkeleton`]:
 /// one rotation curve per bone (the rest rotation times the pose's, sampled at the clip's keys
 /// and closed on the first key) and one [`BodyRootMotion`] curve on the root.
+///
+/// # Panics
+/// Never for a clip with keys and a positive duration (the built-in ones): the key times are
+/// then distinct and increasing, which the curves' `expect` states.
 pub fn animation_clip(model: &BodyModel, clip: &Clip) -> Result<AnimationClip, SkeletonError> {
     let rig = model.rig().ok_or(SkeletonError::NoRig)?;
     for pose in &clip.keys {

@@ -85,13 +85,13 @@ fn inverse_bindposes(rest: &RestSkeleton) -> Vec<Mat4> {
     rest.world.iter().map(|w| Mat4::from(w.inverse())).collect()
 }
 
+/// Entities that asked for a skeleton and have none yet.
+type SkeletonToAttach = (With<BodySkeleton>, Without<BodySkeletonJoints>);
+
 /// Gives skeleton entities whose body mesh exists their joints, skin attributes and `SkinnedMesh`.
 pub(super) fn attach_skeletons(
     mut commands: Commands,
-    shapes: Query<
-        (Entity, &BodyShape, &BodyShapeMesh),
-        (With<BodySkeleton>, Without<BodySkeletonJoints>),
-    >,
+    shapes: Query<(Entity, &BodyShape, &BodyShapeMesh), SkeletonToAttach>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
     mut meshes: ResMut<Assets<Mesh>>,

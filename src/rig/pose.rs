@@ -126,7 +126,7 @@ impl RestSkeleton {
     pub fn skinning_matrices(&self, rig: &Rig, pose: &Pose, out: &mut [Affine3A]) {
         self.posed_world(rig, pose, out);
         for (m, rest) in out.iter_mut().zip(&self.world) {
-            *m = *m * rest.inverse();
+            *m *= rest.inverse();
         }
     }
 
