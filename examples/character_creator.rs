@@ -80,6 +80,11 @@ struct Creator {
     morph_t: f32,
     preset_path: String,
     export_path: String,
+    /// The glTF export's path and shape-key count.
+    gltf_path: String,
+    shape_keys: usize,
+    /// `asset.copyright` of exported files (the shipped model's CC0 notice when it is shown).
+    copyright: Option<String>,
     status: String,
     train: Option<TrainPanel>,
     /// The measurements of the coefficients they were taken for.
@@ -114,6 +119,9 @@ impl Default for Creator {
             morph_t: 0.5,
             preset_path: "body_preset.json".into(),
             export_path: "body.obj".into(),
+            gltf_path: "body.glb".into(),
+            shape_keys: 10,
+            copyright: None,
             status: String::new(),
             train: None,
             measured: None,
@@ -195,7 +203,10 @@ fn setup(
                 std::process::exit(1);
             }
         },
-        None => asset_server.load("bodies/makehuman.pcabody"),
+        None => {
+            creator.copyright = Some(bevy_pca_body::io::SHIPPED_MODEL_COPYRIGHT.into());
+            asset_server.load("bodies/makehuman.pcabody")
+        }
     };
     let coefficients: Vec<f32> = common::flag("--coefficients")
         .map(|list| {
@@ -458,6 +469,37 @@ fn panel(
                             }
                             Err(e) => format!("{e}"),
                         };
+                    }
+                });
+                ui.horizontal(|ui| {
+                    ui.text_edit_singleline(&mut creator.gltf_path);
+                });
+                ui.horizontal(|ui| {
+                    let m = model.component_count();
+                    ui.label("shape keys");
+                    ui.add(egui::DragValue::new(&mut creator.shape_keys).range(0..=m));
+                    if ui.button("Export glTF").clicked() {
+                        let options = bevy_pca_body::io::GltfExportOptions {
+                            shape_keys: creator.shape_keys.min(m),
+                            skin: model.rig().is_some(),
+                            clips: if model.rig().is_some() {
+                                vec![Motion::Idle, Motion::Walk]
+                            } else {
+                                Vec::new()
+                            },
+                            copyright: creator.copyright.clone(),
+                            ..Default::default()
+                        };
+                        let path = std::path::Path::new(&creator.gltf_path);
+                        creator.status =
+                            match bevy_pca_body::io::write_gltf(path, model, &current, &options) {
+                                Ok(bytes) => {
+                                    let shown = std::fs::canonicalize(path)
+                                        .unwrap_or_else(|_| path.to_path_buf());
+                                    format!("exported {} ({bytes} bytes)", shown.display())
+                                }
+                                Err(e) => format!("{e}"),
+                            };
                     }
                 });
                 if !creator.status.is_empty() {

@@ -14,7 +14,8 @@
 //! ([`BodyModel::fit_targets`](model::BodyModel::fit_targets)). Template fitting ([`fit`]) turns
 //! a range scan and its markers into a mesh in the model's topology. A model built with a rig
 //! ([`rig`]) gives every body its own skeleton — joints linear in the coefficients — with skin
-//! weights, rotation-only poses and clips that fit every body's proportions, and CPU skinning.
+//! weights, rotation-only poses and clips that fit every body's proportions, and CPU skinning;
+//! [`io::export_gltf`] writes a body as GLB with its skeleton, skin and live shape keys.
 //!
 //! # Layout
 //!

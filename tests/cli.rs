@@ -625,3 +625,51 @@ fn the_shipped_model_reports_its_skeleton() {
     ]);
     assert!(bevy_pca_body::io::read_obj(&posed).is_ok());
 }
+
+#[test]
+fn export_writes_a_glb_or_a_one_line_error_and_nothing() {
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let dir = tempfile::tempdir().unwrap();
+    let glb = dir.path().join("body.glb");
+    let report: serde_json::Value = serde_json::from_str(&ok(&[
+        "export",
+        model,
+        "-o",
+        s(&glb),
+        "--height",
+        "1.7",
+        "--shape-keys",
+        "4",
+        "--clip",
+        "walk",
+        "--json",
+    ]))
+    .unwrap();
+    assert_eq!(report["targets"], 4);
+    assert_eq!(report["joints"], 53);
+    assert_eq!(report["animations"], serde_json::json!(["walk"]));
+    let bytes = std::fs::read(&glb).unwrap();
+    assert_eq!(&bytes[..4], b"glTF");
+    assert_eq!(report["bytes"], bytes.len());
+    let bad = dir.path().join("bad.glb");
+    for (args, needle) in [
+        (
+            vec!["--shape-keys", "50"],
+            "50 shape keys asked for, the model has 20 components",
+        ),
+        (vec!["--clip", "dance"], "unknown motion"),
+        (vec!["--no-skin", "--clip", "walk"], "need the skin"),
+    ] {
+        let mut all = vec!["export", model, "-o", s(&bad)];
+        all.extend(args.iter().copied());
+        let out = pcabody(&all);
+        assert!(!out.status.success(), "{args:?}");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(err.contains(needle), "{args:?}: {err}");
+        assert_eq!(err.lines().count(), 1, "{err}");
+    }
+    assert!(!bad.exists(), "nothing written on failure");
+}

@@ -8,7 +8,8 @@ use bevy_pca_body::fit::{FitOptions, fit_scan, read_markers};
 use bevy_pca_body::geometry::{Landmarks, Measurement, Measurements, Measurer};
 use bevy_pca_body::io;
 use bevy_pca_body::io::{
-    read_model, read_obj, read_registered_set, write_model, write_obj, write_obj_to,
+    GltfExportOptions, read_model, read_obj, read_registered_set, write_model, write_obj,
+    write_obj_to,
 };
 use bevy_pca_body::model::{
     BodyModel, BodyModelScratch, BuildError, BuildOptions, BuildStage, ComponentSelection,
@@ -89,6 +90,49 @@ enum Command {
         /// without, it comes from the rig's vertex rules.
         #[arg(long, requires = "rig")]
         joints: Option<PathBuf>,
+    },
+    /// Export a body as glTF 2.0 binary (GLB): mesh, UVs, skeleton and skin, the leading
+    /// components as live morph targets, and clips.
+    Export {
+        model: PathBuf,
+        /// The GLB file to write.
+        #[arg(short, long)]
+        output: PathBuf,
+        /// Coefficients in standard deviations, comma-separated.
+        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with_all = ["alpha", "random"])]
+        coefficients: Vec<f32>,
+        /// The source report's α sliders, comma-separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            conflicts_with = "random"
+        )]
+        alpha: Vec<f32>,
+        /// A random body from N(0, 1) per component, clipped at ±3 σ.
+        #[arg(long)]
+        random: bool,
+        /// Seed of --random.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[command(flatten)]
+        targets: TargetArgs,
+        /// Leading components exported as morph targets (shape keys) PC1…PCK.
+        #[arg(long, default_value_t = 10)]
+        shape_keys: usize,
+        /// No skeleton or skin weights (a model without a rig needs it).
+        #[arg(long)]
+        no_skin: bool,
+        /// Built-in clips to add as animations, comma-separated: idle, walk, wave.
+        #[arg(long, value_delimiter = ',')]
+        clip: Vec<String>,
+        /// `asset.copyright` of the file (the model's licence and provenance); `shipped` is the
+        /// shipped model's CC0 notice.
+        #[arg(long)]
+        copyright: Option<String>,
+        /// Print a JSON summary (vertices, joints, targets, animations, bytes).
+        #[arg(long)]
+        json: bool,
     },
     /// Print each bone's head and tail (metres) for meshes (projected first) or coefficients.
     Joints {
@@ -422,6 +466,79 @@ fn run(cli: Cli) -> CliResult {
             coefficients,
             json,
         } => joints(&model, &meshes, &coefficients, json),
+        Command::Export {
+            model,
+            output,
+            coefficients,
+            alpha,
+            random,
+            seed,
+            targets,
+            shape_keys,
+            no_skin,
+            clip,
+            copyright,
+            json,
+        } => {
+            let model_path = model;
+            let model = read_model(&model_path).map_err(err)?;
+            let mut body = if random {
+                model.sample(seed, 1, Some(3.0)).map_err(err)?.remove(0)
+            } else if !alpha.is_empty() {
+                model.alpha_to_coefficients(&alpha).map_err(err)?
+            } else {
+                coefficients
+            };
+            let targets = targets.targets();
+            if !targets.is_empty() {
+                body = model
+                    .fit_targets(&body, &targets, &TargetOptions::default())
+                    .map_err(err)?;
+            }
+            let clips = clip
+                .iter()
+                .map(|c| Motion::from_name(c).map_err(err))
+                .collect::<Result<Vec<_>, _>>()?;
+            let options = GltfExportOptions {
+                shape_keys,
+                skin: !no_skin,
+                clips,
+                copyright: copyright.map(|c| match c.as_str() {
+                    "shipped" => io::SHIPPED_MODEL_COPYRIGHT.to_string(),
+                    _ => c,
+                }),
+                ..GltfExportOptions::default()
+            };
+            check_writable_folder(&output)?;
+            let bytes = io::write_gltf(&output, &model, &body, &options).map_err(err)?;
+            let summary = ExportReport {
+                file: output.display().to_string(),
+                vertices: bevy_pca_body::geometry::RenderLayout::new(model.topology())
+                    .vertex_count(),
+                joints: if options.skin {
+                    model.rig().map_or(0, |r| r.bones.len())
+                } else {
+                    0
+                },
+                targets: shape_keys,
+                animations: options.clips.iter().map(|m| m.name()).collect(),
+                bytes,
+                coefficients: body,
+            };
+            if json {
+                return print_json(&summary);
+            }
+            eprintln!(
+                "{}: {} vertices, {} joints, {} morph targets, animations [{}], {} bytes",
+                summary.file,
+                summary.vertices,
+                summary.joints,
+                summary.targets,
+                summary.animations.join(", "),
+                summary.bytes
+            );
+            Ok(())
+        }
         Command::Fit {
             model,
             scans,
@@ -716,6 +833,18 @@ fn parse_pose(model: &BodyModel, given: &str) -> Result<Pose, String> {
             Ok(clip.at_phase(phase))
         }
     }
+}
+
+/// `export --json`.
+#[derive(Serialize)]
+struct ExportReport {
+    file: String,
+    vertices: usize,
+    joints: usize,
+    targets: usize,
+    animations: Vec<&'static str>,
+    bytes: u64,
+    coefficients: Vec<f32>,
 }
 
 /// `joints --json`, per body.

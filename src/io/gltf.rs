@@ -1,0 +1,606 @@
+//! glTF 2.0 binary (GLB) export of a body: the mesh in the render layout (UV seams split), its
+//! skeleton, skin weights and inverse bind matrices, the leading components as live morph
+//! targets, and the built-in clips as animations. Written with `gltf-json`, the document model
+//! Bevy's own glTF loader reads.
+
+use std::path::{Path, PathBuf};
+
+use glam::{Mat4, Vec3};
+use gltf_json as json;
+use json::validation::{Checked::Valid, USize64};
+use thiserror::Error;
+
+use crate::core::write_atomically;
+use crate::geometry::{NormalSolver, RenderLayout};
+use crate::model::{BodyModel, BodyModelError};
+use crate::rig::{Motion, RestSkeleton, SkeletonError, lowest_y};
+
+/// What [`export_gltf`] puts in the file.
+#[derive(Clone, Debug, PartialEq)]
+pub struct GltfExportOptions {
+    /// Leading components exported as morph targets `PC1`…`PCK` (0: none), with the mesh's
+    /// default weights set to the body's coefficients.
+    pub shape_keys: usize,
+    /// Export the skeleton, skin weights and inverse bind matrices (needs a rigged model).
+    pub skin: bool,
+    /// Built-in clips to add as animations (need the skin).
+    pub clips: Vec<Motion>,
+    /// Base colour of the material, linear RGBA.
+    pub base_color: [f32; 4],
+    /// `asset.copyright`: the model's licence and provenance (e.g. CC0 for the shipped model).
+    pub copyright: Option<String>,
+}
+
+impl Default for GltfExportOptions {
+    fn default() -> Self {
+        Self {
+            shape_keys: 10,
+            skin: true,
+            clips: Vec::new(),
+            base_color: [0.80, 0.58, 0.47, 1.0],
+            copyright: None,
+        }
+    }
+}
+
+/// Licence and provenance of the shipped model, for [`GltfExportOptions::copyright`].
+pub const SHIPPED_MODEL_COPYRIGHT: &str = "CC0 1.0: body shape space by bevy_pca_body, built from \
+    meshes generated with MakeHuman's CC0 targets (www.makehumancommunity.org); rig and skin \
+    weights from MakeHuman/MPFB2's game_engine rig (CC0)";
+
+/// Why a body could not be exported.
+#[derive(Debug, Error)]
+pub enum GltfExportError {
+    /// A skin (or a clip) was asked for a model without a rig.
+    #[error("the model has no rig: export without a skin, or build the model with --rig")]
+    NoRig,
+    /// Clips were asked for without the skin they animate.
+    #[error("clips animate the skeleton: they need the skin")]
+    ClipsWithoutSkin,
+    /// More shape keys than the model has components.
+    #[error("{asked} shape keys asked for, the model has {components} components")]
+    TooManyShapeKeys {
+        /// Shape keys asked for.
+        asked: usize,
+        /// Components of the model.
+        components: usize,
+    },
+    /// The coefficients do not fit the model.
+    #[error(transparent)]
+    Model(#[from] BodyModelError),
+    /// The skeleton could not be made.
+    #[error(transparent)]
+    Skeleton(#[from] SkeletonError),
+    /// The file could not be written.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// Why.
+        source: std::io::Error,
+    },
+}
+
+/// Accumulates the binary chunk and the document.
+struct Builder {
+    root: json::Root,
+    bin: Vec<u8>,
+}
+
+fn f32_bytes(values: impl IntoIterator<Item = f32>) -> Vec<u8> {
+    values.into_iter().flat_map(f32::to_le_bytes).collect()
+}
+
+fn vec3_bounds(values: &[[f32; 3]]) -> (json::Value, json::Value) {
+    let mut min = [f32::INFINITY; 3];
+    let mut max = [f32::NEG_INFINITY; 3];
+    for v in values {
+        for a in 0..3 {
+            min[a] = min[a].min(v[a]);
+            max[a] = max[a].max(v[a]);
+        }
+    }
+    (
+        json::Value::from(min.to_vec()),
+        json::Value::from(max.to_vec()),
+    )
+}
+
+impl Builder {
+    fn view(
+        &mut self,
+        bytes: &[u8],
+        target: Option<json::buffer::Target>,
+    ) -> json::Index<json::buffer::View> {
+        let offset = self.bin.len();
+        self.bin.extend_from_slice(bytes);
+        while !self.bin.len().is_multiple_of(4) {
+            self.bin.push(0);
+        }
+        self.root.push(json::buffer::View {
+            buffer: json::Index::new(0),
+            byte_length: USize64(bytes.len() as u64),
+            byte_offset: Some(USize64(offset as u64)),
+            byte_stride: None,
+            name: None,
+            target: target.map(Valid),
+            extensions: None,
+            extras: None,
+        })
+    }
+
+    #[expect(clippy::too_many_arguments, reason = "an accessor's fields")]
+    fn accessor(
+        &mut self,
+        bytes: &[u8],
+        target: Option<json::buffer::Target>,
+        count: usize,
+        component: json::accessor::ComponentType,
+        type_: json::accessor::Type,
+        bounds: Option<(json::Value, json::Value)>,
+        name: Option<String>,
+    ) -> json::Index<json::Accessor> {
+        let view = self.view(bytes, target);
+        let (min, max) = bounds.map_or((None, None), |(a, b)| (Some(a), Some(b)));
+        self.root.push(json::Accessor {
+            buffer_view: Some(view),
+            byte_offset: None,
+            count: USize64(count as u64),
+            component_type: Valid(json::accessor::GenericComponentType(component)),
+            extensions: None,
+            extras: None,
+            type_: Valid(type_),
+            min,
+            max,
+            name,
+            normalized: false,
+            sparse: None,
+        })
+    }
+
+    fn vec3s(
+        &mut self,
+        values: &[[f32; 3]],
+        bounds: bool,
+        name: Option<String>,
+    ) -> json::Index<json::Accessor> {
+        self.accessor(
+            &f32_bytes(values.iter().flatten().copied()),
+            Some(json::buffer::Target::ArrayBuffer),
+            values.len(),
+            json::accessor::ComponentType::F32,
+            json::accessor::Type::Vec3,
+            bounds.then(|| vec3_bounds(values)),
+            name,
+        )
+    }
+}
+
+/// The body with `coefficients` (`[≤ m]`) of `model` as a GLB file's bytes.
+///
+/// The mesh is the render layout the plugin draws (UVs as glTF wants them, v = 1 − v of the
+/// OBJ's), lifted with its skeleton so that its lowest vertex is on y = 0. With `shape_keys = K`, components 1…K are morph targets (one σ each, `PCk`, with
+/// linearised normal deltas) on a base body without them, and the default weights are the body's
+/// first K coefficients: a viewer shows this body, and its sliders span the space around it.
+/// With the skin, the skeleton is this body's (its own joint positions; bone names as in the
+/// rig), standing on y = 0 like the plugin's.
+///
+/// # Panics
+/// Never: the `expect`s state that plain data serialises to JSON.
+pub fn export_gltf(
+    model: &BodyModel,
+    coefficients: &[f32],
+    options: &GltfExportOptions,
+) -> Result<Vec<u8>, GltfExportError> {
+    model.check_coefficients(coefficients)?;
+    let m = model.component_count();
+    let k = options.shape_keys;
+    if k > m {
+        return Err(GltfExportError::TooManyShapeKeys {
+            asked: k,
+            components: m,
+        });
+    }
+    if !options.clips.is_empty() && !options.skin {
+        return Err(GltfExportError::ClipsWithoutSkin);
+    }
+    let rig = match options.skin {
+        true => Some(model.rig().ok_or(GltfExportError::NoRig)?),
+        false => None,
+    };
+    let topology = model.topology();
+    let layout = RenderLayout::new(topology);
+    let normals = NormalSolver::new(topology);
+    let render = |values: &[[f32; 3]]| {
+        let mut out = vec![[0.0; 3]; layout.vertex_count()];
+        layout.scatter(values, &mut out);
+        out
+    };
+    let normals_of = |positions: &[[f32; 3]]| {
+        let mut out = vec![[0.0; 3]; positions.len()];
+        normals.compute(positions, &mut out);
+        out
+    };
+    let body = model.evaluate_to_vec(coefficients)?;
+    let mut rest_coefficients = coefficients.to_vec();
+    for c in rest_coefficients.iter_mut().take(k) {
+        *c = 0.0;
+    }
+    // the file's body stands on y = 0, like the plugin's (mesh and skeleton lifted together)
+    let lowest = lowest_y(&body);
+    let ground = if lowest.is_finite() { -lowest } else { 0.0 };
+    let mut base = model.evaluate_to_vec(&rest_coefficients)?;
+    for p in &mut base {
+        p[1] += ground;
+    }
+    let base_normals = normals_of(&base);
+
+    let mut b = Builder {
+        root: json::Root::default(),
+        bin: Vec::new(),
+    };
+    let mut attributes = std::collections::BTreeMap::new();
+    let position = b.vec3s(&render(&base), true, Some("POSITION".into()));
+    attributes.insert(Valid(json::mesh::Semantic::Positions), position);
+    let normal = b.vec3s(&render(&base_normals), false, Some("NORMAL".into()));
+    attributes.insert(Valid(json::mesh::Semantic::Normals), normal);
+    if !layout.uvs.is_empty() {
+        let uv = b.accessor(
+            &f32_bytes(layout.uvs.iter().flat_map(|[u, v]| [*u, 1.0 - v])),
+            Some(json::buffer::Target::ArrayBuffer),
+            layout.uvs.len(),
+            json::accessor::ComponentType::F32,
+            json::accessor::Type::Vec2,
+            None,
+            Some("TEXCOORD_0".into()),
+        );
+        attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), uv);
+    }
+    let skeleton = match rig {
+        Some(rig) => {
+            let joints = model.joints(coefficients)?;
+            let rest = rig.rest_skeleton(&joints, &rig.rest_rotations(), lowest);
+            let mut joint_bytes = Vec::with_capacity(layout.vertex_count() * 4);
+            let mut weights = Vec::with_capacity(layout.vertex_count() * 4);
+            for &v in &layout.render_to_model {
+                let influences = &rig.skin[v as usize];
+                joint_bytes.extend(influences.bones.iter().map(|&j| j as u8)); // ≤ 256 bones
+                let total: f32 = influences.weights.iter().sum();
+                weights.extend(influences.weights.iter().map(|w| w / total));
+            }
+            let joints_0 = b.accessor(
+                &joint_bytes,
+                Some(json::buffer::Target::ArrayBuffer),
+                layout.vertex_count(),
+                json::accessor::ComponentType::U8,
+                json::accessor::Type::Vec4,
+                None,
+                Some("JOINTS_0".into()),
+            );
+            let weights_0 = b.accessor(
+                &f32_bytes(weights),
+                Some(json::buffer::Target::ArrayBuffer),
+                layout.vertex_count(),
+                json::accessor::ComponentType::F32,
+                json::accessor::Type::Vec4,
+                None,
+                Some("WEIGHTS_0".into()),
+            );
+            attributes.insert(Valid(json::mesh::Semantic::Joints(0)), joints_0);
+            attributes.insert(Valid(json::mesh::Semantic::Weights(0)), weights_0);
+            Some((rig, rest))
+        }
+        None => None,
+    };
+    let triangles: Vec<u32> = layout.triangles.iter().flatten().copied().collect();
+    let indices = if layout.vertex_count() <= usize::from(u16::MAX) {
+        let bytes: Vec<u8> = triangles
+            .iter()
+            .flat_map(|&i| (i as u16).to_le_bytes())
+            .collect();
+        b.accessor(
+            &bytes,
+            Some(json::buffer::Target::ElementArrayBuffer),
+            triangles.len(),
+            json::accessor::ComponentType::U16,
+            json::accessor::Type::Scalar,
+            None,
+            Some("indices".into()),
+        )
+    } else {
+        let bytes: Vec<u8> = triangles.iter().flat_map(|i| i.to_le_bytes()).collect();
+        b.accessor(
+            &bytes,
+            Some(json::buffer::Target::ElementArrayBuffer),
+            triangles.len(),
+            json::accessor::ComponentType::U32,
+            json::accessor::Type::Scalar,
+            None,
+            Some("indices".into()),
+        )
+    };
+    let mut targets = Vec::with_capacity(k);
+    for i in 0..k {
+        // one σ of component i, and the normals' change it makes on the base body (linearised)
+        let delta = model.full_component(i, model.std_devs()[i]);
+        let moved: Vec<[f32; 3]> = base
+            .iter()
+            .zip(&delta)
+            .map(|(p, d)| [p[0] + d[0], p[1] + d[1], p[2] + d[2]])
+            .collect();
+        let normal_delta: Vec<[f32; 3]> = normals_of(&moved)
+            .iter()
+            .zip(&base_normals)
+            .map(|(n, n0)| [n[0] - n0[0], n[1] - n0[1], n[2] - n0[2]])
+            .collect();
+        let positions = b.vec3s(&render(&delta), true, Some(format!("PC{} position", i + 1)));
+        let normals = b.vec3s(
+            &render(&normal_delta),
+            false,
+            Some(format!("PC{} normal", i + 1)),
+        );
+        targets.push(json::mesh::MorphTarget {
+            positions: Some(positions),
+            normals: Some(normals),
+            tangents: None,
+        });
+    }
+    let weights: Vec<f32> = (0..k)
+        .map(|i| coefficients.get(i).copied().unwrap_or(0.0))
+        .collect();
+    let material = b.root.push(json::Material {
+        alpha_cutoff: None,
+        alpha_mode: Valid(json::material::AlphaMode::Opaque),
+        double_sided: false,
+        name: Some("skin".into()),
+        pbr_metallic_roughness: json::material::PbrMetallicRoughness {
+            base_color_factor: json::material::PbrBaseColorFactor(options.base_color),
+            metallic_factor: json::material::StrengthFactor(0.0),
+            roughness_factor: json::material::StrengthFactor(0.6),
+            ..Default::default()
+        },
+        ..Default::default()
+    });
+    let target_names: Vec<String> = (1..=k).map(|i| format!("PC{i}")).collect();
+    let mesh = b.root.push(json::Mesh {
+        extensions: None,
+        extras: (k > 0).then(|| {
+            json::extras::RawValue::from_string(
+                serde_json::json!({ "targetNames": target_names }).to_string(),
+            )
+            .expect("serde_json writes valid JSON")
+        }),
+        name: Some("body".into()),
+        primitives: vec![json::mesh::Primitive {
+            attributes,
+            extensions: None,
+            extras: None,
+            indices: Some(indices),
+            material: Some(material),
+            mode: Valid(json::mesh::Mode::Triangles),
+            targets: (k > 0).then_some(targets),
+        }],
+        weights: (k > 0).then_some(weights),
+    });
+    let mut scene_nodes = Vec::new();
+    let mut mesh_node = json::Node {
+        mesh: Some(mesh),
+        name: Some("body".into()),
+        ..Default::default()
+    };
+    if let Some((rig, rest)) = &skeleton {
+        let first = b.root.nodes.len() as u32 + 1; // after the mesh node
+        let node = |bone: usize| json::Index::<json::Node>::new(first + bone as u32);
+        let mut children: Vec<Vec<json::Index<json::Node>>> = vec![Vec::new(); rig.bones.len()];
+        for (bone, info) in rig.bones.iter().enumerate() {
+            if let Some(p) = info.parent {
+                children[usize::from(p)].push(node(bone));
+            }
+        }
+        let inverse: Vec<f32> = rest
+            .world
+            .iter()
+            .flat_map(|w| {
+                let lifted = glam::Affine3A::from_translation(Vec3::Y * rest.ground_offset) * *w;
+                Mat4::from(lifted.inverse()).to_cols_array()
+            })
+            .collect();
+        let inverse = b.accessor(
+            &f32_bytes(inverse),
+            None,
+            rig.bones.len(),
+            json::accessor::ComponentType::F32,
+            json::accessor::Type::Mat4,
+            None,
+            Some("inverse bind matrices".into()),
+        );
+        let skin = b.root.push(json::Skin {
+            extensions: None,
+            extras: None,
+            inverse_bind_matrices: Some(inverse),
+            joints: (0..rig.bones.len()).map(node).collect(),
+            name: Some("body skeleton".into()),
+            skeleton: Some(node(0)),
+        });
+        mesh_node.skin = Some(skin);
+        let mesh_index = b.root.push(mesh_node.clone());
+        scene_nodes.push(mesh_index);
+        for (bone, info) in rig.bones.iter().enumerate() {
+            let (translation, rotation) = rest_local(rest, bone);
+            let index = b.root.push(json::Node {
+                name: Some(info.name.clone()),
+                translation: Some(translation.into()),
+                rotation: Some(json::scene::UnitQuaternion(rotation.to_array())),
+                children: (!children[bone].is_empty()).then(|| children[bone].clone()),
+                ..Default::default()
+            });
+            debug_assert_eq!(index.value(), node(bone).value());
+        }
+        scene_nodes.push(node(0));
+        for &motion in &options.clips {
+            add_clip(&mut b, model, rig, rest, motion, &node)?;
+        }
+    } else {
+        scene_nodes.push(b.root.push(mesh_node));
+    }
+    let scene = b.root.push(json::Scene {
+        extensions: None,
+        extras: None,
+        name: Some("body".into()),
+        nodes: scene_nodes,
+    });
+    b.root.scene = Some(scene);
+    b.root.asset = json::Asset {
+        copyright: options.copyright.clone(),
+        extensions: None,
+        extras: None,
+        generator: Some(format!("bevy_pca_body {}", env!("CARGO_PKG_VERSION"))),
+        min_version: None,
+        version: "2.0".into(),
+    };
+    b.root.buffers.push(json::Buffer {
+        byte_length: USize64(b.bin.len() as u64),
+        name: None,
+        uri: None,
+        extensions: None,
+        extras: None,
+    });
+    let document = b
+        .root
+        .to_string()
+        .expect("a glTF document of plain data serialises");
+    Ok(glb(document.into_bytes(), b.bin))
+}
+
+/// A bone's rest local transform as exported: the root also carries the ground offset.
+fn rest_local(rest: &RestSkeleton, bone: usize) -> (Vec3, glam::Quat) {
+    rest.local_transform(bone, &crate::rig::Pose::rest(rest.heads.len()))
+}
+
+/// Adds `motion` as an animation: a rotation channel per joint and the root's translation.
+fn add_clip(
+    b: &mut Builder,
+    model: &BodyModel,
+    rig: &crate::model::Rig,
+    rest: &RestSkeleton,
+    motion: Motion,
+    node: &dyn Fn(usize) -> json::Index<json::Node>,
+) -> Result<(), GltfExportError> {
+    let clip = motion.clip(model)?;
+    let keys = clip.keys.len();
+    let times: Vec<f32> = (0..=keys)
+        .map(|i| clip.duration * i as f32 / keys as f32)
+        .collect();
+    let input = b.accessor(
+        &f32_bytes(times.iter().copied()),
+        None,
+        times.len(),
+        json::accessor::ComponentType::F32,
+        json::accessor::Type::Scalar,
+        Some((
+            json::Value::from(vec![times[0]]),
+            json::Value::from(vec![times[keys]]),
+        )),
+        Some(format!("{} times", clip.name)),
+    );
+    let mut channels = Vec::new();
+    let mut samplers = Vec::new();
+    let mut add = |b: &mut Builder, bytes: Vec<u8>, type_, node, path| {
+        let output = b.accessor(
+            &bytes,
+            None,
+            keys + 1,
+            json::accessor::ComponentType::F32,
+            type_,
+            None,
+            None,
+        );
+        samplers.push(json::animation::Sampler {
+            extensions: None,
+            extras: None,
+            input,
+            interpolation: Valid(json::animation::Interpolation::Linear),
+            output,
+        });
+        channels.push(json::animation::Channel {
+            sampler: json::Index::new(samplers.len() as u32 - 1),
+            target: json::animation::Target {
+                extensions: None,
+                extras: None,
+                node,
+                path: Valid(path),
+            },
+            extensions: None,
+            extras: None,
+        });
+    };
+    for bone in 0..rig.bones.len() {
+        let rotations = (0..=keys).flat_map(|i| {
+            let (_, q) = rest.local_transform(bone, &clip.keys[i % keys]);
+            q.to_array()
+        });
+        add(
+            b,
+            f32_bytes(rotations),
+            json::accessor::Type::Vec4,
+            node(bone),
+            json::animation::Property::Rotation,
+        );
+    }
+    let translations = (0..=keys).flat_map(|i| {
+        let (t, _) = rest.local_transform(0, &clip.keys[i % keys]);
+        t.to_array()
+    });
+    add(
+        b,
+        f32_bytes(translations),
+        json::accessor::Type::Vec3,
+        node(0),
+        json::animation::Property::Translation,
+    );
+    b.root.push(json::Animation {
+        extensions: None,
+        extras: None,
+        channels,
+        name: Some(clip.name.into()),
+        samplers,
+    });
+    Ok(())
+}
+
+/// The GLB container: a 12-byte header, the JSON chunk (padded with spaces), the BIN chunk.
+fn glb(mut document: Vec<u8>, mut bin: Vec<u8>) -> Vec<u8> {
+    while !document.len().is_multiple_of(4) {
+        document.push(b' ');
+    }
+    while !bin.len().is_multiple_of(4) {
+        bin.push(0);
+    }
+    let total = 12 + 8 + document.len() + 8 + bin.len();
+    let mut out = Vec::with_capacity(total);
+    out.extend_from_slice(b"glTF");
+    out.extend_from_slice(&2u32.to_le_bytes());
+    out.extend_from_slice(&(total as u32).to_le_bytes());
+    out.extend_from_slice(&(document.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&document);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(&bin);
+    out
+}
+
+/// [`export_gltf`], written atomically to `path` (on error the file is untouched).
+pub fn write_gltf(
+    path: &Path,
+    model: &BodyModel,
+    coefficients: &[f32],
+    options: &GltfExportOptions,
+) -> Result<u64, GltfExportError> {
+    let bytes = export_gltf(model, coefficients, options)?;
+    write_atomically(path, |w| w.write_all(&bytes)).map_err(|source| GltfExportError::Io {
+        path: path.into(),
+        source,
+    })?;
+    Ok(bytes.len() as u64)
+}
