@@ -80,6 +80,9 @@ struct Creator {
     morph_t: f32,
     preset_path: String,
     export_path: String,
+    /// The shape code field: what is typed or pasted, and the coefficients it was last set from.
+    code: String,
+    code_of: Option<Vec<f32>>,
     /// The glTF export's path and shape-key count.
     gltf_path: String,
     shape_keys: usize,
@@ -119,6 +122,8 @@ impl Default for Creator {
             morph_t: 0.5,
             preset_path: "body_preset.json".into(),
             export_path: "body.obj".into(),
+            code: String::new(),
+            code_of: None,
             gltf_path: "body.glb".into(),
             shape_keys: 10,
             copyright: None,
@@ -446,6 +451,26 @@ fn panel(
                                 creator.status = format!("loaded {}", creator.preset_path);
                             }
                             Err(e) => creator.status = e,
+                        }
+                    }
+                });
+                // the shape code: follows the body, and a pasted code sets it
+                if creator.code_of.as_ref() != Some(&current) {
+                    creator.code = bevy_pca_body::model::ShapeCode::encode(model, &current)
+                        .map_or_else(|e| format!("({e})"), |c| c.to_string());
+                    creator.code_of = Some(current.clone());
+                }
+                ui.horizontal(|ui| {
+                    ui.label("code");
+                    ui.text_edit_singleline(&mut creator.code);
+                    if ui.button("Apply").clicked() {
+                        match bevy_pca_body::model::ShapeCode::decode_str(&creator.code, model) {
+                            Ok(c) => {
+                                creator.undo.push(current.clone());
+                                creator.status = format!("applied code {}", creator.code.trim());
+                                edited = Some(c);
+                            }
+                            Err(e) => creator.status = e.to_string(),
                         }
                     }
                 });

@@ -90,7 +90,7 @@ pub mod plugin;
 pub mod prelude {
     pub use crate::geometry::{Measurement, Measurements};
     pub use crate::io::{read_model, write_model};
-    pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch};
+    pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch, ShapeCode};
     #[cfg(feature = "bevy")]
     pub use crate::plugin::{
         BodyModelPlugin, BodyModelSettings, BodyShape, BodyShapeMesh, BodyShapeSystems,

@@ -673,3 +673,40 @@ fn export_writes_a_glb_or_a_one_line_error_and_nothing() {
     }
     assert!(!bad.exists(), "nothing written on failure");
 }
+
+#[test]
+fn code_encodes_bodies_and_decodes_codes_to_meshes() {
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let code = ok(&["code", model, "--coefficients", "1.5,-1,0.5"])
+        .trim()
+        .to_string();
+    assert!(!code.is_empty() && code.len() <= 40, "{code}");
+    let dir = tempfile::tempdir().unwrap();
+    let obj = dir.path().join("decoded.obj");
+    let printed = ok(&["code", model, "--decode", &code, "-o", s(&obj)]);
+    let values: Vec<f32> = printed
+        .trim()
+        .split(',')
+        .map(|v| v.trim().parse().unwrap())
+        .collect();
+    assert!(
+        (values[0] - 1.5).abs() < 0.01 && (values[1] + 1.0).abs() < 0.01,
+        "{values:?}"
+    );
+    assert_eq!(
+        bevy_pca_body::io::read_obj(&obj).unwrap().positions.len(),
+        13380
+    );
+    let json: serde_json::Value =
+        serde_json::from_str(&ok(&["code", model, "--height", "1.8", "--json"])).unwrap();
+    assert!(json["code"].as_str().unwrap().len() <= 40);
+    let mut damaged: Vec<char> = code.chars().collect();
+    damaged[5] = if damaged[5] == 'A' { 'B' } else { 'A' };
+    let damaged: String = damaged.into_iter().collect();
+    let out = pcabody(&["code", model, "--decode", &damaged]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("damaged"));
+}

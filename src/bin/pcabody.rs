@@ -13,7 +13,7 @@ use bevy_pca_body::io::{
 };
 use bevy_pca_body::model::{
     BodyModel, BodyModelScratch, BuildError, BuildOptions, BuildStage, ComponentSelection,
-    RegisteredSet, Rig, SamplingMethod, Semantics, WeightScheme, build_model,
+    RegisteredSet, Rig, SamplingMethod, Semantics, ShapeCode, WeightScheme, build_model,
 };
 use bevy_pca_body::rig::{Motion, Pose, SkeletonError, StillPose, TrainingJoints, fit_rig};
 use bevy_pca_body::semantic::{Target, TargetOptions};
@@ -131,6 +131,35 @@ enum Command {
         #[arg(long)]
         copyright: Option<String>,
         /// Print a JSON summary (vertices, joints, targets, animations, bytes).
+        #[arg(long)]
+        json: bool,
+    },
+    /// A body as a short shape code (encode), or a code back to a body (decode).
+    Code {
+        model: PathBuf,
+        /// Decode this code instead of encoding.
+        #[arg(long, conflicts_with_all = ["coefficients", "random"])]
+        decode: Option<String>,
+        /// With --decode: write the body here (OBJ, or GLB when the name ends in .glb).
+        #[arg(short, long, requires = "decode")]
+        output: Option<PathBuf>,
+        /// Coefficients in standard deviations, comma-separated.
+        #[arg(
+            long,
+            value_delimiter = ',',
+            allow_hyphen_values = true,
+            conflicts_with = "random"
+        )]
+        coefficients: Vec<f32>,
+        /// A random body from N(0, 1) per component, clipped at ±3 σ.
+        #[arg(long)]
+        random: bool,
+        /// Seed of --random.
+        #[arg(long, default_value_t = 0)]
+        seed: u64,
+        #[command(flatten)]
+        targets: TargetArgs,
+        /// Print one JSON document (code, coefficients).
         #[arg(long)]
         json: bool,
     },
@@ -466,6 +495,63 @@ fn run(cli: Cli) -> CliResult {
             coefficients,
             json,
         } => joints(&model, &meshes, &coefficients, json),
+        Command::Code {
+            model,
+            decode,
+            output,
+            coefficients,
+            random,
+            seed,
+            targets,
+            json,
+        } => {
+            let model = read_model(&model).map_err(err)?;
+            let body = match &decode {
+                Some(code) => ShapeCode::decode_str(code, &model).map_err(err)?,
+                None => {
+                    let mut body = if random {
+                        model.sample(seed, 1, Some(3.0)).map_err(err)?.remove(0)
+                    } else {
+                        coefficients
+                    };
+                    let targets = targets.targets();
+                    if !targets.is_empty() {
+                        body = model
+                            .fit_targets(&body, &targets, &TargetOptions::default())
+                            .map_err(err)?;
+                    }
+                    body
+                }
+            };
+            let code = ShapeCode::encode(&model, &body).map_err(err)?;
+            if let Some(output) = &output {
+                check_writable_folder(output)?;
+                if output
+                    .extension()
+                    .is_some_and(|e| e.eq_ignore_ascii_case("glb"))
+                {
+                    let options = GltfExportOptions {
+                        skin: model.rig().is_some(),
+                        ..GltfExportOptions::default()
+                    };
+                    io::write_gltf(output, &model, &body, &options).map_err(err)?;
+                } else {
+                    let positions = model.evaluate_to_vec(&body).map_err(err)?;
+                    let comment = format!("pcabody code {code}\ncoefficients {}", join(&body));
+                    write_obj(output, &positions, model.topology(), &comment).map_err(err)?;
+                }
+            }
+            if json {
+                return print_json(
+                    &serde_json::json!({ "code": code.as_str(), "coefficients": body }),
+                );
+            }
+            match decode {
+                Some(_) => println!("{}", join(&body)),
+                None => println!("{code}"),
+            }
+            Ok(())
+        }
         Command::Export {
             model,
             output,

@@ -8,6 +8,7 @@ mod pca;
 mod rig;
 mod sampling;
 mod semantics;
+mod shape_code;
 mod upsample;
 
 pub use body_model::{
@@ -21,6 +22,7 @@ pub use build::{
 pub use rig::{Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, Rig, RigError, SkinInfluences};
 pub use sampling::{SamplingMethod, farthest_point_samples};
 pub use semantics::{FeatureRegression, RegressionError, Semantics};
+pub use shape_code::{SHAPE_CODE_RANGE, ShapeCode, ShapeCodeError};
 pub use upsample::{
     MapInput, TrainingError, UpsamplingMap, UpsamplingMapError, WeightScheme, build_map,
     training_error,

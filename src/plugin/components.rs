@@ -10,7 +10,9 @@ use bevy::transform::components::Transform;
 
 use crate::core::{InvalidClip, NormalRng};
 use crate::geometry::{Measurement, Measurements};
-use crate::model::{BodyModel, BodyModelError, interpolate_coefficients};
+use crate::model::{
+    BodyModel, BodyModelError, ShapeCode, ShapeCodeError, interpolate_coefficients,
+};
 use crate::semantic::{Target, TargetError, TargetOptions};
 
 /// The component users write: which model, and the body's coefficients in standard deviations
@@ -69,6 +71,22 @@ impl BodyShape {
             model: a.model.clone(),
             coefficients: interpolate_coefficients(&a.coefficients, &b.coefficients, alpha),
         }
+    }
+
+    /// This body as a short text code (see [`ShapeCode`]); `model` is the loaded asset of
+    /// [`Self::model`].
+    pub fn to_code(&self, model: &BodyModel) -> Result<ShapeCode, ShapeCodeError> {
+        ShapeCode::encode(model, &self.coefficients)
+    }
+
+    /// The body a code stands for: `handle` names the model asset, `model` is that asset
+    /// (a code of another model or a damaged code is an error).
+    pub fn from_code(
+        handle: Handle<BodyModel>,
+        model: &BodyModel,
+        code: &str,
+    ) -> Result<Self, ShapeCodeError> {
+        Ok(Self::new(handle, ShapeCode::decode_str(code, model)?))
     }
 
     /// This body's measurements; `model` is the loaded asset of [`Self::model`] (from

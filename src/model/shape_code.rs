@@ -1,0 +1,315 @@
+//! [`ShapeCode`]: a body as a short, versioned, checksummed text (base64url), to save, send over
+//! the network or put in a URL.
+//!
+//! ```text
+//! bits  4   version (1)
+//!      20   model fingerprint (FNV-1a of the model's mean, standard deviations and basis)
+//!       6   n: coefficients stored (trailing zeros dropped), ≤ 63
+//!      16   CRC-16/CCITT of all the other bits (header, payload, padding)
+//!     Σbᵢ   coefficient i quantised on bᵢ bits over ±RANGE σ, bᵢ from the model (see below)
+//!    0–5    zero padding to whole characters
+//! ```
+//!
+//! The checksum sits at a fixed place, so damage is told apart from a code of another model
+//! without knowing that model.
+//!
+//! Coefficient i gets as many bits as its reach needs: `bᵢ = ⌈log2(2 · RANGE · reachᵢ / STEP)⌉`
+//! (4 to 16), where `reachᵢ = σᵢ · maxᵥ |uᵢ(v)|` is how far one σ of it moves the furthest sample
+//! vertex and `STEP` is the largest vertex move one quantisation step may make. So the code is
+//! short for a model whose later components move little, and every decoded body is within
+//! `Σᵢ reachᵢ · stepᵢ / 2` of the original.
+
+use thiserror::Error;
+
+use super::body_model::{BodyModel, BodyModelError};
+
+/// Coefficients beyond ±RANGE σ cannot be coded.
+pub const SHAPE_CODE_RANGE: f32 = 6.0;
+/// The largest vertex move (model units) of one quantisation step of any coefficient.
+const STEP: f64 = 2.0e-4;
+const VERSION: u32 = 1;
+const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
+
+/// A body of one model as text, e.g. `"BKcG…"`; see the module docs for the layout.
+#[derive(Clone, Debug, PartialEq, Eq, Hash)]
+pub struct ShapeCode(String);
+
+/// Why a body could not be coded, or a code not decoded.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum ShapeCodeError {
+    /// A character outside base64url.
+    #[error("shape code character {position} ({found:?}) is not base64url (A–Z a–z 0–9 - _)")]
+    BadCharacter {
+        /// Index of the character.
+        position: usize,
+        /// The character.
+        found: char,
+    },
+    /// The code is shorter than its own layout says.
+    #[error("the shape code is truncated: {needed} bits needed, {found} present")]
+    Truncated {
+        /// Bits the layout needs.
+        needed: usize,
+        /// Bits present.
+        found: usize,
+    },
+    /// The checksum does not match: a character was changed, added or lost.
+    #[error("the shape code is damaged (checksum mismatch)")]
+    Checksum,
+    /// A code of a format version this build does not read.
+    #[error("shape code version {0} is not supported (this build reads version {VERSION})")]
+    Version(u32),
+    /// The code was made for another model.
+    #[error(
+        "the shape code is for another model (fingerprint {found:05x}, this model's is {expected:05x})"
+    )]
+    OtherModel {
+        /// The code's fingerprint.
+        found: u32,
+        /// This model's.
+        expected: u32,
+    },
+    /// The code stores more coefficients than the model has.
+    #[error("the shape code stores {found} coefficients, the model has {components}")]
+    TooManyCoefficients {
+        /// Coefficients in the code.
+        found: usize,
+        /// Components of the model.
+        components: usize,
+    },
+    /// A coefficient is beyond ±[`SHAPE_CODE_RANGE`] σ.
+    #[error(
+        "coefficient {index} = {value} σ is beyond the ±{SHAPE_CODE_RANGE} σ a shape code holds"
+    )]
+    OutOfRange {
+        /// The coefficient.
+        index: usize,
+        /// Its value.
+        value: f32,
+    },
+    /// The coefficients do not fit the model.
+    #[error(transparent)]
+    Model(#[from] BodyModelError),
+}
+
+/// Big-endian bit writer.
+#[derive(Default)]
+struct Bits {
+    bits: Vec<bool>,
+}
+
+impl Bits {
+    fn push(&mut self, value: u32, width: u32) {
+        for k in (0..width).rev() {
+            self.bits.push((value >> k) & 1 == 1);
+        }
+    }
+}
+
+/// Reads `width` bits at `*at`.
+fn take(bits: &[bool], at: &mut usize, width: u32) -> Result<u32, ShapeCodeError> {
+    let needed = *at + width as usize;
+    if needed > bits.len() {
+        return Err(ShapeCodeError::Truncated {
+            needed,
+            found: bits.len(),
+        });
+    }
+    let value = bits[*at..needed]
+        .iter()
+        .fold(0u32, |v, &b| (v << 1) | u32::from(b));
+    *at = needed;
+    Ok(value)
+}
+
+/// CRC-16/CCITT-FALSE over the bits (MSB first).
+fn crc16(bits: &[bool]) -> u32 {
+    let mut crc: u32 = 0xFFFF;
+    for &bit in bits {
+        let top = (crc >> 15) & 1 == 1;
+        crc = (crc << 1) & 0xFFFF;
+        if top != bit {
+            crc ^= 0x1021;
+        }
+    }
+    crc
+}
+
+impl BodyModel {
+    /// A 20-bit fingerprint of the shape space (FNV-1a over the mean, the standard deviations and
+    /// the basis): codes of another model are refused.
+    #[must_use]
+    pub fn fingerprint(&self) -> u32 {
+        let p = self.parts();
+        let mut hash: u32 = 0x811C_9DC5;
+        let values = p
+            .mean
+            .as_flattened()
+            .iter()
+            .chain(&p.std_devs)
+            .chain(&p.basis);
+        for v in values {
+            for byte in v.to_bits().to_le_bytes() {
+                hash = (hash ^ u32::from(byte)).wrapping_mul(0x0100_0193);
+            }
+        }
+        (hash ^ (hash >> 20)) & 0xF_FFFF
+    }
+
+    /// Bits per coefficient in a shape code, `[m]` (see the module docs).
+    #[must_use]
+    pub fn shape_code_bits(&self) -> Vec<u32> {
+        let s3 = 3 * self.sample_count();
+        (0..self.component_count())
+            .map(|i| {
+                let row = &self.parts().basis[i * s3..(i + 1) * s3];
+                let furthest = row
+                    .chunks_exact(3)
+                    .map(|v| {
+                        f64::from(v[0])
+                            .hypot(f64::from(v[1]))
+                            .hypot(f64::from(v[2]))
+                    })
+                    .fold(0.0, f64::max);
+                let reach = f64::from(self.std_devs()[i]) * furthest;
+                let levels = 2.0 * f64::from(SHAPE_CODE_RANGE) * reach / STEP;
+                (levels.max(1.0).log2().ceil() as u32).clamp(4, 16)
+            })
+            .collect()
+    }
+}
+
+impl ShapeCode {
+    /// The code of the body with `coefficients` (`[≤ m]`, each within ±[`SHAPE_CODE_RANGE`] σ).
+    pub fn encode(model: &BodyModel, coefficients: &[f32]) -> Result<Self, ShapeCodeError> {
+        model.check_coefficients(coefficients)?;
+        if let Some((index, &value)) = coefficients
+            .iter()
+            .enumerate()
+            .find(|(_, c)| c.abs() > SHAPE_CODE_RANGE)
+        {
+            return Err(ShapeCodeError::OutOfRange { index, value });
+        }
+        let widths = model.shape_code_bits();
+        let quantised: Vec<u32> = coefficients
+            .iter()
+            .zip(&widths)
+            .map(|(&c, &b)| quantise(c, b))
+            .collect();
+        // trailing coefficients that quantise to zero are dropped
+        let n = quantised
+            .iter()
+            .zip(&widths)
+            .rposition(|(&q, &b)| q != 1 << (b - 1))
+            .map_or(0, |last| last + 1)
+            .min(63);
+        let mut payload = Bits::default();
+        for (&q, &b) in quantised.iter().zip(&widths).take(n) {
+            payload.push(q, b);
+        }
+        while (4 + 20 + 6 + 16 + payload.bits.len()) % 6 != 0 {
+            payload.bits.push(false);
+        }
+        let mut header = Bits::default();
+        header.push(VERSION, 4);
+        header.push(model.fingerprint(), 20);
+        header.push(n as u32, 6);
+        let checked: Vec<bool> = header.bits.iter().chain(&payload.bits).copied().collect();
+        let mut bits = header;
+        bits.push(crc16(&checked), 16);
+        bits.bits.extend_from_slice(&payload.bits);
+        let text = bits
+            .bits
+            .chunks(6)
+            .map(|chunk| {
+                let mut v = 0usize;
+                for k in 0..6 {
+                    v = (v << 1) | usize::from(chunk.get(k).copied().unwrap_or(false));
+                }
+                char::from(ALPHABET[v])
+            })
+            .collect();
+        Ok(Self(text))
+    }
+
+    /// The code as text.
+    #[must_use]
+    pub fn as_str(&self) -> &str {
+        &self.0
+    }
+
+    /// The coefficients of `model` this code stands for, `[n ≤ m]`.
+    pub fn decode(&self, model: &BodyModel) -> Result<Vec<f32>, ShapeCodeError> {
+        Self::decode_str(&self.0, model)
+    }
+
+    /// Parses and decodes `text` against `model`: a changed character is a checksum error, a code
+    /// of another model a fingerprint error.
+    pub fn decode_str(text: &str, model: &BodyModel) -> Result<Vec<f32>, ShapeCodeError> {
+        let mut bits = Vec::with_capacity(text.len() * 6);
+        for (position, found) in text.trim().chars().enumerate() {
+            let v = ALPHABET
+                .iter()
+                .position(|&a| char::from(a) == found)
+                .ok_or(ShapeCodeError::BadCharacter { position, found })?;
+            for k in (0..6).rev() {
+                bits.push((v >> k) & 1 == 1);
+            }
+        }
+        let mut at = 0;
+        let version = take(&bits, &mut at, 4)?;
+        let fingerprint = take(&bits, &mut at, 20)?;
+        let n = take(&bits, &mut at, 6)? as usize;
+        let crc = take(&bits, &mut at, 16)?;
+        let checked: Vec<bool> = bits[..30].iter().chain(&bits[46..]).copied().collect();
+        if crc != crc16(&checked) {
+            return Err(ShapeCodeError::Checksum);
+        }
+        if version != VERSION {
+            return Err(ShapeCodeError::Version(version));
+        }
+        let expected = model.fingerprint();
+        if fingerprint != expected {
+            return Err(ShapeCodeError::OtherModel {
+                found: fingerprint,
+                expected,
+            });
+        }
+        let widths = model.shape_code_bits();
+        if n > widths.len() {
+            return Err(ShapeCodeError::TooManyCoefficients {
+                found: n,
+                components: widths.len(),
+            });
+        }
+        let coefficients = widths
+            .iter()
+            .take(n)
+            .map(|&b| take(&bits, &mut at, b).map(|q| dequantise(q, b)))
+            .collect::<Result<Vec<f32>, _>>()?;
+        let rest = &bits[at..];
+        if rest.len() >= 6 || rest.iter().any(|&b| b) {
+            return Err(ShapeCodeError::Checksum); // more than padding after the payload
+        }
+        Ok(coefficients)
+    }
+}
+
+impl std::fmt::Display for ShapeCode {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(&self.0)
+    }
+}
+
+/// `c` ∈ [−RANGE, RANGE] σ to `b` bits; level `2^(b−1)` is exactly zero.
+fn quantise(c: f32, b: u32) -> u32 {
+    let half = f64::from(1u32 << (b - 1));
+    let step = f64::from(SHAPE_CODE_RANGE) / (half - 1.0);
+    ((f64::from(c) / step).round() + half).clamp(0.0, 2.0 * half - 1.0) as u32
+}
+
+fn dequantise(q: u32, b: u32) -> f32 {
+    let half = f64::from(1u32 << (b - 1));
+    let step = f64::from(SHAPE_CODE_RANGE) / (half - 1.0);
+    ((f64::from(q) - half) * step) as f32
+}

@@ -1,0 +1,120 @@
+//! Shape codes on the shipped model: round trips within 0.5 mm, length, damaged codes and codes
+//! of another model refused with typed errors.
+
+use bevy_pca_body::io::read_model;
+use bevy_pca_body::model::{BodyModel, SHAPE_CODE_RANGE, ShapeCode, ShapeCodeError};
+use glam::Vec3;
+
+fn model() -> BodyModel {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    read_model(path.as_ref()).unwrap()
+}
+
+fn max_distance(model: &BodyModel, a: &[f32], b: &[f32]) -> f32 {
+    let a = model.evaluate_to_vec(a).unwrap();
+    let b = model.evaluate_to_vec(b).unwrap();
+    a.iter()
+        .zip(&b)
+        .map(|(p, q)| Vec3::from(*p).distance(Vec3::from(*q)))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn a_thousand_random_bodies_round_trip_within_half_a_millimetre() {
+    let model = model();
+    let (mut worst, mut longest) = (0.0f32, 0usize);
+    for (i, c) in model
+        .samples(2026, Some(SHAPE_CODE_RANGE))
+        .unwrap()
+        .take(1000)
+        .enumerate()
+    {
+        let code = ShapeCode::encode(&model, &c).unwrap();
+        longest = longest.max(code.as_str().len());
+        let decoded = ShapeCode::decode_str(code.as_str(), &model).unwrap();
+        let error = max_distance(&model, &c, &decoded);
+        assert!(error <= 5e-4, "body {i}: {error} m, code {code}");
+        worst = worst.max(error);
+    }
+    println!(
+        "1000 bodies: worst vertex error {:.3} mm, longest code {longest} characters",
+        worst * 1e3
+    );
+    assert!(longest <= 40, "{longest} characters for 20 components");
+    // the mean body and a few set coefficients make short codes
+    let mean = ShapeCode::encode(&model, &[]).unwrap();
+    assert!(mean.as_str().len() <= 8, "{mean}");
+    assert_eq!(
+        ShapeCode::decode_str(mean.as_str(), &model).unwrap(),
+        Vec::<f32>::new()
+    );
+}
+
+#[test]
+fn damaged_codes_and_codes_of_other_models_are_refused() {
+    let model = model();
+    let c = model.sample(5, 1, Some(3.0)).unwrap().remove(0);
+    let code = ShapeCode::encode(&model, &c).unwrap().as_str().to_string();
+    const ALPHABET: &str = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
+    // every single-character change, at every position, is caught
+    for position in 0..code.len() {
+        for replacement in ALPHABET.chars() {
+            let mut damaged: Vec<char> = code.chars().collect();
+            if damaged[position] == replacement {
+                continue;
+            }
+            damaged[position] = replacement;
+            let damaged: String = damaged.into_iter().collect();
+            let result = ShapeCode::decode_str(&damaged, &model);
+            assert!(result.is_err(), "{damaged} decoded");
+        }
+    }
+    assert_eq!(
+        ShapeCode::decode_str(&code[..code.len() - 1], &model).unwrap_err(),
+        ShapeCodeError::Checksum
+    );
+    assert!(matches!(
+        ShapeCode::decode_str(&format!("{code}!"), &model).unwrap_err(),
+        ShapeCodeError::BadCharacter { found: '!', .. }
+    ));
+    assert!(matches!(
+        ShapeCode::decode_str("AB", &model).unwrap_err(),
+        ShapeCodeError::Truncated { .. }
+    ));
+    // another model: a different shape space, refused by its fingerprint with both named
+    let mut parts = model.parts().clone();
+    parts.std_devs[0] *= 1.01;
+    let other = BodyModel::from_parts(parts).unwrap();
+    assert_ne!(other.fingerprint(), model.fingerprint());
+    let err = ShapeCode::decode_str(&code, &other).unwrap_err();
+    assert!(matches!(err, ShapeCodeError::OtherModel { .. }), "{err}");
+    assert!(err.to_string().contains("another model"));
+    // what cannot be coded
+    assert!(matches!(
+        ShapeCode::encode(&model, &[7.0]).unwrap_err(),
+        ShapeCodeError::OutOfRange { index: 0, .. }
+    ));
+    assert!(matches!(
+        ShapeCode::encode(&model, &[f32::NAN]).unwrap_err(),
+        ShapeCodeError::Model(_)
+    ));
+}
+
+#[test]
+fn body_shapes_go_to_codes_and_back() {
+    use bevy_pca_body::plugin::BodyShape;
+    let model = model();
+    let shape = BodyShape::new(Default::default(), vec![1.5, -0.5, 0.25]);
+    let code = shape.to_code(&model).unwrap();
+    let back = BodyShape::from_code(shape.model.clone(), &model, code.as_str()).unwrap();
+    assert!(max_distance(&model, &shape.coefficients, &back.coefficients) <= 5e-4);
+    assert_eq!(
+        back.to_code(&model).unwrap(),
+        code,
+        "a decoded body codes to the same text"
+    );
+    assert!(BodyShape::from_code(shape.model.clone(), &model, "not a code").is_err());
+}
