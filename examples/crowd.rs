@@ -1,6 +1,9 @@
 //! A crowd of varied characters: `--count N` bodies (default 500) from a seeded RNG, in rows on a
 //! ground plane facing the camera, each with its own skin tone.
 //!
+//! `--min-distance MM` (RMS vertex distance between any two bodies), `--stature 1.6..1.9` and
+//! `--mass 50..100` draw the crowd with the variety sampler once the model has loaded.
+//!
 //! `--animate`: every body gets a skeleton and walks or idles in place with its own phase and
 //! speed (the same rotation-only clips on every body's own bone lengths).
 //!
@@ -19,6 +22,7 @@ use bevy_pca_body::plugin::{
     BodyModelPlugin, BodyShape, BodyShapeMesh, BodySkeleton, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
+use bevy_pca_body::semantic::VarietyOptions;
 use common::{OrbitCamera, ScreenshotRequest};
 
 fn main() -> AppExit {
@@ -27,6 +31,24 @@ fn main() -> AppExit {
         .and_then(|c| c.parse().ok())
         .unwrap_or(500);
     let animate = std::env::args().any(|a| a == "--animate");
+    let range = |flag: &str| {
+        common::flag(flag).and_then(|r| {
+            let (lo, hi) = r.split_once("..")?;
+            Some((lo.parse().ok()?, hi.parse().ok()?))
+        })
+    };
+    let min_distance: Option<f32> = common::flag("--min-distance").and_then(|d| d.parse().ok());
+    let variety = (min_distance.is_some()
+        || range("--stature").is_some()
+        || range("--mass").is_some())
+    .then(|| VarietyOptions {
+        count,
+        seed: 2026,
+        min_distance: min_distance.unwrap_or(0.0) / 1000.0,
+        stature: range("--stature"),
+        mass: range("--mass"),
+        ..Default::default()
+    });
     let mut app = App::new();
     app.add_plugins(common::default_plugins(
         "bevy_pca_body: crowd",
@@ -36,10 +58,12 @@ fn main() -> AppExit {
     .insert_resource(Crowd {
         count,
         animate,
+        variety,
         rng: NormalRng::new(2026),
         model: Handle::default(),
         started: Instant::now(),
         first_frame: None,
+        tones: Vec::new(),
     })
     .add_systems(Startup, setup)
     .add_systems(
@@ -49,6 +73,7 @@ fn main() -> AppExit {
             redraw,
             first_frame,
             start_animations,
+            spawn_variety,
             (
                 common::exit_if_a_model_failed,
                 common::screenshot_when_ready,
@@ -68,11 +93,15 @@ struct Crowd {
     count: usize,
     /// Skeletons and clips (`--animate`).
     animate: bool,
+    /// The variety sampler's options, when a variety flag was given (bodies wait for the model).
+    variety: Option<VarietyOptions>,
     rng: NormalRng,
     model: Handle<BodyModel>,
     started: Instant,
     /// Startup to the first frame with every body built.
     first_frame: Option<Duration>,
+    /// The skin-tone materials.
+    tones: Vec<Handle<StandardMaterial>>,
 }
 
 /// Rows facing the camera, spaced for the widest bodies.
@@ -102,7 +131,11 @@ fn setup(
     let tones: Vec<Handle<StandardMaterial>> = (0..12)
         .map(|t| materials.add(common::skin_material(t as f32 / 11.0)))
         .collect();
+    crowd.tones = tones.clone();
     for i in 0..count {
+        if crowd.variety.is_some() {
+            break; // drawn by the variety sampler once the model has loaded
+        }
         let seed = crowd.rng.next_u64();
         let tone = tones[(crowd.rng.next_u64() % tones.len() as u64) as usize].clone();
         let mut body = commands.spawn((
@@ -144,6 +177,45 @@ fn redraw(
         if let Some(mut shape) = shapes.iter_mut().nth(pick) {
             *shape =
                 BodyShape::random(shape.model.clone(), 20, seed, Some(2.5)).expect("a valid clip");
+        }
+    }
+}
+
+/// With a variety flag: once the model has loaded, draws the crowd with the variety sampler and
+/// spawns it (reporting what was reached when the options could not all be met).
+fn spawn_variety(mut commands: Commands, mut crowd: ResMut<Crowd>, models: Res<Assets<BodyModel>>) {
+    let Some(options) = crowd.variety.clone() else {
+        return;
+    };
+    let Some(model) = models.get(&crowd.model) else {
+        return;
+    };
+    crowd.variety = None;
+    let variety = match model.sample_variety(&options) {
+        Ok(v) => v,
+        Err(e) => {
+            error!("variety sampler: {e}");
+            return;
+        }
+    };
+    info!(
+        "variety sampler: {} of {} bodies in {} candidates, closest pair {:.1} mm RMS apart",
+        variety.bodies.len(),
+        options.count,
+        variety.attempts,
+        variety.min_distance * 1000.0
+    );
+    crowd.count = variety.bodies.len();
+    for (i, coefficients) in variety.bodies.into_iter().enumerate() {
+        let pick = (crowd.rng.next_u64() % crowd.tones.len() as u64) as usize;
+        let tone = crowd.tones[pick].clone();
+        let mut body = commands.spawn((
+            BodyShape::new(crowd.model.clone(), coefficients),
+            MeshMaterial3d(tone),
+            Transform::from_translation(place(i, options.count)),
+        ));
+        if crowd.animate {
+            body.insert(BodySkeleton);
         }
     }
 }

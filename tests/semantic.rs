@@ -332,3 +332,72 @@ fn err_lists<T: std::str::FromStr<Err = bevy_pca_body::core::UnknownName>>(name:
     let err = "no such name".parse::<T>().err().unwrap();
     err.expected.contains(&name)
 }
+
+#[test]
+fn the_variety_sampler_keeps_bodies_apart_and_within_their_ranges() {
+    use bevy_pca_body::semantic::VarietyOptions;
+    let model = shipped();
+    let options = VarietyOptions {
+        count: 40,
+        seed: 9,
+        min_distance: 0.012,
+        stature: Some((1.60, 1.90)),
+        mass: Some((50.0, 100.0)),
+        ..Default::default()
+    };
+    let variety = model.sample_variety(&options).unwrap();
+    assert!(
+        variety.complete,
+        "{} of 40 in {} attempts",
+        variety.bodies.len(),
+        variety.attempts
+    );
+    assert!(variety.min_distance >= 0.012, "{}", variety.min_distance);
+    for (a, i) in variety.bodies.iter().zip(0..) {
+        for b in &variety.bodies[i + 1..] {
+            assert!(model.rms_distance(a, b) >= 0.012);
+        }
+        let m = model.measure(a).unwrap();
+        assert!(
+            (1.60..=1.90).contains(&m.stature) && (50.0..=100.0).contains(&m.mass),
+            "{m:?}"
+        );
+    }
+    assert_eq!(
+        model.sample_variety(&options).unwrap(),
+        variety,
+        "seeded and reproducible"
+    );
+    // the RMS distance in coefficient space is the mesh's
+    let (a, b) = (&variety.bodies[0], &variety.bodies[1]);
+    let (pa, pb) = (
+        model.evaluate_to_vec(a).unwrap(),
+        model.evaluate_to_vec(b).unwrap(),
+    );
+    let rms = (pa
+        .iter()
+        .zip(&pb)
+        .map(|(p, q)| (0..3).map(|k| f64::from(p[k] - q[k]).powi(2)).sum::<f64>())
+        .sum::<f64>()
+        / pa.len() as f64)
+        .sqrt() as f32;
+    assert!(
+        (rms - model.rms_distance(a, b)).abs() < 1e-3 * rms,
+        "{rms} vs {}",
+        model.rms_distance(a, b)
+    );
+    // an infeasible distance: reports what it reached instead of looping
+    let too_far = VarietyOptions {
+        count: 50,
+        min_distance: 0.2,
+        max_attempts: 2000,
+        ..Default::default()
+    };
+    let reached = model.sample_variety(&too_far).unwrap();
+    assert!(!reached.complete && reached.attempts == 2000 && reached.bodies.len() < 50);
+    let bad = VarietyOptions {
+        stature: Some((1.9, 1.6)),
+        ..Default::default()
+    };
+    assert!(model.sample_variety(&bad).is_err());
+}

@@ -1,0 +1,174 @@
+//! A variety sampler: N bodies from the model's Gaussian, no two closer than a distance, within
+//! ranges of measured stature and mass, seeded and reproducible.
+//!
+//! Distance is the **RMS vertex distance** between two bodies, which for a PCA model is exact
+//! and cheap in coefficient space: the components are orthonormal over all vertices, so
+//! `RMS(x − x')² = Σᵢ σᵢ² (cᵢ − c'ᵢ)² / n`.
+
+use thiserror::Error;
+
+use crate::core::{InvalidClip, NormalRng};
+use crate::model::{BodyModel, BodyModelError};
+
+/// What [`BodyModel::sample_variety`] draws.
+#[derive(Clone, Debug, PartialEq)]
+pub struct VarietyOptions {
+    /// Bodies wanted.
+    pub count: usize,
+    /// Seed of the draw (the same options give the same bodies).
+    pub seed: u64,
+    /// Smallest RMS vertex distance between any two bodies, model units (metres for the shipped
+    /// model; 0 for none).
+    pub min_distance: f32,
+    /// Clip every coefficient at ±k σ.
+    pub clip: Option<f32>,
+    /// Measured stature range, model units (e.g. 1.60–1.90 m).
+    pub stature: Option<(f32, f32)>,
+    /// Measured mass range, kg (e.g. 50–100).
+    pub mass: Option<(f32, f32)>,
+    /// Candidates to draw at most before reporting what was reached.
+    pub max_attempts: usize,
+}
+
+impl Default for VarietyOptions {
+    fn default() -> Self {
+        Self {
+            count: 100,
+            seed: 0,
+            min_distance: 0.0,
+            clip: Some(3.0),
+            stature: None,
+            mass: None,
+            max_attempts: 100_000,
+        }
+    }
+}
+
+/// The bodies drawn and what was reached.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Variety {
+    /// Coefficients of each body, `[count][m]` (fewer when the options could not be met).
+    pub bodies: Vec<Vec<f32>>,
+    /// The smallest RMS vertex distance between two of the bodies (∞ for fewer than two).
+    pub min_distance: f32,
+    /// Candidates drawn.
+    pub attempts: usize,
+    /// Whether every body asked for was found.
+    pub complete: bool,
+}
+
+/// Why no variety could be drawn.
+#[derive(Debug, Error, Clone, PartialEq)]
+pub enum VarietyError {
+    /// The clip is NaN or negative.
+    #[error(transparent)]
+    Clip(#[from] InvalidClip),
+    /// A range is empty or not finite, or the distance is negative.
+    #[error("{what} must be {expected}, got {value}")]
+    BadOption {
+        /// Which option.
+        what: &'static str,
+        /// Its value, in words.
+        value: String,
+        /// What is accepted.
+        expected: &'static str,
+    },
+    /// Evaluating or measuring a candidate failed.
+    #[error(transparent)]
+    Model(#[from] BodyModelError),
+}
+
+fn check_range(what: &'static str, range: Option<(f32, f32)>) -> Result<(), VarietyError> {
+    match range {
+        Some((lo, hi)) if !(lo.is_finite() && hi.is_finite() && lo <= hi) => {
+            Err(VarietyError::BadOption {
+                what,
+                value: format!("{lo}..{hi}"),
+                expected: "a finite range with min ≤ max",
+            })
+        }
+        _ => Ok(()),
+    }
+}
+
+impl BodyModel {
+    /// The RMS vertex distance between the bodies with coefficients `a` and `b` (model units;
+    /// missing values are zero), exact for the model's orthonormal components.
+    #[must_use]
+    pub fn rms_distance(&self, a: &[f32], b: &[f32]) -> f32 {
+        let n = self.vertex_count() as f64;
+        let sum: f64 = self
+            .std_devs()
+            .iter()
+            .enumerate()
+            .map(|(i, &s)| {
+                let d = f64::from(a.get(i).copied().unwrap_or(0.0))
+                    - f64::from(b.get(i).copied().unwrap_or(0.0));
+                (f64::from(s) * d).powi(2)
+            })
+            .sum();
+        (sum / n).sqrt() as f32
+    }
+
+    /// Draws bodies from N(0, 1) per component, keeping a candidate only when its measured
+    /// stature and mass are in range and it is at least `min_distance` from every body kept.
+    /// Stops after `count` bodies or `max_attempts` candidates; [`Variety::complete`] says which.
+    pub fn sample_variety(&self, options: &VarietyOptions) -> Result<Variety, VarietyError> {
+        if !(options.min_distance.is_finite() && options.min_distance >= 0.0) {
+            return Err(VarietyError::BadOption {
+                what: "min_distance",
+                value: options.min_distance.to_string(),
+                expected: "a finite distance ≥ 0",
+            });
+        }
+        check_range("stature", options.stature)?;
+        check_range("mass", options.mass)?;
+        let m = self.component_count();
+        let mut rng = NormalRng::new(options.seed);
+        let measured = options.stature.is_some() || options.mass.is_some();
+        let measurer = if measured {
+            Some(self.measurer().map_err(BodyModelError::from)?)
+        } else {
+            None
+        };
+        let mut body = vec![[0.0f32; 3]; self.vertex_count()];
+        let mut scratch = crate::model::BodyModelScratch::default();
+        let mut bodies: Vec<Vec<f32>> = Vec::with_capacity(options.count);
+        let mut attempts = 0;
+        let within = |range: Option<(f32, f32)>, value: f32| {
+            range.is_none_or(|(lo, hi)| (lo..=hi).contains(&value))
+        };
+        while bodies.len() < options.count && attempts < options.max_attempts {
+            attempts += 1;
+            let candidate = rng.coefficients(m, options.clip)?;
+            if bodies
+                .iter()
+                .any(|b| self.rms_distance(b, &candidate) < options.min_distance)
+            {
+                continue;
+            }
+            if let Some(measurer) = &measurer {
+                self.evaluate(&candidate, &mut scratch, &mut body)?;
+                let measurements = measurer.measure(&body).map_err(BodyModelError::from)?;
+                if !within(options.stature, measurements.stature)
+                    || !within(options.mass, measurements.mass)
+                {
+                    continue;
+                }
+            }
+            bodies.push(candidate);
+        }
+        let mut min_distance = f32::INFINITY;
+        for (i, a) in bodies.iter().enumerate() {
+            for b in &bodies[i + 1..] {
+                min_distance = min_distance.min(self.rms_distance(a, b));
+            }
+        }
+        Ok(Variety {
+            complete: bodies.len() == options.count,
+            bodies,
+            min_distance,
+            attempts,
+        })
+    }
+}
