@@ -98,25 +98,8 @@ enum Command {
         /// The GLB file to write.
         #[arg(short, long)]
         output: PathBuf,
-        /// Coefficients in standard deviations, comma-separated.
-        #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with_all = ["alpha", "random"])]
-        coefficients: Vec<f32>,
-        /// The source report's α sliders, comma-separated.
-        #[arg(
-            long,
-            value_delimiter = ',',
-            allow_hyphen_values = true,
-            conflicts_with = "random"
-        )]
-        alpha: Vec<f32>,
-        /// A random body from N(0, 1) per component, clipped at ±3 σ.
-        #[arg(long)]
-        random: bool,
-        /// Seed of --random.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
         #[command(flatten)]
-        targets: TargetArgs,
+        body: BodyArgs,
         /// Leading components exported as morph targets (shape keys) PC1…PCK.
         #[arg(long, default_value_t = 10)]
         shape_keys: usize,
@@ -138,27 +121,13 @@ enum Command {
     Code {
         model: PathBuf,
         /// Decode this code instead of encoding.
-        #[arg(long, conflicts_with_all = ["coefficients", "random"])]
+        #[arg(long, conflicts_with_all = ["coefficients", "alpha", "random"])]
         decode: Option<String>,
         /// With --decode: write the body here (OBJ, or GLB when the name ends in .glb).
         #[arg(short, long, requires = "decode")]
         output: Option<PathBuf>,
-        /// Coefficients in standard deviations, comma-separated.
-        #[arg(
-            long,
-            value_delimiter = ',',
-            allow_hyphen_values = true,
-            conflicts_with = "random"
-        )]
-        coefficients: Vec<f32>,
-        /// A random body from N(0, 1) per component, clipped at ±3 σ.
-        #[arg(long)]
-        random: bool,
-        /// Seed of --random.
-        #[arg(long, default_value_t = 0)]
-        seed: u64,
         #[command(flatten)]
-        targets: TargetArgs,
+        body: BodyArgs,
         /// Print one JSON document (code, coefficients).
         #[arg(long)]
         json: bool,
@@ -307,6 +276,54 @@ struct TargetArgs {
     /// Inseam (crotch height), m.
     #[arg(long)]
     inseam: Option<f32>,
+}
+
+/// One body chosen on the command line (`export`, `code`): coefficients, the α sliders or a
+/// seeded random body, then moved onto any measurement targets.
+#[derive(clap::Args)]
+struct BodyArgs {
+    /// Coefficients in standard deviations, comma-separated.
+    #[arg(long, value_delimiter = ',', allow_hyphen_values = true, conflicts_with_all = ["alpha", "random"])]
+    coefficients: Vec<f32>,
+    /// The source report's α sliders, comma-separated.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        allow_hyphen_values = true,
+        conflicts_with = "random"
+    )]
+    alpha: Vec<f32>,
+    /// A random body from N(0, 1) per component, clipped at ±3 σ.
+    #[arg(long)]
+    random: bool,
+    /// Seed of --random.
+    #[arg(long, default_value_t = 0)]
+    seed: u64,
+    #[command(flatten)]
+    targets: TargetArgs,
+}
+
+impl BodyArgs {
+    /// The chosen body's coefficients.
+    fn coefficients(self, model: &BodyModel) -> Result<Vec<f32>, String> {
+        let body = if self.random {
+            model
+                .sample(self.seed, 1, Some(3.0))
+                .map_err(err)?
+                .remove(0)
+        } else if !self.alpha.is_empty() {
+            model.alpha_to_coefficients(&self.alpha).map_err(err)?
+        } else {
+            self.coefficients
+        };
+        let targets = self.targets.targets();
+        if targets.is_empty() {
+            return Ok(body);
+        }
+        model
+            .fit_targets(&body, &targets, &TargetOptions::default())
+            .map_err(err)
+    }
 }
 
 impl TargetArgs {
@@ -499,29 +516,13 @@ fn run(cli: Cli) -> CliResult {
             model,
             decode,
             output,
-            coefficients,
-            random,
-            seed,
-            targets,
+            body,
             json,
         } => {
             let model = read_model(&model).map_err(err)?;
             let body = match &decode {
                 Some(code) => ShapeCode::decode_str(code, &model).map_err(err)?,
-                None => {
-                    let mut body = if random {
-                        model.sample(seed, 1, Some(3.0)).map_err(err)?.remove(0)
-                    } else {
-                        coefficients
-                    };
-                    let targets = targets.targets();
-                    if !targets.is_empty() {
-                        body = model
-                            .fit_targets(&body, &targets, &TargetOptions::default())
-                            .map_err(err)?;
-                    }
-                    body
-                }
+                None => body.coefficients(&model)?,
             };
             let code = ShapeCode::encode(&model, &body).map_err(err)?;
             if let Some(output) = &output {
@@ -555,32 +556,15 @@ fn run(cli: Cli) -> CliResult {
         Command::Export {
             model,
             output,
-            coefficients,
-            alpha,
-            random,
-            seed,
-            targets,
+            body,
             shape_keys,
             no_skin,
             clip,
             copyright,
             json,
         } => {
-            let model_path = model;
-            let model = read_model(&model_path).map_err(err)?;
-            let mut body = if random {
-                model.sample(seed, 1, Some(3.0)).map_err(err)?.remove(0)
-            } else if !alpha.is_empty() {
-                model.alpha_to_coefficients(&alpha).map_err(err)?
-            } else {
-                coefficients
-            };
-            let targets = targets.targets();
-            if !targets.is_empty() {
-                body = model
-                    .fit_targets(&body, &targets, &TargetOptions::default())
-                    .map_err(err)?;
-            }
+            let model = read_model(&model).map_err(err)?;
+            let body = body.coefficients(&model)?;
             let clips = clip
                 .iter()
                 .map(|c| Motion::from_name(c).map_err(err))

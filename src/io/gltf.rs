@@ -293,32 +293,27 @@ pub fn export_gltf(
         None => None,
     };
     let triangles: Vec<u32> = layout.triangles.iter().flatten().copied().collect();
-    let indices = if layout.vertex_count() <= usize::from(u16::MAX) {
-        let bytes: Vec<u8> = triangles
+    // u16 indices when every render vertex fits, u32 otherwise
+    let (index_bytes, index_type): (Vec<u8>, _) = if layout.vertex_count() <= usize::from(u16::MAX)
+    {
+        let bytes = triangles
             .iter()
             .flat_map(|&i| (i as u16).to_le_bytes())
             .collect();
-        b.accessor(
-            &bytes,
-            Some(json::buffer::Target::ElementArrayBuffer),
-            triangles.len(),
-            json::accessor::ComponentType::U16,
-            json::accessor::Type::Scalar,
-            None,
-            Some("indices".into()),
-        )
+        (bytes, json::accessor::ComponentType::U16)
     } else {
-        let bytes: Vec<u8> = triangles.iter().flat_map(|i| i.to_le_bytes()).collect();
-        b.accessor(
-            &bytes,
-            Some(json::buffer::Target::ElementArrayBuffer),
-            triangles.len(),
-            json::accessor::ComponentType::U32,
-            json::accessor::Type::Scalar,
-            None,
-            Some("indices".into()),
-        )
+        let bytes = triangles.iter().flat_map(|i| i.to_le_bytes()).collect();
+        (bytes, json::accessor::ComponentType::U32)
     };
+    let indices = b.accessor(
+        &index_bytes,
+        Some(json::buffer::Target::ElementArrayBuffer),
+        triangles.len(),
+        index_type,
+        json::accessor::Type::Scalar,
+        None,
+        Some("indices".into()),
+    );
     let mut targets = Vec::with_capacity(k);
     for i in 0..k {
         // one σ of component i, and the normals' change it makes on the base body (linearised)
@@ -425,8 +420,10 @@ pub fn export_gltf(
         mesh_node.skin = Some(skin);
         let mesh_index = b.root.push(mesh_node.clone());
         scene_nodes.push(mesh_index);
+        let rest_pose = crate::rig::Pose::rest(rig.bones.len());
         for (bone, info) in rig.bones.iter().enumerate() {
-            let (translation, rotation) = rest_local(rest, bone);
+            // the root's rest transform also carries the ground offset
+            let (translation, rotation) = rest.local_transform(bone, &rest_pose);
             let index = b.root.push(json::Node {
                 name: Some(info.name.clone()),
                 translation: Some(translation.into()),
@@ -470,11 +467,6 @@ pub fn export_gltf(
         .to_string()
         .expect("a glTF document of plain data serialises");
     Ok(glb(document.into_bytes(), b.bin))
-}
-
-/// A bone's rest local transform as exported: the root also carries the ground offset.
-fn rest_local(rest: &RestSkeleton, bone: usize) -> (Vec3, glam::Quat) {
-    rest.local_transform(bone, &crate::rig::Pose::rest(rest.heads.len()))
 }
 
 /// Adds `motion` as an animation: a rotation channel per joint and the root's translation.
