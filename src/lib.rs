@@ -93,8 +93,8 @@ pub mod prelude {
     pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch, ShapeCode};
     #[cfg(feature = "bevy")]
     pub use crate::plugin::{
-        BodyModelPlugin, BodyModelSettings, BodyShape, BodyShapeMesh, BodyShapeSystems,
-        BodySkeleton, BodySkeletonJoints, animation_clip,
+        BodyModelPlugin, BodyModelSettings, BodyReshapeBacklog, BodyShape, BodyShapeMesh,
+        BodyShapeSystems, BodySkeleton, BodySkeletonJoints, ReshapeBudget, animation_clip,
     };
     pub use crate::rig::{Motion, Pose, StillPose};
     pub use crate::semantic::{Target, TargetOptions};

@@ -1,7 +1,11 @@
 //! The plugin in a headless app (no GPU, no window): loading, per-entity meshes, change
 //! detection, bad coefficients, broken files, despawn and hot reload.
 
+mod common;
+
+use std::collections::HashSet;
 use std::path::Path;
+use std::time::Duration;
 
 use bevy::asset::{AssetEvent, AssetPlugin, AssetServer, Assets, Handle, LoadState};
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
@@ -12,8 +16,9 @@ use bevy_pca_body::geometry::RenderLayout;
 use bevy_pca_body::io;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BodyModelLoaderError, BodyModelPlugin, BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt,
-    BodySkeleton, BodySkeletonJoints, animation_clip,
+    BodyModelLoaderError, BodyModelPlugin, BodyModelSettings, BodyReshapeBacklog, BodyShape,
+    BodyShapeMesh, BodyShapeMeshRebuilt, BodySkeleton, BodySkeletonJoints, ReshapeBudget,
+    animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::{Target, TargetOptions};
@@ -21,6 +26,10 @@ use bevy_pca_body::semantic::{Target, TargetOptions};
 const SHIPPED: &str = "bodies/makehuman.pcabody";
 
 fn app(asset_root: &str) -> App {
+    app_with(asset_root, BodyModelPlugin::default())
+}
+
+fn app_with(asset_root: &str, plugin: BodyModelPlugin) -> App {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins,
@@ -29,7 +38,7 @@ fn app(asset_root: &str) -> App {
             ..Default::default()
         },
         MeshPlugin,
-        BodyModelPlugin::default(),
+        plugin,
     ));
     app.finish();
     app.cleanup();
@@ -601,4 +610,161 @@ fn reshaping_while_a_clip_plays_moves_joints_and_bind_poses_in_the_same_frame() 
     let rotation = world.get::<Transform>(thigh).unwrap().rotation;
     let thigh_index = model.rig().unwrap().bone_index("thigh_l").unwrap();
     assert!(rotation.angle_between(expected.local_rotation[thigh_index]) > 0.01);
+}
+
+/// A small model (the synthetic sphere bodies, 266 vertices) written to a temporary asset folder,
+/// and an app with `budget` that has loaded it.
+fn small_model_app(budget: ReshapeBudget) -> (tempfile::TempDir, App, Handle<BodyModel>) {
+    use bevy_pca_body::model::{BuildOptions, ComponentSelection, build_model};
+    let dir = tempfile::tempdir().unwrap();
+    let options = BuildOptions {
+        components: ComponentSelection::Count(5),
+        ..Default::default()
+    };
+    let model = build_model(&common::set(20, 3), &options, &mut |_| {}).unwrap();
+    io::write_model(&dir.path().join("small.pcabody"), &model).unwrap();
+    let mut app = app_with(
+        dir.path().to_str().unwrap(),
+        BodyModelPlugin::default().with_reshape_budget(budget),
+    );
+    app.init_resource::<ModifiedMeshes>()
+        .add_systems(Last, record);
+    let handle = load(&mut app, "small.pcabody");
+    (dir, app, handle)
+}
+
+/// Entities named by this frame's `BodyShapeMeshRebuilt` messages (the recorder's list emptied).
+fn rebuilt_this_frame(app: &mut App) -> Vec<Entity> {
+    std::mem::take(&mut app.world_mut().resource_mut::<ModifiedMeshes>().1)
+}
+
+#[test]
+fn ten_thousand_bodies_spawned_at_once_are_built_within_the_budget_each_once() {
+    const BODIES: usize = 10_000;
+    const BUDGET: usize = 700;
+    let (_dir, mut app, handle) = small_model_app(ReshapeBudget::Bodies(BUDGET));
+    let entities: HashSet<Entity> = (0..BODIES)
+        .map(|i| {
+            let shape = BodyShape::random(handle.clone(), 5, i as u64, Some(3.0)).unwrap();
+            app.world_mut().spawn(shape).id()
+        })
+        .collect();
+    let frames = BODIES.div_ceil(BUDGET);
+    let mut built = HashSet::new();
+    for frame in 1..=frames + 3 {
+        app.update();
+        let this_frame = rebuilt_this_frame(&mut app);
+        assert!(
+            this_frame.len() <= BUDGET,
+            "frame {frame} reshaped {} bodies, budget {BUDGET}",
+            this_frame.len()
+        );
+        for entity in this_frame {
+            assert!(built.insert(entity), "{entity} built twice");
+        }
+        let backlog = app.world().resource::<BodyReshapeBacklog>().clone();
+        assert_eq!(backlog.waiting, BODIES - built.len(), "frame {frame}");
+        if frame == frames {
+            assert_eq!(built, entities, "all built after {frames} frames");
+            assert_eq!(backlog.oldest_wait_frames, 0);
+        }
+    }
+    // and each got its own shape
+    for &entity in entities.iter().take(20) {
+        let c = app
+            .world()
+            .get::<BodyShape>(entity)
+            .unwrap()
+            .coefficients
+            .clone();
+        assert_mesh_is_model_body(&app, entity, &handle, &c);
+    }
+}
+
+#[test]
+fn bodies_in_view_are_built_first_and_the_oldest_request_before_newer_ones() {
+    use bevy::camera::primitives::Frustum;
+    use bevy::math::primitives::ViewFrustum;
+    let (_dir, mut app, handle) = small_model_app(ReshapeBudget::Bodies(10));
+    // a camera at z = 10 looking at the origin; bodies at x = 1000 are out of its view
+    let clip_from_world = Mat4::perspective_rh(1.0, 1.0, 0.1, 100.0)
+        * Mat4::look_at_rh(Vec3::new(0.0, 0.0, 10.0), Vec3::ZERO, Vec3::Y);
+    app.world_mut().spawn((
+        Camera::default(),
+        Frustum(ViewFrustum::from_clip_from_world(&clip_from_world)),
+    ));
+    let spawn = |app: &mut App, x: f32| {
+        app.world_mut()
+            .spawn((
+                BodyShape::mean(handle.clone()),
+                Transform::from_xyz(x, 0.0, 0.0),
+                GlobalTransform::from_xyz(x, 0.0, 0.0),
+            ))
+            .id()
+    };
+    let unseen: HashSet<Entity> = (0..15).map(|_| spawn(&mut app, 1000.0)).collect();
+    let seen: HashSet<Entity> = (0..15).map(|_| spawn(&mut app, 0.0)).collect();
+    app.update();
+    let first: HashSet<Entity> = rebuilt_this_frame(&mut app).into_iter().collect();
+    assert_eq!(first.len(), 10);
+    assert!(first.is_subset(&seen), "bodies in view first");
+    app.update();
+    let second: HashSet<Entity> = rebuilt_this_frame(&mut app).into_iter().collect();
+    assert_eq!(second.len(), 10);
+    assert!(seen.difference(&first).all(|e| second.contains(e)));
+    assert_eq!(second.intersection(&unseen).count(), 5);
+    app.update();
+    let third: HashSet<Entity> = rebuilt_this_frame(&mut app).into_iter().collect();
+    assert_eq!(third.len(), 10, "the other unseen bodies");
+    assert!(third.is_subset(&unseen));
+
+    // none waits forever: one body a frame, a new one in view every frame, and the unseen body
+    // is still built once it has waited UNSEEN_DELAY_FRAMES frames
+    app.world_mut()
+        .resource_mut::<BodyModelSettings>()
+        .reshape_budget = ReshapeBudget::Bodies(1);
+    let late = spawn(&mut app, 1000.0);
+    let delay = bevy_pca_body::plugin::UNSEEN_DELAY_FRAMES as usize;
+    let mut built_at = None;
+    for frame in 1..=delay + 2 {
+        spawn(&mut app, 0.0);
+        app.update();
+        let this_frame = rebuilt_this_frame(&mut app);
+        assert_eq!(this_frame.len(), 1);
+        if this_frame[0] == late {
+            built_at = Some(frame);
+            break;
+        }
+    }
+    let built_at = built_at.expect("the unseen body was built");
+    assert!(
+        built_at >= delay,
+        "it waited behind the bodies in view ({built_at} frames)"
+    );
+}
+
+#[test]
+fn a_zero_time_budget_still_builds_one_body_a_frame_and_measures_its_cost() {
+    let (_dir, mut app, handle) = small_model_app(ReshapeBudget::Time(Duration::ZERO));
+    for i in 0..3 {
+        app.world_mut()
+            .spawn(BodyShape::random(handle.clone(), 5, i, None).unwrap());
+    }
+    for frame in 1..=3 {
+        app.update();
+        assert_eq!(rebuilt_this_frame(&mut app).len(), 1, "frame {frame}");
+        let backlog = app.world().resource::<BodyReshapeBacklog>();
+        assert_eq!(backlog.waiting, 3 - frame);
+        assert!(backlog.cost_per_body.is_some_and(|c| c > Duration::ZERO));
+    }
+    // lifting the budget at run time lets a reshape of all three through in one frame
+    app.world_mut()
+        .resource_mut::<BodyModelSettings>()
+        .reshape_budget = ReshapeBudget::Unlimited;
+    let mut shapes = app.world_mut().query::<&mut BodyShape>();
+    for mut shape in shapes.iter_mut(app.world_mut()) {
+        shape.coefficients = vec![1.0];
+    }
+    app.update();
+    assert_eq!(rebuilt_this_frame(&mut app).len(), 3);
 }

@@ -3,7 +3,7 @@
 use std::sync::Arc;
 
 use bevy::asset::RenderAssetUsages;
-use bevy::math::Quat;
+use bevy::math::{Quat, Vec3};
 use bevy::mesh::{Indices, Mesh, PrimitiveTopology};
 
 use crate::geometry::{NormalSolver, RenderLayout};
@@ -16,6 +16,9 @@ pub(super) struct ModelLayout {
     pub(super) normals: NormalSolver,
     /// For a model with a rig.
     pub(super) skin: Option<SkinLayout>,
+    /// A sphere around every body of the model (centre and radius, metres, in the entity's
+    /// frame): the mean body's bounding box, its half diagonal grown by half for extreme shapes.
+    pub(super) bounding_sphere: (Vec3, f32),
 }
 
 /// What skeleton entities of a rigged model share.
@@ -48,10 +51,15 @@ impl ModelLayout {
                 .map(|&v| rig.skin[v as usize].weights)
                 .collect(),
         });
+        let (min, max) = model.mean().iter().fold(
+            (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+            |(min, max), &p| (min.min(p.into()), max.max(p.into())),
+        );
         Self {
             normals: NormalSolver::new(model.topology()),
             render,
             skin,
+            bounding_sphere: ((min + max) / 2.0, 0.75 * (max - min).length()),
         }
     }
 

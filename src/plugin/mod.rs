@@ -4,9 +4,12 @@
 //! Data flow each frame, all in [`PostUpdate`] inside [`BodyShapeSystems`] (which runs before
 //! [`AssetEventSystems`], so the meshes' bounds are refreshed in the same frame):
 //! 1. model asset events refresh the per-model render layout (UV-seam split, triangles);
-//! 2. entities whose model has loaded get their own mesh ([`BodyShapeMesh`]);
-//! 3. entities whose [`BodyShape`] changed, or whose model was (re)loaded, borrow their mesh's
-//!    position and normal buffers (a `Vec` swap, no copy);
+//! 2. bodies that need work (new ones whose model has loaded, changed [`BodyShape`]s, changed or
+//!    reloaded models) join a queue, and this frame's share of it is taken within the
+//!    [`ReshapeBudget`] (oldest first, bodies in view before the others; the rest is reported in
+//!    [`BodyReshapeBacklog`]);
+//! 3. new bodies in the share get their own mesh ([`BodyShapeMesh`]), and every body in it borrows
+//!    its mesh's position and normal buffers (a `Vec` swap, no copy);
 //! 4. they are evaluated in parallel (model positions through the upsampling map, welded
 //!    normals) and scattered into those buffers, in place;
 //! 5. the buffers go back to the meshes, and a [`BodyShapeMeshRebuilt`] message is written for
@@ -26,6 +29,7 @@ use bevy::transform::TransformSystems;
 use crate::model::BodyModel;
 
 mod animation;
+mod budget;
 mod components;
 mod layout;
 mod loader;
@@ -33,10 +37,12 @@ mod skeleton;
 mod systems;
 
 pub use animation::animation_clip;
+pub use budget::{BodyReshapeBacklog, ReshapeBudget, UNSEEN_DELAY_FRAMES};
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 pub use loader::{BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError};
 pub use skeleton::{BodyRootMotion, BodySkeleton, BodySkeletonJoints};
 
+use budget::{ReshapeQueue, measure_reshapes, queue_reshapes};
 use skeleton::{apply_root_motion, attach_skeletons, update_skeletons};
 use systems::{
     BodyModelLayouts, attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
@@ -58,6 +64,10 @@ pub struct BodyModelPlugin {
     /// Render asset usages of the per-entity meshes; always includes `MAIN_WORLD`, which the
     /// in-place rewrite needs (default: main and render world).
     pub mesh_usages: RenderAssetUsages,
+    /// How many bodies are built or reshaped per frame (default: all that wait); the rest wait
+    /// for the next frames, oldest first and bodies in view before the others, and
+    /// [`BodyReshapeBacklog`] reports them.
+    pub reshape_budget: ReshapeBudget,
 }
 
 impl Default for BodyModelPlugin {
@@ -65,6 +75,7 @@ impl Default for BodyModelPlugin {
         Self {
             normals: true,
             mesh_usages: RenderAssetUsages::default(),
+            reshape_budget: ReshapeBudget::Unlimited,
         }
     }
 }
@@ -83,6 +94,13 @@ impl BodyModelPlugin {
         self.mesh_usages = usages | RenderAssetUsages::MAIN_WORLD;
         self
     }
+
+    /// How many bodies are built or reshaped per frame (see [`ReshapeBudget`]).
+    #[must_use]
+    pub fn with_reshape_budget(mut self, budget: ReshapeBudget) -> Self {
+        self.reshape_budget = budget;
+        self
+    }
 }
 
 /// The plugin's settings as a resource (written by [`BodyModelPlugin`]).
@@ -92,6 +110,8 @@ pub struct BodyModelSettings {
     pub normals: bool,
     /// See [`BodyModelPlugin::mesh_usages`].
     pub mesh_usages: RenderAssetUsages,
+    /// See [`BodyModelPlugin::reshape_budget`] (may be changed while the app runs).
+    pub reshape_budget: ReshapeBudget,
 }
 
 impl Plugin for BodyModelPlugin {
@@ -105,8 +125,11 @@ impl Plugin for BodyModelPlugin {
             .insert_resource(BodyModelSettings {
                 normals: self.normals,
                 mesh_usages: self.mesh_usages | RenderAssetUsages::MAIN_WORLD,
+                reshape_budget: self.reshape_budget,
             })
             .init_resource::<BodyModelLayouts>()
+            .init_resource::<ReshapeQueue>()
+            .init_resource::<BodyReshapeBacklog>()
             .configure_sets(
                 PostUpdate,
                 BodyShapeSystems
@@ -117,12 +140,14 @@ impl Plugin for BodyModelPlugin {
                 PostUpdate,
                 (
                     refresh_layouts,
+                    queue_reshapes,
                     attach_body_meshes,
                     lend_mesh_buffers,
                     compute_body_shapes,
                     return_mesh_buffers,
                     attach_skeletons,
                     update_skeletons,
+                    measure_reshapes,
                 )
                     .chain()
                     .in_set(BodyShapeSystems),

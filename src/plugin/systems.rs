@@ -3,9 +3,9 @@
 use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 
-use bevy::asset::{AssetEvent, AssetId, AssetServer, Assets, LoadState};
+use bevy::asset::{AssetEvent, AssetId, Assets};
 use bevy::ecs::prelude::*;
-use bevy::log::{error, warn};
+use bevy::log::warn;
 use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
 use bevy::utils::Parallel;
 
@@ -13,6 +13,7 @@ use crate::model::{BodyModel, BodyModelScratch};
 use crate::rig::lowest_y;
 
 use super::BodyModelSettings;
+use super::budget::ReshapeQueue;
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, ReshapeState};
 use super::layout::ModelLayout;
 
@@ -28,6 +29,11 @@ impl BodyModelLayouts {
     /// The layout of a loaded model.
     pub(super) fn get(&self, id: AssetId<BodyModel>) -> Option<&ModelLayout> {
         self.layouts.get(&id).map(|l| &**l)
+    }
+
+    /// Whether the model was (re)loaded this frame.
+    pub(super) fn reloaded(&self, id: AssetId<BodyModel>) -> bool {
+        self.reloaded.contains(&id)
     }
 }
 
@@ -55,36 +61,23 @@ pub(super) fn refresh_layouts(
     }
 }
 
-/// Gives entities whose model has loaded their own mesh; reports failed loads once per entity.
-#[expect(
-    clippy::too_many_arguments,
-    reason = "a system's parameters are its data access"
-)]
+/// Gives this frame's share of new bodies (see [`ReshapeQueue`]) their own mesh, at the mean
+/// shape until the next steps write theirs.
 pub(super) fn attach_body_meshes(
     mut commands: Commands,
-    shapes: Query<(Entity, &BodyShape), Without<BodyShapeMesh>>,
+    shapes: Query<&BodyShape, Without<BodyShapeMesh>>,
+    queue: Res<ReshapeQueue>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
     settings: Res<BodyModelSettings>,
-    asset_server: Res<AssetServer>,
     mut meshes: ResMut<Assets<Mesh>>,
-    mut reported: Local<HashSet<(Entity, AssetId<BodyModel>)>>,
 ) {
-    // forget entities that were despawned, got their mesh or changed model, so the set stays
-    // as small as the set of entities now waiting on a failed model
-    reported.retain(|&(entity, id)| shapes.get(entity).is_ok_and(|(_, s)| s.model.id() == id));
-    for (entity, shape) in &shapes {
+    for &entity in &queue.chosen {
+        let Ok(shape) = shapes.get(entity) else {
+            continue; // already has its mesh: a reshape
+        };
         let id = shape.model.id();
-        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
-            if let Some(LoadState::Failed(err)) = asset_server.get_load_state(id)
-                && reported.insert((entity, id))
-            {
-                let path = shape
-                    .model
-                    .path()
-                    .map_or_else(|| format!("{id:?}"), |p| p.to_string());
-                error!("{entity}: body model {path} failed to load: {err}");
-            }
+        let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
             continue;
         };
         let normals = vec![[0.0, 1.0, 0.0]; model.vertex_count()];
@@ -99,22 +92,21 @@ pub(super) fn attach_body_meshes(
     }
 }
 
-/// Marks the bodies to reshape (their [`BodyShape`] changed, their mesh is new, or their model
-/// was (re)loaded) and lends them their mesh's position and normal buffers, so the parallel step
+/// Lends this frame's share of bodies (new ones, changed [`BodyShape`]s, changed or reloaded
+/// models; see [`ReshapeQueue`]) their mesh's position and normal buffers, so the parallel step
 /// writes straight into the mesh data (moving a `Vec` out and back costs nothing).
 pub(super) fn lend_mesh_buffers(
-    mut shapes: Query<(Ref<BodyShape>, &mut BodyShapeMesh)>,
+    mut shapes: Query<(&BodyShape, &mut BodyShapeMesh)>,
+    queue: Res<ReshapeQueue>,
     layouts: Res<BodyModelLayouts>,
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
-    for (shape, mut body) in &mut shapes {
-        let id = shape.model.id();
-        let needed = shape.is_changed()
-            || body.is_added()
-            || body.model != id
-            || layouts.reloaded.contains(&id);
-        if !needed || !layouts.layouts.contains_key(&id) {
-            continue; // nothing to do, or the new model is not loaded yet: keep the current shape
+    for &entity in &queue.chosen {
+        let Ok((shape, mut body)) = shapes.get_mut(entity) else {
+            continue;
+        };
+        if layouts.get(shape.model.id()).is_none() {
+            continue; // the model went away since it was queued: keep the current shape
         }
         let body = &mut *body;
         let lent = meshes.get_mut_untracked(&body.mesh).is_some_and(|mesh| {
