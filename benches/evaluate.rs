@@ -7,7 +7,7 @@
 
 use std::hint::black_box;
 
-use bevy_pca_body::geometry::NormalSolver;
+use bevy_pca_body::geometry::{NormalScratch, NormalSolver};
 use bevy_pca_body::geometry::RenderLayout;
 use bevy_pca_body::io::read_model;
 use bevy_pca_body::model::BodyModelScratch;
@@ -57,14 +57,47 @@ fn evaluate(c: &mut Criterion) {
     });
     let solver = NormalSolver::new(sampled.topology());
     let mut normals = vec![[0.0; 3]; sampled.vertex_count()];
+    let mut normal_scratch = NormalScratch::default();
     c.bench_function("area-weighted normals (13378 quads)", |b| {
-        b.iter(|| solver.compute(black_box(&out), &mut normals))
+        b.iter(|| solver.compute(black_box(&out), &mut normal_scratch, &mut normals))
     });
+    let quads: Vec<[u32; 4]> = sampled
+        .topology()
+        .indices
+        .chunks_exact(4)
+        .map(|q| [q[0], q[1], q[2], q[3]])
+        .collect();
+    c.bench_function(
+        "area-weighted normals, each face added to its corners (the solver before 0.2)",
+        |b| b.iter(|| normals_by_scatter(&quads, black_box(&out), &mut normals)),
+    );
     let layout = RenderLayout::new(sampled.topology());
     let mut render = vec![[0.0; 3]; layout.vertex_count()];
     c.bench_function("scatter to render vertices (14517)", |b| {
         b.iter(|| layout.scatter(black_box(&out), &mut render))
     });
+}
+
+/// The normal solver as it was: each quad's Newell normal added to its four corners, then a
+/// normalising pass (kept here to measure the gathering solver against).
+fn normals_by_scatter(quads: &[[u32; 4]], positions: &[[f32; 3]], out: &mut [[f32; 3]]) {
+    out.fill([0.0; 3]);
+    let at = |i: u32| glam::Vec3::from_array(positions[i as usize]);
+    for &[a, b, c, d] in quads {
+        let n = (at(c) - at(a)).cross(at(d) - at(b));
+        for i in [a, b, c, d] {
+            let o = &mut out[i as usize];
+            o[0] += n.x;
+            o[1] += n.y;
+            o[2] += n.z;
+        }
+    }
+    for o in out.iter_mut() {
+        *o = glam::Vec3::from_array(*o)
+            .try_normalize()
+            .unwrap_or(glam::Vec3::Y)
+            .to_array();
+    }
 }
 
 criterion_group!(benches, evaluate);

@@ -19,7 +19,7 @@ use bevy_pca_body::core::MeshTopology;
 use bevy_pca_body::core::NormalRng;
 use bevy_pca_body::core::vertex_errors;
 use bevy_pca_body::fit::{FitOptions, Marker, fit_scan, read_markers};
-use bevy_pca_body::geometry::NormalSolver;
+use bevy_pca_body::geometry::{NormalScratch, NormalSolver};
 use bevy_pca_body::io::{ObjMesh, read_model, read_obj};
 use bevy_pca_body::model::BodyModel;
 use common::{OrbitCamera, ScreenshotRequest};
@@ -126,7 +126,7 @@ fn render_mesh(positions: &[[f32; 3]], triangles: &[[u32; 3]], offset: f32) -> M
         uv_indices: Vec::new(),
     };
     let mut normals = vec![[0.0; 3]; moved.len()];
-    NormalSolver::new(&topology).compute(&moved, &mut normals);
+    NormalSolver::new(&topology).compute(&moved, &mut NormalScratch::default(), &mut normals);
     let mut mesh = Mesh::new(
         PrimitiveTopology::TriangleList,
         RenderAssetUsages::default(),

@@ -25,7 +25,7 @@ use serde::Deserialize;
 use thiserror::Error;
 
 use crate::core::first_non_finite;
-use crate::geometry::{NormalSolver, Surface};
+use crate::geometry::{NormalScratch, NormalSolver, Surface};
 use crate::io::ObjMesh;
 use crate::model::{BodyModel, BodyModelError, BodyModelScratch};
 
@@ -473,7 +473,8 @@ impl Fitter<'_> {
         reject_border: bool,
     ) -> Vec<Pair> {
         let mut normals = vec![[0.0; 3]; x.len()];
-        self.normals.compute(x, &mut normals);
+        self.normals
+            .compute(x, &mut NormalScratch::default(), &mut normals);
         let cos_limit = f64::from(self.options.max_normal_angle.to_radians().cos());
         let mut pairs = Vec::with_capacity(x.len());
         for (i, (p, n)) in x.iter().zip(&normals).enumerate() {

@@ -9,6 +9,6 @@ mod surface;
 pub use measure::{
     DEFAULT_DENSITY, Landmarks, MeasureError, Measurement, Measurements, Measurer, convex_perimeter,
 };
-pub use normals::NormalSolver;
+pub use normals::{NormalScratch, NormalSolver};
 pub use render_layout::RenderLayout;
 pub use surface::{Closest, Surface, closest_on_triangle};

@@ -1,75 +1,117 @@
-//! Allocation-free area-weighted vertex normals over a fixed triangulation.
+//! Allocation-free area-weighted vertex normals over a fixed polygon mesh.
 
 use crate::core::MeshTopology;
 
-/// The faces of a topology, prepared once; [`Self::compute`] then writes normals in place.
+/// The faces of a topology and which faces meet at each vertex, prepared once;
+/// [`Self::compute`] then writes normals in place.
 ///
-/// Each face adds its vector area (Newell's normal: a quad `a b c d` gives `(c − a) × (d − b)`,
-/// a triangle `(b − a) × (c − a)`, both twice the area) to each of its corners, and the sums are
-/// normalised: area-weighted normals that, unlike a fan triangulation, do not depend on which
-/// diagonal splits a quad. Computed on the welded model vertices, so UV seams never show.
+/// Each face's vector area is computed once (Newell's normal: a quad `a b c d` gives
+/// `(c − a) × (d − b)`, a triangle `(b − a) × (c − a)`, both twice the area), then each vertex sums
+/// the faces around it and normalises: area-weighted normals that, unlike a fan triangulation, do
+/// not depend on which diagonal splits a quad. Computed on the welded model vertices, so UV seams
+/// never show. Summing by vertex (a gather through the prepared incidence, in one pass with the
+/// normalisation) instead of adding each face to its corners keeps every write sequential.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct NormalSolver {
-    triangles: Vec<[u32; 3]>,
-    quads: Vec<[u32; 4]>,
+    /// Corners of each face; a triangle `a b c` is stored as `a b c a`, whose Newell normal is
+    /// the triangle's. Polygons with more than four corners are fanned into triangles, each of
+    /// them counted at every corner of the polygon.
+    faces: Vec<[u32; 4]>,
+    /// `vertex_faces[first[v]..first[v + 1]]` are the faces around vertex `v`, `[vertices + 1]`.
+    first: Vec<u32>,
+    /// Face indices, grouped by vertex.
+    vertex_faces: Vec<u32>,
+}
+
+/// Face normals of the last [`NormalSolver::compute`], kept so that later calls allocate nothing
+/// (one per thread, like [`BodyModelScratch`](crate::model::BodyModelScratch)).
+#[derive(Clone, Debug, Default)]
+pub struct NormalScratch {
+    faces: Vec<glam::Vec3A>,
 }
 
 impl NormalSolver {
-    /// Prepares the faces of `topology` (polygons with more than four corners are fanned into
-    /// triangles).
+    /// Prepares the faces of `topology` and the faces around each of its vertices.
     #[must_use]
     pub fn new(topology: &MeshTopology) -> Self {
-        let mut solver = Self::default();
+        let mut faces = Vec::with_capacity(topology.face_arities.len());
+        // (vertex, face) pairs: each face once at each of its corners; a polygon of more than
+        // four corners is fanned into triangles, and each corner gets all of them (their sum is
+        // the polygon's Newell normal)
+        let mut around = Vec::with_capacity(topology.indices.len());
         for (first, arity) in topology.faces() {
             let f = &topology.indices[first..first + arity];
+            let start = faces.len() as u32;
             match arity {
-                4 => solver.quads.push([f[0], f[1], f[2], f[3]]),
-                _ => solver
-                    .triangles
-                    .extend((1..arity - 1).map(|k| [f[0], f[k], f[k + 1]])),
+                3 => faces.push([f[0], f[1], f[2], f[0]]),
+                4 => faces.push([f[0], f[1], f[2], f[3]]),
+                _ => faces.extend((1..arity - 1).map(|k| [f[0], f[k], f[k + 1], f[0]])),
+            }
+            for (k, &v) in f.iter().enumerate() {
+                if !f[..k].contains(&v) {
+                    around.extend((start..faces.len() as u32).map(|face| (v, face)));
+                }
             }
         }
-        solver
+        let vertices = topology.indices.iter().max().map_or(0, |&v| v as usize + 1);
+        let mut first = vec![0u32; vertices + 1];
+        for &(v, _) in &around {
+            first[v as usize + 1] += 1;
+        }
+        for v in 0..vertices {
+            first[v + 1] += first[v];
+        }
+        let mut next = first.clone();
+        let mut vertex_faces = vec![0u32; around.len()];
+        for &(v, face) in &around {
+            vertex_faces[next[v as usize] as usize] = face;
+            next[v as usize] += 1;
+        }
+        Self {
+            faces,
+            first,
+            vertex_faces,
+        }
     }
 
     /// Unit area-weighted normals of `positions` into `out` (same length). Vertices with no area
-    /// around them get +Y. Allocates nothing.
+    /// around them (or beyond the topology's vertices) get +Y. Allocates nothing once `scratch`
+    /// has seen this topology.
     ///
     /// # Panics
     /// If `positions` and `out` differ in length, or are shorter than the topology this solver
     /// was made for.
-    pub fn compute(&self, positions: &[[f32; 3]], out: &mut [[f32; 3]]) {
+    pub fn compute(
+        &self,
+        positions: &[[f32; 3]],
+        scratch: &mut NormalScratch,
+        out: &mut [[f32; 3]],
+    ) {
         assert_eq!(
             positions.len(),
             out.len(),
             "normals and positions differ in length"
         );
-        out.fill([0.0; 3]);
-        let at = |i: u32| glam::Vec3::from_array(positions[i as usize]);
-        let mut add = |i: u32, n: glam::Vec3| {
-            let o = &mut out[i as usize];
-            o[0] += n.x;
-            o[1] += n.y;
-            o[2] += n.z;
-        };
-        for &[a, b, c, d] in &self.quads {
-            let n = (at(c) - at(a)).cross(at(d) - at(b));
-            for i in [a, b, c, d] {
-                add(i, n);
-            }
+        let vertices = self.first.len().saturating_sub(1);
+        assert!(
+            positions.len() >= vertices,
+            "{} positions for a topology of {vertices} vertices",
+            positions.len()
+        );
+        let at = |i: u32| glam::Vec3A::from_array(positions[i as usize]);
+        scratch.faces.clear();
+        scratch.faces.extend(
+            self.faces
+                .iter()
+                .map(|&[a, b, c, d]| (at(c) - at(a)).cross(at(d) - at(b))),
+        );
+        let faces = &scratch.faces[..];
+        for (v, o) in out[..vertices].iter_mut().enumerate() {
+            let around = &self.vertex_faces[self.first[v] as usize..self.first[v + 1] as usize];
+            let sum: glam::Vec3A = around.iter().map(|&f| faces[f as usize]).sum();
+            *o = sum.try_normalize().unwrap_or(glam::Vec3A::Y).to_array();
         }
-        for &[a, b, c] in &self.triangles {
-            let n = (at(b) - at(a)).cross(at(c) - at(a));
-            for i in [a, b, c] {
-                add(i, n);
-            }
-        }
-        for o in out.iter_mut() {
-            *o = glam::Vec3::from_array(*o)
-                .try_normalize()
-                .unwrap_or(glam::Vec3::Y)
-                .to_array();
-        }
+        out[vertices..].fill([0.0, 1.0, 0.0]);
     }
 }
 
@@ -97,7 +139,7 @@ mod tests {
             ..Default::default()
         };
         let mut normals = vec![[0.0; 3]; 8];
-        NormalSolver::new(&topology).compute(&positions, &mut normals);
+        NormalSolver::new(&topology).compute(&positions, &mut NormalScratch::default(), &mut normals);
         // Plain reference: Newell's normal of each face, summed at its corners, normalised.
         let mut reference = vec![glam::Vec3::ZERO; 8];
         for quad in &quads {
@@ -120,5 +162,64 @@ mod tests {
             assert!((n.length() - 1.0).abs() < 1e-6);
             assert!(n.dot(outward.normalize()) > 0.5, "normal {n} at {p:?}");
         }
+    }
+
+    #[test]
+    fn mixed_polygons_match_a_plain_newell_reference_summed_at_the_corners() {
+        // a 7 × 7 grid of bumpy heights: quads, some split into triangles, two merged into a
+        // pentagon (the shared edge's middle vertex kept as a corner), and a vertex no face uses
+        let side = 7u32;
+        let mut rng = crate::core::NormalRng::new(5);
+        let mut positions: Vec<[f32; 3]> = (0..side * side)
+            .map(|i| {
+                let z = 0.3 * rng.next_normal() as f32;
+                [(i % side) as f32, (i / side) as f32, z]
+            })
+            .collect();
+        positions.push([9.0, 9.0, 9.0]);
+        let v = |x: u32, y: u32| y * side + x;
+        let mut faces: Vec<Vec<u32>> = Vec::new();
+        for y in 0..side - 1 {
+            for x in 0..side - 1 {
+                let q = [v(x, y), v(x + 1, y), v(x + 1, y + 1), v(x, y + 1)];
+                match (x + y) % 3 {
+                    _ if (x, y) == (0, 0) || (x, y) == (1, 0) => {}
+                    0 => {
+                        faces.push(vec![q[0], q[1], q[2]]);
+                        faces.push(vec![q[0], q[2], q[3]]);
+                    }
+                    _ => faces.push(q.to_vec()),
+                }
+            }
+        }
+        faces.push(vec![v(0, 0), v(1, 0), v(2, 0), v(2, 1), v(1, 1), v(0, 1)]);
+        let topology = MeshTopology {
+            face_arities: faces.iter().map(|f| f.len() as u32).collect(),
+            indices: faces.iter().flatten().copied().collect(),
+            ..Default::default()
+        };
+        let mut normals = vec![[0.0; 3]; positions.len()];
+        let mut scratch = NormalScratch::default();
+        let solver = NormalSolver::new(&topology);
+        solver.compute(&positions, &mut scratch, &mut normals);
+        let p = |i: u32| glam::DVec3::from_array(positions[i as usize].map(f64::from));
+        let mut reference = vec![glam::DVec3::ZERO; positions.len()];
+        for face in &faces {
+            let newell: glam::DVec3 = (0..face.len())
+                .map(|k| p(face[k]).cross(p(face[(k + 1) % face.len()])))
+                .sum();
+            for &corner in face {
+                reference[corner as usize] += newell;
+            }
+        }
+        for (i, (n, r)) in normals.iter().zip(&reference).enumerate() {
+            let r = r.try_normalize().unwrap_or(glam::DVec3::Y);
+            let n = glam::DVec3::from_array(n.map(f64::from));
+            assert!((n - r).length() < 1e-6, "vertex {i}: {n} against {r}");
+        }
+        // a second call reuses the scratch and gives the same normals
+        let again = normals.clone();
+        solver.compute(&positions, &mut scratch, &mut normals);
+        assert_eq!(normals, again);
     }
 }

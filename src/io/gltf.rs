@@ -11,7 +11,7 @@ use json::validation::{Checked::Valid, USize64};
 use thiserror::Error;
 
 use crate::core::write_atomically;
-use crate::geometry::{NormalSolver, RenderLayout};
+use crate::geometry::{NormalScratch, NormalSolver, RenderLayout};
 use crate::model::{BodyModel, BodyModelError};
 use crate::rig::{Motion, RestSkeleton, SkeletonError, lowest_y};
 
@@ -218,7 +218,7 @@ pub fn export_gltf(
     };
     let normals_of = |positions: &[[f32; 3]]| {
         let mut out = vec![[0.0; 3]; positions.len()];
-        normals.compute(positions, &mut out);
+        normals.compute(positions, &mut NormalScratch::default(), &mut out);
         out
     };
     let body = model.evaluate_to_vec(coefficients)?;

@@ -7,6 +7,7 @@ use bevy::asset::{AssetLoader, AssetPath, LoadContext, RenderAssetUsages};
 use bevy::reflect::TypePath;
 use thiserror::Error;
 
+use crate::geometry::NormalScratch;
 use crate::io::{FormatError, from_bytes};
 use crate::model::BodyModel;
 
@@ -80,7 +81,9 @@ impl AssetLoader for BodyModelLoader {
         let layout = ModelLayout::new(&model);
         let mean = model.mean().to_vec();
         let mut normals = vec![[0.0; 3]; mean.len()];
-        layout.normals.compute(&mean, &mut normals);
+        layout
+            .normals
+            .compute(&mean, &mut NormalScratch::default(), &mut normals);
         ctx.add_labeled_asset(
             BodyModelAssetLabel::Mesh.to_string(),
             layout.mesh(&mean, &normals, RenderAssetUsages::default()),

@@ -9,6 +9,7 @@ use bevy::log::warn;
 use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
 use bevy::utils::Parallel;
 
+use crate::geometry::NormalScratch;
 use crate::model::{BodyModel, BodyModelScratch};
 use crate::rig::lowest_y;
 
@@ -157,6 +158,7 @@ pub(super) struct ShapeScratch {
     /// Welded normals, `[n]`.
     normals: Vec<[f32; 3]>,
     model: BodyModelScratch,
+    normal: NormalScratch,
 }
 
 /// Evaluates the marked bodies in parallel: positions through the model (its upsampling map),
@@ -189,6 +191,7 @@ pub(super) fn compute_body_shapes(
             positions,
             normals,
             model: model_scratch,
+            normal: normal_scratch,
         } = &mut *scratch;
         positions.resize(model.vertex_count(), [0.0; 3]);
         if let Err(err) = model.evaluate(&shape.coefficients, model_scratch, positions) {
@@ -199,7 +202,7 @@ pub(super) fn compute_body_shapes(
         body.lowest = lowest_y(positions);
         if settings.normals {
             normals.resize(model.vertex_count(), [0.0; 3]);
-            layout.normals.compute(positions, normals);
+            layout.normals.compute(positions, normal_scratch, normals);
             layout.render.scatter(normals, &mut body.render_normals);
         }
         body.model = id;
@@ -261,7 +264,9 @@ pub(super) fn return_mesh_buffers(
             }
         };
         let mut normals = vec![[0.0; 3]; positions.len()];
-        layout.normals.compute(&positions, &mut normals);
+        layout
+            .normals
+            .compute(&positions, &mut NormalScratch::default(), &mut normals);
         body.lowest = lowest_y(&positions);
         if meshes
             .insert(
