@@ -7,8 +7,8 @@
 
 use std::hint::black_box;
 
-use bevy_pca_body::geometry::{NormalScratch, NormalSolver};
 use bevy_pca_body::geometry::RenderLayout;
+use bevy_pca_body::geometry::{NormalScratch, NormalSolver};
 use bevy_pca_body::io::read_model;
 use bevy_pca_body::model::BodyModelScratch;
 use criterion::{Criterion, criterion_group, criterion_main};

@@ -1,11 +1,13 @@
 //! Geometry over a mesh in the model's topology: vertex normals, closest points on a surface,
 //! the render layout (UV seams split) and body measurements. Builds on [`crate::core`].
 
+mod lod;
 mod measure;
 mod normals;
 mod render_layout;
 mod surface;
 
+pub use lod::{DEFAULT_LOD_RATIOS, LodDeviation, LodError, LodMesh, lod_deviation};
 pub use measure::{
     DEFAULT_DENSITY, Landmarks, MeasureError, Measurement, Measurements, Measurer, convex_perimeter,
 };

@@ -139,7 +139,11 @@ mod tests {
             ..Default::default()
         };
         let mut normals = vec![[0.0; 3]; 8];
-        NormalSolver::new(&topology).compute(&positions, &mut NormalScratch::default(), &mut normals);
+        NormalSolver::new(&topology).compute(
+            &positions,
+            &mut NormalScratch::default(),
+            &mut normals,
+        );
         // Plain reference: Newell's normal of each face, summed at its corners, normalised.
         let mut reference = vec![glam::Vec3::ZERO; 8];
         for quad in &quads {

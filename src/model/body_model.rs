@@ -466,29 +466,10 @@ impl BodyModel {
         &self.parts.basis[i * len..(i + 1) * len]
     }
 
-    /// Checks a coefficient vector: at most m values, all finite.
+    /// Checks a coefficient vector: at most m values, all finite and within
+    /// ±[`MAX_COEFFICIENT`].
     pub fn check_coefficients(&self, coefficients: &[f32]) -> Result<(), BodyModelError> {
-        if coefficients.len() > self.component_count() {
-            return Err(BodyModelError::TooManyCoefficients {
-                found: coefficients.len(),
-                components: self.component_count(),
-            });
-        }
-        if let Some((index, &value)) = coefficients
-            .iter()
-            .enumerate()
-            .find(|(_, c)| !c.is_finite())
-        {
-            return Err(BodyModelError::NonFiniteCoefficient { index, value });
-        }
-        if let Some((index, &value)) = coefficients
-            .iter()
-            .enumerate()
-            .find(|(_, c)| c.abs() > MAX_COEFFICIENT)
-        {
-            return Err(BodyModelError::CoefficientOutOfRange { index, value });
-        }
-        Ok(())
+        check_coefficients(coefficients, self.component_count())
     }
 
     /// Checks the coefficients and an output buffer of `found` points against `expected`.
@@ -815,7 +796,12 @@ fn reach_bound(parts: &BodyModelParts) -> f64 {
 
 /// `out += Σ_i (c_i σ_i) basis_i` with `basis` component-major rows of `out.len()` values.
 /// Four components per pass over `out`, so the output is read and written m/4 times, not m.
-fn accumulate_components(out: &mut [f32], basis: &[f32], coefficients: &[f32], std_devs: &[f32]) {
+pub(super) fn accumulate_components(
+    out: &mut [f32],
+    basis: &[f32],
+    coefficients: &[f32],
+    std_devs: &[f32],
+) {
     let len = out.len();
     let weights = coefficients.iter().zip(std_devs).map(|(c, s)| c * s);
     let rows = basis.chunks_exact(len);
@@ -840,6 +826,35 @@ fn accumulate_components(out: &mut [f32], basis: &[f32], coefficients: &[f32], s
             *o += w * a;
         }
     }
+}
+
+/// Checks a coefficient vector for a model of `components` components: at most that many
+/// values, all finite and within ±[`MAX_COEFFICIENT`].
+pub(super) fn check_coefficients(
+    coefficients: &[f32],
+    components: usize,
+) -> Result<(), BodyModelError> {
+    if coefficients.len() > components {
+        return Err(BodyModelError::TooManyCoefficients {
+            found: coefficients.len(),
+            components,
+        });
+    }
+    if let Some((index, &value)) = coefficients
+        .iter()
+        .enumerate()
+        .find(|(_, c)| !c.is_finite())
+    {
+        return Err(BodyModelError::NonFiniteCoefficient { index, value });
+    }
+    if let Some((index, &value)) = coefficients
+        .iter()
+        .enumerate()
+        .find(|(_, c)| c.abs() > MAX_COEFFICIENT)
+    {
+        return Err(BodyModelError::CoefficientOutOfRange { index, value });
+    }
+    Ok(())
 }
 
 /// The source report's interpolation `α a + (1 − α) b` of two coefficient vectors, unchecked;

@@ -9,6 +9,7 @@ mod rig;
 mod sampling;
 mod semantics;
 mod shape_code;
+mod subset;
 mod upsample;
 
 pub use body_model::{
@@ -23,6 +24,7 @@ pub use rig::{Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, Rig, RigError, Sk
 pub use sampling::{SamplingMethod, farthest_point_samples};
 pub use semantics::{FeatureRegression, RegressionError, Semantics};
 pub use shape_code::{SHAPE_CODE_RANGE, ShapeCode, ShapeCodeError};
+pub use subset::SubsetModel;
 pub use upsample::{
     MapInput, TrainingError, UpsamplingMap, UpsamplingMapError, WeightScheme, build_map,
     training_error,

@@ -1,0 +1,156 @@
+//! Levels of detail of the shipped model: nested vertex subsets of the model, closed surfaces,
+//! exact positions at their vertices for any body, and a deviation from the full body that does
+//! not grow for extreme bodies.
+
+use std::collections::{HashMap, HashSet};
+use std::path::Path;
+
+use bevy_pca_body::geometry::{
+    DEFAULT_LOD_RATIOS, LodError, LodMesh, NormalScratch, NormalSolver, RenderLayout, lod_deviation,
+};
+use bevy_pca_body::io::read_model;
+use bevy_pca_body::model::BodyModel;
+
+fn shipped() -> BodyModel {
+    read_model(&Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/bodies/makehuman.pcabody"))
+        .expect("the shipped model")
+}
+
+fn levels(model: &BodyModel) -> (RenderLayout, Vec<LodMesh>) {
+    let layout = RenderLayout::new(model.topology());
+    let mut normals = vec![[0.0; 3]; model.vertex_count()];
+    NormalSolver::new(model.topology()).compute(
+        model.mean(),
+        &mut NormalScratch::default(),
+        &mut normals,
+    );
+    let levels = LodMesh::simplify(&layout, model.mean(), &normals, &DEFAULT_LOD_RATIOS)
+        .expect("valid ratios");
+    (layout, levels)
+}
+
+#[test]
+fn levels_are_nested_closed_subsets_near_their_triangle_targets() {
+    let model = shipped();
+    let (layout, levels) = levels(&model);
+    let full = layout.triangles.len();
+    let mut previous: HashSet<u32> = (0..model.vertex_count() as u32).collect();
+    for (level, (lod, ratio)) in levels.iter().zip(DEFAULT_LOD_RATIOS).enumerate() {
+        let triangles = lod.render.triangles.len();
+        let asked = ratio * full as f32;
+        assert!(
+            (triangles as f32) <= 1.1 * asked && (triangles as f32) >= 0.8 * asked,
+            "level {}: {triangles} triangles for {asked} asked",
+            level + 1
+        );
+        let vertices: HashSet<u32> = lod.model_vertices.iter().copied().collect();
+        assert!(
+            vertices.is_subset(&previous),
+            "level {} is nested",
+            level + 1
+        );
+        previous = vertices;
+        // every render vertex is one of the full layout's, with its UV and model vertex
+        for (r, &full_r) in lod.full_render_vertices.iter().enumerate() {
+            let model_vertex = lod.model_vertices[lod.render.render_to_model[r] as usize];
+            assert_eq!(model_vertex, layout.render_to_model[full_r as usize]);
+            assert_eq!(lod.render.uvs[r], layout.uvs[full_r as usize]);
+        }
+        // closed: every welded edge belongs to exactly two triangles, once each way
+        let mut edges: HashMap<(u32, u32), i32> = HashMap::new();
+        for t in lod.welded_triangles() {
+            for k in 0..3 {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                *edges.entry((a.min(b), a.max(b))).or_default() += if a < b { 1 } else { -1 };
+            }
+        }
+        assert!(
+            edges.values().all(|&balance| balance == 0),
+            "level {} is a closed, consistently oriented surface",
+            level + 1
+        );
+    }
+}
+
+#[test]
+fn a_level_evaluates_any_body_exactly_at_its_vertices() {
+    let model = shipped();
+    let (_, levels) = levels(&model);
+    for coefficients in model.sample(11, 4, Some(3.0)).unwrap() {
+        let full = model.evaluate_to_vec(&coefficients).unwrap();
+        for lod in &levels {
+            let subset = model.subset(&lod.model_vertices).unwrap();
+            let mut out = vec![[0.0; 3]; subset.vertex_count()];
+            subset.evaluate(&coefficients, &mut out).unwrap();
+            for (p, &v) in out.iter().zip(&lod.model_vertices) {
+                let q = full[v as usize];
+                let d = (0..3).map(|a| (p[a] - q[a]).abs()).fold(0.0, f32::max);
+                assert!(d <= 1e-5, "vertex {v}: {d} m off");
+            }
+        }
+    }
+    let subset = model.subset(&levels[0].model_vertices).unwrap();
+    let mut out = vec![[0.0; 3]; subset.vertex_count()];
+    assert!(subset.evaluate(&[f32::NAN], &mut out).is_err());
+    assert!(subset.evaluate(&[0.0], &mut out[1..]).is_err());
+    assert!(model.subset(&[model.vertex_count() as u32]).is_err());
+}
+
+#[test]
+fn the_deviation_of_extreme_bodies_stays_near_the_mean_bodys() {
+    let model = shipped();
+    let (layout, levels) = levels(&model);
+    let triangles: Vec<[u32; 3]> = layout
+        .triangles
+        .iter()
+        .map(|t| t.map(|r| layout.render_to_model[r as usize]))
+        .collect();
+    let mean = model.mean().to_vec();
+    let mut extreme_a = vec![0.0; 4];
+    extreme_a[0] = 3.0;
+    extreme_a[1] = -3.0;
+    let extreme_b: Vec<f32> = extreme_a.iter().map(|c| -c).collect();
+    for (level, lod) in levels.iter().enumerate() {
+        let at_mean = lod_deviation(&mean, &triangles, lod);
+        for extreme in [&extreme_a, &extreme_b] {
+            let body = model.evaluate_to_vec(extreme).unwrap();
+            let d = lod_deviation(&body, &triangles, lod);
+            println!(
+                "level {}: mean body {:.1} / {:.2} mm, {extreme:?} {:.1} / {:.2} mm",
+                level + 1,
+                1e3 * at_mean.hausdorff,
+                1e3 * at_mean.mean,
+                1e3 * d.hausdorff,
+                1e3 * d.mean
+            );
+            assert!(
+                d.mean <= 1.5 * at_mean.mean + 2e-4
+                    && d.hausdorff <= 1.5 * at_mean.hausdorff + 2e-3,
+                "level {}: {d:?} against {at_mean:?} for the mean body",
+                level + 1
+            );
+        }
+    }
+}
+
+#[test]
+fn bad_ratios_are_named() {
+    let model = shipped();
+    let layout = RenderLayout::new(model.topology());
+    let normals = model.mean().to_vec();
+    for (ratios, level) in [
+        (&[0.5, 0.6][..], 2),
+        (&[1.0][..], 1),
+        (&[0.0][..], 1),
+        (&[f32::NAN][..], 1),
+    ] {
+        match LodMesh::simplify(&layout, model.mean(), &normals, ratios) {
+            Err(LodError::BadRatio { level: l, .. }) => assert_eq!(l, level),
+            other => panic!("{ratios:?}: {other:?}"),
+        }
+    }
+    assert!(matches!(
+        LodMesh::simplify(&layout, &model.mean()[1..], &normals, &[0.5]),
+        Err(LodError::VertexCount { .. })
+    ));
+}
