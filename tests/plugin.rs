@@ -768,3 +768,169 @@ fn a_zero_time_budget_still_builds_one_body_a_frame_and_measures_its_cost() {
     app.update();
     assert_eq!(rebuilt_this_frame(&mut app).len(), 3);
 }
+
+/// The levels the plugin makes for the shipped model, made again here (the simplifier is
+/// deterministic): `(mesh, render positions of a body)` per level.
+fn shipped_levels(model: &BodyModel) -> Vec<bevy_pca_body::geometry::LodMesh> {
+    use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, LodMesh, NormalScratch, NormalSolver};
+    let mut normals = vec![[0.0; 3]; model.vertex_count()];
+    NormalSolver::new(model.topology()).compute(
+        model.mean(),
+        &mut NormalScratch::default(),
+        &mut normals,
+    );
+    let layout = RenderLayout::new(model.topology());
+    LodMesh::simplify(&layout, model.mean(), &normals, &DEFAULT_LOD_RATIOS).unwrap()
+}
+
+fn mesh_of(app: &App, mesh: &Handle<Mesh>) -> Vec<[f32; 3]> {
+    let mesh = app
+        .world()
+        .resource::<Assets<Mesh>>()
+        .get(mesh)
+        .expect("the mesh");
+    match mesh.attribute(Mesh::ATTRIBUTE_POSITION) {
+        Some(VertexAttributeValues::Float32x3(p)) => p.clone(),
+        other => panic!("positions: {other:?}"),
+    }
+}
+
+/// The level's render positions of a body evaluated in full.
+fn level_positions(lod: &bevy_pca_body::geometry::LodMesh, full: &[[f32; 3]]) -> Vec<[f32; 3]> {
+    lod.render
+        .render_to_model
+        .iter()
+        .map(|&local| full[lod.model_vertices[local as usize] as usize])
+        .collect()
+}
+
+fn assert_close(found: &[[f32; 3]], expected: &[[f32; 3]], what: &str) {
+    assert_eq!(found.len(), expected.len(), "{what}: vertex count");
+    for (i, (p, q)) in found.iter().zip(expected).enumerate() {
+        let d = (0..3).map(|a| (p[a] - q[a]).abs()).fold(0.0, f32::max);
+        assert!(d <= 1e-5, "{what}: render vertex {i} is {d} m off");
+    }
+}
+
+#[test]
+fn a_body_with_levels_of_detail_reshapes_every_level_and_switches_by_distance() {
+    use bevy::camera::visibility::VisibilityRange;
+    use bevy_pca_body::plugin::{BodyLod, BodyLodMeshes};
+    let mut app = shipped_app();
+    let handle = load(&mut app, SHIPPED);
+    let model = model_of(&app, &handle);
+    let levels = shipped_levels(&model);
+    let coefficients = vec![2.0, -1.5, 1.0];
+    let entity = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(handle.clone(), coefficients.clone()),
+            BodyLod::default(),
+        ))
+        .id();
+    settle(&mut app);
+    let check = |app: &App, coefficients: &[f32]| {
+        let full = model.evaluate_to_vec(coefficients).unwrap();
+        assert_mesh_is_model_body(app, entity, &handle, coefficients);
+        let lods = app
+            .world()
+            .get::<BodyLodMeshes>(entity)
+            .expect("level entities");
+        let children: Vec<(usize, Entity)> = lods.entities().collect();
+        assert_eq!(children.iter().map(|c| c.0).collect::<Vec<_>>(), [1, 2, 3]);
+        for (level, child) in children {
+            let mesh = &app.world().get::<Mesh3d>(child).expect("a mesh").0;
+            let expected = level_positions(&levels[level - 1], &full);
+            assert_close(&mesh_of(app, mesh), &expected, &format!("level {level}"));
+            let range = app.world().get::<VisibilityRange>(child).expect("a range");
+            let lod = BodyLod::default();
+            let start = lod.switch[level - 1];
+            assert_eq!(
+                range.start_margin,
+                start - 1.0..start + 1.0,
+                "level {level}"
+            );
+        }
+        let own = app.world().get::<VisibilityRange>(entity).expect("a range");
+        assert_eq!(own.end_margin, 7.0..9.0);
+    };
+    check(&app, &coefficients);
+    // one change reshapes all four levels in the same frame
+    app.world_mut()
+        .get_mut::<BodyShape>(entity)
+        .unwrap()
+        .coefficients[0] = -2.5;
+    app.update();
+    check(&app, &[-2.5, -1.5, 1.0]);
+    // a coarser choice rebuilds the body: its own mesh is then level 2, with no children
+    let old_children: Vec<Entity> = app
+        .world()
+        .get::<BodyLodMeshes>(entity)
+        .unwrap()
+        .entities()
+        .map(|c| c.1)
+        .collect();
+    app.world_mut().entity_mut(entity).insert(BodyLod::fixed(2));
+    settle(&mut app);
+    let body = app.world().get::<BodyShapeMesh>(entity).unwrap();
+    assert_eq!(body.level(), 2);
+    let own = mesh_of(&app, body.mesh());
+    let full = model.evaluate_to_vec(&[-2.5, -1.5, 1.0]).unwrap();
+    assert_close(&own, &level_positions(&levels[1], &full), "fixed level 2");
+    assert!(app.world().get::<BodyLodMeshes>(entity).is_none());
+    assert!(
+        old_children
+            .iter()
+            .all(|&c| app.world().get_entity(c).is_err()),
+        "old levels despawned"
+    );
+    // and removing it brings back the full mesh
+    app.world_mut().entity_mut(entity).remove::<BodyLod>();
+    settle(&mut app);
+    assert_eq!(app.world().get::<BodyShapeMesh>(entity).unwrap().level(), 0);
+    assert_mesh_is_model_body(&app, entity, &handle, &[-2.5, -1.5, 1.0]);
+}
+
+#[test]
+fn every_level_of_a_skinned_body_follows_its_skeleton() {
+    use bevy_pca_body::plugin::{BodyLod, BodyLodMeshes};
+    let mut app = animated_app();
+    let handle = load(&mut app, SHIPPED);
+    let entity = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(handle.clone(), vec![1.0, 0.5]),
+            BodySkeleton,
+            BodyLod::default(),
+        ))
+        .id();
+    settle(&mut app);
+    let joints = app
+        .world()
+        .get::<BodySkeletonJoints>(entity)
+        .expect("a skeleton");
+    let skinned = app
+        .world()
+        .get::<SkinnedMesh>(entity)
+        .expect("skinned")
+        .clone();
+    assert_eq!(skinned.joints, joints.joints());
+    for (level, child) in app.world().get::<BodyLodMeshes>(entity).unwrap().entities() {
+        let child_skin = app
+            .world()
+            .get::<SkinnedMesh>(child)
+            .expect("a skinned level");
+        assert_eq!(child_skin.joints, skinned.joints, "level {level}");
+        assert_eq!(child_skin.inverse_bindposes, skinned.inverse_bindposes);
+        let mesh = &app.world().get::<Mesh3d>(child).unwrap().0;
+        let mesh = app.world().resource::<Assets<Mesh>>().get(mesh).unwrap();
+        assert!(
+            mesh.attribute(Mesh::ATTRIBUTE_JOINT_INDEX).is_some(),
+            "level {level}"
+        );
+        assert!(
+            mesh.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT).is_some(),
+            "level {level}"
+        );
+    }
+}

@@ -134,8 +134,12 @@ pub struct BodyShapeMesh {
     pub(super) render_normals: Vec<[f32; 3]>,
     /// Where this frame's reshape stands.
     pub(super) state: ReshapeState,
-    /// The lowest vertex height of the current shape (the skeleton's ground offset lifts it to 0).
+    /// The lowest vertex height of the current shape (the skeleton's ground offset lifts it to 0;
+    /// at a coarse level, the lowest of that level's vertices).
     pub(super) lowest: f32,
+    /// The level of detail of the entity's own mesh (0: full; see
+    /// [`BodyLod`](super::BodyLod)).
+    pub(super) level: usize,
 }
 
 /// Where an entity's reshape stands within one run of [`BodyShapeSystems`](super::BodyShapeSystems).
@@ -164,6 +168,7 @@ impl BodyShapeMesh {
             render_normals: Vec::new(),
             state: ReshapeState::Idle,
             lowest: 0.0,
+            level: 0,
         }
     }
 
@@ -171,6 +176,12 @@ impl BodyShapeMesh {
     #[must_use]
     pub fn mesh(&self) -> &Handle<Mesh> {
         &self.mesh
+    }
+
+    /// The level of detail of the entity's own mesh (0: the full mesh).
+    #[must_use]
+    pub fn level(&self) -> usize {
+        self.level
     }
 
     /// The model the mesh was last shaped by.

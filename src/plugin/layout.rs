@@ -1,21 +1,25 @@
-//! What the plugin derives once per model: the render layout and the normal solver.
+//! What the plugin derives once per model: the render layout, the normal solver, the skin
+//! attributes and the levels of detail.
 
 use std::sync::Arc;
 
 use bevy::asset::RenderAssetUsages;
+use bevy::log::warn;
 use bevy::math::{Quat, Vec3};
-use bevy::mesh::{Indices, Mesh, PrimitiveTopology};
+use bevy::mesh::{Indices, Mesh, PrimitiveTopology, VertexAttributeValues};
 
-use crate::geometry::{NormalSolver, RenderLayout};
-use crate::model::BodyModel;
+use crate::geometry::{LodMesh, NormalScratch, NormalSolver, RenderLayout};
+use crate::model::{BodyModel, SubsetModel};
 
-/// What the plugin derives once per model: the render layout and the normal solver.
+/// What the plugin derives once per model.
 #[derive(Debug)]
 pub(super) struct ModelLayout {
     pub(super) render: RenderLayout,
     pub(super) normals: NormalSolver,
     /// For a model with a rig.
     pub(super) skin: Option<SkinLayout>,
+    /// The coarser levels of detail: `levels[k - 1]` is level k (level 0 is the full mesh).
+    pub(super) levels: Vec<LevelLayout>,
     /// A sphere around every body of the model (centre and radius, metres, in the entity's
     /// frame): the mean body's bounding box, its half diagonal grown by half for extreme shapes.
     pub(super) bounding_sphere: (Vec3, f32),
@@ -34,9 +38,19 @@ pub(super) struct SkinLayout {
     pub(super) joint_weights: Vec<[f32; 4]>,
 }
 
+/// A coarser level of detail: its mesh layout and the model baked at its vertices.
+#[derive(Debug)]
+pub(super) struct LevelLayout {
+    pub(super) mesh: LodMesh,
+    pub(super) shape: SubsetModel,
+}
+
 impl ModelLayout {
-    pub(super) fn new(model: &BodyModel) -> Self {
+    /// The layout of `model`, with levels of detail at `lod_ratios` of its triangles (none for
+    /// an empty list, or when they cannot be made: then a warning says why).
+    pub(super) fn new(model: &BodyModel, lod_ratios: &[f32]) -> Self {
         let render = RenderLayout::new(model.topology());
+        let normals = NormalSolver::new(model.topology());
         let skin = model.rig().map(|rig| SkinLayout {
             rest_rotations: rig.rest_rotations(),
             names: rig.bones.iter().map(|b| b.name.clone()).collect(),
@@ -51,39 +65,135 @@ impl ModelLayout {
                 .map(|&v| rig.skin[v as usize].weights)
                 .collect(),
         });
+        let levels = if lod_ratios.is_empty() {
+            Vec::new()
+        } else {
+            let mut mean_normals = vec![[0.0; 3]; model.vertex_count()];
+            normals.compute(
+                model.mean(),
+                &mut NormalScratch::default(),
+                &mut mean_normals,
+            );
+            match LodMesh::simplify(&render, model.mean(), &mean_normals, lod_ratios) {
+                Ok(meshes) => meshes
+                    .into_iter()
+                    .filter_map(|mesh| {
+                        let shape = model.subset(&mesh.model_vertices).ok()?;
+                        Some(LevelLayout { mesh, shape })
+                    })
+                    .collect(),
+                Err(err) => {
+                    warn!("no levels of detail: {err}");
+                    Vec::new()
+                }
+            }
+        };
         let (min, max) = model.mean().iter().fold(
             (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
             |(min, max), &p| (min.min(p.into()), max.max(p.into())),
         );
         Self {
-            normals: NormalSolver::new(model.topology()),
+            normals,
             render,
             skin,
+            levels,
             bounding_sphere: ((min + max) / 2.0, 0.75 * (max - min).length()),
         }
     }
 
-    /// A render mesh for a shape at the model's vertices.
+    /// Number of levels of detail, the full mesh included.
+    pub(super) fn level_count(&self) -> usize {
+        1 + self.levels.len()
+    }
+
+    /// The render layout of `level` (0: the full mesh).
+    pub(super) fn level_render(&self, level: usize) -> &RenderLayout {
+        match level {
+            0 => &self.render,
+            k => &self.levels[k - 1].mesh.render,
+        }
+    }
+
+    /// A render mesh for a shape at the model's vertices (the full mesh).
     pub(super) fn mesh(
         &self,
         positions: &[[f32; 3]],
         normals: &[[f32; 3]],
         usages: RenderAssetUsages,
     ) -> Mesh {
-        let r = &self.render;
-        let mut render_positions = vec![[0.0; 3]; r.vertex_count()];
-        let mut render_normals = vec![[0.0; 3]; r.vertex_count()];
-        r.scatter(positions, &mut render_positions);
-        r.scatter(normals, &mut render_normals);
-        let mut mesh = Mesh::new(PrimitiveTopology::TriangleList, usages)
-            .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, render_positions)
-            .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, render_normals);
-        if !r.uvs.is_empty() {
-            mesh.insert_attribute(Mesh::ATTRIBUTE_UV_0, r.uvs.clone());
-        }
-        mesh.insert_indices(Indices::U32(
-            r.triangles.iter().flatten().copied().collect(),
-        ));
-        mesh
+        render_mesh(&self.render, positions, normals, usages)
     }
+
+    /// A render mesh of `level` at the mean body, its normals +Y until the body's shape is
+    /// written (in the same frame).
+    pub(super) fn level_mesh(
+        &self,
+        model: &BodyModel,
+        level: usize,
+        usages: RenderAssetUsages,
+    ) -> Mesh {
+        let placeholder = vec![[0.0, 1.0, 0.0]; model.vertex_count()];
+        match level {
+            0 => self.mesh(model.mean(), &placeholder, usages),
+            k => {
+                let lod = &self.levels[k - 1].mesh;
+                let positions = lod.gather(model.mean());
+                render_mesh(
+                    &lod.render,
+                    &positions,
+                    &placeholder[..positions.len()],
+                    usages,
+                )
+            }
+        }
+    }
+
+    /// Adds the skin attributes of `level` to its mesh (nothing without a rig).
+    pub(super) fn insert_skin(&self, mesh: &mut Mesh, level: usize) {
+        let Some(skin) = &self.skin else {
+            return;
+        };
+        let (indices, weights) = match level {
+            0 => (skin.joint_indices.clone(), skin.joint_weights.clone()),
+            k => {
+                let full = &self.levels[k - 1].mesh.full_render_vertices;
+                (
+                    full.iter()
+                        .map(|&r| skin.joint_indices[r as usize])
+                        .collect(),
+                    full.iter()
+                        .map(|&r| skin.joint_weights[r as usize])
+                        .collect(),
+                )
+            }
+        };
+        mesh.insert_attribute(
+            Mesh::ATTRIBUTE_JOINT_INDEX,
+            VertexAttributeValues::Uint16x4(indices),
+        );
+        mesh.insert_attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT, weights);
+    }
+}
+
+/// A triangle mesh in `render`'s layout for positions and normals at its model vertices.
+fn render_mesh(
+    render: &RenderLayout,
+    positions: &[[f32; 3]],
+    normals: &[[f32; 3]],
+    usages: RenderAssetUsages,
+) -> Mesh {
+    let mut render_positions = vec![[0.0; 3]; render.vertex_count()];
+    let mut render_normals = vec![[0.0; 3]; render.vertex_count()];
+    render.scatter(positions, &mut render_positions);
+    render.scatter(normals, &mut render_normals);
+    let mut mesh = Mesh::new(PrimitiveTopology::TriangleList, usages)
+        .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, render_positions)
+        .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, render_normals);
+    if !render.uvs.is_empty() {
+        mesh.insert_attribute(Mesh::ATTRIBUTE_UV_0, render.uvs.clone());
+    }
+    mesh.insert_indices(Indices::U32(
+        render.triangles.iter().flatten().copied().collect(),
+    ));
+    mesh
 }

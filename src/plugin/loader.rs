@@ -78,7 +78,7 @@ impl AssetLoader for BodyModelLoader {
         let mut bytes = Vec::new();
         reader.read_to_end(&mut bytes).await?;
         let model = from_bytes(&bytes)?;
-        let layout = ModelLayout::new(&model);
+        let layout = ModelLayout::new(&model, &[]);
         let mean = model.mean().to_vec();
         let mut normals = vec![[0.0; 3]; mean.len()];
         layout

@@ -26,6 +26,7 @@ use bevy::asset::{AssetApp, AssetEventSystems, RenderAssetUsages};
 use bevy::ecs::prelude::*;
 use bevy::transform::TransformSystems;
 
+use crate::geometry::DEFAULT_LOD_RATIOS;
 use crate::model::BodyModel;
 
 mod animation;
@@ -33,6 +34,7 @@ mod budget;
 mod components;
 mod layout;
 mod loader;
+mod lod;
 mod skeleton;
 mod systems;
 
@@ -40,9 +42,13 @@ pub use animation::animation_clip;
 pub use budget::{BodyReshapeBacklog, ReshapeBudget, UNSEEN_DELAY_FRAMES};
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 pub use loader::{BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError};
+#[cfg(feature = "pbr")]
+pub use lod::BodyLodMaterialPlugin;
+pub use lod::{BodyLod, BodyLodMeshes};
 pub use skeleton::{BodyRootMotion, BodySkeleton, BodySkeletonJoints};
 
 use budget::{ReshapeQueue, measure_reshapes, queue_reshapes};
+use lod::reset_changed_lods;
 use skeleton::{apply_root_motion, attach_skeletons, update_skeletons};
 use systems::{
     BodyModelLayouts, attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
@@ -68,6 +74,10 @@ pub struct BodyModelPlugin {
     /// for the next frames, oldest first and bodies in view before the others, and
     /// [`BodyReshapeBacklog`] reports them.
     pub reshape_budget: ReshapeBudget,
+    /// The coarser levels of detail made for each model on load, as fractions of its triangles
+    /// (decreasing; default [`DEFAULT_LOD_RATIOS`]: 25 %, 8 %, 2.5 %); [`BodyLod`] picks among
+    /// them. Empty: none (saves their simplification on load, about XX ms for the shipped model).
+    pub lod_ratios: Vec<f32>,
 }
 
 impl Default for BodyModelPlugin {
@@ -76,6 +86,7 @@ impl Default for BodyModelPlugin {
             normals: true,
             mesh_usages: RenderAssetUsages::default(),
             reshape_budget: ReshapeBudget::Unlimited,
+            lod_ratios: DEFAULT_LOD_RATIOS.to_vec(),
         }
     }
 }
@@ -92,6 +103,13 @@ impl BodyModelPlugin {
     #[must_use]
     pub fn with_mesh_usages(mut self, usages: RenderAssetUsages) -> Self {
         self.mesh_usages = usages | RenderAssetUsages::MAIN_WORLD;
+        self
+    }
+
+    /// The coarser levels of detail made for each model (see [`Self::lod_ratios`]).
+    #[must_use]
+    pub fn with_lod_ratios(mut self, ratios: impl Into<Vec<f32>>) -> Self {
+        self.lod_ratios = ratios.into();
         self
     }
 
@@ -112,20 +130,26 @@ pub struct BodyModelSettings {
     pub mesh_usages: RenderAssetUsages,
     /// See [`BodyModelPlugin::reshape_budget`] (may be changed while the app runs).
     pub reshape_budget: ReshapeBudget,
+    /// See [`BodyModelPlugin::lod_ratios`] (a change applies to models loaded afterwards).
+    pub lod_ratios: Vec<f32>,
 }
 
 impl Plugin for BodyModelPlugin {
     fn build(&self, app: &mut App) {
+        #[cfg(feature = "pbr")]
+        app.add_plugins(BodyLodMaterialPlugin::<bevy::pbr::StandardMaterial>::default());
         app.init_asset::<BodyModel>()
             .init_asset_loader::<BodyModelLoader>()
             .register_type::<BodyShape>()
             .register_type::<BodySkeleton>()
             .register_type::<BodyRootMotion>()
+            .register_type::<BodyLod>()
             .add_message::<BodyShapeMeshRebuilt>()
             .insert_resource(BodyModelSettings {
                 normals: self.normals,
                 mesh_usages: self.mesh_usages | RenderAssetUsages::MAIN_WORLD,
                 reshape_budget: self.reshape_budget,
+                lod_ratios: self.lod_ratios.clone(),
             })
             .init_resource::<BodyModelLayouts>()
             .init_resource::<ReshapeQueue>()
@@ -140,6 +164,7 @@ impl Plugin for BodyModelPlugin {
                 PostUpdate,
                 (
                     refresh_layouts,
+                    reset_changed_lods,
                     queue_reshapes,
                     attach_body_meshes,
                     lend_mesh_buffers,

@@ -12,8 +12,8 @@ use bevy::ecs::name::Name;
 use bevy::ecs::prelude::*;
 use bevy::log::warn;
 use bevy::math::{Mat4, Vec3};
+use bevy::mesh::Mesh;
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
-use bevy::mesh::{Mesh, VertexAttributeValues};
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 use bevy::transform::components::Transform;
 
@@ -21,6 +21,7 @@ use crate::model::BodyModel;
 use crate::rig::RestSkeleton;
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
+use super::lod::BodyLodMeshes;
 use super::systems::BodyModelLayouts;
 
 /// Opt-in, next to a [`BodyShape`] whose model has a rig: the entity gets joint entities (its
@@ -91,13 +92,13 @@ type SkeletonToAttach = (With<BodySkeleton>, Without<BodySkeletonJoints>);
 /// Gives skeleton entities whose body mesh exists their joints, skin attributes and `SkinnedMesh`.
 pub(super) fn attach_skeletons(
     mut commands: Commands,
-    shapes: Query<(Entity, &BodyShape, &BodyShapeMesh), SkeletonToAttach>,
+    shapes: Query<(Entity, &BodyShape, &BodyShapeMesh, Option<&BodyLodMeshes>), SkeletonToAttach>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut bindposes: ResMut<Assets<SkinnedMeshInverseBindposes>>,
 ) {
-    for (entity, shape, body) in &shapes {
+    for (entity, shape, body, levels) in &shapes {
         let id = body.model();
         let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
             continue;
@@ -111,14 +112,16 @@ pub(super) fn attach_skeletons(
             continue; // bad coefficients: the shape system warns; try again when they change
         };
         let rest = rig.rest_skeleton(&joints, &skin.rest_rotations, body.lowest);
-        let Some(mut mesh) = meshes.get_mut(body.mesh()) else {
-            continue;
-        };
-        mesh.insert_attribute(
-            Mesh::ATTRIBUTE_JOINT_INDEX,
-            VertexAttributeValues::Uint16x4(skin.joint_indices.clone()),
-        );
-        mesh.insert_attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT, skin.joint_weights.clone());
+        match meshes.get_mut(body.mesh()) {
+            Some(mut mesh) => layout.insert_skin(&mut mesh, body.level()),
+            None => continue,
+        }
+        let levels = levels.map_or(&[][..], |l| &l.levels[..]);
+        for level in levels {
+            if let Some(mut mesh) = meshes.get_mut(&level.mesh) {
+                layout.insert_skin(&mut mesh, level.level);
+            }
+        }
         let mut entities: Vec<Entity> = Vec::with_capacity(rig.bones.len());
         for (b, bone) in rig.bones.iter().enumerate() {
             let path = rig.bone_path(b);
@@ -142,6 +145,13 @@ pub(super) fn attach_skeletons(
             entities.push(joint.id());
         }
         let inverse = bindposes.add(SkinnedMeshInverseBindposes::from(inverse_bindposes(&rest)));
+        // every level is skinned by the same joints and bind poses
+        for level in levels {
+            commands.entity(level.entity).insert(SkinnedMesh {
+                inverse_bindposes: inverse.clone(),
+                joints: entities.clone(),
+            });
+        }
         commands.entity(entity).insert((
             SkinnedMesh {
                 inverse_bindposes: inverse.clone(),

@@ -3,7 +3,8 @@
 use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 
-use bevy::asset::{AssetEvent, AssetId, Assets};
+use bevy::asset::{AssetEvent, AssetId, Assets, Handle};
+use bevy::ecs::name::Name;
 use bevy::ecs::prelude::*;
 use bevy::log::warn;
 use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
@@ -17,6 +18,8 @@ use super::BodyModelSettings;
 use super::budget::ReshapeQueue;
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, ReshapeState};
 use super::layout::ModelLayout;
+use super::lod::{BodyLod, BodyLodMeshes, LevelMesh, detach_body};
+use super::skeleton::BodySkeletonJoints;
 
 /// Render layouts of the loaded models, refreshed on their asset events.
 #[derive(Resource, Default)]
@@ -41,6 +44,7 @@ impl BodyModelLayouts {
 pub(super) fn refresh_layouts(
     mut events: MessageReader<AssetEvent<BodyModel>>,
     models: Res<Assets<BodyModel>>,
+    settings: Res<BodyModelSettings>,
     mut layouts: ResMut<BodyModelLayouts>,
 ) {
     layouts.reloaded.clear();
@@ -50,7 +54,7 @@ pub(super) fn refresh_layouts(
                 if let Some(model) = models.get(id) {
                     layouts
                         .layouts
-                        .insert(id, Arc::new(ModelLayout::new(model)));
+                        .insert(id, Arc::new(ModelLayout::new(model, &settings.lod_ratios)));
                     layouts.reloaded.insert(id);
                 }
             }
@@ -63,10 +67,11 @@ pub(super) fn refresh_layouts(
 }
 
 /// Gives this frame's share of new bodies (see [`ReshapeQueue`]) their own mesh, at the mean
-/// shape until the next steps write theirs.
+/// shape until the next steps write theirs; a body with a [`BodyLod`] gets its first level as
+/// its own mesh and a child entity for each further level, all with their `VisibilityRange`.
 pub(super) fn attach_body_meshes(
     mut commands: Commands,
-    shapes: Query<&BodyShape, Without<BodyShapeMesh>>,
+    shapes: Query<(&BodyShape, Option<&BodyLod>), Without<BodyShapeMesh>>,
     queue: Res<ReshapeQueue>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
@@ -74,36 +79,63 @@ pub(super) fn attach_body_meshes(
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
     for &entity in &queue.chosen {
-        let Ok(shape) = shapes.get(entity) else {
+        let Ok((shape, lod)) = shapes.get(entity) else {
             continue; // already has its mesh: a reshape
         };
         let id = shape.model.id();
         let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
             continue;
         };
-        let normals = vec![[0.0, 1.0, 0.0]; model.vertex_count()];
-        let mesh = meshes.add(layout.mesh(model.mean(), &normals, settings.mesh_usages));
+        let drawn = lod.map_or_else(Vec::new, |lod| lod.drawn(layout.level_count()));
+        let first = drawn.first().map_or(0, |&(level, _)| level);
+        let mesh = meshes.add(layout.level_mesh(model, first, settings.mesh_usages));
         commands.entity(entity).insert((
             Mesh3d(mesh.clone()),
             BodyShapeMesh {
                 lowest: lowest_y(model.mean()),
+                level: first,
                 ..BodyShapeMesh::new(mesh, id)
             },
         ));
+        if drawn.len() < 2 {
+            continue;
+        }
+        let mut levels = Vec::with_capacity(drawn.len() - 1);
+        for (level, range) in drawn.iter().skip(1) {
+            let mesh = meshes.add(layout.level_mesh(model, *level, settings.mesh_usages));
+            let child = commands
+                .spawn((
+                    Name::new(format!("body LOD{level}")),
+                    Mesh3d(mesh.clone()),
+                    range.clone(),
+                    ChildOf(entity),
+                ))
+                .id();
+            levels.push(LevelMesh {
+                level: *level,
+                entity: child,
+                mesh,
+                render_positions: Vec::new(),
+                render_normals: Vec::new(),
+            });
+        }
+        commands
+            .entity(entity)
+            .insert((drawn[0].1.clone(), BodyLodMeshes { levels }));
     }
 }
 
 /// Lends this frame's share of bodies (new ones, changed [`BodyShape`]s, changed or reloaded
-/// models; see [`ReshapeQueue`]) their mesh's position and normal buffers, so the parallel step
+/// models; see [`ReshapeQueue`]) their meshes' position and normal buffers, so the parallel step
 /// writes straight into the mesh data (moving a `Vec` out and back costs nothing).
 pub(super) fn lend_mesh_buffers(
-    mut shapes: Query<(&BodyShape, &mut BodyShapeMesh)>,
+    mut shapes: Query<(&BodyShape, &mut BodyShapeMesh, Option<&mut BodyLodMeshes>)>,
     queue: Res<ReshapeQueue>,
     layouts: Res<BodyModelLayouts>,
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
     for &entity in &queue.chosen {
-        let Ok((shape, mut body)) = shapes.get_mut(entity) else {
+        let Ok((shape, mut body, levels)) = shapes.get_mut(entity) else {
             continue;
         };
         if layouts.get(shape.model.id()).is_none() {
@@ -118,6 +150,14 @@ pub(super) fn lend_mesh_buffers(
         } else {
             ReshapeState::Marked
         };
+        for level in levels
+            .into_iter()
+            .flat_map(|l| l.into_inner().levels.iter_mut())
+        {
+            if let Some(mesh) = meshes.get_mut_untracked(&level.mesh) {
+                swap_render_buffers(mesh, &mut level.render_positions, &mut level.render_normals);
+            }
+        }
     }
 }
 
@@ -153,89 +193,195 @@ fn swap_render_buffers(
 /// nothing is allocated once every thread has seen the largest model.
 #[derive(Default)]
 pub(super) struct ShapeScratch {
-    /// Positions at the model's vertices, `[n]`.
+    /// Positions at the model's vertices (those of the finest level drawn), `[n]`.
     positions: Vec<[f32; 3]>,
-    /// Welded normals, `[n]`.
+    /// Positions at one level's vertices.
+    level_positions: Vec<[f32; 3]>,
+    /// Welded normals of one level.
     normals: Vec<[f32; 3]>,
     model: BodyModelScratch,
     normal: NormalScratch,
 }
 
-/// Evaluates the marked bodies in parallel: positions through the model (its upsampling map),
-/// welded normals, then both scattered into the lent render buffers. A body whose coefficients
-/// are rejected keeps its last good shape and gets a warning naming the entity.
+/// Evaluates the marked bodies in parallel: positions through the model (its upsampling map, or
+/// the baked level when the finest level drawn is a coarse one), each drawn level's welded
+/// normals, then both scattered into the lent render buffers. A body whose coefficients are
+/// rejected keeps its last good shape and gets a warning naming the entity.
 pub(super) fn compute_body_shapes(
-    mut shapes: Query<(Entity, &BodyShape, &mut BodyShapeMesh)>,
+    mut shapes: Query<(
+        Entity,
+        &BodyShape,
+        &mut BodyShapeMesh,
+        Option<&mut BodyLodMeshes>,
+    )>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
     settings: Res<BodyModelSettings>,
     scratch: Local<Parallel<ShapeScratch>>,
 ) {
-    shapes.par_iter_mut().for_each(|(entity, shape, mut body)| {
-        if body.state != ReshapeState::Lent {
-            return;
+    shapes
+        .par_iter_mut()
+        .for_each(|(entity, shape, mut body, levels)| {
+            if body.state != ReshapeState::Lent {
+                return;
+            }
+            let id = shape.model.id();
+            let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
+                return;
+            };
+            let body = &mut *body;
+            let fits = |level: usize, positions: &[[f32; 3]], normals: &[[f32; 3]]| {
+                let count = (level < layout.level_count())
+                    .then(|| layout.level_render(level).vertex_count());
+                count == Some(positions.len()) && count == Some(normals.len())
+            };
+            if !fits(body.level, &body.render_positions, &body.render_normals) {
+                return; // a new topology: handled when the buffers are handed back
+            }
+            let mut scratch = scratch.borrow_local_mut();
+            let scratch = &mut *scratch;
+            scratch.positions.resize(model.vertex_count(), [0.0; 3]);
+            let evaluated = match body.level {
+                0 => model.evaluate(
+                    &shape.coefficients,
+                    &mut scratch.model,
+                    &mut scratch.positions,
+                ),
+                k => {
+                    let level = &layout.levels[k - 1];
+                    let local = &mut scratch.level_positions;
+                    local.resize(level.shape.vertex_count(), [0.0; 3]);
+                    level.shape.evaluate(&shape.coefficients, local).map(|()| {
+                        for (p, &v) in local.iter().zip(level.shape.vertices()) {
+                            scratch.positions[v as usize] = *p;
+                        }
+                    })
+                }
+            };
+            if let Err(err) = evaluated {
+                warn!("{entity}: body shape not updated, {err}");
+                return; // the lent buffers still hold the last good shape
+            }
+            body.lowest = match body.level {
+                0 => lowest_y(&scratch.positions),
+                _ => lowest_y(&scratch.level_positions),
+            };
+            write_level(
+                layout,
+                body.level,
+                settings.normals,
+                scratch,
+                &mut body.render_positions,
+                &mut body.render_normals,
+            );
+            for level in levels
+                .into_iter()
+                .flat_map(|l| l.into_inner().levels.iter_mut())
+            {
+                if fits(level.level, &level.render_positions, &level.render_normals) {
+                    write_level(
+                        layout,
+                        level.level,
+                        settings.normals,
+                        scratch,
+                        &mut level.render_positions,
+                        &mut level.render_normals,
+                    );
+                }
+            }
+            body.model = id;
+            body.state = ReshapeState::Reshaped;
+        });
+}
+
+/// Writes level `level` of the body in `scratch.positions` (valid at that level's vertices) into
+/// its render buffers: positions, and welded normals when `normals`.
+fn write_level(
+    layout: &ModelLayout,
+    level: usize,
+    normals: bool,
+    scratch: &mut ShapeScratch,
+    render_positions: &mut [[f32; 3]],
+    render_normals: &mut [[f32; 3]],
+) {
+    let ShapeScratch {
+        positions,
+        level_positions,
+        normals: level_normals,
+        normal,
+        ..
+    } = scratch;
+    match level {
+        0 => {
+            layout.render.scatter(positions, render_positions);
+            if normals {
+                level_normals.resize(positions.len(), [0.0; 3]);
+                layout.normals.compute(positions, normal, level_normals);
+                layout.render.scatter(level_normals, render_normals);
+            }
         }
-        let id = shape.model.id();
-        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
-            return;
-        };
-        let body = &mut *body;
-        let render_vertices = layout.render.vertex_count();
-        if body.render_positions.len() != render_vertices
-            || body.render_normals.len() != render_vertices
-        {
-            return; // a new topology: handled when the buffers are handed back
+        k => {
+            let lod = &layout.levels[k - 1].mesh;
+            level_positions.clear();
+            level_positions.extend(lod.model_vertices.iter().map(|&v| positions[v as usize]));
+            lod.render.scatter(level_positions, render_positions);
+            if normals {
+                level_normals.resize(level_positions.len(), [0.0; 3]);
+                lod.normals.compute(level_positions, normal, level_normals);
+                lod.render.scatter(level_normals, render_normals);
+            }
         }
-        let mut scratch = scratch.borrow_local_mut();
-        let ShapeScratch {
-            positions,
-            normals,
-            model: model_scratch,
-            normal: normal_scratch,
-        } = &mut *scratch;
-        positions.resize(model.vertex_count(), [0.0; 3]);
-        if let Err(err) = model.evaluate(&shape.coefficients, model_scratch, positions) {
-            warn!("{entity}: body shape not updated, {err}");
-            return; // the lent buffers still hold the last good shape
-        }
-        layout.render.scatter(positions, &mut body.render_positions);
-        body.lowest = lowest_y(positions);
-        if settings.normals {
-            normals.resize(model.vertex_count(), [0.0; 3]);
-            layout.normals.compute(positions, normal_scratch, normals);
-            layout.render.scatter(normals, &mut body.render_normals);
-        }
-        body.model = id;
-        body.state = ReshapeState::Reshaped;
-    });
+    }
 }
 
 /// Hands the lent buffers back to the meshes; a reshaped mesh is marked modified (one
-/// `AssetEvent::Modified` per reshaped entity) and announced with [`BodyShapeMeshRebuilt`].
-/// A body whose model changed topology (hot reload of a different file) gets a fresh mesh here.
+/// `AssetEvent::Modified` per reshaped mesh) and the body is announced with
+/// [`BodyShapeMeshRebuilt`]. A body whose model changed topology (hot reload of a different
+/// file) loses its meshes here and is built again from the new model.
 pub(super) fn return_mesh_buffers(
-    mut shapes: Query<(Entity, &BodyShape, &mut BodyShapeMesh)>,
-    models: Res<Assets<BodyModel>>,
+    mut commands: Commands,
+    mut shapes: Query<(
+        Entity,
+        &BodyShape,
+        &mut BodyShapeMesh,
+        Option<&mut BodyLodMeshes>,
+        Option<&BodySkeletonJoints>,
+    )>,
     layouts: Res<BodyModelLayouts>,
-    settings: Res<BodyModelSettings>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut rebuilt: MessageWriter<BodyShapeMeshRebuilt>,
 ) {
-    for (entity, shape, mut body) in &mut shapes {
+    for (entity, shape, mut body, mut levels, skeleton) in &mut shapes {
         if body.state == ReshapeState::Idle {
             continue;
         }
         let body = &mut *body;
         let state = std::mem::take(&mut body.state);
         let dirty = state == ReshapeState::Reshaped;
-        if state != ReshapeState::Marked {
+        let mut give_back = |mesh: &Handle<Mesh>, p: &mut Vec<[f32; 3]>, n: &mut Vec<[f32; 3]>| {
             let mesh = if dirty {
-                meshes.get_mut(&body.mesh).map(|m| m.into_inner())
+                meshes.get_mut(mesh).map(|m| m.into_inner())
             } else {
-                meshes.get_mut_untracked(&body.mesh)
+                meshes.get_mut_untracked(mesh)
             };
             if let Some(mesh) = mesh {
-                swap_render_buffers(mesh, &mut body.render_positions, &mut body.render_normals);
+                swap_render_buffers(mesh, p, n);
+            }
+        };
+        if state != ReshapeState::Marked {
+            give_back(
+                &body.mesh,
+                &mut body.render_positions,
+                &mut body.render_normals,
+            );
+            for level in levels.iter_mut().flat_map(|l| l.levels.iter_mut()) {
+                if !level.render_positions.is_empty() {
+                    give_back(
+                        &level.mesh,
+                        &mut level.render_positions,
+                        &mut level.render_normals,
+                    );
+                }
             }
         }
         if dirty {
@@ -245,43 +391,17 @@ pub(super) fn return_mesh_buffers(
             });
             continue;
         }
-        let id = shape.model.id();
-        let (Some(model), Some(layout)) = (models.get(id), layouts.layouts.get(&id)) else {
+        let Some(layout) = layouts.get(shape.model.id()) else {
             continue;
         };
-        let fits = meshes
-            .get(&body.mesh)
-            .is_some_and(|m| m.count_vertices() == layout.render.vertex_count());
-        if fits {
-            continue; // rejected coefficients: the mesh keeps its last good shape
+        let fits = body.level < layout.level_count()
+            && meshes.get(&body.mesh).is_some_and(|m| {
+                m.count_vertices() == layout.level_render(body.level).vertex_count()
+            });
+        if !fits {
+            // a new topology: built again from the new model (within the reshape budget)
+            detach_body(&mut commands, entity, levels.as_deref(), skeleton);
         }
-        // A new topology: a fresh mesh in the same handle (rare, so it may allocate).
-        let positions = match model.evaluate_to_vec(&shape.coefficients) {
-            Ok(p) => p,
-            Err(err) => {
-                warn!("{entity}: body shape not updated, {err}");
-                model.mean().to_vec()
-            }
-        };
-        let mut normals = vec![[0.0; 3]; positions.len()];
-        layout
-            .normals
-            .compute(&positions, &mut NormalScratch::default(), &mut normals);
-        body.lowest = lowest_y(&positions);
-        if meshes
-            .insert(
-                &body.mesh,
-                layout.mesh(&positions, &normals, settings.mesh_usages),
-            )
-            .is_err()
-        {
-            warn!("{entity}: its body mesh could not be replaced");
-            continue;
-        }
-        body.model = id;
-        rebuilt.write(BodyShapeMeshRebuilt {
-            entity,
-            mesh: body.mesh.id(),
-        });
+        // otherwise rejected coefficients: the meshes keep their last good shape
     }
 }
