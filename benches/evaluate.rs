@@ -7,8 +7,9 @@
 
 use std::hint::black_box;
 
-use bevy_pca_body::geometry::RenderLayout;
-use bevy_pca_body::geometry::{NormalScratch, NormalSolver};
+use bevy_pca_body::geometry::{
+    DEFAULT_LOD_RATIOS, LodMesh, NormalScratch, NormalSolver, RenderLayout,
+};
 use bevy_pca_body::io::read_model;
 use bevy_pca_body::model::BodyModelScratch;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -76,6 +77,53 @@ fn evaluate(c: &mut Criterion) {
     c.bench_function("scatter to render vertices (14517)", |b| {
         b.iter(|| layout.scatter(black_box(&out), &mut render))
     });
+
+    // one body as the plugin draws it at each level of detail: positions, welded normals and
+    // both scattered to the level's render vertices
+    let mut mean_normals = vec![[0.0; 3]; sampled.vertex_count()];
+    solver.compute(sampled.mean(), &mut normal_scratch, &mut mean_normals);
+    let levels =
+        LodMesh::simplify(&layout, sampled.mean(), &mean_normals, &DEFAULT_LOD_RATIOS).unwrap();
+    let mut render_normals = vec![[0.0; 3]; layout.vertex_count()];
+    c.bench_function(
+        &format!("one body at level 0 ({} triangles)", layout.triangles.len()),
+        |b| {
+            b.iter(|| {
+                sampled
+                    .evaluate(black_box(&coefficients), &mut scratch, &mut out)
+                    .unwrap();
+                solver.compute(&out, &mut normal_scratch, &mut normals);
+                layout.scatter(&out, &mut render);
+                layout.scatter(&normals, &mut render_normals);
+            })
+        },
+    );
+    for (k, level) in levels.iter().enumerate() {
+        let shape = sampled.subset(&level.model_vertices).unwrap();
+        let mut positions = vec![[0.0; 3]; shape.vertex_count()];
+        let mut level_normals = vec![[0.0; 3]; shape.vertex_count()];
+        let mut render = vec![[0.0; 3]; level.render.vertex_count()];
+        let mut render_normals = vec![[0.0; 3]; level.render.vertex_count()];
+        c.bench_function(
+            &format!(
+                "one body at level {} ({} triangles)",
+                k + 1,
+                level.render.triangles.len()
+            ),
+            |b| {
+                b.iter(|| {
+                    shape
+                        .evaluate(black_box(&coefficients), &mut positions)
+                        .unwrap();
+                    level
+                        .normals
+                        .compute(&positions, &mut normal_scratch, &mut level_normals);
+                    level.render.scatter(&positions, &mut render);
+                    level.render.scatter(&level_normals, &mut render_normals);
+                })
+            },
+        );
+    }
 }
 
 /// The normal solver as it was: each quad's Newell normal added to its four corners, then a

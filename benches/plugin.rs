@@ -15,7 +15,8 @@ use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BodyModelPlugin, BodyShape, BodyShapeMesh, BodySkeleton, BodySkeletonJoints, animation_clip,
+    BodyLod, BodyModelPlugin, BodyShape, BodyShapeMesh, BodySkeleton, BodySkeletonJoints,
+    animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -23,10 +24,11 @@ use criterion::{Criterion, criterion_group, criterion_main};
 const ENTITIES: usize = 1000;
 
 fn crowd_app() -> (App, Vec<Entity>) {
-    crowd_app_with(false)
+    crowd_app_with(false, None)
 }
 
-fn crowd_app_with(walking: bool) -> (App, Vec<Entity>) {
+/// 1000 bodies, walking or not, drawn at a fixed level of detail when `level` is given.
+fn crowd_app_with(walking: bool, level: Option<usize>) -> (App, Vec<Entity>) {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins.set(bevy::app::TaskPoolPlugin {
@@ -81,6 +83,9 @@ fn crowd_app_with(walking: bool) -> (App, Vec<Entity>) {
             let shape =
                 BodyShape::random(handle.clone(), 20, seed, Some(3.0)).expect("a valid clip");
             let mut entity = app.world_mut().spawn(shape);
+            if let Some(level) = level {
+                entity.insert(BodyLod::fixed(level));
+            }
             if walking {
                 let mut player = AnimationPlayer::default();
                 player
@@ -106,22 +111,25 @@ fn crowd_app_with(walking: bool) -> (App, Vec<Entity>) {
     (app, entities)
 }
 
+/// Changes every body's first coefficient and runs a frame.
+fn change_all(app: &mut App, entities: &[Entity], step: &mut f32) {
+    *step += 0.01;
+    for &e in entities {
+        app.world_mut()
+            .get_mut::<BodyShape>(e)
+            .unwrap()
+            .coefficients[0] = step.sin();
+    }
+    app.update();
+}
+
 fn recompute(c: &mut Criterion) {
     let (mut app, entities) = crowd_app();
     let mut group = c.benchmark_group("recompute system, 1000 bodies of 13380 vertices");
     group.sample_size(20);
     let mut step = 0.0f32;
     group.bench_function("all 1000 changed", |b| {
-        b.iter(|| {
-            step += 0.01;
-            for &e in &entities {
-                app.world_mut()
-                    .get_mut::<BodyShape>(e)
-                    .unwrap()
-                    .coefficients[0] = step.sin();
-            }
-            app.update();
-        })
+        b.iter(|| change_all(&mut app, &entities, &mut step))
     });
     group.bench_function("1 of 1000 changed", |b| {
         b.iter(|| {
@@ -134,11 +142,19 @@ fn recompute(c: &mut Criterion) {
         })
     });
     group.bench_function("none changed", |b| b.iter(|| app.update()));
+    drop(app);
+    for level in [2, 3] {
+        let (mut app, entities) = crowd_app_with(false, Some(level));
+        group.bench_function(
+            format!("all 1000 changed, at level of detail {level}"),
+            |b| b.iter(|| change_all(&mut app, &entities, &mut step)),
+        );
+    }
     group.finish();
 }
 
 fn walking(c: &mut Criterion) {
-    let (mut app, _) = crowd_app_with(true);
+    let (mut app, _) = crowd_app_with(true, None);
     let joints = app
         .world_mut()
         .query::<&BodySkeletonJoints>()
