@@ -1,8 +1,13 @@
-//! A crowd of varied characters: `--count N` bodies (default 500) from a seeded RNG, in rows on a
-//! ground plane facing the camera, each with its own skin tone.
+//! A crowd of varied characters: `--count N` bodies (default 500), drawn by the variety sampler
+//! once the model has loaded (no two closer than `--min-distance MM` of RMS vertex distance,
+//! default 10; optionally `--stature 1.6..1.9`, `--mass 50..100` and `--male-share 0.5`), in rows on a ground plane
+//! facing the camera, each with its own skin tone.
 //!
-//! `--min-distance MM` (RMS vertex distance between any two bodies), `--stature 1.6..1.9` and
-//! `--mass 50..100` draw the crowd with the variety sampler once the model has loaded.
+//! Levels of detail: the front rows draw full detail to 8 m and coarser levels beyond; the rows
+//! behind start at level 1 (a quarter of the triangles), which keeps 5000 bodies within memory.
+//! `--no-lod` draws every body in full. Bodies are built `--budget N` a frame (default 400), so a
+//! large crowd appears over a few frames instead of stalling one; the on-screen line shows the
+//! share of bodies drawn at each level and the backlog.
 //!
 //! `--animate`: every body gets a skeleton and walks or idles in place with its own phase and
 //! speed (the same rotation-only clips on every body's own bone lengths).
@@ -14,12 +19,14 @@ mod common;
 
 use std::time::{Duration, Instant};
 
+use bevy::camera::visibility::ViewVisibility;
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use bevy_pca_body::core::NormalRng;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BodyModelPlugin, BodyShape, BodyShapeMesh, BodySkeleton, animation_clip,
+    BodyLod, BodyLodMeshes, BodyModelPlugin, BodyReshapeBacklog, BodyShape, BodyShapeMesh,
+    BodySkeleton, ReshapeBudget, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::VarietyOptions;
@@ -37,27 +44,37 @@ fn main() -> AppExit {
             Some((lo.parse().ok()?, hi.parse().ok()?))
         })
     };
-    let min_distance: Option<f32> = common::flag("--min-distance").and_then(|d| d.parse().ok());
-    let variety = (min_distance.is_some()
-        || range("--stature").is_some()
-        || range("--mass").is_some())
-    .then(|| VarietyOptions {
+    let min_distance: f32 = common::flag("--min-distance")
+        .and_then(|d| d.parse().ok())
+        .unwrap_or(10.0);
+    let variety = Some(VarietyOptions {
         count,
         seed: 2026,
-        min_distance: min_distance.unwrap_or(0.0) / 1000.0,
+        min_distance: min_distance / 1000.0,
+        clip: Some(2.5),
         stature: range("--stature"),
         mass: range("--mass"),
+        male_share: common::flag("--male-share").and_then(|s| s.parse().ok()),
         ..Default::default()
     });
+    let lod = !std::env::args().any(|a| a == "--no-lod");
+    let budget: usize = common::flag("--budget")
+        .and_then(|b| b.parse().ok())
+        .unwrap_or(400);
     let mut app = App::new();
     app.add_plugins(common::default_plugins(
         "bevy_pca_body: crowd",
         screenshot.is_some(),
     ))
-    .add_plugins((EguiPlugin::default(), BodyModelPlugin::default()))
+    .add_plugins((
+        EguiPlugin::default(),
+        BodyModelPlugin::default().with_reshape_budget(ReshapeBudget::Bodies(budget)),
+    ))
     .insert_resource(Crowd {
         count,
         animate,
+        lod,
+        screenshot: None,
         variety,
         rng: NormalRng::new(2026),
         model: Handle::default(),
@@ -82,9 +99,7 @@ fn main() -> AppExit {
     )
     .add_systems(EguiPrimaryContextPass, status);
     common::add_update_timing(&mut app);
-    if let Some(request) = screenshot {
-        app.insert_resource(request);
-    }
+    app.world_mut().resource_mut::<Crowd>().screenshot = screenshot;
     app.run()
 }
 
@@ -93,6 +108,10 @@ struct Crowd {
     count: usize,
     /// Skeletons and clips (`--animate`).
     animate: bool,
+    /// Levels of detail (unless `--no-lod`).
+    lod: bool,
+    /// The screenshot asked for, held back until every body is built.
+    screenshot: Option<ScreenshotRequest>,
     /// The variety sampler's options, when a variety flag was given (bodies wait for the model).
     variety: Option<VarietyOptions>,
     rng: NormalRng,
@@ -104,9 +123,22 @@ struct Crowd {
     tones: Vec<Handle<StandardMaterial>>,
 }
 
+/// The front rows, which may be seen from up close: full detail there.
+const FULL_DETAIL_ROWS: usize = 4;
+
+/// Bodies per row of a crowd of `count`.
+fn per_row(count: usize) -> usize {
+    (count as f32).sqrt().ceil().max(1.0) as usize * 2
+}
+
+/// The row of body `i` (0: the front row).
+fn row(i: usize, count: usize) -> usize {
+    i / per_row(count)
+}
+
 /// Rows facing the camera, spaced for the widest bodies.
 fn place(i: usize, count: usize) -> Vec3 {
-    let per_row = (count as f32).sqrt().ceil().max(1.0) as usize * 2;
+    let per_row = per_row(count);
     let (row, column) = (i / per_row, i % per_row);
     let width = (per_row - 1) as f32 * 0.75;
     Vec3::new(column as f32 * 0.75 - width / 2.0, 0.0, -(row as f32) * 1.1)
@@ -132,27 +164,14 @@ fn setup(
         .map(|t| materials.add(common::skin_material(t as f32 / 11.0)))
         .collect();
     crowd.tones = tones.clone();
-    for i in 0..count {
-        if crowd.variety.is_some() {
-            break; // drawn by the variety sampler once the model has loaded
-        }
-        let seed = crowd.rng.next_u64();
-        let tone = tones[(crowd.rng.next_u64() % tones.len() as u64) as usize].clone();
-        let mut body = commands.spawn((
-            BodyShape::random(crowd.model.clone(), 20, seed, Some(2.5)).expect("a valid clip"),
-            MeshMaterial3d(tone),
-            Transform::from_translation(place(i, count)),
-        ));
-        if crowd.animate {
-            body.insert(BodySkeleton);
-        }
-    }
     let depth = rows as f32 * 1.1;
+    // small crowds are seen whole; a large one from near its front rows, so that it spans every
+    // level of detail up to the horizon
     let orbit = OrbitCamera {
-        focus: Vec3::new(0.0, 0.6, -depth * 0.35),
+        focus: Vec3::new(0.0, 0.6, -(depth * 0.35).min(6.0)),
         yaw: 0.0,
-        pitch: 0.32,
-        distance: 4.0 + depth * 0.9 + (count as f32).sqrt() * 0.35,
+        pitch: if count > 1000 { 0.22 } else { 0.32 },
+        distance: (4.0 + depth * 0.9 + (count as f32).sqrt() * 0.35).min(16.0),
         panel_width: 0.0,
     };
     commands.spawn((Camera3d::default(), orbit.transform(), orbit));
@@ -181,8 +200,8 @@ fn redraw(
     }
 }
 
-/// With a variety flag: once the model has loaded, draws the crowd with the variety sampler and
-/// spawns it (reporting what was reached when the options could not all be met).
+/// Once the model has loaded: draws the crowd with the variety sampler and spawns it (reporting
+/// what was reached when the options could not all be met).
 fn spawn_variety(mut commands: Commands, mut crowd: ResMut<Crowd>, models: Res<Assets<BodyModel>>) {
     let Some(options) = crowd.variety.clone() else {
         return;
@@ -214,6 +233,16 @@ fn spawn_variety(mut commands: Commands, mut crowd: ResMut<Crowd>, models: Res<A
             MeshMaterial3d(tone),
             Transform::from_translation(place(i, options.count)),
         ));
+        if crowd.lod {
+            body.insert(match row(i, options.count) < FULL_DETAIL_ROWS {
+                true => BodyLod::default(),
+                false => BodyLod {
+                    first: 1,
+                    switch: vec![20.0, 45.0],
+                    fade: 2.0,
+                },
+            });
+        }
         if crowd.animate {
             body.insert(BodySkeleton);
         }
@@ -276,29 +305,66 @@ fn start_animations(
     }
 }
 
-fn first_frame(mut crowd: ResMut<Crowd>, built: Query<(), With<BodyShapeMesh>>) {
-    if crowd.first_frame.is_none() && built.iter().count() == crowd.count {
+/// Notes the time to the first frame with every body built, and only then lets a screenshot be
+/// taken.
+fn first_frame(
+    mut commands: Commands,
+    mut crowd: ResMut<Crowd>,
+    built: Query<(), With<BodyShapeMesh>>,
+    backlog: Res<BodyReshapeBacklog>,
+) {
+    if crowd.first_frame.is_none()
+        && crowd.variety.is_none()
+        && backlog.waiting == 0
+        && built.iter().count() == crowd.count
+    {
         crowd.first_frame = Some(crowd.started.elapsed());
         info!(
             "{} bodies: startup to first frame {:.2} s",
             crowd.count,
             crowd.started.elapsed().as_secs_f64()
         );
+        if let Some(request) = crowd.screenshot.take() {
+            commands.insert_resource(request);
+        }
     }
 }
 
-/// The on-screen line: count, startup time, this frame's body update time.
+/// The on-screen line: count, startup time, the share drawn at each level of detail, the
+/// backlog, this frame's body update time.
 fn status(
     mut contexts: EguiContexts,
     crowd: Res<Crowd>,
-    built: Query<(), With<BodyShapeMesh>>,
+    built: Query<(&BodyShapeMesh, &ViewVisibility, Option<&BodyLodMeshes>)>,
+    seen: Query<&ViewVisibility>,
+    backlog: Res<BodyReshapeBacklog>,
     timing: Res<common::UpdateTiming>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
+    // bodies drawn at each level (a body in a cross-fade counts at both)
+    let mut drawn = [0usize; 4];
+    for (body, visible, levels) in &built {
+        if visible.get() {
+            drawn[body.level().min(3)] += 1;
+        }
+        for (level, entity) in levels.into_iter().flat_map(|l| l.entities()) {
+            if seen.get(entity).is_ok_and(|v| v.get()) {
+                drawn[level.min(3)] += 1;
+            }
+        }
+    }
+    let total = drawn.iter().sum::<usize>().max(1) as f32;
+    let share = drawn
+        .iter()
+        .enumerate()
+        .map(|(level, &n)| format!("L{level} {:.0} %", 100.0 * n as f32 / total))
+        .collect::<Vec<_>>()
+        .join(" ");
     let line = format!(
-        "{} bodies ({} built) · startup to first frame {} · body update this frame {:.2} ms · R: redraw all · Space: one per frame",
+        "{} bodies ({} built, {} waiting) · {share} · startup to first frame {} · body update this frame {:.2} ms · R: redraw all · Space: one per frame",
         crowd.count,
         built.iter().count(),
+        backlog.waiting,
         crowd
             .first_frame
             .map_or("–".into(), |d| format!("{:.2} s", d.as_secs_f64())),

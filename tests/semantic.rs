@@ -401,3 +401,52 @@ fn the_variety_sampler_keeps_bodies_apart_and_within_their_ranges() {
     };
     assert!(model.sample_variety(&bad).is_err());
 }
+
+#[test]
+fn the_variety_sampler_draws_the_share_of_men_asked_for() {
+    use bevy_pca_body::semantic::{VarietyError, VarietyOptions};
+    let model = shipped();
+    let gender = model
+        .semantics()
+        .unwrap()
+        .regression
+        .feature_index("gender")
+        .expect("the shipped model has a gender feature");
+    for share in [0.0, 0.3, 1.0] {
+        let options = VarietyOptions {
+            count: 40,
+            seed: 4,
+            min_distance: 0.01,
+            male_share: Some(share),
+            ..Default::default()
+        };
+        let variety = model.sample_variety(&options).unwrap();
+        assert!(variety.complete, "share {share}");
+        let men = variety
+            .bodies
+            .iter()
+            .filter(|c| model.semantics().unwrap().regression.predict_features(c)[gender] > 0.5)
+            .count();
+        assert_eq!(men, (share * 40.0).round() as usize, "share {share}");
+    }
+    let bad = VarietyOptions {
+        male_share: Some(1.5),
+        ..Default::default()
+    };
+    assert!(matches!(
+        model.sample_variety(&bad),
+        Err(VarietyError::BadOption {
+            what: "male_share",
+            ..
+        })
+    ));
+    let plain = model.clone().with_semantics(None).unwrap();
+    let asked = VarietyOptions {
+        male_share: Some(0.5),
+        ..Default::default()
+    };
+    assert!(matches!(
+        plain.sample_variety(&asked),
+        Err(VarietyError::NoGender(_))
+    ));
+}

@@ -1,5 +1,5 @@
 //! A variety sampler: N bodies from the model's Gaussian, no two closer than a distance, within
-//! ranges of measured stature and mass, seeded and reproducible.
+//! ranges of measured stature and mass, with a share of men and women, seeded and reproducible.
 //!
 //! Distance is the **RMS vertex distance** between two bodies, which for a PCA model is exact
 //! and cheap in coefficient space: the components are orthonormal over all vertices, so
@@ -26,6 +26,11 @@ pub struct VarietyOptions {
     pub stature: Option<(f32, f32)>,
     /// Measured mass range, kg (e.g. 50–100).
     pub mass: Option<(f32, f32)>,
+    /// Share of men (0–1): that many of the bodies (rounded) have a predicted `gender` feature
+    /// above 0.5 (MakeHuman's scale: 0 female, 1 male; predicted by the model's feature
+    /// regression, so the model needs one with a `gender` column, e.g. built with
+    /// `--features params.csv`), the others below.
+    pub male_share: Option<f32>,
     /// Candidates to draw at most before reporting what was reached.
     pub max_attempts: usize,
 }
@@ -39,6 +44,7 @@ impl Default for VarietyOptions {
             clip: Some(3.0),
             stature: None,
             mass: None,
+            male_share: None,
             max_attempts: 100_000,
         }
     }
@@ -76,6 +82,9 @@ pub enum VarietyError {
     /// Evaluating or measuring a candidate failed.
     #[error(transparent)]
     Model(#[from] BodyModelError),
+    /// A share of men was asked of a model without a `gender` feature.
+    #[error("a share of men needs a model with a gender feature: {0}")]
+    NoGender(String),
 }
 
 fn check_range(what: &'static str, range: Option<(f32, f32)>) -> Result<(), VarietyError> {
@@ -111,7 +120,8 @@ impl BodyModel {
     }
 
     /// Draws bodies from N(0, 1) per component, keeping a candidate only when its measured
-    /// stature and mass are in range and it is at least `min_distance` from every body kept.
+    /// stature and mass are in range, its predicted gender is still wanted and it is at least
+    /// `min_distance` from every body kept.
     /// Stops after `count` bodies or `max_attempts` candidates; [`Variety::complete`] says which.
     pub fn sample_variety(&self, options: &VarietyOptions) -> Result<Variety, VarietyError> {
         if !(options.min_distance.is_finite() && options.min_distance >= 0.0) {
@@ -123,6 +133,29 @@ impl BodyModel {
         }
         check_range("stature", options.stature)?;
         check_range("mass", options.mass)?;
+        // the predicted gender, and how many men are still wanted
+        let gender = match options.male_share {
+            None => None,
+            Some(share) if !(0.0..=1.0).contains(&share) => {
+                return Err(VarietyError::BadOption {
+                    what: "male_share",
+                    value: share.to_string(),
+                    expected: "a share between 0 and 1",
+                });
+            }
+            Some(share) => {
+                let regression = &self
+                    .semantics()
+                    .ok_or_else(|| VarietyError::NoGender("it has no semantic controls".into()))?
+                    .regression;
+                let index = regression
+                    .feature_index("gender")
+                    .map_err(|e| VarietyError::NoGender(e.to_string()))?;
+                let men = (share * options.count as f32).round() as usize;
+                Some((regression, index, men))
+            }
+        };
+        let (mut men, mut women) = gender.map_or((0, 0), |(_, _, men)| (men, options.count - men));
         let m = self.component_count();
         let mut rng = NormalRng::new(options.seed);
         let measured = options.stature.is_some() || options.mass.is_some();
@@ -141,6 +174,13 @@ impl BodyModel {
         while bodies.len() < options.count && attempts < options.max_attempts {
             attempts += 1;
             let candidate = rng.coefficients(m, options.clip)?;
+            let is_man = gender
+                .map(|(regression, index, _)| regression.predict_features(&candidate)[index] > 0.5);
+            match is_man {
+                Some(true) if men == 0 => continue,
+                Some(false) if women == 0 => continue,
+                _ => {}
+            }
             if bodies
                 .iter()
                 .any(|b| self.rms_distance(b, &candidate) < options.min_distance)
@@ -155,6 +195,11 @@ impl BodyModel {
                 {
                     continue;
                 }
+            }
+            match is_man {
+                Some(true) => men -= 1,
+                Some(false) => women -= 1,
+                None => {}
             }
             bodies.push(candidate);
         }
