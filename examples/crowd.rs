@@ -165,13 +165,11 @@ fn setup(
         .collect();
     crowd.tones = tones.clone();
     let depth = rows as f32 * 1.1;
-    // small crowds are seen whole; a large one from near its front rows, so that it spans every
-    // level of detail up to the horizon
     let orbit = OrbitCamera {
-        focus: Vec3::new(0.0, 0.6, -(depth * 0.35).min(6.0)),
+        focus: Vec3::new(0.0, 0.6, -depth * 0.35),
         yaw: 0.0,
-        pitch: if count > 1000 { 0.22 } else { 0.32 },
-        distance: (4.0 + depth * 0.9 + (count as f32).sqrt() * 0.35).min(16.0),
+        pitch: 0.32,
+        distance: 4.0 + depth * 0.9 + (count as f32).sqrt() * 0.35,
         panel_width: 0.0,
     };
     commands.spawn((Camera3d::default(), orbit.transform(), orbit));

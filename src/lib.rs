@@ -93,7 +93,7 @@ pub mod prelude {
     pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch, ShapeCode};
     #[cfg(feature = "bevy")]
     pub use crate::plugin::{
-        BodyModelPlugin, BodyModelSettings, BodyReshapeBacklog, BodyShape, BodyShapeMesh,
+        BodyLod, BodyModelPlugin, BodyModelSettings, BodyReshapeBacklog, BodyShape, BodyShapeMesh,
         BodyShapeSystems, BodySkeleton, BodySkeletonJoints, ReshapeBudget, animation_clip,
     };
     pub use crate::rig::{Motion, Pose, StillPose};

@@ -758,6 +758,13 @@ fn build(
     .map_err(err)?;
     bar.finish_and_clear();
     let read_seconds = start.elapsed().as_secs_f64();
+    // wall time of each stage after reading, for the summary line
+    let mut stages: Vec<(&str, f64)> = vec![("read", read_seconds)];
+    let mut lap = Instant::now();
+    let mut time_stage = |name: &'static str, stages: &mut Vec<(&str, f64)>| {
+        stages.push((name, lap.elapsed().as_secs_f64()));
+        lap = Instant::now();
+    };
     let stage = spinner("building");
     let model = build_model(&set, options, &mut |s| {
         stage.set_message(match s {
@@ -770,6 +777,7 @@ fn build(
         });
     })
     .map_err(build_error)?;
+    time_stage("model", &mut stages);
     let model = match semantics {
         None => model,
         Some(args) => {
@@ -790,6 +798,9 @@ fn build(
             }
         }
     };
+    if semantics.is_some() {
+        time_stage("semantics", &mut stages);
+    }
     let model = match rig {
         None => model,
         Some(args) => {
@@ -808,17 +819,25 @@ fn build(
             model.component_count()
         );
     }
+    if rig.is_some() {
+        time_stage("rig", &mut stages);
+    }
     write_model(output, &model).map_err(err)?;
+    time_stage("write", &mut stages);
     let cumulative = model.cumulative_variance();
+    let stages: Vec<String> = stages
+        .iter()
+        .map(|(name, seconds)| format!("{name} {seconds:.2} s"))
+        .collect();
     eprintln!(
-        "{}: {} bodies, {} vertices, {} components ({:.2} % of the variance), {} samples; read {:.2} s, total {:.2} s",
+        "{}: {} bodies, {} vertices, {} components ({:.2} % of the variance), {} samples; {}, total {:.2} s",
         output.display(),
         set.bodies.len(),
         model.vertex_count(),
         model.component_count(),
         100.0 * cumulative.last().copied().unwrap_or(0.0),
         model.sample_count(),
-        read_seconds,
+        stages.join(", "),
         start.elapsed().as_secs_f64()
     );
     if let Some((_, info)) = model.upsampling() {
