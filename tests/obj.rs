@@ -227,3 +227,36 @@ fn a_symlinked_duplicate_is_read_once() {
     let twice = collect_obj_paths(&[dir.path().to_path_buf(), dir.path().to_path_buf()], None);
     assert_eq!(twice.unwrap(), paths);
 }
+
+#[test]
+fn a_registered_set_reads_as_every_file_does_alone_fast_path_or_not() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut paths = common::write_bodies(dir.path(), &common::bodies(6, 21));
+    // one file with CRLF line ends and a comment of its own (still the fast path), one whose
+    // vertex lines come after its faces' texture coordinates are listed elsewhere (the full
+    // reader): both read as they do alone
+    let crlf = std::fs::read_to_string(&paths[2])
+        .unwrap()
+        .replace('\n', "\r\n")
+        .replacen(
+            "\r\n",
+            "\r\n# a comment the first file does not have\r\n",
+            1,
+        );
+    std::fs::write(&paths[2], crlf).unwrap();
+    let moved = std::fs::read_to_string(&paths[3]).unwrap();
+    let (vertices, rest): (Vec<&str>, Vec<&str>) = moved.lines().partition(|l| l.starts_with("v "));
+    let mut reordered: Vec<&str> = rest.clone();
+    reordered.retain(|l| !l.starts_with("f "));
+    reordered.extend(vertices);
+    reordered.extend(rest.iter().filter(|l| l.starts_with("f ")));
+    std::fs::write(&paths[3], reordered.join("\n") + "\n").unwrap();
+    paths.sort();
+    let set = read_registered_set(&paths, None, &no_progress).unwrap();
+    assert_eq!(set.bodies.len(), 6);
+    for (path, body) in paths.iter().zip(&set.bodies) {
+        let alone = read_obj(path).unwrap();
+        assert_eq!(&alone.positions, body, "{}", path.display());
+        assert_eq!(alone.topology, set.topology);
+    }
+}

@@ -959,11 +959,12 @@ fn joints(path: &Path, meshes: &[PathBuf], coefficients: &[f32], as_json: bool) 
     let bodies: Vec<(String, Vec<f32>)> = if meshes.is_empty() {
         vec![("--coefficients".into(), coefficients.to_vec())]
     } else {
+        let projector = model.projector().map_err(err)?;
         meshes
             .iter()
             .map(|mesh| {
                 let positions = read_obj(mesh).map_err(err)?.positions;
-                let projection = model
+                let projection = projector
                     .project(&positions)
                     .map_err(|e| format!("{}: {e}", mesh.display()))?;
                 Ok((mesh.display().to_string(), projection.coefficients))
@@ -1257,9 +1258,10 @@ fn project(path: &Path, meshes: &[PathBuf], as_json: bool, output: Option<&Path>
         std::fs::create_dir_all(dir).map_err(|e| format!("{}: {e}", dir.display()))?;
     }
     let mut results = Vec::new();
+    let projector = model.projector().map_err(err)?;
     for (i, mesh_path) in meshes.iter().enumerate() {
         let mesh = read_obj(mesh_path).map_err(err)?;
-        let projection = model
+        let projection = projector
             .project(&mesh.positions)
             .map_err(|e| format!("{}: {e}", mesh_path.display()))?;
         if let Some(out) = outputs.get(i) {

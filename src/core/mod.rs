@@ -1,8 +1,9 @@
 //! Foundations every other layer builds on: mesh topology, point helpers, the seeded random
-//! source and atomic file writes. Imports nothing from the crate.
+//! source, atomic file writes and a parallel map. Imports nothing from the crate.
 
 mod atomic;
 mod names;
+mod parallel;
 mod points;
 mod random;
 mod topology;
@@ -11,6 +12,7 @@ pub use atomic::exit_removing_temporary_files;
 pub(crate) use atomic::write_atomically;
 pub use names::UnknownName;
 pub(crate) use names::parse_name;
+pub use parallel::parallel_map;
 pub use points::{first_non_finite, vertex_errors};
 pub use random::{InvalidClip, NormalRng, check_clip};
 pub(crate) use topology::Rows;

@@ -11,7 +11,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 
 use thiserror::Error;
 
-use crate::core::{MeshTopology, TopologyError, write_atomically};
+use crate::core::{MeshTopology, TopologyError, parallel_map, write_atomically};
 use crate::model::RegisteredSet;
 
 /// One mesh read from an OBJ file.
@@ -320,49 +320,116 @@ pub fn read_registered_set(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Result<RegisteredSet, ObjError> {
     let paths = collect_obj_paths(inputs, limit)?;
-    let threads = std::thread::available_parallelism()
-        .map_or(1, |n| n.get())
-        .min(paths.len());
-    let done = AtomicUsize::new(0);
-    let chunk = paths.len().div_ceil(threads);
-    let results: Vec<Result<ObjMesh, ObjError>> = std::thread::scope(|scope| {
-        let workers: Vec<_> = paths
-            .chunks(chunk)
-            .map(|chunk| {
-                let done = &done;
-                let total = paths.len();
-                scope.spawn(move || {
-                    chunk
-                        .iter()
-                        .map(|path| {
-                            let mesh = read_obj(path);
-                            progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
-                            mesh
-                        })
-                        .collect::<Vec<_>>()
-                })
-            })
-            .collect();
-        workers
-            .into_iter()
-            .flat_map(|w| w.join().expect("an OBJ reading thread panicked"))
-            .collect()
-    });
-    let mut meshes = results.into_iter();
-    let first = meshes.next().expect("at least one path")?;
-    let mut bodies = Vec::with_capacity(paths.len());
-    bodies.push(first.positions);
+    let total = paths.len();
+    // the first file through the full reader; its lines are the template of the others
     let reference = &paths[0];
-    for (mesh, path) in meshes.zip(&paths[1..]) {
-        let mesh = mesh?;
-        check_same_topology(reference, bodies[0].len(), &first.topology, path, &mesh)?;
-        bodies.push(mesh.positions);
+    let first_bytes = std::fs::read(reference).map_err(|source| ObjError::Io {
+        path: reference.clone(),
+        source,
+    })?;
+    let first = read_obj_bytes(&first_bytes, reference)?;
+    let template = SetTemplate::new(&first_bytes, first.positions.len());
+    progress(1, total);
+    let done = AtomicUsize::new(1);
+    let results = parallel_map(&paths[1..], |_, path| {
+        let body = read_registered_body(path, reference, &first, &template);
+        progress(done.fetch_add(1, Ordering::Relaxed) + 1, total);
+        body
+    });
+    let mut bodies = Vec::with_capacity(total);
+    bodies.push(first.positions.clone());
+    for body in results {
+        bodies.push(body?);
     }
     Ok(RegisteredSet {
         paths,
         topology: first.topology,
         bodies,
     })
+}
+
+/// The data lines of a set's first file that are not vertex positions (faces, UVs, names):
+/// another file whose other data lines are these, byte for byte, has the same topology, and only
+/// its vertex lines need parsing (comments may differ).
+struct SetTemplate<'a> {
+    lines: Vec<&'a [u8]>,
+    vertices: usize,
+}
+
+impl<'a> SetTemplate<'a> {
+    fn new(bytes: &'a [u8], vertices: usize) -> Self {
+        Self {
+            lines: obj_lines(bytes)
+                .filter(|line| !is_vertex_line(line))
+                .collect(),
+            vertices,
+        }
+    }
+
+    /// The vertex positions of `bytes` when every other line is the template's and each vertex
+    /// line holds three finite numbers; `None` otherwise (then the full reader decides).
+    fn positions(&self, bytes: &[u8]) -> Option<Vec<[f32; 3]>> {
+        let mut positions = Vec::with_capacity(self.vertices);
+        let mut others = self.lines.iter();
+        for line in obj_lines(bytes) {
+            if is_vertex_line(line) {
+                let mut numbers = std::str::from_utf8(&line[2..])
+                    .ok()?
+                    .split_ascii_whitespace();
+                let mut p = [0.0f32; 3];
+                for c in &mut p {
+                    *c = numbers.next()?.parse().ok()?;
+                }
+                if numbers.next().is_some() || !p.iter().all(|c| c.is_finite()) {
+                    return None;
+                }
+                positions.push(p);
+            } else if others.next() != Some(&line) {
+                return None;
+            }
+        }
+        (others.next().is_none() && positions.len() == self.vertices).then_some(positions)
+    }
+}
+
+/// The lines of an OBJ file that carry data, without their line ends (`\n` or `\r\n`):
+/// comments and blank lines left out.
+fn obj_lines(bytes: &[u8]) -> impl Iterator<Item = &[u8]> {
+    bytes
+        .split(|&b| b == b'\n')
+        .map(|line| line.strip_suffix(b"\r").unwrap_or(line))
+        .filter(|line| !(line.is_empty() || line.starts_with(b"#")))
+}
+
+/// A vertex position line (`v x y z`), as the set fast path reads them.
+fn is_vertex_line(line: &[u8]) -> bool {
+    line.starts_with(b"v ") || line.starts_with(b"v\t")
+}
+
+/// One more body of a registered set: the fast path when its lines match the first file's
+/// template, else the full reader and the topology check against the first mesh.
+fn read_registered_body(
+    path: &Path,
+    reference: &Path,
+    first: &ObjMesh,
+    template: &SetTemplate<'_>,
+) -> Result<Vec<[f32; 3]>, ObjError> {
+    let bytes = std::fs::read(path).map_err(|source| ObjError::Io {
+        path: path.into(),
+        source,
+    })?;
+    if let Some(positions) = template.positions(&bytes) {
+        return Ok(positions);
+    }
+    let mesh = read_obj_bytes(&bytes, path)?;
+    check_same_topology(
+        reference,
+        first.positions.len(),
+        &first.topology,
+        path,
+        &mesh,
+    )?;
+    Ok(mesh.positions)
 }
 
 /// The first difference between `mesh` and the set's reference mesh, as an error.

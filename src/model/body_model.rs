@@ -1,6 +1,5 @@
 //! [`BodyModel`]: the shape space and its pure operations.
 
-use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
@@ -8,7 +7,6 @@ use std::borrow::Cow;
 
 use crate::core::{
     InvalidClip, MeshTopology, NormalRng, TopologyError, check_clip, first_non_finite,
-    vertex_errors,
 };
 use crate::geometry::{DEFAULT_DENSITY, Landmarks, MeasureError, Measurer};
 
@@ -608,55 +606,10 @@ impl BodyModel {
 
     /// Projects a registered mesh (same vertex order) onto the model: the coefficients whose body
     /// is closest to `positions` in the least-squares sense over all its vertices (through the
-    /// upsampled basis for a sampled model), and the reconstruction error.
+    /// upsampled basis for a sampled model), and the reconstruction error. To project many
+    /// meshes, make one [`Self::projector`] and reuse it.
     pub fn project(&self, positions: &[[f32; 3]]) -> Result<Projection, BodyModelError> {
-        let n = self.vertex_count();
-        if positions.len() != n {
-            return Err(BodyModelError::VertexCount {
-                found: positions.len(),
-                expected: n,
-            });
-        }
-        if first_non_finite(positions).is_some() {
-            return Err(BodyModelError::NonFiniteInput("a mesh vertex"));
-        }
-        let m = self.component_count();
-        // Columns: each component at full resolution, scaled by σ so the unknowns are in σ units.
-        let mut b = DMatrix::<f64>::zeros(3 * n, m);
-        for i in 0..m {
-            let column = self.full_component(i, self.parts.std_devs[i]);
-            for (r, value) in column.as_flattened().iter().enumerate() {
-                b[(r, i)] = f64::from(*value);
-            }
-        }
-        let residual = DVector::<f64>::from_iterator(
-            3 * n,
-            positions
-                .as_flattened()
-                .iter()
-                .zip(self.parts.mean.as_flattened())
-                .map(|(x, m)| f64::from(x - m)),
-        );
-        let normal = b.transpose() * &b;
-        let rhs = b.transpose() * residual;
-        let solution = match normal.clone().cholesky() {
-            Some(cholesky) => cholesky.solve(&rhs),
-            None => {
-                normal
-                    .pseudo_inverse(1e-12)
-                    .map_err(BodyModelError::SingularProjection)?
-                    * rhs
-            }
-        };
-        let coefficients: Vec<f32> = solution.iter().map(|&c| c as f32).collect();
-        let reconstruction = self.evaluate_to_vec(&coefficients)?;
-        let (mean_error, max_error, rms_error) = vertex_errors(positions, &reconstruction);
-        Ok(Projection {
-            coefficients,
-            mean_error,
-            max_error,
-            rms_error,
-        })
+        self.projector()?.project(positions)
     }
 
     /// `count` random coefficient vectors from N(0, 1) per component, reproducible for a `seed`;

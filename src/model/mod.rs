@@ -5,6 +5,7 @@
 mod body_model;
 mod build;
 mod pca;
+mod projector;
 mod rig;
 mod sampling;
 mod semantics;
@@ -20,6 +21,7 @@ pub use build::{
     BuildError, BuildOption, BuildOptions, BuildStage, ComponentSelection, RegisteredSet,
     build_model,
 };
+pub use projector::Projector;
 pub use rig::{Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, Rig, RigError, SkinInfluences};
 pub use sampling::{SamplingMethod, farthest_point_samples};
 pub use semantics::{FeatureRegression, RegressionError, Semantics};

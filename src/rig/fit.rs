@@ -301,6 +301,9 @@ fn fit_to_exact(
     let p = 2 * b * 3;
     let mut design = DMatrix::<f64>::zeros(k, m + 1);
     let mut targets = DMatrix::<f64>::zeros(k, p);
+    let projector = model
+        .projector()
+        .map_err(|source| RigFitError::Projection { body: 0, source })?;
     for (body, t) in training.iter().enumerate() {
         let bad = |reason: String| Err(RigFitError::BadTrainingJoints { body, reason });
         if t.joints.len() != 2 * b {
@@ -313,7 +316,7 @@ fn fit_to_exact(
         if t.joints.as_flattened().iter().any(|x| !x.is_finite()) {
             return bad("a joint is not finite".into());
         }
-        let projection = model
+        let projection = projector
             .project(t.body)
             .map_err(|source| RigFitError::Projection { body, source })?;
         design[(body, 0)] = 1.0;

@@ -8,6 +8,7 @@
 use nalgebra::DMatrix;
 use thiserror::Error;
 
+use crate::core::parallel_map;
 use crate::geometry::{Landmarks, MeasureError, Measurement, Measurer};
 use crate::model::{BodyModel, BodyModelError, FeatureRegression, Semantics};
 
@@ -246,9 +247,11 @@ impl Semantics {
         }
         let mut names: Vec<String> = Measurement::ALL.iter().map(|m| m.name().into()).collect();
         names.extend(extra.iter().map(|(name, _)| name.clone()));
-        let mut features = Vec::with_capacity(bodies.len());
-        let mut coefficients = Vec::with_capacity(bodies.len());
-        for (b, body) in bodies.iter().enumerate() {
+        // each body measured and projected on its own, both cores at once
+        let projector = model
+            .projector()
+            .map_err(|source| SemanticError::Projection { body: 0, source })?;
+        let rows = parallel_map(bodies, |b, body| -> Result<_, SemanticError> {
             let mut row: Vec<f64> = measurer
                 .measure(body)?
                 .to_vec()
@@ -256,17 +259,22 @@ impl Semantics {
                 .map(f64::from)
                 .collect();
             row.extend(extra.iter().map(|(_, values)| values[b]));
-            features.push(row);
-            let projection = model
+            let projection = projector
                 .project(body)
                 .map_err(|source| SemanticError::Projection { body: b, source })?;
-            coefficients.push(
-                projection
-                    .coefficients
-                    .iter()
-                    .map(|&c| f64::from(c))
-                    .collect(),
-            );
+            let coefficients: Vec<f64> = projection
+                .coefficients
+                .iter()
+                .map(|&c| f64::from(c))
+                .collect();
+            Ok((row, coefficients))
+        });
+        let mut features = Vec::with_capacity(bodies.len());
+        let mut coefficients = Vec::with_capacity(bodies.len());
+        for row in rows {
+            let (f, c) = row?;
+            features.push(f);
+            coefficients.push(c);
         }
         Ok(Self {
             landmarks,
