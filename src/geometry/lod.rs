@@ -64,6 +64,9 @@ impl LodMesh {
     ///
     /// # Errors
     /// [`LodError`] for a ratio outside (0, 1) or not decreasing, or a length mismatch.
+    ///
+    /// # Panics
+    /// Never: the vertex buffer handed to meshoptimizer is made here with the stride it names.
     pub fn simplify(
         layout: &RenderLayout,
         positions: &[[f32; 3]],

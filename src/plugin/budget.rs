@@ -72,6 +72,7 @@ pub(super) struct ReshapeQueue {
 /// chooses this frame's share.
 #[expect(
     clippy::too_many_arguments,
+    clippy::type_complexity,
     reason = "a system's parameters are its data access"
 )]
 pub(super) fn queue_reshapes(

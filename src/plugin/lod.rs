@@ -180,6 +180,10 @@ impl<M: bevy::pbr::Material> bevy::app::Plugin for BodyLodMaterialPlugin<M> {
 
 /// Copies each body's material to its level entities.
 #[cfg(feature = "pbr")]
+#[expect(
+    clippy::type_complexity,
+    reason = "a system's parameters are its data access"
+)]
 fn copy_lod_materials<M: bevy::pbr::Material>(
     mut commands: Commands,
     bodies: Query<

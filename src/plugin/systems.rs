@@ -338,6 +338,10 @@ fn write_level(
 /// `AssetEvent::Modified` per reshaped mesh) and the body is announced with
 /// [`BodyShapeMeshRebuilt`]. A body whose model changed topology (hot reload of a different
 /// file) loses its meshes here and is built again from the new model.
+#[expect(
+    clippy::type_complexity,
+    reason = "a system's parameters are its data access"
+)]
 pub(super) fn return_mesh_buffers(
     mut commands: Commands,
     mut shapes: Query<(
