@@ -2,76 +2,48 @@
 
 use crate::core::MeshTopology;
 
-/// The faces of a topology and which faces meet at each vertex, prepared once;
-/// [`Self::compute`] then writes normals in place.
+/// The faces of a topology, prepared once; [`Self::compute`] then writes normals in place.
 ///
-/// Each face's vector area is computed once (Newell's normal: a quad `a b c d` gives
-/// `(c − a) × (d − b)`, a triangle `(b − a) × (c − a)`, both twice the area), then each vertex sums
-/// the faces around it and normalises: area-weighted normals that, unlike a fan triangulation, do
-/// not depend on which diagonal splits a quad. Computed on the welded model vertices, so UV seams
-/// never show. Summing by vertex (a gather through the prepared incidence, in one pass with the
-/// normalisation) instead of adding each face to its corners keeps every write sequential.
+/// Each face adds its vector area (Newell's normal: a quad `a b c d` gives `(c − a) × (d − b)`,
+/// a triangle `(b − a) × (c − a)`, a larger polygon `Σ pₖ × pₖ₊₁`; all twice the area) to each of
+/// its corners, and the sums are normalised: area-weighted normals that, unlike a fan
+/// triangulation, do not depend on which diagonal splits a quad. Computed on the welded model
+/// vertices, so UV seams never show. The sums are kept in 16-byte lanes ([`NormalScratch`]), so
+/// each corner's update is one vector add.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct NormalSolver {
-    /// Corners of each face; a triangle `a b c` is stored as `a b c a`, whose Newell normal is
-    /// the triangle's. Polygons with more than four corners are fanned into triangles, each of
-    /// them counted at every corner of the polygon.
-    faces: Vec<[u32; 4]>,
-    /// `vertex_faces[first[v]..first[v + 1]]` are the faces around vertex `v`, `[vertices + 1]`.
-    first: Vec<u32>,
-    /// Face indices, grouped by vertex.
-    vertex_faces: Vec<u32>,
+    quads: Vec<[u32; 4]>,
+    triangles: Vec<[u32; 3]>,
+    /// Faces of more than four corners, as their corner lists.
+    polygons: Vec<Vec<u32>>,
+    /// One more than the largest vertex index the faces name.
+    vertices: usize,
 }
 
-/// Face normals of the last [`NormalSolver::compute`], kept so that later calls allocate nothing
-/// (one per thread, like [`BodyModelScratch`](crate::model::BodyModelScratch)).
+/// The per-vertex sums of the last [`NormalSolver::compute`], kept so that later calls allocate
+/// nothing (one per thread, like [`BodyModelScratch`](crate::model::BodyModelScratch)).
 #[derive(Clone, Debug, Default)]
 pub struct NormalScratch {
-    faces: Vec<glam::Vec3A>,
+    sums: Vec<glam::Vec3A>,
 }
 
 impl NormalSolver {
-    /// Prepares the faces of `topology` and the faces around each of its vertices.
+    /// Prepares the faces of `topology`.
     #[must_use]
     pub fn new(topology: &MeshTopology) -> Self {
-        let mut faces = Vec::with_capacity(topology.face_arities.len());
-        // (vertex, face) pairs: each face once at each of its corners; a polygon of more than
-        // four corners is fanned into triangles, and each corner gets all of them (their sum is
-        // the polygon's Newell normal)
-        let mut around = Vec::with_capacity(topology.indices.len());
+        let mut solver = Self {
+            vertices: topology.indices.iter().max().map_or(0, |&v| v as usize + 1),
+            ..Self::default()
+        };
         for (first, arity) in topology.faces() {
             let f = &topology.indices[first..first + arity];
-            let start = faces.len() as u32;
             match arity {
-                3 => faces.push([f[0], f[1], f[2], f[0]]),
-                4 => faces.push([f[0], f[1], f[2], f[3]]),
-                _ => faces.extend((1..arity - 1).map(|k| [f[0], f[k], f[k + 1], f[0]])),
-            }
-            for (k, &v) in f.iter().enumerate() {
-                if !f[..k].contains(&v) {
-                    around.extend((start..faces.len() as u32).map(|face| (v, face)));
-                }
+                3 => solver.triangles.push([f[0], f[1], f[2]]),
+                4 => solver.quads.push([f[0], f[1], f[2], f[3]]),
+                _ => solver.polygons.push(f.to_vec()),
             }
         }
-        let vertices = topology.indices.iter().max().map_or(0, |&v| v as usize + 1);
-        let mut first = vec![0u32; vertices + 1];
-        for &(v, _) in &around {
-            first[v as usize + 1] += 1;
-        }
-        for v in 0..vertices {
-            first[v + 1] += first[v];
-        }
-        let mut next = first.clone();
-        let mut vertex_faces = vec![0u32; around.len()];
-        for &(v, face) in &around {
-            vertex_faces[next[v as usize] as usize] = face;
-            next[v as usize] += 1;
-        }
-        Self {
-            faces,
-            first,
-            vertex_faces,
-        }
+        solver
     }
 
     /// Unit area-weighted normals of `positions` into `out` (same length). Vertices with no area
@@ -92,26 +64,48 @@ impl NormalSolver {
             out.len(),
             "normals and positions differ in length"
         );
-        let vertices = self.first.len().saturating_sub(1);
         assert!(
-            positions.len() >= vertices,
-            "{} positions for a topology of {vertices} vertices",
-            positions.len()
+            positions.len() >= self.vertices,
+            "{} positions for a topology of {} vertices",
+            positions.len(),
+            self.vertices
         );
+        let sums = &mut scratch.sums;
+        sums.clear();
+        sums.resize(self.vertices, glam::Vec3A::ZERO);
         let at = |i: u32| glam::Vec3A::from_array(positions[i as usize]);
-        scratch.faces.clear();
-        scratch.faces.extend(
-            self.faces
-                .iter()
-                .map(|&[a, b, c, d]| (at(c) - at(a)).cross(at(d) - at(b))),
-        );
-        let faces = &scratch.faces[..];
-        for (v, o) in out[..vertices].iter_mut().enumerate() {
-            let around = &self.vertex_faces[self.first[v] as usize..self.first[v + 1] as usize];
-            let sum: glam::Vec3A = around.iter().map(|&f| faces[f as usize]).sum();
-            *o = sum.try_normalize().unwrap_or(glam::Vec3A::Y).to_array();
+        for &[a, b, c, d] in &self.quads {
+            let n = (at(c) - at(a)).cross(at(d) - at(b));
+            sums[a as usize] += n;
+            sums[b as usize] += n;
+            sums[c as usize] += n;
+            sums[d as usize] += n;
         }
-        out[vertices..].fill([0.0, 1.0, 0.0]);
+        for &[a, b, c] in &self.triangles {
+            let n = (at(b) - at(a)).cross(at(c) - at(a));
+            sums[a as usize] += n;
+            sums[b as usize] += n;
+            sums[c as usize] += n;
+        }
+        for polygon in &self.polygons {
+            let n: glam::Vec3A = (0..polygon.len())
+                .map(|k| at(polygon[k]).cross(at(polygon[(k + 1) % polygon.len()])))
+                .sum();
+            for (k, &v) in polygon.iter().enumerate() {
+                if !polygon[..k].contains(&v) {
+                    sums[v as usize] += n;
+                }
+            }
+        }
+        for (o, s) in out.iter_mut().zip(sums.iter()) {
+            let length_squared = s.length_squared();
+            *o = if length_squared > 0.0 && length_squared.is_finite() {
+                (*s * length_squared.sqrt().recip()).to_array()
+            } else {
+                [0.0, 1.0, 0.0]
+            };
+        }
+        out[self.vertices..].fill([0.0, 1.0, 0.0]);
     }
 }
 
