@@ -76,7 +76,8 @@ pub struct BodyModelPlugin {
     pub reshape_budget: ReshapeBudget,
     /// The coarser levels of detail made for each model on load, as fractions of its triangles
     /// (decreasing; default [`DEFAULT_LOD_RATIOS`]: 25 %, 8 %, 2.5 %); [`BodyLod`] picks among
-    /// them. Empty: none (saves their simplification on load, about XX ms for the shipped model).
+    /// them. Empty: none (saves their simplification and baking on load: about 40 ms and 9 ms
+    /// for the shipped model, release build).
     pub lod_ratios: Vec<f32>,
 }
 
