@@ -7,9 +7,7 @@
 
 use std::hint::black_box;
 
-use bevy_pca_body::geometry::{
-    DEFAULT_LOD_RATIOS, LodMesh, NormalScratch, NormalSolver, RenderLayout,
-};
+use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, NormalScratch, NormalSolver, RenderLayout};
 use bevy_pca_body::io::read_model;
 use bevy_pca_body::model::BodyModelScratch;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -80,10 +78,9 @@ fn evaluate(c: &mut Criterion) {
 
     // one body as the plugin draws it at each level of detail: positions, welded normals and
     // both scattered to the level's render vertices
-    let mut mean_normals = vec![[0.0; 3]; sampled.vertex_count()];
-    solver.compute(sampled.mean(), &mut normal_scratch, &mut mean_normals);
-    let levels =
-        LodMesh::simplify(&layout, sampled.mean(), &mean_normals, &DEFAULT_LOD_RATIOS).unwrap();
+    let levels = sampled
+        .levels_of_detail(&layout, &DEFAULT_LOD_RATIOS)
+        .unwrap();
     let mut render_normals = vec![[0.0; 3]; layout.vertex_count()];
     c.bench_function(
         &format!("one body at level 0 ({} triangles)", layout.triangles.len()),

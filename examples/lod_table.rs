@@ -6,10 +6,7 @@
 
 use std::time::Instant;
 
-use bevy_pca_body::geometry::{
-    DEFAULT_LOD_RATIOS, LodDeviation, LodMesh, NormalScratch, NormalSolver, RenderLayout,
-    lod_deviation,
-};
+use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, LodDeviation, RenderLayout, lod_deviation};
 use bevy_pca_body::io::read_model;
 
 fn main() {
@@ -27,13 +24,8 @@ fn main() {
     let model = read_model(path.as_ref()).expect("a readable model");
     let layout = RenderLayout::new(model.topology());
     let started = Instant::now();
-    let mut normals = vec![[0.0; 3]; model.vertex_count()];
-    NormalSolver::new(model.topology()).compute(
-        model.mean(),
-        &mut NormalScratch::default(),
-        &mut normals,
-    );
-    let levels = LodMesh::simplify(&layout, model.mean(), &normals, &DEFAULT_LOD_RATIOS)
+    let levels = model
+        .levels_of_detail(&layout, &DEFAULT_LOD_RATIOS)
         .expect("valid ratios");
     let simplified = started.elapsed();
     let started = Instant::now();

@@ -5,9 +5,7 @@
 use std::collections::{HashMap, HashSet};
 use std::path::Path;
 
-use bevy_pca_body::geometry::{
-    DEFAULT_LOD_RATIOS, LodError, LodMesh, NormalScratch, NormalSolver, RenderLayout, lod_deviation,
-};
+use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, LodError, LodMesh, RenderLayout, lod_deviation};
 use bevy_pca_body::io::read_model;
 use bevy_pca_body::model::BodyModel;
 
@@ -18,13 +16,8 @@ fn shipped() -> BodyModel {
 
 fn levels(model: &BodyModel) -> (RenderLayout, Vec<LodMesh>) {
     let layout = RenderLayout::new(model.topology());
-    let mut normals = vec![[0.0; 3]; model.vertex_count()];
-    NormalSolver::new(model.topology()).compute(
-        model.mean(),
-        &mut NormalScratch::default(),
-        &mut normals,
-    );
-    let levels = LodMesh::simplify(&layout, model.mean(), &normals, &DEFAULT_LOD_RATIOS)
+    let levels = model
+        .levels_of_detail(&layout, &DEFAULT_LOD_RATIOS)
         .expect("valid ratios");
     (layout, levels)
 }

@@ -772,15 +772,10 @@ fn a_zero_time_budget_still_builds_one_body_a_frame_and_measures_its_cost() {
 /// The levels the plugin makes for the shipped model, made again here (the simplifier is
 /// deterministic): `(mesh, render positions of a body)` per level.
 fn shipped_levels(model: &BodyModel) -> Vec<bevy_pca_body::geometry::LodMesh> {
-    use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, LodMesh, NormalScratch, NormalSolver};
-    let mut normals = vec![[0.0; 3]; model.vertex_count()];
-    NormalSolver::new(model.topology()).compute(
-        model.mean(),
-        &mut NormalScratch::default(),
-        &mut normals,
-    );
     let layout = RenderLayout::new(model.topology());
-    LodMesh::simplify(&layout, model.mean(), &normals, &DEFAULT_LOD_RATIOS).unwrap()
+    model
+        .levels_of_detail(&layout, &bevy_pca_body::geometry::DEFAULT_LOD_RATIOS)
+        .unwrap()
 }
 
 fn mesh_of(app: &App, mesh: &Handle<Mesh>) -> Vec<[f32; 3]> {

@@ -1,6 +1,8 @@
 //! A body model restricted to some of its vertices (a level of detail's), with its components
 //! baked at those vertices: evaluating costs in proportion to the vertices kept.
 
+use crate::geometry::{LodError, LodMesh, NormalScratch, NormalSolver, RenderLayout};
+
 use super::BodyModel;
 use super::body_model::{BodyModelError, accumulate_components, check_coefficients};
 
@@ -17,6 +19,26 @@ pub struct SubsetModel {
 }
 
 impl BodyModel {
+    /// The levels of detail of this model's mesh at `ratios` of its triangles: its mean body,
+    /// with the mean's welded normals as the simplifier's attributes, simplified over `layout`
+    /// (the model's render layout) by [`LodMesh::simplify`].
+    ///
+    /// # Errors
+    /// As [`LodMesh::simplify`].
+    pub fn levels_of_detail(
+        &self,
+        layout: &RenderLayout,
+        ratios: &[f32],
+    ) -> Result<Vec<LodMesh>, LodError> {
+        let mut normals = vec![[0.0; 3]; self.vertex_count()];
+        NormalSolver::new(self.topology()).compute(
+            self.mean(),
+            &mut NormalScratch::default(),
+            &mut normals,
+        );
+        LodMesh::simplify(layout, self.mean(), &normals, ratios)
+    }
+
     /// This model at `vertices` (model vertex indices, in the order the output will have).
     ///
     /// # Errors

@@ -8,7 +8,7 @@ use bevy::log::warn;
 use bevy::math::{Quat, Vec3};
 use bevy::mesh::{Indices, Mesh, PrimitiveTopology, VertexAttributeValues};
 
-use crate::geometry::{LodMesh, NormalScratch, NormalSolver, RenderLayout};
+use crate::geometry::{LodMesh, NormalSolver, RenderLayout};
 use crate::model::{BodyModel, SubsetModel};
 
 /// What the plugin derives once per model.
@@ -68,13 +68,7 @@ impl ModelLayout {
         let levels = if lod_ratios.is_empty() {
             Vec::new()
         } else {
-            let mut mean_normals = vec![[0.0; 3]; model.vertex_count()];
-            normals.compute(
-                model.mean(),
-                &mut NormalScratch::default(),
-                &mut mean_normals,
-            );
-            match LodMesh::simplify(&render, model.mean(), &mean_normals, lod_ratios) {
+            match model.levels_of_detail(&render, lod_ratios) {
                 Ok(meshes) => meshes
                     .into_iter()
                     .filter_map(|mesh| {
