@@ -82,8 +82,50 @@ fn evaluate(c: &mut Criterion) {
         .levels_of_detail(&layout, &DEFAULT_LOD_RATIOS)
         .unwrap();
     let mut render_normals = vec![[0.0; 3]; layout.vertex_count()];
+    let mut lanes = vec![glam::Vec3A::ZERO; sampled.vertex_count()];
+    c.bench_function(&name("evaluate into 16-byte lanes"), |b| {
+        b.iter(|| {
+            sampled
+                .evaluate_padded(black_box(&coefficients), &mut scratch, &mut lanes)
+                .unwrap()
+        })
+    });
+    c.bench_function(
+        "area-weighted normals from lanes, at the render vertices (14517)",
+        |b| {
+            b.iter(|| {
+                solver.compute_at(
+                    black_box(&lanes),
+                    &mut normal_scratch,
+                    &layout.render_to_model,
+                    &mut render_normals,
+                )
+            })
+        },
+    );
+    // the plugin's path: positions in lanes, written to the render vertices, and
+    // the normals straight to them
     c.bench_function(
         &format!("one body at level 0 ({} triangles)", layout.triangles.len()),
+        |b| {
+            b.iter(|| {
+                sampled
+                    .evaluate_padded(black_box(&coefficients), &mut scratch, &mut lanes)
+                    .unwrap();
+                for (o, &v) in render.iter_mut().zip(&layout.render_to_model) {
+                    *o = lanes[v as usize].to_array();
+                }
+                solver.compute_at(
+                    &lanes,
+                    &mut normal_scratch,
+                    &layout.render_to_model,
+                    &mut render_normals,
+                );
+            })
+        },
+    );
+    c.bench_function(
+        "one body at level 0, the path before lanes (evaluate, normals, two scatters)",
         |b| {
             b.iter(|| {
                 sampled

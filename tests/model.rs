@@ -465,6 +465,12 @@ fn padded_map_path_matches_the_reference_for_any_k_and_checks_its_input_length()
         map.apply(&base, &d, &mut reference);
         let (_, max, _) = vertex_errors(&fast, &reference);
         assert!(max < 1e-5, "K = {k}: {max}");
+        let mut lanes = vec![glam::Vec3A::ZERO; n];
+        map.apply_padded_to_lanes(&base, &padded, &mut lanes);
+        assert!(
+            lanes.iter().zip(&fast).all(|(l, f)| l.to_array() == *f),
+            "K = {k}: the lanes writer gives the same rows bit for bit"
+        );
         let short = std::panic::catch_unwind(|| {
             let mut out = vec![[0.0; 3]; n];
             map.apply_padded(&base, &padded[..samples - 1], &mut out);
@@ -472,6 +478,31 @@ fn padded_map_path_matches_the_reference_for_any_k_and_checks_its_input_length()
         assert!(
             short.is_err(),
             "K = {k}: too few displacements must panic, not read past the end"
+        );
+    }
+}
+
+#[test]
+fn evaluate_padded_gives_evaluate_bit_for_bit_sampled_or_dense_and_checks_its_inputs() {
+    let sampled = sampled_model(100, WeightScheme::LeastSquares);
+    for model in [sampled.clone(), sampled.to_dense()] {
+        let mut scratch = BodyModelScratch::default();
+        let mut lanes = vec![glam::Vec3A::ZERO; model.vertex_count()];
+        for c in model.sample(4, 11, Some(3.0)).unwrap() {
+            let plain = model.evaluate_to_vec(&c).unwrap();
+            model.evaluate_padded(&c, &mut scratch, &mut lanes).unwrap();
+            assert!(lanes.iter().zip(&plain).all(|(l, p)| l.to_array() == *p));
+        }
+        let mut short = vec![glam::Vec3A::ZERO; model.vertex_count() - 1];
+        assert!(
+            model
+                .evaluate_padded(&[], &mut scratch, &mut short)
+                .is_err()
+        );
+        assert!(
+            model
+                .evaluate_padded(&[f32::NAN], &mut scratch, &mut lanes)
+                .is_err()
         );
     }
 }

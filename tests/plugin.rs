@@ -12,7 +12,7 @@ use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_pca_body::geometry::Measurement;
-use bevy_pca_body::geometry::RenderLayout;
+use bevy_pca_body::geometry::{NormalScratch, NormalSolver, RenderLayout};
 use bevy_pca_body::io;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
@@ -114,6 +114,30 @@ fn assert_mesh_is_model_body(
                 "render vertex of model vertex {v}"
             );
         }
+    }
+    // the normals: the plain solver on the plain evaluation, at each render vertex
+    let mut reference = vec![[0.0; 3]; expected.len()];
+    NormalSolver::new(model.topology()).compute(
+        &expected,
+        &mut NormalScratch::default(),
+        &mut reference,
+    );
+    let mesh = app
+        .world()
+        .resource::<Assets<Mesh>>()
+        .get(app.world().get::<BodyShapeMesh>(entity).unwrap().mesh())
+        .unwrap();
+    let Some(VertexAttributeValues::Float32x3(normals)) = mesh.attribute(Mesh::ATTRIBUTE_NORMAL)
+    else {
+        panic!("no normals");
+    };
+    for (n, &v) in normals.iter().zip(&layout.render_to_model) {
+        let r = reference[v as usize];
+        let error = (0..3).map(|a| (n[a] - r[a]).abs()).fold(0.0, f32::max);
+        assert!(
+            error <= 1e-5,
+            "normal at model vertex {v}: {n:?} against {r:?}"
+        );
     }
 }
 

@@ -1,5 +1,7 @@
 //! Allocation-free area-weighted vertex normals over a fixed polygon mesh.
 
+use glam::Vec3A;
+
 use crate::core::MeshTopology;
 
 /// The faces of a topology, prepared once; [`Self::compute`] then writes normals in place.
@@ -24,7 +26,7 @@ pub struct NormalSolver {
 /// nothing (one per thread, like [`BodyModelScratch`](crate::model::BodyModelScratch)).
 #[derive(Clone, Debug, Default)]
 pub struct NormalScratch {
-    sums: Vec<glam::Vec3A>,
+    sums: Vec<Vec3A>,
 }
 
 impl NormalSolver {
@@ -64,16 +66,60 @@ impl NormalSolver {
             out.len(),
             "normals and positions differ in length"
         );
-        assert!(
-            positions.len() >= self.vertices,
-            "{} positions for a topology of {} vertices",
+        self.check_len(positions.len());
+        self.accumulate(
             positions.len(),
+            |i| Vec3A::from_array(positions[i as usize]),
+            scratch,
+        );
+        for (o, s) in out.iter_mut().zip(&scratch.sums) {
+            *o = unit_or_up(*s);
+        }
+    }
+
+    /// [`Self::compute`] from positions in 16-byte lanes ([`BodyModel::evaluate_padded`]'s
+    /// output), written where they are needed: `out[k]` is the normal at vertex `at[k]` (e.g. a
+    /// render layout's `render_to_model`, so the normals land in the mesh's own order). The fast
+    /// path of the plugin; the same normals as [`Self::compute`], bit for bit.
+    ///
+    /// [`BodyModel::evaluate_padded`]: crate::model::BodyModel::evaluate_padded
+    ///
+    /// # Panics
+    /// If `at` and `out` differ in length, `positions` is shorter than the topology, or an entry
+    /// of `at` is not below `positions.len()`.
+    pub fn compute_at(
+        &self,
+        positions: &[Vec3A],
+        scratch: &mut NormalScratch,
+        at: &[u32],
+        out: &mut [[f32; 3]],
+    ) {
+        assert_eq!(
+            at.len(),
+            out.len(),
+            "normals and their vertices differ in length"
+        );
+        self.check_len(positions.len());
+        self.accumulate(positions.len(), |i| positions[i as usize], scratch);
+        for (o, &v) in out.iter_mut().zip(at) {
+            *o = unit_or_up(scratch.sums[v as usize]);
+        }
+    }
+
+    fn check_len(&self, positions: usize) {
+        assert!(
+            positions >= self.vertices,
+            "{positions} positions for a topology of {} vertices",
             self.vertices
         );
+    }
+
+    /// Each face's vector area added to its corners: `scratch.sums`, `[vertices]`.
+    #[inline(always)]
+    fn accumulate(&self, vertices: usize, at: impl Fn(u32) -> Vec3A, scratch: &mut NormalScratch) {
         let sums = &mut scratch.sums;
         sums.clear();
-        sums.resize(self.vertices, glam::Vec3A::ZERO);
-        let at = |i: u32| glam::Vec3A::from_array(positions[i as usize]);
+        sums.resize(vertices, Vec3A::ZERO);
         for &[a, b, c, d] in &self.quads {
             let n = (at(c) - at(a)).cross(at(d) - at(b));
             sums[a as usize] += n;
@@ -88,7 +134,7 @@ impl NormalSolver {
             sums[c as usize] += n;
         }
         for polygon in &self.polygons {
-            let n: glam::Vec3A = (0..polygon.len())
+            let n: Vec3A = (0..polygon.len())
                 .map(|k| at(polygon[k]).cross(at(polygon[(k + 1) % polygon.len()])))
                 .sum();
             for (k, &v) in polygon.iter().enumerate() {
@@ -97,15 +143,17 @@ impl NormalSolver {
                 }
             }
         }
-        for (o, s) in out.iter_mut().zip(sums.iter()) {
-            let length_squared = s.length_squared();
-            *o = if length_squared > 0.0 && length_squared.is_finite() {
-                (*s * length_squared.sqrt().recip()).to_array()
-            } else {
-                [0.0, 1.0, 0.0]
-            };
-        }
-        out[self.vertices..].fill([0.0, 1.0, 0.0]);
+    }
+}
+
+/// `s / |s|`, or +Y where `s` is zero or not finite.
+#[inline(always)]
+fn unit_or_up(s: Vec3A) -> [f32; 3] {
+    let length_squared = s.length_squared();
+    if length_squared > 0.0 && length_squared.is_finite() {
+        (s * length_squared.sqrt().recip()).to_array()
+    } else {
+        [0.0, 1.0, 0.0]
     }
 }
 
@@ -214,6 +262,15 @@ mod tests {
             let r = r.try_normalize().unwrap_or(glam::DVec3::Y);
             let n = glam::DVec3::from_array(n.map(f64::from));
             assert!((n - r).length() < 1e-6, "vertex {i}: {n} against {r}");
+        }
+        // the lanes path, written through an index (a render layout's seam copies), agrees
+        // bit for bit
+        let lanes: Vec<Vec3A> = positions.iter().map(|p| Vec3A::from_array(*p)).collect();
+        let at: Vec<u32> = (0..positions.len() as u32).chain([3, 0, 49]).collect();
+        let mut scattered = vec![[0.0; 3]; at.len()];
+        solver.compute_at(&lanes, &mut scratch, &at, &mut scattered);
+        for (s, &v) in scattered.iter().zip(&at) {
+            assert_eq!(*s, normals[v as usize]);
         }
         // a second call reuses the scratch and gives the same normals
         let again = normals.clone();

@@ -516,6 +516,56 @@ impl BodyModel {
         Ok(())
     }
 
+    /// [`Self::evaluate`] into 16-byte lanes (`[n]`): the layout
+    /// [`NormalSolver::compute_at`](crate::geometry::NormalSolver::compute_at) reads fastest.
+    /// The same positions as [`Self::evaluate`], bit for bit.
+    pub fn evaluate_padded(
+        &self,
+        coefficients: &[f32],
+        scratch: &mut BodyModelScratch,
+        out: &mut [glam::Vec3A],
+    ) -> Result<(), BodyModelError> {
+        self.check_call(coefficients, out.len(), self.vertex_count())?;
+        match &self.parts.upsampling {
+            None => {
+                let d = &mut scratch.displacements;
+                d.clear();
+                d.extend_from_slice(&self.parts.mean);
+                accumulate_components(
+                    d.as_flattened_mut(),
+                    &self.parts.basis,
+                    coefficients,
+                    &self.parts.std_devs,
+                );
+                for (o, p) in out.iter_mut().zip(d.iter()) {
+                    *o = glam::Vec3A::from_array(*p);
+                }
+            }
+            Some((map, _)) => {
+                self.padded_sample_displacements(coefficients, scratch);
+                map.apply_padded_to_lanes(&self.parts.mean, &scratch.padded, out);
+            }
+        }
+        Ok(())
+    }
+
+    /// `scratch.padded` = the sample displacements of `coefficients` in four lanes, `[s]`.
+    fn padded_sample_displacements(&self, coefficients: &[f32], scratch: &mut BodyModelScratch) {
+        let d = &mut scratch.displacements;
+        d.clear();
+        d.resize(self.sample_count(), [0.0; 3]);
+        accumulate_components(
+            d.as_flattened_mut(),
+            &self.parts.basis,
+            coefficients,
+            &self.parts.std_devs,
+        );
+        scratch.padded.clear();
+        scratch
+            .padded
+            .extend(d.iter().map(|p| [p[0], p[1], p[2], 0.0]));
+    }
+
     /// [`Self::evaluate`] without its checks: `coefficients` at most m finite values, `out`
     /// `[n]`.
     fn evaluate_unchecked(
@@ -535,19 +585,7 @@ impl BodyModel {
                 );
             }
             Some((map, _)) => {
-                let d = &mut scratch.displacements;
-                d.clear();
-                d.resize(self.sample_count(), [0.0; 3]);
-                accumulate_components(
-                    d.as_flattened_mut(),
-                    &self.parts.basis,
-                    coefficients,
-                    &self.parts.std_devs,
-                );
-                scratch.padded.clear();
-                scratch
-                    .padded
-                    .extend(d.iter().map(|p| [p[0], p[1], p[2], 0.0]));
+                self.padded_sample_displacements(coefficients, scratch);
                 map.apply_padded(&self.parts.mean, &scratch.padded, out);
             }
         }

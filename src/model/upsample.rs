@@ -11,6 +11,8 @@ use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use glam::{Vec3A, Vec4};
+
 use crate::core::{MeshTopology, Rows, UnknownName, parse_name};
 
 /// For every model vertex, `neighbours` sample slots and their weights. Row `v` is
@@ -223,15 +225,45 @@ impl UpsamplingMap {
     /// If `out` or `base` is not `[vertices]`, or `displacements` is shorter than the largest
     /// sample index the map names (the one check that lets the rows skip per-neighbour bounds
     /// checks).
-    #[expect(
-        unsafe_code,
-        reason = "calls accumulate_row after the one bound check that makes it sound"
-    )]
     pub fn apply_padded(
         &self,
         base: &[[f32; 3]],
         displacements: &[[f32; 4]],
         out: &mut [[f32; 3]],
+    ) {
+        self.apply_rows(base, displacements, out, |o, sum| {
+            *o = Vec3A::from_vec4(sum).to_array();
+        });
+    }
+
+    /// [`Self::apply_padded`] into 16-byte lanes (what
+    /// [`NormalSolver::compute_at`](crate::geometry::NormalSolver::compute_at) reads).
+    ///
+    /// # Panics
+    /// As [`Self::apply_padded`].
+    pub fn apply_padded_to_lanes(
+        &self,
+        base: &[[f32; 3]],
+        displacements: &[[f32; 4]],
+        out: &mut [Vec3A],
+    ) {
+        self.apply_rows(base, displacements, out, |o, sum| {
+            *o = Vec3A::from_vec4(sum)
+        });
+    }
+
+    /// The rows of [`Self::apply_padded`], each written by `write`.
+    #[expect(
+        unsafe_code,
+        reason = "calls accumulate_row after checking the bound it needs"
+    )]
+    #[inline(always)]
+    fn apply_rows<O>(
+        &self,
+        base: &[[f32; 3]],
+        displacements: &[[f32; 4]],
+        out: &mut [O],
+        write: impl Fn(&mut O, Vec4),
     ) {
         assert_eq!(out.len(), self.vertex_count(), "output length");
         assert_eq!(base.len(), out.len(), "base length");
@@ -242,11 +274,11 @@ impl UpsamplingMap {
             self.index_bound.saturating_sub(1)
         );
         match self.neighbours {
-            4 => self.apply_rows::<4>(base, displacements, out),
-            6 => self.apply_rows::<6>(base, displacements, out),
-            8 => self.apply_rows::<8>(base, displacements, out),
-            12 => self.apply_rows::<12>(base, displacements, out),
-            16 => self.apply_rows::<16>(base, displacements, out),
+            4 => self.apply_rows_of::<4, O>(base, displacements, out, write),
+            6 => self.apply_rows_of::<6, O>(base, displacements, out, write),
+            8 => self.apply_rows_of::<8, O>(base, displacements, out, write),
+            12 => self.apply_rows_of::<12, O>(base, displacements, out, write),
+            16 => self.apply_rows_of::<16, O>(base, displacements, out, write),
             k => {
                 let k = k as usize;
                 let rows = self
@@ -255,23 +287,27 @@ impl UpsamplingMap {
                     .zip(self.weights.chunks_exact(k));
                 for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
                     // SAFETY: the map's indices are below `index_bound <= displacements.len()`.
-                    *o = unsafe { accumulate_row(*b, indices, weights, displacements) };
+                    write(o, unsafe {
+                        accumulate_row(*b, indices, weights, displacements)
+                    });
                 }
             }
         }
     }
 
-    /// The rows of [`Self::apply_padded`] for a compile-time K; `displacements.len() >=
+    /// The rows of [`Self::apply_rows`] for a compile-time K; `displacements.len() >=
     /// index_bound` has been checked.
     #[expect(
         unsafe_code,
         reason = "calls accumulate_row; its caller checked the bound"
     )]
-    fn apply_rows<const K: usize>(
+    #[inline(always)]
+    fn apply_rows_of<const K: usize, O>(
         &self,
         base: &[[f32; 3]],
         displacements: &[[f32; 4]],
-        out: &mut [[f32; 3]],
+        out: &mut [O],
+        write: impl Fn(&mut O, Vec4),
     ) {
         let rows = self
             .indices
@@ -281,12 +317,15 @@ impl UpsamplingMap {
             .zip(self.weights.as_chunks::<K>().0);
         for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
             // SAFETY: the map's indices are below `index_bound <= displacements.len()`.
-            *o = unsafe { accumulate_row(*b, indices, weights, displacements) };
+            write(o, unsafe {
+                accumulate_row(*b, indices, weights, displacements)
+            });
         }
     }
 }
 
-/// `base + Σ_j w_j d[i_j]` over one row of the map, without bounds checks on `d`.
+/// `base + Σ_j w_j d[i_j]` over one row of the map, in four lanes (one vector multiply-add a
+/// neighbour), without bounds checks on `d`.
 ///
 /// The crate's one `unsafe`: measured on the shipped model (13380 vertices × 6 neighbours),
 /// skipping the per-neighbour bounds checks takes the whole evaluation from about 62 µs to
@@ -307,16 +346,14 @@ unsafe fn accumulate_row(
     indices: &[u32],
     weights: &[f32],
     displacements: &[[f32; 4]],
-) -> [f32; 3] {
-    let mut sum = [base[0], base[1], base[2], 0.0];
+) -> Vec4 {
+    let mut sum = Vec4::new(base[0], base[1], base[2], 0.0);
     for (&i, &w) in indices.iter().zip(weights) {
         // SAFETY: `i < displacements.len()`, the caller's contract.
         let d = unsafe { *displacements.get_unchecked(i as usize) };
-        for lane in 0..4 {
-            sum[lane] += w * d[lane];
-        }
+        sum += w * Vec4::from_array(d);
     }
-    [sum[0], sum[1], sum[2]]
+    sum
 }
 
 /// How the weights of an [`UpsamplingMap`] are chosen.

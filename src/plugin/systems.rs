@@ -7,6 +7,7 @@ use bevy::asset::{AssetEvent, AssetId, Assets, Handle};
 use bevy::ecs::name::Name;
 use bevy::ecs::prelude::*;
 use bevy::log::warn;
+use bevy::math::Vec3A;
 use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
 use bevy::utils::Parallel;
 
@@ -193,20 +194,22 @@ fn swap_render_buffers(
 /// nothing is allocated once every thread has seen the largest model.
 #[derive(Default)]
 pub(super) struct ShapeScratch {
-    /// Positions at the model's vertices (those of the finest level drawn), `[n]`.
-    positions: Vec<[f32; 3]>,
-    /// Positions at one level's vertices.
-    level_positions: Vec<[f32; 3]>,
-    /// Welded normals of one level.
-    normals: Vec<[f32; 3]>,
+    /// Positions at the model's vertices (valid at those of the finest level drawn) in 16-byte
+    /// lanes, `[n]`: what the normals read.
+    positions: Vec<Vec3A>,
+    /// A coarse level's positions out of [`SubsetModel::evaluate`](crate::model::SubsetModel),
+    /// `[level vertices]`.
+    subset_positions: Vec<[f32; 3]>,
+    /// One level's positions, in lanes, `[level vertices]`.
+    level_positions: Vec<Vec3A>,
     model: BodyModelScratch,
     normal: NormalScratch,
 }
 
 /// Evaluates the marked bodies in parallel: positions through the model (its upsampling map, or
-/// the baked level when the finest level drawn is a coarse one), each drawn level's welded
-/// normals, then both scattered into the lent render buffers. A body whose coefficients are
-/// rejected keeps its last good shape and gets a warning naming the entity.
+/// the baked level when the finest level drawn is a coarse one), then each drawn level's
+/// positions and welded normals written straight into its lent render buffers. A body whose
+/// coefficients are rejected keeps its last good shape and gets a warning naming the entity.
 pub(super) fn compute_body_shapes(
     mut shapes: Query<(
         Entity,
@@ -240,20 +243,20 @@ pub(super) fn compute_body_shapes(
             }
             let mut scratch = scratch.borrow_local_mut();
             let scratch = &mut *scratch;
-            scratch.positions.resize(model.vertex_count(), [0.0; 3]);
+            scratch.positions.resize(model.vertex_count(), Vec3A::ZERO);
             let evaluated = match body.level {
-                0 => model.evaluate(
+                0 => model.evaluate_padded(
                     &shape.coefficients,
                     &mut scratch.model,
                     &mut scratch.positions,
                 ),
                 k => {
                     let level = &layout.levels[k - 1];
-                    let local = &mut scratch.level_positions;
+                    let local = &mut scratch.subset_positions;
                     local.resize(level.shape.vertex_count(), [0.0; 3]);
                     level.shape.evaluate(&shape.coefficients, local).map(|()| {
                         for (p, &v) in local.iter().zip(level.shape.vertices()) {
-                            scratch.positions[v as usize] = *p;
+                            scratch.positions[v as usize] = Vec3A::from_array(*p);
                         }
                     })
                 }
@@ -263,8 +266,8 @@ pub(super) fn compute_body_shapes(
                 return; // the lent buffers still hold the last good shape
             }
             body.lowest = match body.level {
-                0 => lowest_y(&scratch.positions),
-                _ => lowest_y(&scratch.level_positions),
+                0 => lowest_y_of_lanes(&scratch.positions),
+                _ => lowest_y(&scratch.subset_positions),
             };
             write_level(
                 layout,
@@ -294,8 +297,14 @@ pub(super) fn compute_body_shapes(
         });
 }
 
+/// The lowest height of positions in lanes (model units).
+fn lowest_y_of_lanes(positions: &[Vec3A]) -> f32 {
+    positions.iter().map(|p| p.y).fold(f32::INFINITY, f32::min)
+}
+
 /// Writes level `level` of the body in `scratch.positions` (valid at that level's vertices) into
-/// its render buffers: positions, and welded normals when `normals`.
+/// its render buffers: positions, and welded normals when `normals`, each straight to the render
+/// vertex that needs it.
 fn write_level(
     layout: &ModelLayout,
     level: usize,
@@ -307,30 +316,23 @@ fn write_level(
     let ShapeScratch {
         positions,
         level_positions,
-        normals: level_normals,
         normal,
         ..
     } = scratch;
-    match level {
-        0 => {
-            layout.render.scatter(positions, render_positions);
-            if normals {
-                level_normals.resize(positions.len(), [0.0; 3]);
-                layout.normals.compute(positions, normal, level_normals);
-                layout.render.scatter(level_normals, render_normals);
-            }
-        }
+    let (positions, render, solver) = match level {
+        0 => (&*positions, &layout.render, &layout.normals),
         k => {
             let lod = &layout.levels[k - 1].mesh;
             level_positions.clear();
             level_positions.extend(lod.model_vertices.iter().map(|&v| positions[v as usize]));
-            lod.render.scatter(level_positions, render_positions);
-            if normals {
-                level_normals.resize(level_positions.len(), [0.0; 3]);
-                lod.normals.compute(level_positions, normal, level_normals);
-                lod.render.scatter(level_normals, render_normals);
-            }
+            (&*level_positions, &lod.render, &lod.normals)
         }
+    };
+    for (o, &v) in render_positions.iter_mut().zip(&render.render_to_model) {
+        *o = positions[v as usize].to_array();
+    }
+    if normals {
+        solver.compute_at(positions, normal, &render.render_to_model, render_normals);
     }
 }
 
