@@ -11,8 +11,8 @@ use json::validation::{Checked::Valid, USize64};
 use thiserror::Error;
 
 use crate::core::write_atomically;
-use crate::geometry::{NormalScratch, NormalSolver, RenderLayout};
-use crate::model::{BodyModel, BodyModelError};
+use crate::geometry::RenderLayout;
+use crate::model::{BodyModel, BodyModelError, MorphTargets};
 use crate::rig::{Motion, RestSkeleton, SkeletonError, lowest_y};
 
 /// What [`export_gltf`] puts in the file.
@@ -210,15 +210,9 @@ pub fn export_gltf(
     };
     let topology = model.topology();
     let layout = RenderLayout::new(topology);
-    let normals = NormalSolver::new(topology);
     let render = |values: &[[f32; 3]]| {
         let mut out = vec![[0.0; 3]; layout.vertex_count()];
         layout.scatter(values, &mut out);
-        out
-    };
-    let normals_of = |positions: &[[f32; 3]]| {
-        let mut out = vec![[0.0; 3]; positions.len()];
-        normals.compute(positions, &mut NormalScratch::default(), &mut out);
         out
     };
     let body = model.evaluate_to_vec(coefficients)?;
@@ -229,11 +223,15 @@ pub fn export_gltf(
     // the file's body stands on y = 0, like the plugin's (mesh and skeleton lifted together)
     let lowest = lowest_y(&body);
     let ground = if lowest.is_finite() { -lowest } else { 0.0 };
-    let mut base = model.evaluate_to_vec(&rest_coefficients)?;
+    let MorphTargets {
+        base_positions: mut base,
+        base_normals,
+        position_deltas,
+        normal_deltas,
+    } = model.morph_targets(&rest_coefficients, k)?;
     for p in &mut base {
         p[1] += ground;
     }
-    let base_normals = normals_of(&base);
 
     let mut b = Builder {
         root: json::Root::default(),
@@ -315,22 +313,11 @@ pub fn export_gltf(
         Some("indices".into()),
     );
     let mut targets = Vec::with_capacity(k);
-    for i in 0..k {
-        // one σ of component i, and the normals' change it makes on the base body (linearised)
-        let delta = model.full_component(i, model.std_devs()[i]);
-        let moved: Vec<[f32; 3]> = base
-            .iter()
-            .zip(&delta)
-            .map(|(p, d)| [p[0] + d[0], p[1] + d[1], p[2] + d[2]])
-            .collect();
-        let normal_delta: Vec<[f32; 3]> = normals_of(&moved)
-            .iter()
-            .zip(&base_normals)
-            .map(|(n, n0)| [n[0] - n0[0], n[1] - n0[1], n[2] - n0[2]])
-            .collect();
-        let positions = b.vec3s(&render(&delta), true, Some(format!("PC{} position", i + 1)));
+    for (i, (delta, normal_delta)) in position_deltas.iter().zip(&normal_deltas).enumerate() {
+        // one σ of component i, and the normals' change it makes around the base (linearised)
+        let positions = b.vec3s(&render(delta), true, Some(format!("PC{} position", i + 1)));
         let normals = b.vec3s(
-            &render(&normal_delta),
+            &render(normal_delta),
             false,
             Some(format!("PC{} normal", i + 1)),
         );

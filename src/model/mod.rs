@@ -4,6 +4,7 @@
 
 mod body_model;
 mod build;
+mod morph;
 mod pca;
 mod projector;
 mod rig;
@@ -21,6 +22,7 @@ pub use build::{
     BuildError, BuildOption, BuildOptions, BuildStage, ComponentSelection, RegisteredSet,
     build_model,
 };
+pub use morph::{MorphTargets, NormalError};
 pub use projector::Projector;
 pub use rig::{Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, Rig, RigError, SkinInfluences};
 pub use sampling::{SamplingMethod, farthest_point_samples};
