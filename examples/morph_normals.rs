@@ -39,9 +39,7 @@ fn main() {
         .map(|c| c.iter().map(|x| x / 3.0).collect())
         .collect();
     println!("{path}: {m} targets, angle between blended and exact normals (degrees)");
-    println!(
-        "| bodies | mean | p99 | max | worst vertex (height above the feet, share of stature) |"
-    );
+    println!("| bodies | mean | p99 | max | worst vertex, its main bone (height share; x) |");
     println!("|---|---|---|---|---|");
     for (name, set) in [
         (format!("{bodies} random, within ±3 σ"), &random),
@@ -68,8 +66,21 @@ fn row(model: &BodyModel, targets: &MorphTargets, name: &str, bodies: &[Vec<f32>
             (l.min(p[1]), h.max(p[1]))
         });
     let at = mean_body[max_vertex as usize];
+    // the bone that moves the vertex most names the body part
+    let bone = model.rig().map_or("no rig", |rig| {
+        let skin = &rig.skin[max_vertex as usize];
+        let (_, b) = skin
+            .weights
+            .iter()
+            .zip(skin.bones)
+            .fold(
+                (0.0, 0),
+                |best, (&w, b)| if w > best.0 { (w, b) } else { best },
+            );
+        &rig.bones[b as usize].name
+    });
     println!(
-        "| {name} | {mean:.2} | {p99:.2} | {max:.1} | {max_vertex} ({:.2}; x {:+.3} m) |",
+        "| {name} | {mean:.2} | {p99:.2} | {max:.1} | {max_vertex}, {bone} ({:.2} of the height; x {:+.3} m) |",
         (at[1] - low) / (high - low),
         at[0]
     );
