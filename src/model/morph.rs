@@ -58,45 +58,76 @@ impl BodyModel {
             });
         }
         let base_positions = self.evaluate_to_vec(base)?;
-        let solver = NormalSolver::new(self.topology());
-        let mut scratch = NormalScratch::default();
-        let normals_of = |positions: &[[f32; 3]], scratch: &mut NormalScratch| {
-            let mut out = vec![[0.0; 3]; positions.len()];
-            solver.compute(positions, scratch, &mut out);
-            out
-        };
-        let base_normals = normals_of(&base_positions, &mut scratch);
-        let mut position_deltas = Vec::with_capacity(targets);
-        let mut normal_deltas = Vec::with_capacity(targets);
-        for i in 0..targets {
-            let delta = self.full_component(i, self.std_devs()[i]);
-            let moved = |sign: f32| -> Vec<[f32; 3]> {
-                base_positions
-                    .iter()
-                    .zip(&delta)
-                    .map(|(p, d)| std::array::from_fn(|a| p[a] + sign * d[a]))
-                    .collect()
-            };
-            let up = normals_of(&moved(1.0), &mut scratch);
-            let down = normals_of(&moved(-1.0), &mut scratch);
-            normal_deltas.push(
-                up.iter()
-                    .zip(&down)
-                    .map(|(u, d)| std::array::from_fn(|a| 0.5 * (u[a] - d[a])))
-                    .collect(),
-            );
-            position_deltas.push(delta);
-        }
-        Ok(MorphTargets {
+        let position_deltas = (0..targets)
+            .map(|i| self.full_component(i, self.std_devs()[i]))
+            .collect();
+        Ok(MorphTargets::with_normals(
             base_positions,
-            base_normals,
             position_deltas,
-            normal_deltas,
-        })
+            &NormalSolver::new(self.topology()),
+        ))
     }
 }
 
 impl MorphTargets {
+    /// The same targets at some of the vertices (`vertices`, model vertex indices, e.g. a level
+    /// of detail's), with the normals and their deltas computed over `solver`'s faces (the
+    /// subset's own, in subset indices): positions and their deltas are gathered as they are.
+    ///
+    /// # Panics
+    /// If a vertex is not below the model's vertex count, or `solver` names a vertex beyond
+    /// `vertices`.
+    #[must_use]
+    pub fn at_vertices(&self, vertices: &[u32], solver: &NormalSolver) -> MorphTargets {
+        let gather = |values: &[[f32; 3]]| -> Vec<[f32; 3]> {
+            vertices.iter().map(|&v| values[v as usize]).collect()
+        };
+        Self::with_normals(
+            gather(&self.base_positions),
+            self.position_deltas.iter().map(|d| gather(d)).collect(),
+            solver,
+        )
+    }
+
+    /// Targets of these positions, with the base's normals and the normal deltas (central
+    /// differences over ±1 σ) computed over `solver`'s faces.
+    fn with_normals(
+        base_positions: Vec<[f32; 3]>,
+        position_deltas: Vec<Vec<[f32; 3]>>,
+        solver: &NormalSolver,
+    ) -> Self {
+        let mut scratch = NormalScratch::default();
+        let mut normals_of = |positions: &[[f32; 3]]| {
+            let mut out = vec![[0.0; 3]; positions.len()];
+            solver.compute(positions, &mut scratch, &mut out);
+            out
+        };
+        let moved = |delta: &[[f32; 3]], sign: f32| -> Vec<[f32; 3]> {
+            base_positions
+                .iter()
+                .zip(delta)
+                .map(|(p, d)| std::array::from_fn(|a| p[a] + sign * d[a]))
+                .collect()
+        };
+        let normal_deltas = position_deltas
+            .iter()
+            .map(|delta| {
+                let up = normals_of(&moved(delta, 1.0));
+                let down = normals_of(&moved(delta, -1.0));
+                up.iter()
+                    .zip(&down)
+                    .map(|(u, d)| std::array::from_fn(|a| 0.5 * (u[a] - d[a])))
+                    .collect()
+            })
+            .collect();
+        Self {
+            base_normals: normals_of(&base_positions),
+            base_positions,
+            position_deltas,
+            normal_deltas,
+        }
+    }
+
     /// Number of targets.
     #[must_use]
     pub fn target_count(&self) -> usize {
@@ -196,3 +227,4 @@ impl MorphTargets {
         })
     }
 }
+
