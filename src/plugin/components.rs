@@ -140,6 +140,9 @@ pub struct BodyShapeMesh {
     /// The level of detail of the entity's own mesh (0: full; see
     /// [`BodyLod`](super::BodyLod)).
     pub(super) level: usize,
+    /// Drawn through the model's shared mesh (see [`BodyRender`](super::BodyRender)): `mesh` is
+    /// that mesh, and a reshape writes the body's `MorphWeights`.
+    pub(super) shared: bool,
 }
 
 /// Where an entity's reshape stands within one run of [`BodyShapeSystems`](super::BodyShapeSystems).
@@ -169,10 +172,11 @@ impl BodyShapeMesh {
             state: ReshapeState::Idle,
             lowest: 0.0,
             level: 0,
+            shared: false,
         }
     }
 
-    /// The entity's own mesh (also in its [`Mesh3d`]).
+    /// The entity's mesh (also in its [`Mesh3d`]): its own, or its model's shared one.
     #[must_use]
     pub fn mesh(&self) -> &Handle<Mesh> {
         &self.mesh
@@ -182,6 +186,21 @@ impl BodyShapeMesh {
     #[must_use]
     pub fn level(&self) -> usize {
         self.level
+    }
+
+    /// The lowest vertex height of the current shape (model units; what the skeleton lifts to
+    /// y = 0). At a coarse level of detail, the lowest of that level's vertices; on the shared
+    /// path, the lowest of the vertices near the soles.
+    #[must_use]
+    pub fn lowest(&self) -> f32 {
+        self.lowest
+    }
+
+    /// Whether the body is drawn through its model's shared mesh (morph weights; see
+    /// [`BodyRender::SharedMesh`](super::BodyRender::SharedMesh)) rather than its own.
+    #[must_use]
+    pub fn is_shared(&self) -> bool {
+        self.shared
     }
 
     /// The model the mesh was last shaped by.

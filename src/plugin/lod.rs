@@ -7,9 +7,12 @@
 use std::ops::Range;
 
 use bevy::asset::Handle;
+use bevy::camera::primitives::Aabb;
+use bevy::camera::visibility::NoAutoAabb;
 use bevy::camera::visibility::VisibilityRange;
 use bevy::ecs::prelude::*;
 use bevy::mesh::Mesh;
+use bevy::mesh::morph::{MeshMorphWeights, MorphWeights};
 use bevy::mesh::skinning::SkinnedMesh;
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 
@@ -131,8 +134,8 @@ pub(super) fn reset_changed_lods(
     }
 }
 
-/// Takes a built body apart (its meshes, level entities, skeleton and visibility range), so the
-/// plugin builds it again from scratch.
+/// Takes a built body apart (its meshes, level entities, skeleton, visibility range and morph
+/// weights), so the plugin builds it again from scratch.
 pub(super) fn detach_body(
     commands: &mut Commands,
     entity: Entity,
@@ -151,6 +154,7 @@ pub(super) fn detach_body(
         BodySkeletonJoints,
         SkinnedMesh,
         VisibilityRange,
+        (MorphWeights, MeshMorphWeights, Aabb, NoAutoAabb),
     )>();
 }
 

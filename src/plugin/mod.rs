@@ -35,6 +35,7 @@ mod components;
 mod layout;
 mod loader;
 mod lod;
+mod shared;
 mod skeleton;
 mod systems;
 
@@ -45,10 +46,12 @@ pub use loader::{BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError};
 #[cfg(feature = "pbr")]
 pub use lod::BodyLodMaterialPlugin;
 pub use lod::{BodyLod, BodyLodMeshes};
+pub use shared::{BodyRender, MAX_MORPH_BYTES, SharedMeshError};
 pub use skeleton::{BodyRootMotion, BodySkeleton, BodySkeletonJoints};
 
 use budget::{ReshapeQueue, measure_reshapes, queue_reshapes};
 use lod::reset_changed_lods;
+use shared::{SharedBodyMeshes, reset_changed_render};
 use skeleton::{apply_root_motion, attach_skeletons, update_skeletons};
 use systems::{
     BodyModelLayouts, attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
@@ -79,6 +82,8 @@ pub struct BodyModelPlugin {
     /// them. Empty: none (saves their simplification and baking on load: about 40 ms and 9 ms
     /// for the shipped model, release build).
     pub lod_ratios: Vec<f32>,
+    /// How bodies without a [`BodyRender`] are drawn (default [`BodyRender::OwnMesh`]).
+    pub render: BodyRender,
 }
 
 impl Default for BodyModelPlugin {
@@ -88,6 +93,7 @@ impl Default for BodyModelPlugin {
             mesh_usages: RenderAssetUsages::default(),
             reshape_budget: ReshapeBudget::Unlimited,
             lod_ratios: DEFAULT_LOD_RATIOS.to_vec(),
+            render: BodyRender::OwnMesh,
         }
     }
 }
@@ -114,6 +120,13 @@ impl BodyModelPlugin {
         self
     }
 
+    /// How bodies without a [`BodyRender`] are drawn (see [`Self::render`]).
+    #[must_use]
+    pub fn with_render(mut self, render: BodyRender) -> Self {
+        self.render = render;
+        self
+    }
+
     /// How many bodies are built or reshaped per frame (see [`ReshapeBudget`]).
     #[must_use]
     pub fn with_reshape_budget(mut self, budget: ReshapeBudget) -> Self {
@@ -133,6 +146,8 @@ pub struct BodyModelSettings {
     pub reshape_budget: ReshapeBudget,
     /// See [`BodyModelPlugin::lod_ratios`] (a change applies to models loaded afterwards).
     pub lod_ratios: Vec<f32>,
+    /// See [`BodyModelPlugin::render`] (a change applies to bodies built afterwards).
+    pub render: BodyRender,
 }
 
 impl Plugin for BodyModelPlugin {
@@ -145,13 +160,16 @@ impl Plugin for BodyModelPlugin {
             .register_type::<BodySkeleton>()
             .register_type::<BodyRootMotion>()
             .register_type::<BodyLod>()
+            .register_type::<BodyRender>()
             .add_message::<BodyShapeMeshRebuilt>()
             .insert_resource(BodyModelSettings {
                 normals: self.normals,
                 mesh_usages: self.mesh_usages | RenderAssetUsages::MAIN_WORLD,
                 reshape_budget: self.reshape_budget,
                 lod_ratios: self.lod_ratios.clone(),
+                render: self.render,
             })
+            .init_resource::<SharedBodyMeshes>()
             .init_resource::<BodyModelLayouts>()
             .init_resource::<ReshapeQueue>()
             .init_resource::<BodyReshapeBacklog>()
@@ -166,6 +184,7 @@ impl Plugin for BodyModelPlugin {
                 (
                     refresh_layouts,
                     reset_changed_lods,
+                    reset_changed_render,
                     queue_reshapes,
                     attach_body_meshes,
                     lend_mesh_buffers,

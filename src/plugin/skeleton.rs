@@ -112,14 +112,17 @@ pub(super) fn attach_skeletons(
             continue; // bad coefficients: the shape system warns; try again when they change
         };
         let rest = rig.rest_skeleton(&joints, &skin.rest_rotations, body.lowest);
-        match meshes.get_mut(body.mesh()) {
-            Some(mut mesh) => layout.insert_skin(&mut mesh, body.level()),
-            None => continue,
-        }
         let levels = levels.map_or(&[][..], |l| &l.levels[..]);
-        for level in levels {
-            if let Some(mut mesh) = meshes.get_mut(&level.mesh) {
-                layout.insert_skin(&mut mesh, level.level);
+        if !body.is_shared() {
+            // (a shared mesh is made with its skin)
+            match meshes.get_mut(body.mesh()) {
+                Some(mut mesh) => layout.insert_skin(&mut mesh, body.level()),
+                None => continue,
+            }
+            for level in levels {
+                if let Some(mut mesh) = meshes.get_mut(&level.mesh) {
+                    layout.insert_skin(&mut mesh, level.level);
+                }
             }
         }
         let mut entities: Vec<Entity> = Vec::with_capacity(rig.bones.len());

@@ -4,10 +4,12 @@ use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 
 use bevy::asset::{AssetEvent, AssetId, Assets, Handle};
+use bevy::camera::visibility::NoAutoAabb;
 use bevy::ecs::name::Name;
 use bevy::ecs::prelude::*;
 use bevy::log::warn;
 use bevy::math::Vec3A;
+use bevy::mesh::morph::{MeshMorphWeights, MorphWeights};
 use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
 use bevy::utils::Parallel;
 
@@ -20,6 +22,7 @@ use super::budget::ReshapeQueue;
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, ReshapeState};
 use super::layout::ModelLayout;
 use super::lod::{BodyLod, BodyLodMeshes, LevelMesh, detach_body};
+use super::shared::{BodyRender, SharedBodyMeshes, shared_bounds, wants_shared, write_weights};
 use super::skeleton::BodySkeletonJoints;
 
 /// Render layouts of the loaded models, refreshed on their asset events.
@@ -40,6 +43,11 @@ impl BodyModelLayouts {
     pub(super) fn reloaded(&self, id: AssetId<BodyModel>) -> bool {
         self.reloaded.contains(&id)
     }
+
+    /// Whether any model was (re)loaded this frame.
+    pub(super) fn any_reloaded(&self) -> bool {
+        !self.reloaded.is_empty()
+    }
 }
 
 pub(super) fn refresh_layouts(
@@ -47,11 +55,13 @@ pub(super) fn refresh_layouts(
     models: Res<Assets<BodyModel>>,
     settings: Res<BodyModelSettings>,
     mut layouts: ResMut<BodyModelLayouts>,
+    mut shared: ResMut<SharedBodyMeshes>,
 ) {
     layouts.reloaded.clear();
     for event in events.read() {
         match *event {
             AssetEvent::Added { id } | AssetEvent::Modified { id } => {
+                shared.forget(id);
                 if let Some(model) = models.get(id) {
                     layouts
                         .layouts
@@ -60,6 +70,7 @@ pub(super) fn refresh_layouts(
                 }
             }
             AssetEvent::Removed { id } => {
+                shared.forget(id);
                 layouts.layouts.remove(&id);
             }
             _ => {}
@@ -67,20 +78,26 @@ pub(super) fn refresh_layouts(
     }
 }
 
-/// Gives this frame's share of new bodies (see [`ReshapeQueue`]) their own mesh, at the mean
-/// shape until the next steps write theirs; a body with a [`BodyLod`] gets its first level as
-/// its own mesh and a child entity for each further level, all with their `VisibilityRange`.
+/// Gives this frame's share of new bodies (see [`ReshapeQueue`]) their mesh: their own, at the
+/// mean shape until the next steps write theirs, or their model's shared one with morph weights
+/// ([`BodyRender::SharedMesh`]). A body with a [`BodyLod`] gets its first level as its mesh and a
+/// child entity for each further level, all with their `VisibilityRange`.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system's parameters are its data access"
+)]
 pub(super) fn attach_body_meshes(
     mut commands: Commands,
-    shapes: Query<(&BodyShape, Option<&BodyLod>), Without<BodyShapeMesh>>,
+    shapes: Query<(&BodyShape, Option<&BodyLod>, Option<&BodyRender>), Without<BodyShapeMesh>>,
     queue: Res<ReshapeQueue>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
     settings: Res<BodyModelSettings>,
+    mut shared_meshes: ResMut<SharedBodyMeshes>,
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
     for &entity in &queue.chosen {
-        let Ok((shape, lod)) = shapes.get(entity) else {
+        let Ok((shape, lod, render)) = shapes.get(entity) else {
             continue; // already has its mesh: a reshape
         };
         let id = shape.model.id();
@@ -89,32 +106,62 @@ pub(super) fn attach_body_meshes(
         };
         let drawn = lod.map_or_else(Vec::new, |lod| lod.drawn(layout.level_count()));
         let first = drawn.first().map_or(0, |&(level, _)| level);
-        let mesh = meshes.add(layout.level_mesh(model, first, settings.mesh_usages));
+        let shared = match wants_shared(render, settings.render) {
+            true => shared_meshes
+                .get_or_make(id, model, layout, &mut meshes)
+                .ok()
+                .map(<[_]>::to_vec),
+            false => None,
+        };
+        let mut level_mesh = |level: usize| match &shared {
+            Some(levels) => levels[level].clone(),
+            None => meshes.add(layout.level_mesh(model, level, settings.mesh_usages)),
+        };
+        let mesh = level_mesh(first);
         commands.entity(entity).insert((
             Mesh3d(mesh.clone()),
             BodyShapeMesh {
                 lowest: lowest_y(model.mean()),
                 level: first,
+                shared: shared.is_some(),
                 ..BodyShapeMesh::new(mesh, id)
             },
         ));
+        let morph = shared.is_some().then(|| {
+            (
+                MeshMorphWeights::Reference(entity),
+                shared_bounds(layout),
+                NoAutoAabb,
+            )
+        });
+        if shared.is_some() {
+            let mut weights = vec![0.0; model.component_count()];
+            if model.check_coefficients(&shape.coefficients).is_ok() {
+                write_weights(&mut weights, &shape.coefficients);
+            }
+            let weights = MorphWeights::new(weights, None).expect("at most MAX_MORPH_WEIGHTS");
+            commands
+                .entity(entity)
+                .insert((weights, morph.clone().expect("shared")));
+        }
         if drawn.len() < 2 {
             continue;
         }
         let mut levels = Vec::with_capacity(drawn.len() - 1);
         for (level, range) in drawn.iter().skip(1) {
-            let mesh = meshes.add(layout.level_mesh(model, *level, settings.mesh_usages));
-            let child = commands
-                .spawn((
-                    Name::new(format!("body LOD{level}")),
-                    Mesh3d(mesh.clone()),
-                    range.clone(),
-                    ChildOf(entity),
-                ))
-                .id();
+            let mesh = level_mesh(*level);
+            let mut child = commands.spawn((
+                Name::new(format!("body LOD{level}")),
+                Mesh3d(mesh.clone()),
+                range.clone(),
+                ChildOf(entity),
+            ));
+            if let Some(morph) = morph.clone() {
+                child.insert(morph);
+            }
             levels.push(LevelMesh {
                 level: *level,
-                entity: child,
+                entity: child.id(),
                 mesh,
                 render_positions: Vec::new(),
                 render_normals: Vec::new(),
@@ -143,6 +190,10 @@ pub(super) fn lend_mesh_buffers(
             continue; // the model went away since it was queued: keep the current shape
         }
         let body = &mut *body;
+        if body.shared {
+            body.state = ReshapeState::Lent; // nothing to lend: the weights are the shape
+            continue;
+        }
         let lent = meshes.get_mut_untracked(&body.mesh).is_some_and(|mesh| {
             swap_render_buffers(mesh, &mut body.render_positions, &mut body.render_normals)
         });
@@ -216,6 +267,7 @@ pub(super) fn compute_body_shapes(
         &BodyShape,
         &mut BodyShapeMesh,
         Option<&mut BodyLodMeshes>,
+        Option<&mut MorphWeights>,
     )>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
@@ -224,7 +276,7 @@ pub(super) fn compute_body_shapes(
 ) {
     shapes
         .par_iter_mut()
-        .for_each(|(entity, shape, mut body, levels)| {
+        .for_each(|(entity, shape, mut body, levels, weights)| {
             if body.state != ReshapeState::Lent {
                 return;
             }
@@ -233,6 +285,27 @@ pub(super) fn compute_body_shapes(
                 return;
             };
             let body = &mut *body;
+            if body.shared {
+                let Some(mut weights) = weights else {
+                    return;
+                };
+                if let Err(err) = model.check_coefficients(&shape.coefficients) {
+                    warn!("{entity}: body shape not updated, {err}");
+                    return; // the weights keep the last good shape
+                }
+                write_weights(weights.weights_mut(), &shape.coefficients);
+                if let Some(sole) = &layout.sole {
+                    let mut scratch = scratch.borrow_local_mut();
+                    let positions = &mut scratch.subset_positions;
+                    positions.resize(sole.vertex_count(), [0.0; 3]);
+                    if sole.evaluate(&shape.coefficients, positions).is_ok() {
+                        body.lowest = lowest_y(positions);
+                    }
+                }
+                body.model = id;
+                body.state = ReshapeState::Reshaped;
+                return;
+            }
             let fits = |level: usize, positions: &[[f32; 3]], normals: &[[f32; 3]]| {
                 let count = (level < layout.level_count())
                     .then(|| layout.level_render(level).vertex_count());
@@ -364,6 +437,15 @@ pub(super) fn return_mesh_buffers(
         let body = &mut *body;
         let state = std::mem::take(&mut body.state);
         let dirty = state == ReshapeState::Reshaped;
+        if body.shared {
+            if dirty {
+                rebuilt.write(BodyShapeMeshRebuilt {
+                    entity,
+                    mesh: body.mesh.id(),
+                });
+            }
+            continue; // (a model change rebuilds it: `reset_changed_render`)
+        }
         let mut give_back = |mesh: &Handle<Mesh>, p: &mut Vec<[f32; 3]>, n: &mut Vec<[f32; 3]>| {
             let mesh = if dirty {
                 meshes.get_mut(mesh).map(|m| m.into_inner())

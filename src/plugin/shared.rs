@@ -1,0 +1,236 @@
+//! The shared-mesh render path: one mesh per model and level of detail whose morph targets are the
+//! model's components, drawn by every body of that model with its own morph weights (its
+//! coefficients). A reshape writes m floats instead of a mesh; the GPU blends positions exactly
+//! and normals linearised ([`MorphTargets`]).
+
+use std::collections::HashMap;
+
+use bevy::asset::{AssetId, Assets, Handle, RenderAssetUsages};
+use bevy::camera::primitives::Aabb;
+use bevy::ecs::prelude::*;
+use bevy::math::Vec3;
+use bevy::mesh::Mesh;
+use bevy::mesh::morph::{MAX_MORPH_WEIGHTS, MorphAttributes};
+use bevy::reflect::{Reflect, std_traits::ReflectDefault};
+use thiserror::Error;
+
+use crate::model::{BodyModel, MorphTargets};
+
+use super::BodyModelSettings;
+use super::components::BodyShapeMesh;
+use super::layout::ModelLayout;
+use super::lod::{BodyLodMeshes, detach_body};
+use super::skeleton::BodySkeletonJoints;
+use super::systems::BodyModelLayouts;
+
+/// How a body is drawn (written by users; a body without it is drawn as
+/// [`BodyModelPlugin::render`](super::BodyModelPlugin::render) says). Changing it rebuilds the
+/// body.
+#[derive(Component, Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
+#[reflect(Component, Default)]
+pub enum BodyRender {
+    /// Its own mesh, rewritten on the CPU at each reshape (exact normals; about 1 MB of vertex
+    /// data a body at full detail). Right for a character creator and for hundreds of bodies.
+    #[default]
+    OwnMesh,
+    /// The model's shared mesh, with the components as morph targets and the body's
+    /// coefficients as its morph weights: a reshape costs m floats, and thousands of bodies batch
+    /// into one draw. Normals are linearised (see [`MorphTargets::normal_error`]). A model that
+    /// does not fit ([`SharedMeshError`]) falls back to [`Self::OwnMesh`] with a warning.
+    SharedMesh,
+}
+
+/// Why a model's shared meshes could not be made (its bodies then get their own meshes).
+#[derive(Debug, Error, Clone, PartialEq, Eq)]
+pub enum SharedMeshError {
+    /// More components than a mesh may have morph targets.
+    #[error("{targets} components, but a mesh has at most {max} morph targets")]
+    TooManyTargets {
+        /// The model's components.
+        targets: usize,
+        /// Bevy's limit ([`MAX_MORPH_WEIGHTS`]).
+        max: usize,
+    },
+    /// The morph targets of one level are larger than a storage buffer binding may be on common
+    /// GPUs (the WebGPU default limit, 128 MiB).
+    #[error("level {level}: {bytes} bytes of morph targets, more than the {limit} a GPU binds")]
+    TooLarge {
+        /// The level of detail.
+        level: usize,
+        /// Its morph target bytes.
+        bytes: usize,
+        /// [`MAX_MORPH_BYTES`].
+        limit: usize,
+    },
+}
+
+/// The largest morph target data of one mesh the shared path makes: WebGPU's default
+/// `max_storage_buffer_binding_size` (lavapipe's too). Bevy packs meshes into slabs that it
+/// binds whole; keep `MeshAllocatorSettings::max_slab_size` at or below the device's limit when
+/// several models share the GPU.
+pub const MAX_MORPH_BYTES: usize = 128 << 20;
+
+/// The shared meshes of each model that has shared bodies, one per level of detail (made when
+/// its first shared body is built, dropped when the model changes).
+#[derive(Resource, Default)]
+pub(super) struct SharedBodyMeshes {
+    meshes: HashMap<AssetId<BodyModel>, Result<Vec<Handle<Mesh>>, SharedMeshError>>,
+}
+
+impl SharedBodyMeshes {
+    /// The shared meshes of `model` (made now if they are not yet; a model that does not fit is
+    /// reported once).
+    pub(super) fn get_or_make(
+        &mut self,
+        id: AssetId<BodyModel>,
+        model: &BodyModel,
+        layout: &ModelLayout,
+        meshes: &mut Assets<Mesh>,
+    ) -> Result<&[Handle<Mesh>], &SharedMeshError> {
+        let made = self.meshes.entry(id).or_insert_with(|| {
+            let made = shared_meshes(model, layout)
+                .map(|levels| levels.into_iter().map(|mesh| meshes.add(mesh)).collect());
+            if let Err(err) = &made {
+                bevy::log::warn!("shared body meshes: {err}; these bodies get their own meshes");
+            }
+            made
+        });
+        made.as_deref()
+    }
+
+    /// Forgets `model`'s meshes (its asset changed).
+    pub(super) fn forget(&mut self, id: AssetId<BodyModel>) {
+        self.meshes.remove(&id);
+    }
+}
+
+/// Every level's shared mesh: the mean body with the skin attributes (for a rigged model) and
+/// the m components as morph targets (one σ each, so a weight is a coefficient).
+///
+/// # Errors
+/// [`SharedMeshError`] when the targets do not fit.
+pub(super) fn shared_meshes(
+    model: &BodyModel,
+    layout: &ModelLayout,
+) -> Result<Vec<Mesh>, SharedMeshError> {
+    let m = model.component_count();
+    if m > MAX_MORPH_WEIGHTS {
+        return Err(SharedMeshError::TooManyTargets {
+            targets: m,
+            max: MAX_MORPH_WEIGHTS,
+        });
+    }
+    for level in 0..layout.level_count() {
+        let bytes = m * layout.level_render(level).vertex_count() * size_of::<MorphAttributes>();
+        if bytes > MAX_MORPH_BYTES {
+            return Err(SharedMeshError::TooLarge {
+                level,
+                bytes,
+                limit: MAX_MORPH_BYTES,
+            });
+        }
+    }
+    let full = model
+        .morph_targets(&[], m)
+        .expect("m targets around the mean body are within the model");
+    let names: Vec<String> = (1..=m).map(|i| format!("PC{i}")).collect();
+    Ok((0..layout.level_count())
+        .map(|level| {
+            let targets = match level {
+                0 => full.clone(),
+                k => {
+                    let lod = &layout.levels[k - 1].mesh;
+                    full.at_vertices(&lod.model_vertices, &lod.normals)
+                }
+            };
+            let render = layout.level_render(level);
+            let mut mesh = layout.level_mesh(model, level, RenderAssetUsages::default());
+            let base = |values: &[[f32; 3]]| -> Vec<[f32; 3]> {
+                render
+                    .render_to_model
+                    .iter()
+                    .map(|&v| values[v as usize])
+                    .collect()
+            };
+            mesh.insert_attribute(Mesh::ATTRIBUTE_POSITION, base(&targets.base_positions));
+            mesh.insert_attribute(Mesh::ATTRIBUTE_NORMAL, base(&targets.base_normals));
+            layout.insert_skin(&mut mesh, level);
+            mesh.set_morph_targets(morph_attributes(&targets, &render.render_to_model));
+            mesh.set_morph_target_names(names.clone());
+            mesh
+        })
+        .collect())
+}
+
+/// Target-major morph attributes (`[t * r + v]`) at the render vertices.
+fn morph_attributes(targets: &MorphTargets, render_to_model: &[u32]) -> Vec<MorphAttributes> {
+    targets
+        .position_deltas
+        .iter()
+        .zip(&targets.normal_deltas)
+        .flat_map(|(dp, dn)| {
+            render_to_model.iter().map(|&v| {
+                let v = v as usize;
+                MorphAttributes::new(Vec3::from(dp[v]), Vec3::from(dn[v]), Vec3::ZERO)
+            })
+        })
+        .collect()
+}
+
+/// Bounds for any body of a model (its shared mesh's own bounds are the mean body's, and the GPU
+/// moves the vertices): the layout's bounding sphere as a box.
+pub(super) fn shared_bounds(layout: &ModelLayout) -> Aabb {
+    let (centre, radius) = layout.bounding_sphere;
+    Aabb::from_min_max(centre - Vec3::splat(radius), centre + Vec3::splat(radius))
+}
+
+/// The body's morph weights for `coefficients` (validated by the caller): the coefficients,
+/// zero beyond them, `[m]`.
+pub(super) fn write_weights(weights: &mut [f32], coefficients: &[f32]) {
+    weights.fill(0.0);
+    for (w, &c) in weights.iter_mut().zip(coefficients) {
+        *w = c;
+    }
+}
+
+/// Whether a body with this (optional) [`BodyRender`] is drawn through the shared mesh.
+pub(super) fn wants_shared(render: Option<&BodyRender>, default: BodyRender) -> bool {
+    render.copied().unwrap_or(default) == BodyRender::SharedMesh
+}
+
+/// Takes apart built bodies whose [`BodyRender`] changed to the other path, and shared bodies
+/// whose model changed (their shared meshes are made again): the plugin builds them again.
+pub(super) fn reset_changed_render(
+    mut commands: Commands,
+    changed: Query<Entity, (Changed<BodyRender>, With<BodyShapeMesh>)>,
+    mut removed: RemovedComponents<BodyRender>,
+    bodies: Query<(
+        Entity,
+        Option<&BodyRender>,
+        &BodyShapeMesh,
+        Option<&BodyLodMeshes>,
+        Option<&BodySkeletonJoints>,
+    )>,
+    layouts: Res<BodyModelLayouts>,
+    settings: Res<BodyModelSettings>,
+) {
+    let mut detach = |entity: Entity| {
+        if let Ok((entity, render, body, levels, skeleton)) = bodies.get(entity)
+            && (body.shared != wants_shared(render, settings.render)
+                || (body.shared && layouts.reloaded(body.model)))
+        {
+            detach_body(&mut commands, entity, levels, skeleton);
+        }
+    };
+    for entity in changed.iter().chain(removed.read()) {
+        detach(entity);
+    }
+    if !layouts.any_reloaded() {
+        return;
+    }
+    for (entity, _, body, ..) in &bodies {
+        if body.shared && layouts.reloaded(body.model) {
+            detach(entity);
+        }
+    }
+}

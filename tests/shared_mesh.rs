@@ -1,0 +1,320 @@
+//! The shared-mesh render path in a headless app: bodies of one model draw one mesh whose morph
+//! targets are the components, with their coefficients as morph weights; what the GPU would blend
+//! is the model's body; reshapes write weights and never the mesh; levels of detail and
+//! skeletons work as on the own-mesh path; switching paths rebuilds the body.
+
+use bevy::asset::{AssetEvent, AssetPlugin, AssetServer, Assets, Handle};
+use bevy::camera::primitives::Aabb;
+use bevy::mesh::morph::{MeshMorphWeights, MorphWeights};
+use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
+use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
+use bevy::prelude::*;
+use bevy_pca_body::geometry::RenderLayout;
+use bevy_pca_body::model::BodyModel;
+use bevy_pca_body::plugin::{
+    BodyLod, BodyLodMeshes, BodyModelPlugin, BodyRender, BodyShape, BodyShapeMesh, BodySkeleton,
+    BodySkeletonJoints,
+};
+use bevy_pca_body::rig::lowest_y;
+
+fn shipped_app(plugin: BodyModelPlugin) -> (App, Handle<BodyModel>) {
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").to_string(),
+            ..Default::default()
+        },
+        MeshPlugin,
+        TransformPlugin,
+        bevy::animation::AnimationPlugin,
+        plugin,
+    ));
+    app.finish();
+    app.cleanup();
+    let handle: Handle<BodyModel> = app
+        .world()
+        .resource::<AssetServer>()
+        .load("bodies/makehuman.pcabody");
+    for _ in 0..2000 {
+        app.update();
+        if app
+            .world()
+            .resource::<Assets<BodyModel>>()
+            .contains(&handle)
+        {
+            return (app, handle);
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    panic!("the shipped model did not load");
+}
+
+fn settle(app: &mut App) {
+    for _ in 0..3 {
+        app.update();
+    }
+}
+
+fn model_of(app: &App, handle: &Handle<BodyModel>) -> BodyModel {
+    app.world()
+        .resource::<Assets<BodyModel>>()
+        .get(handle)
+        .unwrap()
+        .clone()
+}
+
+fn weights_of(app: &App, entity: Entity) -> Vec<f32> {
+    app.world()
+        .get::<MorphWeights>(entity)
+        .unwrap()
+        .weights()
+        .to_vec()
+}
+
+/// base + Σ w_t δ_t at every vertex of `mesh`: the positions a GPU draws for these weights.
+fn blended_positions(mesh: &Mesh, weights: &[f32]) -> Vec<[f32; 3]> {
+    let Some(VertexAttributeValues::Float32x3(base)) = mesh.attribute(Mesh::ATTRIBUTE_POSITION)
+    else {
+        panic!("positions");
+    };
+    let targets = mesh.get_morph_targets().expect("morph targets");
+    let n = base.len();
+    assert_eq!(
+        targets.len(),
+        weights.len() * n,
+        "target-major, one per weight"
+    );
+    base.iter()
+        .enumerate()
+        .map(|(v, p)| {
+            let mut p = Vec3::from(*p);
+            for (t, w) in weights.iter().enumerate() {
+                p += *w * targets[t * n + v].position;
+            }
+            p.to_array()
+        })
+        .collect()
+}
+
+fn max_distance(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
+    a.iter()
+        .zip(b)
+        .map(|(p, q)| Vec3::from(*p).distance(Vec3::from(*q)))
+        .fold(0.0, f32::max)
+}
+
+#[test]
+fn shared_bodies_draw_one_mesh_whose_blend_is_each_body_and_reshape_by_weights_only() {
+    let (mut app, handle) = shipped_app(BodyModelPlugin::default().with_lod_ratios([]));
+    let model = model_of(&app, &handle);
+    let m = model.component_count();
+    let bodies: Vec<Entity> = (0..3)
+        .map(|seed| {
+            let shape = BodyShape::random(handle.clone(), m, seed, Some(3.0)).unwrap();
+            app.world_mut().spawn((shape, BodyRender::SharedMesh)).id()
+        })
+        .collect();
+    let own = app
+        .world_mut()
+        .spawn(BodyShape::random(handle.clone(), m, 9, Some(3.0)).unwrap())
+        .id();
+    settle(&mut app);
+    let mesh_of =
+        |app: &App, e: Entity| app.world().get::<BodyShapeMesh>(e).unwrap().mesh().clone();
+    let shared = mesh_of(&app, bodies[0]);
+    for &body in &bodies {
+        let record = app.world().get::<BodyShapeMesh>(body).unwrap();
+        assert!(record.is_shared());
+        assert_eq!(
+            mesh_of(&app, body),
+            shared,
+            "one mesh for every shared body"
+        );
+        assert!(matches!(
+            app.world().get::<MeshMorphWeights>(body),
+            Some(MeshMorphWeights::Reference(e)) if *e == body
+        ));
+        assert!(app.world().get::<Aabb>(body).is_some());
+    }
+    assert!(!app.world().get::<BodyShapeMesh>(own).unwrap().is_shared());
+    assert_ne!(mesh_of(&app, own), shared);
+    assert!(app.world().get::<MorphWeights>(own).is_none());
+
+    // what the GPU blends is the model's body, at every render vertex
+    let layout = RenderLayout::new(model.topology());
+    let check = |app: &App, body: Entity| {
+        let coefficients = app
+            .world()
+            .get::<BodyShape>(body)
+            .unwrap()
+            .coefficients
+            .clone();
+        let weights = weights_of(app, body);
+        assert_eq!(weights.len(), m);
+        assert_eq!(&weights[..coefficients.len()], &coefficients[..]);
+        let mesh = app.world().resource::<Assets<Mesh>>().get(&shared).unwrap();
+        let expected = model.evaluate_to_vec(&coefficients).unwrap();
+        let expected: Vec<[f32; 3]> = layout
+            .render_to_model
+            .iter()
+            .map(|&v| expected[v as usize])
+            .collect();
+        let error = max_distance(&blended_positions(mesh, &weights), &expected);
+        assert!(error < 1e-5, "blended against evaluated: {error} m");
+        // the lowest vertex (the skeleton's ground offset) from the sole vertices alone
+        let lowest = app.world().get::<BodyShapeMesh>(body).unwrap().lowest();
+        let full = lowest_y(&model.evaluate_to_vec(&coefficients).unwrap());
+        assert!((lowest - full).abs() < 1e-6, "{lowest} against {full}");
+    };
+    for &body in &bodies {
+        check(&app, body);
+    }
+
+    // a reshape writes the weights and leaves the shared mesh alone
+    let mut events = Vec::new();
+    app.world_mut()
+        .get_mut::<BodyShape>(bodies[1])
+        .unwrap()
+        .coefficients = vec![2.0, -1.5, 0.5];
+    app.update();
+    let messages = app.world().resource::<Messages<AssetEvent<Mesh>>>();
+    events.extend(messages.iter_current_update_messages().cloned());
+    assert!(
+        !events.contains(&AssetEvent::Modified { id: shared.id() }),
+        "the shared mesh is never rewritten"
+    );
+    check(&app, bodies[1]);
+    let before = weights_of(&app, bodies[2]);
+    // bad coefficients keep the last good weights
+    app.world_mut()
+        .get_mut::<BodyShape>(bodies[2])
+        .unwrap()
+        .coefficients = vec![f32::NAN];
+    app.update();
+    assert_eq!(weights_of(&app, bodies[2]), before);
+}
+
+#[test]
+fn shared_levels_of_detail_and_skeletons_follow_the_shape() {
+    let (mut app, handle) = shipped_app(BodyModelPlugin::default());
+    let model = model_of(&app, &handle);
+    let m = model.component_count();
+    let body = app
+        .world_mut()
+        .spawn((
+            BodyShape::random(handle.clone(), m, 4, Some(3.0)).unwrap(),
+            BodyRender::SharedMesh,
+            BodyLod::default(),
+            BodySkeleton,
+        ))
+        .id();
+    let other = app
+        .world_mut()
+        .spawn((
+            BodyShape::random(handle.clone(), m, 5, Some(3.0)).unwrap(),
+            BodyRender::SharedMesh,
+            BodyLod::default(),
+        ))
+        .id();
+    settle(&mut app);
+    let children = |e: Entity| -> Vec<Entity> {
+        let levels = app.world().get::<BodyLodMeshes>(e).unwrap();
+        levels.entities().map(|(_, child)| child).collect()
+    };
+    let (levels, others) = (children(body), children(other));
+    assert_eq!(levels.len(), 3);
+    let weights = weights_of(&app, body);
+    let mesh_of = |e: Entity| app.world().get::<Mesh3d>(e).unwrap().0.clone();
+    for (&entity, &twin) in levels.iter().zip(&others) {
+        let handle = mesh_of(entity);
+        assert_eq!(handle, mesh_of(twin), "level meshes are shared too");
+        assert!(matches!(
+            app.world().get::<MeshMorphWeights>(entity),
+            Some(MeshMorphWeights::Reference(e)) if *e == body
+        ));
+        let mesh = app.world().resource::<Assets<Mesh>>().get(&handle).unwrap();
+        assert!(mesh.attribute(Mesh::ATTRIBUTE_JOINT_INDEX).is_some());
+        let skin = app
+            .world()
+            .get::<SkinnedMesh>(entity)
+            .expect("levels skinned");
+        assert_eq!(skin.joints.len(), 53);
+        // the level's blend is the body at the level's vertices (positions exact)
+        let blended = blended_positions(mesh, &weights);
+        let full = model
+            .evaluate_to_vec(&app.world().get::<BodyShape>(body).unwrap().coefficients)
+            .unwrap();
+        let nearest = blended
+            .iter()
+            .map(|p| {
+                full.iter()
+                    .map(|q| Vec3::from(*p).distance(Vec3::from(*q)))
+                    .fold(f32::INFINITY, f32::min)
+            })
+            .fold(0.0, f32::max);
+        assert!(
+            nearest < 1e-5,
+            "every level vertex is a body vertex: {nearest}"
+        );
+    }
+    // the skeleton follows a reshape: new inverse bind poses in the same frame
+    let joints = app.world().get::<BodySkeletonJoints>(body).unwrap();
+    let inverse = joints.inverse_bindposes().clone();
+    let read = |app: &App| {
+        app.world()
+            .resource::<Assets<SkinnedMeshInverseBindposes>>()
+            .get(&inverse)
+            .unwrap()
+            .to_vec()
+    };
+    let before = read(&app);
+    app.world_mut()
+        .get_mut::<BodyShape>(body)
+        .unwrap()
+        .coefficients = vec![3.0, 2.0];
+    app.update();
+    assert_ne!(read(&app), before, "the bind poses follow the new shape");
+}
+
+#[test]
+fn switching_the_render_path_rebuilds_the_body() {
+    let (mut app, handle) = shipped_app(BodyModelPlugin::default().with_lod_ratios([]));
+    let body = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(handle.clone(), vec![1.0, 2.0]),
+            BodyRender::SharedMesh,
+        ))
+        .id();
+    settle(&mut app);
+    let shared = app
+        .world()
+        .get::<BodyShapeMesh>(body)
+        .unwrap()
+        .mesh()
+        .clone();
+    assert!(app.world().get::<MorphWeights>(body).is_some());
+    app.world_mut().entity_mut(body).insert(BodyRender::OwnMesh);
+    settle(&mut app);
+    let record = app.world().get::<BodyShapeMesh>(body).unwrap();
+    assert!(!record.is_shared());
+    assert_ne!(record.mesh(), &shared);
+    assert!(app.world().get::<MorphWeights>(body).is_none());
+    assert!(app.world().get::<MeshMorphWeights>(body).is_none());
+    // and back, by removing it under a plugin whose default is the shared mesh
+    let (mut app, handle) = shipped_app(
+        BodyModelPlugin::default()
+            .with_lod_ratios([])
+            .with_render(BodyRender::SharedMesh),
+    );
+    let body = app
+        .world_mut()
+        .spawn((BodyShape::mean(handle), BodyRender::OwnMesh))
+        .id();
+    settle(&mut app);
+    assert!(!app.world().get::<BodyShapeMesh>(body).unwrap().is_shared());
+    app.world_mut().entity_mut(body).remove::<BodyRender>();
+    settle(&mut app);
+    assert!(app.world().get::<BodyShapeMesh>(body).unwrap().is_shared());
+}
