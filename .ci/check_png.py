@@ -1,6 +1,8 @@
 #!/usr/bin/env python3
 """Checks screenshots: each PNG exists, decodes, and is not a single flat colour.
 With --differ A B: the two images differ visibly (the body changed shape).
+With --similar A B TOL SHARE: the same picture drawn two ways: at most SHARE (a fraction) of the
+pixels differ by more than TOL (0-255, largest of the three channels), every pixel compared.
 Pure standard library (zlib), 8-bit RGB/RGBA PNGs as Bevy writes them."""
 import struct, sys, zlib
 
@@ -53,6 +55,21 @@ def pixels(image):
 
 
 def main(args):
+    if args[0] == "--similar":
+        a, b = decode(args[1]), decode(args[2])
+        tolerance, share = int(args[3]), float(args[4])
+        assert a[:3] == b[:3], f"sizes differ: {a[:3]} against {b[:3]}"
+        width, _, bpp, _ = a
+        total = off = worst = 0
+        for ra, rb in zip(a[3], b[3]):
+            for x in range(0, width * bpp, bpp):
+                d = max(abs(ra[x + c] - rb[x + c]) for c in range(3))
+                total += 1
+                worst = max(worst, d)
+                off += d > tolerance
+        print(f"{args[1]} vs {args[2]}: {off} of {total} pixels ({100 * off / total:.3f} %) differ by more than {tolerance}; largest difference {worst}")
+        assert off <= share * total, f"more than {100 * share} % of the pixels differ by more than {tolerance}"
+        return
     if args[0] == "--differ":
         a, b = decode(args[1]), decode(args[2])
         changed = sum(1 for p, q in zip(pixels(a), pixels(b)) if sum(abs(x - y) for x, y in zip(p, q)) > 30)

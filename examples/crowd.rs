@@ -12,6 +12,11 @@
 //! `--animate`: every body gets a skeleton and walks or idles in place with its own phase and
 //! speed (the same rotation-only clips on every body's own bone lengths).
 //!
+//! `--gpu`: every body is drawn through the model's shared mesh (`BodyRender::SharedMesh`): the
+//! components are its morph targets and each body's coefficients its morph weights, so the
+//! bodies batch into one draw and a reshape costs 20 floats instead of a mesh. `--no-status`
+//! hides the on-screen line (for comparing screenshots of the two paths).
+//!
 //! Keys: R re-draws every body; Space (held) re-draws one random body per frame, which costs one
 //! body's update, not N. `--screenshot PATH [--frames N]` saves a PNG and exits.
 
@@ -25,8 +30,8 @@ use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use bevy_pca_body::core::NormalRng;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BodyLod, BodyLodMeshes, BodyModelPlugin, BodyReshapeBacklog, BodyShape, BodyShapeMesh,
-    BodySkeleton, ReshapeBudget, animation_clip,
+    BodyLod, BodyLodMeshes, BodyModelPlugin, BodyRender, BodyReshapeBacklog, BodyShape,
+    BodyShapeMesh, BodySkeleton, ReshapeBudget, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::VarietyOptions;
@@ -58,6 +63,11 @@ fn main() -> AppExit {
         ..Default::default()
     });
     let lod = !std::env::args().any(|a| a == "--no-lod");
+    let render = match std::env::args().any(|a| a == "--gpu") {
+        true => BodyRender::SharedMesh,
+        false => BodyRender::OwnMesh,
+    };
+    let show_status = !std::env::args().any(|a| a == "--no-status");
     let budget: usize = common::flag("--budget")
         .and_then(|b| b.parse().ok())
         .unwrap_or(400);
@@ -68,7 +78,9 @@ fn main() -> AppExit {
     ))
     .add_plugins((
         EguiPlugin::default(),
-        BodyModelPlugin::default().with_reshape_budget(ReshapeBudget::Bodies(budget)),
+        BodyModelPlugin::default()
+            .with_reshape_budget(ReshapeBudget::Bodies(budget))
+            .with_render(render),
     ))
     .insert_resource(Crowd {
         count,
@@ -97,7 +109,7 @@ fn main() -> AppExit {
             ),
         ),
     )
-    .add_systems(EguiPrimaryContextPass, status);
+    .add_systems(EguiPrimaryContextPass, status.run_if(move || show_status));
     common::add_update_timing(&mut app);
     app.world_mut().resource_mut::<Crowd>().screenshot = screenshot;
     app.run()
@@ -358,8 +370,12 @@ fn status(
         .map(|(level, &n)| format!("L{level} {:.0} %", 100.0 * n as f32 / total))
         .collect::<Vec<_>>()
         .join(" ");
+    let path = match built.iter().next().is_some_and(|(b, ..)| b.is_shared()) {
+        true => "shared mesh (GPU morph)",
+        false => "own meshes",
+    };
     let line = format!(
-        "{} bodies ({} built, {} waiting) · {share} · startup to first frame {} · body update this frame {:.2} ms · R: redraw all · Space: one per frame",
+        "{} bodies, {path} ({} built, {} waiting) · {share} · startup to first frame {} · body update this frame {:.2} ms · R: redraw all · Space: one per frame",
         crowd.count,
         built.iter().count(),
         backlog.waiting,

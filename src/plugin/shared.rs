@@ -74,7 +74,26 @@ pub const MAX_MORPH_BYTES: usize = 128 << 20;
 /// its first shared body is built, dropped when the model changes).
 #[derive(Resource, Default)]
 pub(super) struct SharedBodyMeshes {
-    meshes: HashMap<AssetId<BodyModel>, Result<Vec<Handle<Mesh>>, SharedMeshError>>,
+    meshes: HashMap<AssetId<BodyModel>, Result<SharedLevels, SharedMeshError>>,
+}
+
+/// A model's shared meshes, per level: without skin attributes (bodies without a skeleton: a
+/// skinned mesh needs a `SkinnedMesh` on every entity that draws it) and, for a rigged model,
+/// with them.
+#[derive(Clone, Debug)]
+pub(super) struct SharedLevels {
+    plain: Vec<Handle<Mesh>>,
+    skinned: Option<Vec<Handle<Mesh>>>,
+}
+
+impl SharedLevels {
+    /// The meshes for bodies with a skeleton (`skinned`, when the model has a rig) or without.
+    pub(super) fn levels(&self, skinned: bool) -> &[Handle<Mesh>] {
+        match (&self.skinned, skinned) {
+            (Some(levels), true) => levels,
+            _ => &self.plain,
+        }
+    }
 }
 
 impl SharedBodyMeshes {
@@ -86,16 +105,34 @@ impl SharedBodyMeshes {
         model: &BodyModel,
         layout: &ModelLayout,
         meshes: &mut Assets<Mesh>,
-    ) -> Result<&[Handle<Mesh>], &SharedMeshError> {
+    ) -> Result<&SharedLevels, &SharedMeshError> {
         let made = self.meshes.entry(id).or_insert_with(|| {
-            let made = shared_meshes(model, layout)
-                .map(|levels| levels.into_iter().map(|mesh| meshes.add(mesh)).collect());
+            let made = shared_meshes(model, layout).map(|levels| {
+                let skinned = layout.skin.is_some().then(|| {
+                    levels
+                        .iter()
+                        .enumerate()
+                        .map(|(level, mesh)| {
+                            let mut mesh = mesh.clone();
+                            layout.insert_skin(&mut mesh, level);
+                            meshes.add(mesh)
+                        })
+                        .collect()
+                });
+                let plain = levels.into_iter().map(|mesh| meshes.add(mesh)).collect();
+                SharedLevels { plain, skinned }
+            });
             if let Err(err) = &made {
                 bevy::log::warn!("shared body meshes: {err}; these bodies get their own meshes");
             }
             made
         });
-        made.as_deref()
+        made.as_ref()
+    }
+
+    /// The meshes made for `model`, if any.
+    pub(super) fn get(&self, id: AssetId<BodyModel>) -> Option<&SharedLevels> {
+        self.meshes.get(&id)?.as_ref().ok()
     }
 
     /// Forgets `model`'s meshes (its asset changed).
@@ -104,8 +141,8 @@ impl SharedBodyMeshes {
     }
 }
 
-/// Every level's shared mesh: the mean body with the skin attributes (for a rigged model) and
-/// the m components as morph targets (one σ each, so a weight is a coefficient).
+/// Every level's shared mesh: the mean body with the m components as morph targets (one σ each,
+/// so a weight is a coefficient).
 ///
 /// # Errors
 /// [`SharedMeshError`] when the targets do not fit.
@@ -154,7 +191,6 @@ pub(super) fn shared_meshes(
             };
             mesh.insert_attribute(Mesh::ATTRIBUTE_POSITION, base(&targets.base_positions));
             mesh.insert_attribute(Mesh::ATTRIBUTE_NORMAL, base(&targets.base_normals));
-            layout.insert_skin(&mut mesh, level);
             mesh.set_morph_targets(morph_attributes(&targets, &render.render_to_model));
             mesh.set_morph_target_names(names.clone());
             mesh

@@ -21,7 +21,8 @@ use crate::model::BodyModel;
 use crate::rig::RestSkeleton;
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
-use super::lod::BodyLodMeshes;
+use super::lod::{BodyLodMeshes, detach_body};
+use super::shared::SharedBodyMeshes;
 use super::systems::BodyModelLayouts;
 
 /// Opt-in, next to a [`BodyShape`] whose model has a rig: the entity gets joint entities (its
@@ -95,6 +96,7 @@ pub(super) fn attach_skeletons(
     shapes: Query<(Entity, &BodyShape, &BodyShapeMesh, Option<&BodyLodMeshes>), SkeletonToAttach>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
+    shared: Res<SharedBodyMeshes>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut bindposes: ResMut<Assets<SkinnedMeshInverseBindposes>>,
 ) {
@@ -112,6 +114,15 @@ pub(super) fn attach_skeletons(
             continue; // bad coefficients: the shape system warns; try again when they change
         };
         let rest = rig.rest_skeleton(&joints, &skin.rest_rotations, body.lowest);
+        if body.is_shared()
+            && shared
+                .get(id)
+                .is_none_or(|l| l.levels(true).get(body.level()) != Some(body.mesh()))
+        {
+            // built before it asked for a skeleton: again, with the skinned shared meshes
+            detach_body(&mut commands, entity, levels, None);
+            continue;
+        }
         let levels = levels.map_or(&[][..], |l| &l.levels[..]);
         if !body.is_shared() {
             // (a shared mesh is made with its skin)

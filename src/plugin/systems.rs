@@ -23,7 +23,7 @@ use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, ReshapeS
 use super::layout::ModelLayout;
 use super::lod::{BodyLod, BodyLodMeshes, LevelMesh, detach_body};
 use super::shared::{BodyRender, SharedBodyMeshes, shared_bounds, wants_shared, write_weights};
-use super::skeleton::BodySkeletonJoints;
+use super::skeleton::{BodySkeleton, BodySkeletonJoints};
 
 /// Render layouts of the loaded models, refreshed on their asset events.
 #[derive(Resource, Default)]
@@ -88,7 +88,15 @@ pub(super) fn refresh_layouts(
 )]
 pub(super) fn attach_body_meshes(
     mut commands: Commands,
-    shapes: Query<(&BodyShape, Option<&BodyLod>, Option<&BodyRender>), Without<BodyShapeMesh>>,
+    shapes: Query<
+        (
+            &BodyShape,
+            Option<&BodyLod>,
+            Option<&BodyRender>,
+            Has<BodySkeleton>,
+        ),
+        Without<BodyShapeMesh>,
+    >,
     queue: Res<ReshapeQueue>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
@@ -97,7 +105,7 @@ pub(super) fn attach_body_meshes(
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
     for &entity in &queue.chosen {
-        let Ok((shape, lod, render)) = shapes.get(entity) else {
+        let Ok((shape, lod, render, skeleton)) = shapes.get(entity) else {
             continue; // already has its mesh: a reshape
         };
         let id = shape.model.id();
@@ -110,7 +118,7 @@ pub(super) fn attach_body_meshes(
             true => shared_meshes
                 .get_or_make(id, model, layout, &mut meshes)
                 .ok()
-                .map(<[_]>::to_vec),
+                .map(|levels| levels.levels(skeleton).to_vec()),
             false => None,
         };
         let mut level_mesh = |level: usize| match &shared {
