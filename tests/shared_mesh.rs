@@ -215,9 +215,32 @@ fn shared_levels_of_detail_and_skeletons_follow_the_shape() {
             BodyShape::random(handle.clone(), m, 5, Some(3.0)).unwrap(),
             BodyRender::SharedMesh,
             BodyLod::default(),
+            BodySkeleton,
+        ))
+        .id();
+    let unrigged = app
+        .world_mut()
+        .spawn((
+            BodyShape::random(handle.clone(), m, 6, Some(3.0)).unwrap(),
+            BodyRender::SharedMesh,
+            BodyLod::default(),
         ))
         .id();
     settle(&mut app);
+    // without a skeleton: the meshes without skin attributes (a skinned pipeline would want a
+    // SkinnedMesh); given one later, the body is built again on the skinned meshes
+    let plain = app.world().get::<Mesh3d>(unrigged).unwrap().0.clone();
+    let mesh = app.world().resource::<Assets<Mesh>>().get(&plain).unwrap();
+    assert!(mesh.attribute(Mesh::ATTRIBUTE_JOINT_INDEX).is_none());
+    app.world_mut().entity_mut(unrigged).insert(BodySkeleton);
+    for _ in 0..4 {
+        app.update();
+    }
+    assert!(app.world().get::<SkinnedMesh>(unrigged).is_some());
+    assert_eq!(
+        app.world().get::<Mesh3d>(unrigged).unwrap().0,
+        app.world().get::<Mesh3d>(body).unwrap().0
+    );
     let children = |e: Entity| -> Vec<Entity> {
         let levels = app.world().get::<BodyLodMeshes>(e).unwrap();
         levels.entities().map(|(_, child)| child).collect()
