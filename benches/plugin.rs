@@ -5,6 +5,9 @@
 //! And 1000 walking bodies: skeletons (53 joint entities each) driven by Bevy's animation
 //! playing the built-in walk clip; a frame is animation, root motion, transform propagation and
 //! the plugin's systems (no shape change; skinning itself runs on the GPU).
+//!
+//! And the shared-mesh path with 10,000 bodies: none, 100 or all reshaped in a frame (each
+//! writes its morph weights), and all of them walking.
 #![expect(
     missing_docs,
     reason = "criterion_group! defines an undocumented public function"
@@ -15,8 +18,8 @@ use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BodyLod, BodyModelPlugin, BodyShape, BodyShapeMesh, BodySkeleton, BodySkeletonJoints,
-    animation_clip,
+    BodyLod, BodyModelPlugin, BodyRender, BodyShape, BodyShapeMesh, BodySkeleton,
+    BodySkeletonJoints, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use criterion::{Criterion, criterion_group, criterion_main};
@@ -29,6 +32,16 @@ fn crowd_app() -> (App, Vec<Entity>) {
 
 /// 1000 bodies, walking or not, drawn at a fixed level of detail when `level` is given.
 fn crowd_app_with(walking: bool, level: Option<usize>) -> (App, Vec<Entity>) {
+    crowd_app_of(ENTITIES, BodyRender::OwnMesh, walking, level)
+}
+
+/// `count` bodies drawn as `render` says, walking or not, at a fixed level when given.
+fn crowd_app_of(
+    count: usize,
+    render: BodyRender,
+    walking: bool,
+    level: Option<usize>,
+) -> (App, Vec<Entity>) {
     let mut app = App::new();
     app.add_plugins((
         MinimalPlugins.set(bevy::app::TaskPoolPlugin {
@@ -47,7 +60,7 @@ fn crowd_app_with(walking: bool, level: Option<usize>) -> (App, Vec<Entity>) {
         MeshPlugin,
         TransformPlugin,
         bevy::animation::AnimationPlugin,
-        BodyModelPlugin::default(),
+        BodyModelPlugin::default().with_render(render),
     ));
     app.finish();
     app.cleanup();
@@ -78,7 +91,7 @@ fn crowd_app_with(walking: bool, level: Option<usize>) -> (App, Vec<Entity>) {
         .world_mut()
         .resource_mut::<Assets<AnimationGraph>>()
         .add(graph);
-    let entities: Vec<Entity> = (0..ENTITIES as u64)
+    let entities: Vec<Entity> = (0..count as u64)
         .map(|seed| {
             let shape =
                 BodyShape::random(handle.clone(), 20, seed, Some(3.0)).expect("a valid clip");
@@ -106,12 +119,12 @@ fn crowd_app_with(walking: bool, level: Option<usize>) -> (App, Vec<Entity>) {
             .query::<&BodyShapeMesh>()
             .iter(app.world())
             .count(),
-        ENTITIES
+        count
     );
     (app, entities)
 }
 
-/// Changes every body's first coefficient and runs a frame.
+/// Changes the first coefficient of every body in `entities` and runs a frame.
 fn change_all(app: &mut App, entities: &[Entity], step: &mut f32) {
     *step += 0.01;
     for &e in entities {
@@ -170,5 +183,35 @@ fn walking(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, recompute, walking);
+/// The shared-mesh path: 10,000 bodies of one shared mesh (morph weights), none, 100 or all of
+/// them reshaped in a frame, and 10,000 walking (skeletons, animation, transforms).
+fn shared(c: &mut Criterion) {
+    const BODIES: usize = 10_000;
+    let (mut app, entities) = crowd_app_of(BODIES, BodyRender::SharedMesh, false, None);
+    let mut group = c.benchmark_group("shared mesh, 10000 bodies");
+    group.sample_size(20);
+    let mut step = 0.0f32;
+    group.bench_function("none changed", |b| b.iter(|| app.update()));
+    let mut next = 0;
+    group.bench_function("100 changed", |b| {
+        b.iter(|| {
+            let chosen: Vec<Entity> = (0..100).map(|k| entities[(next + k) % BODIES]).collect();
+            next += 100;
+            change_all(&mut app, &chosen, &mut step);
+        })
+    });
+    group.bench_function("all changed", |b| {
+        b.iter(|| change_all(&mut app, &entities, &mut step))
+    });
+    drop(app);
+    let (mut app, _) = crowd_app_of(BODIES, BodyRender::SharedMesh, true, None);
+    group.sample_size(10);
+    group.bench_function(
+        "walking: animation, root motion, transforms, body systems",
+        |b| b.iter(|| app.update()),
+    );
+    group.finish();
+}
+
+criterion_group!(benches, recompute, walking, shared);
 criterion_main!(benches);

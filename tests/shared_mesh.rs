@@ -162,10 +162,6 @@ fn shared_bodies_draw_one_mesh_whose_blend_is_each_body_and_reshape_by_weights_o
             .collect();
         let error = max_distance(&blended_positions(mesh, &weights), &expected);
         assert!(error < 1e-5, "blended against evaluated: {error} m");
-        // the lowest vertex (the skeleton's ground offset) from the sole vertices alone
-        let lowest = app.world().get::<BodyShapeMesh>(body).unwrap().lowest();
-        let full = lowest_y(&model.evaluate_to_vec(&coefficients).unwrap());
-        assert!((lowest - full).abs() < 1e-6, "{lowest} against {full}");
     };
     for &body in &bodies {
         check(&app, body);
@@ -340,4 +336,38 @@ fn switching_the_render_path_rebuilds_the_body() {
     app.world_mut().entity_mut(body).remove::<BodyRender>();
     settle(&mut app);
     assert!(app.world().get::<BodyShapeMesh>(body).unwrap().is_shared());
+}
+
+#[test]
+fn the_ground_offset_of_shared_skeleton_bodies_is_their_lowest_vertex() {
+    let (mut app, handle) = shipped_app(BodyModelPlugin::default().with_lod_ratios([]));
+    let model = model_of(&app, &handle);
+    let m = model.component_count();
+    // random bodies within ±3 σ, and each component alone at ±3 σ
+    let mut bodies = model.sample(21, 40, Some(3.0)).unwrap();
+    for i in 0..m {
+        for s in [3.0, -3.0] {
+            let mut c = vec![0.0; m];
+            c[i] = s;
+            bodies.push(c);
+        }
+    }
+    let entities: Vec<Entity> = bodies
+        .iter()
+        .map(|c| {
+            let shape = BodyShape::new(handle.clone(), c.clone());
+            app.world_mut()
+                .spawn((shape, BodyRender::SharedMesh, BodySkeleton))
+                .id()
+        })
+        .collect();
+    settle(&mut app);
+    for (c, &e) in bodies.iter().zip(&entities) {
+        let lowest = app.world().get::<BodyShapeMesh>(e).unwrap().lowest();
+        let full = lowest_y(&model.evaluate_to_vec(c).unwrap());
+        assert!(
+            (lowest - full).abs() < 1e-6,
+            "{c:?}: {lowest} against {full}"
+        );
+    }
 }

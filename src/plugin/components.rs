@@ -190,7 +190,7 @@ impl BodyShapeMesh {
 
     /// The lowest vertex height of the current shape (model units; what the skeleton lifts to
     /// y = 0). At a coarse level of detail, the lowest of that level's vertices; on the shared
-    /// path, the lowest of the vertices near the soles.
+    /// path, the lowest of the vertices near the soles, kept for bodies with a skeleton only.
     #[must_use]
     pub fn lowest(&self) -> f32 {
         self.lowest

@@ -20,7 +20,7 @@ pub(super) struct ModelLayout {
     pub(super) skin: Option<SkinLayout>,
     /// The coarser levels of detail: `levels[k - 1]` is level k (level 0 is the full mesh).
     pub(super) levels: Vec<LevelLayout>,
-    /// The model at the vertices near the mean body's soles (the lowest 5 % of its height): where
+    /// The model at the vertices near the mean body's soles (the lowest 1 % of its height): where
     /// any body's lowest vertex is, for bodies whose full shape is not evaluated on the CPU.
     pub(super) sole: Option<SubsetModel>,
     /// A sphere around every body of the model (centre and radius, metres, in the entity's
@@ -90,7 +90,7 @@ impl ModelLayout {
             |(min, max), &p| (min.min(p.into()), max.max(p.into())),
         );
         let sole_vertices: Vec<u32> = (0..model.vertex_count() as u32)
-            .filter(|&v| model.mean()[v as usize][1] <= min.y + 0.05 * (max.y - min.y))
+            .filter(|&v| model.mean()[v as usize][1] <= min.y + 0.01 * (max.y - min.y))
             .collect();
         Self {
             normals,

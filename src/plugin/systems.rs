@@ -276,6 +276,7 @@ pub(super) fn compute_body_shapes(
         &mut BodyShapeMesh,
         Option<&mut BodyLodMeshes>,
         Option<&mut MorphWeights>,
+        Has<BodySkeleton>,
     )>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
@@ -284,7 +285,7 @@ pub(super) fn compute_body_shapes(
 ) {
     shapes
         .par_iter_mut()
-        .for_each(|(entity, shape, mut body, levels, weights)| {
+        .for_each(|(entity, shape, mut body, levels, weights, skeleton)| {
             if body.state != ReshapeState::Lent {
                 return;
             }
@@ -302,7 +303,8 @@ pub(super) fn compute_body_shapes(
                     return; // the weights keep the last good shape
                 }
                 write_weights(weights.weights_mut(), &shape.coefficients);
-                if let Some(sole) = &layout.sole {
+                // the ground offset, for the skeleton (a body without one never needs it)
+                if skeleton && let Some(sole) = &layout.sole {
                     let mut scratch = scratch.borrow_local_mut();
                     let positions = &mut scratch.subset_positions;
                     positions.resize(sole.vertex_count(), [0.0; 3]);
