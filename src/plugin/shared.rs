@@ -78,8 +78,8 @@ pub(super) struct SharedBodyMeshes {
 }
 
 /// A model's shared meshes, per level: without skin attributes (bodies without a skeleton: a
-/// skinned mesh needs a `SkinnedMesh` on every entity that draws it) and, for a rigged model,
-/// with them.
+/// skinned mesh needs a `SkinnedMesh` on every entity that draws it) and, once a body with a
+/// skeleton asks for them, with them.
 #[derive(Clone, Debug)]
 pub(super) struct SharedLevels {
     plain: Vec<Handle<Mesh>>,
@@ -87,47 +87,60 @@ pub(super) struct SharedLevels {
 }
 
 impl SharedLevels {
-    /// The meshes for bodies with a skeleton (`skinned`, when the model has a rig) or without.
+    /// The meshes for bodies with a skeleton (`skinned`, when made) or without.
     pub(super) fn levels(&self, skinned: bool) -> &[Handle<Mesh>] {
         match (&self.skinned, skinned) {
             (Some(levels), true) => levels,
             _ => &self.plain,
         }
     }
+
+    /// The meshes with skin attributes, once made.
+    pub(super) fn skinned(&self) -> Option<&[Handle<Mesh>]> {
+        self.skinned.as_deref()
+    }
 }
 
 impl SharedBodyMeshes {
-    /// The shared meshes of `model` (made now if they are not yet; a model that does not fit is
-    /// reported once).
+    /// The shared meshes of `model` for bodies with a skeleton (`skinned`) or without, made now
+    /// if they are not yet (a model that does not fit is reported once). A model without a rig
+    /// has only the plain ones.
     pub(super) fn get_or_make(
         &mut self,
         id: AssetId<BodyModel>,
         model: &BodyModel,
         layout: &ModelLayout,
         meshes: &mut Assets<Mesh>,
-    ) -> Result<&SharedLevels, &SharedMeshError> {
+        skinned: bool,
+    ) -> Result<&[Handle<Mesh>], &SharedMeshError> {
         let made = self.meshes.entry(id).or_insert_with(|| {
-            let made = shared_meshes(model, layout).map(|levels| {
-                let skinned = layout.skin.is_some().then(|| {
-                    levels
-                        .iter()
-                        .enumerate()
-                        .map(|(level, mesh)| {
-                            let mut mesh = mesh.clone();
-                            layout.insert_skin(&mut mesh, level);
-                            meshes.add(mesh)
-                        })
-                        .collect()
-                });
-                let plain = levels.into_iter().map(|mesh| meshes.add(mesh)).collect();
-                SharedLevels { plain, skinned }
+            let made = shared_meshes(model, layout).map(|levels| SharedLevels {
+                plain: levels.into_iter().map(|mesh| meshes.add(mesh)).collect(),
+                skinned: None,
             });
             if let Err(err) = &made {
                 bevy::log::warn!("shared body meshes: {err}; these bodies get their own meshes");
             }
             made
         });
-        made.as_ref()
+        let levels = match made {
+            Ok(levels) => levels,
+            Err(err) => return Err(err),
+        };
+        if skinned && levels.skinned.is_none() && layout.skin.is_some() {
+            let skinned: Option<Vec<Handle<Mesh>>> = levels
+                .plain
+                .iter()
+                .enumerate()
+                .map(|(level, plain)| {
+                    let mut mesh = meshes.get(plain)?.clone();
+                    layout.insert_skin(&mut mesh, level);
+                    Some(meshes.add(mesh))
+                })
+                .collect();
+            levels.skinned = skinned;
+        }
+        Ok(levels.levels(skinned))
     }
 
     /// The meshes made for `model`, if any.

@@ -115,9 +115,7 @@ pub(super) fn attach_skeletons(
         };
         let rest = rig.rest_skeleton(&joints, &skin.rest_rotations, body.lowest);
         if body.is_shared()
-            && shared
-                .get(id)
-                .is_none_or(|l| l.levels(true).get(body.level()) != Some(body.mesh()))
+            && shared.get(id).and_then(|l| l.skinned()?.get(body.level())) != Some(body.mesh())
         {
             // built before it asked for a skeleton: again, with the skinned shared meshes
             detach_body(&mut commands, entity, levels, None);

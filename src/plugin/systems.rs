@@ -116,9 +116,9 @@ pub(super) fn attach_body_meshes(
         let first = drawn.first().map_or(0, |&(level, _)| level);
         let shared = match wants_shared(render, settings.render) {
             true => shared_meshes
-                .get_or_make(id, model, layout, &mut meshes)
+                .get_or_make(id, model, layout, &mut meshes, skeleton)
                 .ok()
-                .map(|levels| levels.levels(skeleton).to_vec()),
+                .map(<[_]>::to_vec),
             false => None,
         };
         let mut level_mesh = |level: usize| match &shared {
