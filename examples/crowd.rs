@@ -17,6 +17,9 @@
 //! bodies batch into one draw and a reshape costs 20 floats instead of a mesh. `--no-status`
 //! hides the on-screen line (for comparing screenshots of the two paths).
 //!
+//! `--time-frames N`: once every body is built, times N frames (wall clock, and this crate's
+//! systems) and prints the mean and the slowest, then exits (`benches/gpu_crowd.sh` runs it).
+//!
 //! Keys: R re-draws every body; Space (held) re-draws one random body per frame, which costs one
 //! body's update, not N. `--screenshot PATH [--frames N]` saves a PNG and exits.
 
@@ -93,6 +96,8 @@ fn main() -> AppExit {
         started: Instant::now(),
         first_frame: None,
         tones: Vec::new(),
+        time_frames: common::flag("--time-frames").and_then(|n| n.parse().ok()),
+        frame_times: Vec::new(),
     })
     .add_systems(Startup, setup)
     .add_systems(
@@ -101,6 +106,7 @@ fn main() -> AppExit {
             common::orbit_camera,
             redraw,
             first_frame,
+            time_frames,
             start_animations,
             spawn_variety,
             (
@@ -133,6 +139,10 @@ struct Crowd {
     first_frame: Option<Duration>,
     /// The skin-tone materials.
     tones: Vec<Handle<StandardMaterial>>,
+    /// Frames to time once every body is built (`--time-frames`).
+    time_frames: Option<usize>,
+    /// (frame, body systems) times so far.
+    frame_times: Vec<(Duration, Duration)>,
 }
 
 /// The front rows, which may be seen from up close: full detail there.
@@ -338,6 +348,41 @@ fn first_frame(
             commands.insert_resource(request);
         }
     }
+}
+
+/// `--time-frames N`: N frames' times after the first full one, printed, then exit.
+fn time_frames(
+    mut crowd: ResMut<Crowd>,
+    time: Res<Time<Real>>,
+    timing: Res<common::UpdateTiming>,
+    mut exit: MessageWriter<AppExit>,
+) {
+    let Some(frames) = crowd.time_frames else {
+        return;
+    };
+    if crowd.first_frame.is_none() {
+        return;
+    }
+    crowd.frame_times.push((time.delta(), timing.frame));
+    if crowd.frame_times.len() <= frames {
+        return; // (the first delta ends the first full frame: left out below)
+    }
+    let times = &crowd.frame_times[1..];
+    let ms = |d: Duration| d.as_secs_f64() * 1e3;
+    let mean = |f: fn(&(Duration, Duration)) -> Duration| {
+        times.iter().map(|t| ms(f(t))).sum::<f64>() / times.len() as f64
+    };
+    let slowest = times.iter().map(|t| ms(t.0)).fold(0.0, f64::max);
+    println!(
+        "{} bodies, {} frames: frame {:.2} ms mean, {:.2} ms slowest; body systems {:.3} ms mean; startup to first full frame {:.2} s",
+        crowd.count,
+        times.len(),
+        mean(|t| t.0),
+        slowest,
+        mean(|t| t.1),
+        crowd.first_frame.unwrap_or_default().as_secs_f64()
+    );
+    exit.write(AppExit::Success);
 }
 
 /// The on-screen line: count, startup time, the share drawn at each level of detail, the

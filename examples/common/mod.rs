@@ -98,6 +98,11 @@ pub fn default_plugins(title: &str, screenshot: bool) -> impl PluginGroup {
             primary_window: Some(Window {
                 title: title.into(),
                 resolution: (1280u32, 720u32).into(),
+                // `--no-vsync`: frames as fast as they come (for timing them)
+                present_mode: match std::env::args().any(|a| a == "--no-vsync") {
+                    true => bevy::window::PresentMode::AutoNoVsync,
+                    false => bevy::window::PresentMode::AutoVsync,
+                },
                 ..default()
             }),
             ..default()
