@@ -35,9 +35,7 @@ fn gpu_bytes(mesh: &Mesh) -> usize {
                 bevy::mesh::Indices::U32(_) => 4,
             }
     });
-    let morphs = mesh.get_morph_targets().map_or(0, |t| {
-        t.len() * size_of::<bevy::mesh::morph::MorphAttributes>()
-    });
+    let morphs = mesh.get_morph_targets().map_or(0, size_of_val);
     vertices + indices + morphs
 }
 

@@ -17,6 +17,8 @@ use bevy_pca_body::plugin::{
 };
 use bevy_pca_body::rig::lowest_y;
 
+mod common;
+
 fn shipped_app(plugin: BodyModelPlugin) -> (App, Handle<BodyModel>) {
     let mut app = App::new();
     app.add_plugins((
@@ -370,4 +372,73 @@ fn the_ground_offset_of_shared_skeleton_bodies_is_their_lowest_vertex() {
             "{c:?}: {lowest} against {full}"
         );
     }
+}
+
+#[test]
+fn a_model_with_more_components_than_morph_targets_falls_back_to_own_meshes() {
+    use bevy_pca_body::model::{BuildOptions, ComponentSelection, build_model};
+    // a synthetic model with 257 components (Bevy allows 256 morph targets): the fifth one
+    // repeated with a tiny σ
+    let model = build_model(
+        &common::set(20, 3),
+        &BuildOptions {
+            components: ComponentSelection::Count(5),
+            ..Default::default()
+        },
+        &mut |_| {},
+    )
+    .unwrap();
+    let mut parts = model.into_parts();
+    let row = parts.basis.len() / parts.std_devs.len();
+    let last = parts.basis[parts.basis.len() - row..].to_vec();
+    while parts.std_devs.len() < 257 {
+        parts.basis.extend_from_slice(&last);
+        parts.std_devs.push(1e-6);
+        parts.explained_variance.push(0.0);
+    }
+    let model = BodyModel::from_parts(parts).unwrap();
+    assert_eq!(model.component_count(), 257);
+    let dir = tempfile::tempdir().unwrap();
+    bevy_pca_body::io::write_model(&dir.path().join("many.pcabody"), &model).unwrap();
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: dir.path().to_str().unwrap().to_string(),
+            ..Default::default()
+        },
+        MeshPlugin,
+        TransformPlugin,
+        BodyModelPlugin::default().with_render(BodyRender::SharedMesh),
+    ));
+    app.finish();
+    app.cleanup();
+    let handle: Handle<BodyModel> = app.world().resource::<AssetServer>().load("many.pcabody");
+    let body = app
+        .world_mut()
+        .spawn(BodyShape::new(handle, vec![1.0, -0.5]))
+        .id();
+    for _ in 0..2000 {
+        app.update();
+        if app.world().get::<BodyShapeMesh>(body).is_some() {
+            break;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    let record = app.world().get::<BodyShapeMesh>(body).expect("built");
+    assert!(!record.is_shared(), "too many targets: its own mesh");
+    assert!(app.world().get::<MorphWeights>(body).is_none());
+    let mesh = app
+        .world()
+        .resource::<Assets<Mesh>>()
+        .get(record.mesh())
+        .unwrap();
+    assert!(!mesh.has_morph_targets());
+    // and it keeps working: a reshape rewrites its own mesh
+    app.world_mut()
+        .get_mut::<BodyShape>(body)
+        .unwrap()
+        .coefficients = vec![2.0];
+    app.update();
+    app.update();
 }

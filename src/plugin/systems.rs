@@ -84,6 +84,7 @@ pub(super) fn refresh_layouts(
 /// child entity for each further level, all with their `VisibilityRange`.
 #[expect(
     clippy::too_many_arguments,
+    clippy::type_complexity,
     reason = "a system's parameters are its data access"
 )]
 pub(super) fn attach_body_meshes(
@@ -269,6 +270,10 @@ pub(super) struct ShapeScratch {
 /// the baked level when the finest level drawn is a coarse one), then each drawn level's
 /// positions and welded normals written straight into its lent render buffers. A body whose
 /// coefficients are rejected keeps its last good shape and gets a warning naming the entity.
+#[expect(
+    clippy::type_complexity,
+    reason = "a system's parameters are its data access"
+)]
 pub(super) fn compute_body_shapes(
     mut shapes: Query<(
         Entity,
