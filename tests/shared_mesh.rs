@@ -435,10 +435,24 @@ fn a_model_with_more_components_than_morph_targets_falls_back_to_own_meshes() {
         .unwrap();
     assert!(!mesh.has_morph_targets());
     // and it keeps working: a reshape rewrites its own mesh
+    let positions = |app: &App| {
+        let handle = app
+            .world()
+            .get::<BodyShapeMesh>(body)
+            .unwrap()
+            .mesh()
+            .clone();
+        let mesh = app.world().resource::<Assets<Mesh>>().get(&handle).unwrap();
+        match mesh.attribute(Mesh::ATTRIBUTE_POSITION) {
+            Some(VertexAttributeValues::Float32x3(p)) => p.clone(),
+            _ => panic!("positions"),
+        }
+    };
+    let before = positions(&app);
     app.world_mut()
         .get_mut::<BodyShape>(body)
         .unwrap()
         .coefficients = vec![2.0];
     app.update();
-    app.update();
+    assert_ne!(positions(&app), before);
 }
