@@ -93,8 +93,9 @@ pub mod prelude {
     pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch, ShapeCode};
     #[cfg(feature = "bevy")]
     pub use crate::plugin::{
-        BodyLod, BodyModelPlugin, BodyModelSettings, BodyReshapeBacklog, BodyShape, BodyShapeMesh,
-        BodyShapeSystems, BodySkeleton, BodySkeletonJoints, ReshapeBudget, animation_clip,
+        BodyLod, BodyModelPlugin, BodyModelSettings, BodyRender, BodyReshapeBacklog, BodyShape,
+        BodyShapeMesh, BodyShapeSystems, BodySkeleton, BodySkeletonJoints, ReshapeBudget,
+        animation_clip,
     };
     pub use crate::rig::{Motion, Pose, StillPose};
     pub use crate::semantic::{Target, TargetOptions};

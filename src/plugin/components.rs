@@ -211,7 +211,7 @@ impl BodyShapeMesh {
 }
 
 /// Written after an entity's body mesh has been built or reshaped (read it after
-/// [`BodyShapeSystems`] to attach things to the new shape).
+/// [`BodyShapeSystems`](super::BodyShapeSystems) to attach things to the new shape).
 #[derive(Message, Clone, Debug, PartialEq, Eq)]
 pub struct BodyShapeMeshRebuilt {
     /// The entity with the [`BodyShape`].

@@ -8,10 +8,12 @@
 //!    reloaded models) join a queue, and this frame's share of it is taken within the
 //!    [`ReshapeBudget`] (oldest first, bodies in view before the others; the rest is reported in
 //!    [`BodyReshapeBacklog`]);
-//! 3. new bodies in the share get their own mesh ([`BodyShapeMesh`]), and every body in it borrows
-//!    its mesh's position and normal buffers (a `Vec` swap, no copy);
+//! 3. new bodies in the share get their own mesh ([`BodyShapeMesh`]), or the model's shared mesh
+//!    and their `MorphWeights` ([`BodyRender::SharedMesh`]), and every own-mesh body in it
+//!    borrows its mesh's position and normal buffers (a `Vec` swap, no copy);
 //! 4. they are evaluated in parallel (model positions through the upsampling map, welded
-//!    normals) and scattered into those buffers, in place;
+//!    normals) straight into those buffers, in place; a shared-mesh body's weights are its
+//!    coefficients;
 //! 5. the buffers go back to the meshes, and a [`BodyShapeMeshRebuilt`] message is written for
 //!    each reshaped entity;
 //! 6. entities with a [`BodySkeleton`] get their joint entities, skin attributes and
