@@ -62,13 +62,17 @@
 //! ));
 //! let model = app.world().resource::<AssetServer>().load("bodies/makehuman.pcabody");
 //! // Spawning the shape alone gives Mesh3d, Transform and Visibility; add a material of your choice.
-//! let body = app.world_mut().spawn(BodyShape::new(model, vec![1.5, -1.0, 0.5])).id();
+//! let body = app.world_mut().spawn(BodyShape::new(model.clone(), vec![1.5, -1.0, 0.5])).id();
 //! while app.world().get::<BodyShapeMesh>(body).is_none() {
 //!     app.update(); // the entity waits for its model, then gets its own mesh
 //! }
 //! // Change the coefficients and that entity's mesh is rewritten in place in PostUpdate.
 //! app.world_mut().get_mut::<BodyShape>(body).unwrap().coefficients[0] = -2.0;
 //! app.update();
+//! // For crowds: one shared mesh per model, the coefficients as GPU morph weights.
+//! let crowd = app.world_mut().spawn((BodyShape::mean(model), BodyRender::SharedMesh)).id();
+//! app.update();
+//! assert!(app.world().get::<BodyShapeMesh>(crowd).unwrap().is_shared());
 //! # }
 //! ```
 // One measured exception, bounds-check-free neighbour loads in `model::upsample`'s
