@@ -9,6 +9,7 @@ use bevy::mesh::morph::{MeshMorphWeights, MorphWeights};
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
 use bevy::prelude::*;
+use bevy_pca_body::core::vertex_errors;
 use bevy_pca_body::geometry::RenderLayout;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
@@ -99,13 +100,6 @@ fn blended_positions(mesh: &Mesh, weights: &[f32]) -> Vec<[f32; 3]> {
         .collect()
 }
 
-fn max_distance(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| Vec3::from(*p).distance(Vec3::from(*q)))
-        .fold(0.0, f32::max)
-}
-
 #[test]
 fn shared_bodies_draw_one_mesh_whose_blend_is_each_body_and_reshape_by_weights_only() {
     let (mut app, handle) = shipped_app(BodyModelPlugin::default().with_lod_ratios([]));
@@ -162,7 +156,7 @@ fn shared_bodies_draw_one_mesh_whose_blend_is_each_body_and_reshape_by_weights_o
             .iter()
             .map(|&v| expected[v as usize])
             .collect();
-        let error = max_distance(&blended_positions(mesh, &weights), &expected);
+        let (_, error, _) = vertex_errors(&blended_positions(mesh, &weights), &expected);
         assert!(error < 1e-5, "blended against evaluated: {error} m");
     };
     for &body in &bodies {

@@ -529,14 +529,8 @@ impl BodyModel {
         match &self.parts.upsampling {
             None => {
                 let d = &mut scratch.displacements;
-                d.clear();
-                d.extend_from_slice(&self.parts.mean);
-                accumulate_components(
-                    d.as_flattened_mut(),
-                    &self.parts.basis,
-                    coefficients,
-                    &self.parts.std_devs,
-                );
+                d.resize(self.vertex_count(), [0.0; 3]);
+                self.evaluate_dense(coefficients, d);
                 for (o, p) in out.iter_mut().zip(d.iter()) {
                     *o = glam::Vec3A::from_array(*p);
                 }
@@ -575,20 +569,23 @@ impl BodyModel {
         out: &mut [[f32; 3]],
     ) {
         match &self.parts.upsampling {
-            None => {
-                out.copy_from_slice(&self.parts.mean);
-                accumulate_components(
-                    out.as_flattened_mut(),
-                    &self.parts.basis,
-                    coefficients,
-                    &self.parts.std_devs,
-                );
-            }
+            None => self.evaluate_dense(coefficients, out),
             Some((map, _)) => {
                 self.padded_sample_displacements(coefficients, scratch);
                 map.apply_padded(&self.parts.mean, &scratch.padded, out);
             }
         }
+    }
+
+    /// `out = mean + Σ cᵢ σᵢ uᵢ` over a dense (unsampled) basis, `out: [n]`.
+    fn evaluate_dense(&self, coefficients: &[f32], out: &mut [[f32; 3]]) {
+        out.copy_from_slice(&self.parts.mean);
+        accumulate_components(
+            out.as_flattened_mut(),
+            &self.parts.basis,
+            coefficients,
+            &self.parts.std_devs,
+        );
     }
 
     /// Evaluates a body into a new vector (allocates; see [`Self::evaluate`]).

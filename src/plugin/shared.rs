@@ -193,17 +193,12 @@ pub(super) fn shared_meshes(
                     full.at_vertices(&lod.model_vertices, &lod.normals)
                 }
             };
+            // the mean body's mesh (the targets' base), with the base's normals
             let render = layout.level_render(level);
             let mut mesh = layout.level_mesh(model, level, RenderAssetUsages::default());
-            let base = |values: &[[f32; 3]]| -> Vec<[f32; 3]> {
-                render
-                    .render_to_model
-                    .iter()
-                    .map(|&v| values[v as usize])
-                    .collect()
-            };
-            mesh.insert_attribute(Mesh::ATTRIBUTE_POSITION, base(&targets.base_positions));
-            mesh.insert_attribute(Mesh::ATTRIBUTE_NORMAL, base(&targets.base_normals));
+            let mut normals = vec![[0.0; 3]; render.vertex_count()];
+            render.scatter(&targets.base_normals, &mut normals);
+            mesh.insert_attribute(Mesh::ATTRIBUTE_NORMAL, normals);
             mesh.set_morph_targets(morph_attributes(&targets, &render.render_to_model));
             mesh.set_morph_target_names(names.clone());
             mesh
@@ -275,15 +270,13 @@ pub(super) fn reset_changed_render(
             detach_body(&mut commands, entity, levels, skeleton);
         }
     };
-    for entity in changed.iter().chain(removed.read()) {
+    // after a model (re)load, every built body is looked at: its shared meshes are gone
+    let reloaded = layouts
+        .any_reloaded()
+        .then(|| bodies.iter().map(|(entity, ..)| entity))
+        .into_iter()
+        .flatten();
+    for entity in changed.iter().chain(removed.read()).chain(reloaded) {
         detach(entity);
-    }
-    if !layouts.any_reloaded() {
-        return;
-    }
-    for (entity, _, body, ..) in &bodies {
-        if body.shared && layouts.reloaded(body.model) {
-            detach(entity);
-        }
     }
 }

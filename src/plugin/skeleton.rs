@@ -110,10 +110,6 @@ pub(super) fn attach_skeletons(
             commands.entity(entity).remove::<BodySkeleton>();
             continue;
         };
-        let Ok(joints) = model.joints(&shape.coefficients) else {
-            continue; // bad coefficients: the shape system warns; try again when they change
-        };
-        let rest = rig.rest_skeleton(&joints, &skin.rest_rotations, body.lowest);
         if body.is_shared()
             && shared.get(id).and_then(|l| l.skinned()?.get(body.level())) != Some(body.mesh())
         {
@@ -121,6 +117,10 @@ pub(super) fn attach_skeletons(
             detach_body(&mut commands, entity, levels, None);
             continue;
         }
+        let Ok(joints) = model.joints(&shape.coefficients) else {
+            continue; // bad coefficients: the shape system warns; try again when they change
+        };
+        let rest = rig.rest_skeleton(&joints, &skin.rest_rotations, body.lowest);
         let levels = levels.map_or(&[][..], |l| &l.levels[..]);
         if !body.is_shared() {
             // (a shared mesh is made with its skin)

@@ -136,6 +136,7 @@ pub(super) fn attach_body_meshes(
                 ..BodyShapeMesh::new(mesh, id)
             },
         ));
+        // the body and its level entities draw the body's weights, within bounds for any body
         let morph = shared.is_some().then(|| {
             (
                 MeshMorphWeights::Reference(entity),
@@ -143,15 +144,13 @@ pub(super) fn attach_body_meshes(
                 NoAutoAabb,
             )
         });
-        if shared.is_some() {
+        if let Some(morph) = &morph {
             let mut weights = vec![0.0; model.component_count()];
             if model.check_coefficients(&shape.coefficients).is_ok() {
                 write_weights(&mut weights, &shape.coefficients);
             }
             let weights = MorphWeights::new(weights, None).expect("at most MAX_MORPH_WEIGHTS");
-            commands
-                .entity(entity)
-                .insert((weights, morph.clone().expect("shared")));
+            commands.entity(entity).insert((weights, morph.clone()));
         }
         if drawn.len() < 2 {
             continue;
