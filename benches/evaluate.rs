@@ -112,13 +112,11 @@ fn evaluate(c: &mut Criterion) {
                 sampled
                     .evaluate_padded(black_box(&coefficients), &mut scratch, &mut lanes)
                     .unwrap();
-                for (o, &v) in render.iter_mut().zip(&layout.render_to_model) {
-                    *o = lanes[v as usize].to_array();
-                }
-                solver.compute_at(
+                solver.write_at(
                     &lanes,
                     &mut normal_scratch,
                     &layout.render_to_model,
+                    &mut render,
                     &mut render_normals,
                 );
             })

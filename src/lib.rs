@@ -75,9 +75,9 @@
 //! assert!(app.world().get::<BodyShapeMesh>(crowd).unwrap().is_shared());
 //! # }
 //! ```
-// One measured exception, bounds-check-free neighbour loads in `model::upsample`'s
-// `accumulate_row` (see its SAFETY comment); everything else is safe code (`unsafe_code = "deny"`
-// in Cargo.toml's lints).
+// Two measured exceptions, bounds-check-free loads in hot loops whose indices are checked once
+// up front: `model::upsample`'s `accumulate_row` and `geometry::normals`' quad loop (see their
+// SAFETY comments); everything else is safe code (`unsafe_code = "deny"` in Cargo.toml's lints).
 
 pub mod core;
 pub mod fit;

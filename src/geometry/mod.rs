@@ -12,5 +12,5 @@ pub use measure::{
     DEFAULT_DENSITY, Landmarks, MeasureError, Measurement, Measurements, Measurer, convex_perimeter,
 };
 pub use normals::{NormalScratch, NormalSolver};
-pub use render_layout::RenderLayout;
+pub use render_layout::{RenderLayout, scatter_lanes};
 pub use surface::{Closest, Surface, closest_on_triangle};

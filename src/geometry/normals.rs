@@ -1,8 +1,10 @@
 //! Allocation-free area-weighted vertex normals over a fixed polygon mesh.
 
-use glam::Vec3A;
+use glam::{Vec3A, Vec4};
 
 use crate::core::MeshTopology;
+
+use super::render_layout::scatter_lanes;
 
 /// The faces of a topology, prepared once; [`Self::compute`] then writes normals in place.
 ///
@@ -67,13 +69,10 @@ impl NormalSolver {
             "normals and positions differ in length"
         );
         self.check_len(positions.len());
-        self.accumulate(
-            positions.len(),
-            |i| Vec3A::from_array(positions[i as usize]),
-            scratch,
-        );
+        self.accumulate(positions, |p| Vec3A::from_array(*p), scratch);
+        normalise_in_place(&mut scratch.sums);
         for (o, s) in out.iter_mut().zip(&scratch.sums) {
-            *o = unit_or_up(*s);
+            *o = s.to_array();
         }
     }
 
@@ -100,10 +99,40 @@ impl NormalSolver {
             "normals and their vertices differ in length"
         );
         self.check_len(positions.len());
-        self.accumulate(positions.len(), |i| positions[i as usize], scratch);
-        for (o, &v) in out.iter_mut().zip(at) {
-            *o = unit_or_up(scratch.sums[v as usize]);
-        }
+        self.accumulate(positions, |p| *p, scratch);
+        normalise_in_place(&mut scratch.sums);
+        scatter_lanes(&scratch.sums, at, out);
+    }
+
+    /// [`Self::compute_at`] that also writes the positions: `out_positions[k]` and
+    /// `out_normals[k]` are the position and normal of vertex `at[k]`, in one pass (the plugin's
+    /// render buffers).
+    ///
+    /// # Panics
+    /// As [`Self::compute_at`], and if the two outputs differ in length.
+    pub fn write_at(
+        &self,
+        positions: &[Vec3A],
+        scratch: &mut NormalScratch,
+        at: &[u32],
+        out_positions: &mut [[f32; 3]],
+        out_normals: &mut [[f32; 3]],
+    ) {
+        assert_eq!(
+            out_positions.len(),
+            out_normals.len(),
+            "positions and normals out differ in length"
+        );
+        assert_eq!(
+            at.len(),
+            out_normals.len(),
+            "normals and their vertices differ in length"
+        );
+        self.check_len(positions.len());
+        self.accumulate(positions, |p| *p, scratch);
+        normalise_in_place(&mut scratch.sums);
+        scatter_lanes(positions, at, out_positions);
+        scatter_lanes(&scratch.sums, at, out_normals);
     }
 
     fn check_len(&self, positions: usize) {
@@ -114,19 +143,20 @@ impl NormalSolver {
         );
     }
 
-    /// Each face's vector area added to its corners: `scratch.sums`, `[vertices]`.
+    /// Each face's vector area added to its corners: `scratch.sums`, `[positions.len()]`, from
+    /// `positions` (at least the topology's vertices; read through `load`).
     #[inline(always)]
-    fn accumulate(&self, vertices: usize, at: impl Fn(u32) -> Vec3A, scratch: &mut NormalScratch) {
+    fn accumulate<P>(
+        &self,
+        positions: &[P],
+        load: impl Fn(&P) -> Vec3A,
+        scratch: &mut NormalScratch,
+    ) {
         let sums = &mut scratch.sums;
         sums.clear();
-        sums.resize(vertices, Vec3A::ZERO);
-        for &[a, b, c, d] in &self.quads {
-            let n = (at(c) - at(a)).cross(at(d) - at(b));
-            sums[a as usize] += n;
-            sums[b as usize] += n;
-            sums[c as usize] += n;
-            sums[d as usize] += n;
-        }
+        sums.resize(positions.len(), Vec3A::ZERO);
+        self.add_quads(positions, &load, sums);
+        let at = |i: u32| load(&positions[i as usize]);
         for &[a, b, c] in &self.triangles {
             let n = (at(b) - at(a)).cross(at(c) - at(a));
             sums[a as usize] += n;
@@ -144,22 +174,123 @@ impl NormalSolver {
             }
         }
     }
+
+    /// Each quad's vector area `(c − a) × (d − b)` added to its four corners' `sums`, without
+    /// bounds checks on `positions` and `sums`.
+    ///
+    /// Measured stand-alone on the shipped model (13378 quads): the eight checked loads and
+    /// updates made this loop about a quarter slower (59 µs a body against 47).
+    ///
+    /// # Panics
+    /// If `positions` or `sums` is shorter than the topology's vertices.
+    #[expect(
+        unsafe_code,
+        reason = "bounds-check-free corner loads and updates, measured: 59 → 47 µs per body"
+    )]
+    #[inline(always)]
+    fn add_quads<P>(&self, positions: &[P], load: &impl Fn(&P) -> Vec3A, sums: &mut [Vec3A]) {
+        assert!(
+            positions.len() >= self.vertices && sums.len() >= self.vertices,
+            "{} positions and {} sums for {} vertices",
+            positions.len(),
+            sums.len(),
+            self.vertices
+        );
+        // Every corner is below `self.vertices` (`Self::new` sets it to one more than the largest
+        // index of the faces; the fields are private and never changed after), and both slices
+        // are at least that long (asserted above).
+        let at = |i: u32| {
+            // SAFETY: `i` is a corner, below `self.vertices <= positions.len()` (see above).
+            load(unsafe { positions.get_unchecked(i as usize) })
+        };
+        for &[a, b, c, d] in &self.quads {
+            let n = (at(c) - at(a)).cross(at(d) - at(b));
+            for corner in [a, b, c, d] {
+                // SAFETY: a corner, below `self.vertices <= sums.len()` (see above).
+                unsafe { *sums.get_unchecked_mut(corner as usize) += n };
+            }
+        }
+    }
+}
+
+/// Each sum made a unit vector, four at a time (one vector square root and division a
+/// four): `s / |s|`, or +Y where `s` is zero or not finite. The same bits as one at a time.
+fn normalise_in_place(sums: &mut [Vec3A]) {
+    let (fours, rest) = sums.as_chunks_mut::<4>();
+    for four in fours {
+        let x = Vec4::new(four[0].x, four[1].x, four[2].x, four[3].x);
+        let y = Vec4::new(four[0].y, four[1].y, four[2].y, four[3].y);
+        let z = Vec4::new(four[0].z, four[1].z, four[2].z, four[3].z);
+        let length_squared = x * x + y * y + z * z;
+        let usable = length_squared.cmpgt(Vec4::ZERO) & length_squared.is_finite_mask();
+        let r = length_squared.sqrt().recip();
+        let x = Vec4::select(usable, x * r, Vec4::ZERO);
+        let y = Vec4::select(usable, y * r, Vec4::ONE);
+        let z = Vec4::select(usable, z * r, Vec4::ZERO);
+        for (k, s) in four.iter_mut().enumerate() {
+            *s = Vec3A::new(x[k], y[k], z[k]);
+        }
+    }
+    for s in rest {
+        *s = unit_or_up(*s);
+    }
 }
 
 /// `s / |s|`, or +Y where `s` is zero or not finite.
 #[inline(always)]
-fn unit_or_up(s: Vec3A) -> [f32; 3] {
+fn unit_or_up(s: Vec3A) -> Vec3A {
     let length_squared = s.length_squared();
     if length_squared > 0.0 && length_squared.is_finite() {
-        (s * length_squared.sqrt().recip()).to_array()
+        s * length_squared.sqrt().recip()
     } else {
-        [0.0, 1.0, 0.0]
+        Vec3A::Y
     }
 }
 
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn four_at_a_time_normalisation_is_one_at_a_time_bit_for_bit() {
+        let mut rng = crate::core::NormalRng::new(11);
+        let mut sums: Vec<Vec3A> = (0..4001)
+            .map(|_| {
+                let scale = 10f32.powi((rng.next_normal() * 6.0) as i32);
+                Vec3A::new(
+                    rng.next_normal() as f32,
+                    rng.next_normal() as f32,
+                    rng.next_normal() as f32,
+                ) * scale
+            })
+            .collect();
+        // the cases that fall back to +Y, in every lane and in the tail
+        for (k, special) in [
+            Vec3A::ZERO,
+            Vec3A::new(f32::NAN, 0.0, 1.0),
+            Vec3A::new(f32::INFINITY, 1.0, 0.0),
+            Vec3A::splat(1e30),
+            Vec3A::splat(1e-30),
+        ]
+        .into_iter()
+        .enumerate()
+        {
+            sums[k * 3] = special;
+            sums[4000 - k] = special;
+        }
+        let expected: Vec<Vec3A> = sums.iter().map(|s| unit_or_up(*s)).collect();
+        normalise_in_place(&mut sums);
+        for (i, (s, e)) in sums.iter().zip(&expected).enumerate() {
+            assert_eq!(
+                s.to_array().map(f32::to_bits),
+                e.to_array().map(f32::to_bits),
+                "{i}"
+            );
+        }
+        assert_eq!(sums[0], Vec3A::Y);
+        assert_eq!(sums[3 * 3], Vec3A::Y); // 1e30² overflows
+        assert_eq!(sums[4000 - 4], Vec3A::Y); // 1e-30² underflows to zero
+    }
 
     #[test]
     fn unit_cube_corner_normals_point_outwards_diagonally() {
@@ -271,6 +402,20 @@ mod tests {
         solver.compute_at(&lanes, &mut scratch, &at, &mut scattered);
         for (s, &v) in scattered.iter().zip(&at) {
             assert_eq!(*s, normals[v as usize]);
+        }
+        // and with the positions written alongside
+        let mut written = vec![[0.0; 3]; at.len()];
+        let mut written_normals = vec![[0.0; 3]; at.len()];
+        solver.write_at(
+            &lanes,
+            &mut scratch,
+            &at,
+            &mut written,
+            &mut written_normals,
+        );
+        assert_eq!(written_normals, scattered);
+        for (w, &v) in written.iter().zip(&at) {
+            assert_eq!(*w, positions[v as usize]);
         }
         // a second call reuses the scratch and gives the same normals
         let again = normals.clone();

@@ -3,6 +3,8 @@
 
 use std::collections::HashMap;
 
+use glam::{Vec3A, Vec4};
+
 use crate::core::MeshTopology;
 
 /// How a model's welded vertices map to render vertices.
@@ -67,6 +69,54 @@ impl RenderLayout {
     pub fn scatter(&self, values: &[[f32; 3]], out: &mut [[f32; 3]]) {
         for (o, &v) in out.iter_mut().zip(&self.render_to_model) {
             *o = values[v as usize];
+        }
+    }
+}
+
+/// `out[k] = lanes[at[k]]`: values in 16-byte lanes (e.g. [`BodyModel::evaluate_padded`]'s
+/// positions) written to the vertices that need them (e.g. a layout's `render_to_model`), four at
+/// a time as three 16-byte stores (a 12-byte store takes two, so this halves the stores into a
+/// render buffer).
+///
+/// [`BodyModel::evaluate_padded`]: crate::model::BodyModel::evaluate_padded
+///
+/// # Panics
+/// If `at` and `out` differ in length, or an entry of `at` is not below `lanes.len()`.
+pub fn scatter_lanes(lanes: &[Vec3A], at: &[u32], out: &mut [[f32; 3]]) {
+    assert_eq!(
+        at.len(),
+        out.len(),
+        "outputs and their vertices differ in length"
+    );
+    let (at_fours, at_rest) = at.as_chunks::<4>();
+    let (out_fours, out_rest) = out.as_chunks_mut::<4>();
+    for (o, four) in out_fours.iter_mut().zip(at_fours) {
+        let [a, b, c, d] = four.map(|v| lanes[v as usize]);
+        let o = o.as_flattened_mut();
+        Vec4::new(a.x, a.y, a.z, b.x).write_to_slice(&mut o[0..4]);
+        Vec4::new(b.y, b.z, c.x, c.y).write_to_slice(&mut o[4..8]);
+        Vec4::new(c.z, d.x, d.y, d.z).write_to_slice(&mut o[8..12]);
+    }
+    for (o, &v) in out_rest.iter_mut().zip(at_rest) {
+        *o = lanes[v as usize].to_array();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn scatter_lanes_matches_a_plain_gather_for_every_tail_length() {
+        let lanes: Vec<Vec3A> = (0..7)
+            .map(|i| Vec3A::new(i as f32, 10.0 + i as f32, -(i as f32)))
+            .collect();
+        for len in 0..14 {
+            let at: Vec<u32> = (0..len).map(|k| (k * 5 % 7) as u32).collect();
+            let mut out = vec![[f32::NAN; 3]; len];
+            scatter_lanes(&lanes, &at, &mut out);
+            let plain: Vec<[f32; 3]> = at.iter().map(|&v| lanes[v as usize].to_array()).collect();
+            assert_eq!(out, plain, "{len} vertices");
         }
     }
 }

@@ -327,9 +327,9 @@ impl UpsamplingMap {
 /// `base + Σ_j w_j d[i_j]` over one row of the map, in four lanes (one vector multiply-add a
 /// neighbour), without bounds checks on `d`.
 ///
-/// The crate's one `unsafe`: measured on the shipped model (13380 vertices × 6 neighbours),
-/// skipping the per-neighbour bounds checks takes the whole evaluation from about 62 µs to
-/// about 50 µs (`cargo bench --bench evaluate`).
+/// One of the crate's two `unsafe` exceptions (the other is the normals' quad loop). Measured on
+/// the shipped model (13380 vertices × 6 neighbours), skipping the per-neighbour bounds checks
+/// takes the whole evaluation from about 62 µs to about 50 µs (`cargo bench --bench evaluate`).
 ///
 /// # Safety
 /// Every index in `indices` must be below `displacements.len()`. [`UpsamplingMap::apply_padded`]

@@ -13,7 +13,7 @@ use bevy::mesh::morph::{MeshMorphWeights, MorphWeights};
 use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
 use bevy::utils::Parallel;
 
-use crate::geometry::NormalScratch;
+use crate::geometry::{NormalScratch, scatter_lanes};
 use crate::model::{BodyModel, BodyModelScratch};
 use crate::rig::lowest_y;
 
@@ -415,11 +415,16 @@ fn write_level(
             (&*level_positions, &lod.render, &lod.normals)
         }
     };
-    for (o, &v) in render_positions.iter_mut().zip(&render.render_to_model) {
-        *o = positions[v as usize].to_array();
-    }
     if normals {
-        solver.compute_at(positions, normal, &render.render_to_model, render_normals);
+        solver.write_at(
+            positions,
+            normal,
+            &render.render_to_model,
+            render_positions,
+            render_normals,
+        );
+    } else {
+        scatter_lanes(positions, &render.render_to_model, render_positions);
     }
 }
 
