@@ -8,6 +8,7 @@ use bevy::gltf::{Gltf, GltfMesh, GltfNode, GltfPlugin, GltfSkin};
 use bevy::mesh::skinning::SkinnedMeshInverseBindposes;
 use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
 use bevy::prelude::*;
+use bevy_pca_body::core::vertex_errors;
 use bevy_pca_body::geometry::RenderLayout;
 use bevy_pca_body::io::{GltfExportError, GltfExportOptions, export_gltf, read_model, write_gltf};
 use bevy_pca_body::model::{BodyModel, BodyModelError};
@@ -63,12 +64,10 @@ fn lowest(values: &[[f32; 3]]) -> f32 {
     values.iter().map(|v| v[1]).fold(f32::INFINITY, f32::min)
 }
 
+/// The largest distance between corresponding vertices (m).
 fn max_distance(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
     assert_eq!(a.len(), b.len());
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| Vec3::from(*p).distance(Vec3::from(*q)))
-        .fold(0.0, f32::max)
+    vertex_errors(a, b).1
 }
 
 #[test]

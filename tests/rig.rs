@@ -2,6 +2,7 @@
 //! skinning against a plain reference, bone lengths and ground contact over a walk cycle, and the
 //! rig chunk in the model file.
 
+use bevy_pca_body::core::vertex_errors;
 use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::io::{from_bytes, read_model, to_bytes};
 use bevy_pca_body::model::{BodyModel, BodyModelError, RigError};
@@ -24,11 +25,10 @@ fn body_of_stature(model: &BodyModel, metres: f32) -> Vec<f32> {
         .unwrap()
 }
 
+/// The largest distance between corresponding vertices (m).
 fn max_distance(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
-    a.iter()
-        .zip(b)
-        .map(|(p, q)| Vec3::from(*p).distance(Vec3::from(*q)))
-        .fold(0.0, f32::max)
+    assert_eq!(a.len(), b.len());
+    vertex_errors(a, b).1
 }
 
 #[test]
