@@ -517,7 +517,8 @@ impl BodyModel {
     }
 
     /// [`Self::evaluate`] into 16-byte lanes (`[n]`): the layout
-    /// [`NormalSolver::compute_at`](crate::geometry::NormalSolver::compute_at) reads fastest.
+    /// [`NormalSolver::write_at`](crate::geometry::NormalSolver::write_at) reads fastest (it
+    /// writes these positions and their normals to a mesh's render vertices).
     /// The same positions as [`Self::evaluate`], bit for bit.
     pub fn evaluate_padded(
         &self,

@@ -237,7 +237,7 @@ impl UpsamplingMap {
     }
 
     /// [`Self::apply_padded`] into 16-byte lanes (what
-    /// [`NormalSolver::compute_at`](crate::geometry::NormalSolver::compute_at) reads).
+    /// [`NormalSolver::write_at`](crate::geometry::NormalSolver::write_at) reads).
     ///
     /// # Panics
     /// As [`Self::apply_padded`].
