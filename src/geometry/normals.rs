@@ -68,7 +68,6 @@ impl NormalSolver {
             out.len(),
             "normals and positions differ in length"
         );
-        self.check_len(positions.len());
         self.accumulate(positions, |p| Vec3A::from_array(*p), scratch);
         normalise_in_place(&mut scratch.sums);
         for (o, s) in out.iter_mut().zip(&scratch.sums) {
@@ -98,7 +97,6 @@ impl NormalSolver {
             out.len(),
             "normals and their vertices differ in length"
         );
-        self.check_len(positions.len());
         self.accumulate(positions, |p| *p, scratch);
         normalise_in_place(&mut scratch.sums);
         scatter_lanes(&scratch.sums, at, out);
@@ -123,24 +121,8 @@ impl NormalSolver {
             out_normals.len(),
             "positions and normals out differ in length"
         );
-        assert_eq!(
-            at.len(),
-            out_normals.len(),
-            "normals and their vertices differ in length"
-        );
-        self.check_len(positions.len());
-        self.accumulate(positions, |p| *p, scratch);
-        normalise_in_place(&mut scratch.sums);
+        self.compute_at(positions, scratch, at, out_normals);
         scatter_lanes(positions, at, out_positions);
-        scatter_lanes(&scratch.sums, at, out_normals);
-    }
-
-    fn check_len(&self, positions: usize) {
-        assert!(
-            positions >= self.vertices,
-            "{positions} positions for a topology of {} vertices",
-            self.vertices
-        );
     }
 
     /// Each face's vector area added to its corners: `scratch.sums`, `[positions.len()]`, from
@@ -191,7 +173,7 @@ impl NormalSolver {
     fn add_quads<P>(&self, positions: &[P], load: &impl Fn(&P) -> Vec3A, sums: &mut [Vec3A]) {
         assert!(
             positions.len() >= self.vertices && sums.len() >= self.vertices,
-            "{} positions and {} sums for {} vertices",
+            "{} positions ({} sums) for a topology of {} vertices",
             positions.len(),
             sums.len(),
             self.vertices
