@@ -4,6 +4,7 @@
 mod lod;
 mod measure;
 mod normals;
+mod quad_strips;
 mod render_layout;
 mod surface;
 

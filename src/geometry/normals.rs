@@ -4,7 +4,8 @@ use glam::{Vec3A, Vec4};
 
 use crate::core::MeshTopology;
 
-use super::render_layout::scatter_lanes;
+use super::quad_strips::QuadStrips;
+use super::render_layout::{scatter_lanes, scatter_lanes_with};
 
 /// The faces of a topology, prepared once; [`Self::compute`] then writes normals in place.
 ///
@@ -13,10 +14,11 @@ use super::render_layout::scatter_lanes;
 /// its corners, and the sums are normalised: area-weighted normals that, unlike a fan
 /// triangulation, do not depend on which diagonal splits a quad. Computed on the welded model
 /// vertices, so UV seams never show. The sums are kept in 16-byte lanes ([`NormalScratch`]), so
-/// each corner's update is one vector add.
+/// each corner's update is one vector add. The quads are walked as strips, so two quads that
+/// share an edge load its corners and update their sums once.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct NormalSolver {
-    quads: Vec<[u32; 4]>,
+    quads: QuadStrips,
     triangles: Vec<[u32; 3]>,
     /// Faces of more than four corners, as their corner lists.
     polygons: Vec<Vec<u32>>,
@@ -39,14 +41,16 @@ impl NormalSolver {
             vertices: topology.indices.iter().max().map_or(0, |&v| v as usize + 1),
             ..Self::default()
         };
+        let mut quads = Vec::new();
         for (first, arity) in topology.faces() {
             let f = &topology.indices[first..first + arity];
             match arity {
                 3 => solver.triangles.push([f[0], f[1], f[2]]),
-                4 => solver.quads.push([f[0], f[1], f[2], f[3]]),
+                4 => quads.push([f[0], f[1], f[2], f[3]]),
                 _ => solver.polygons.push(f.to_vec()),
             }
         }
+        solver.quads = QuadStrips::new(&quads);
         solver
     }
 
@@ -98,8 +102,7 @@ impl NormalSolver {
             "normals and their vertices differ in length"
         );
         self.accumulate(positions, |p| *p, scratch);
-        normalise_in_place(&mut scratch.sums);
-        scatter_lanes(&scratch.sums, at, out);
+        scatter_lanes_with(&scratch.sums, at, out, units_or_up, unit_or_up);
     }
 
     /// [`Self::compute_at`] that also writes the positions: `out_positions[k]` and
@@ -157,11 +160,13 @@ impl NormalSolver {
         }
     }
 
-    /// Each quad's vector area `(c − a) × (d − b)` added to its four corners' `sums`, without
-    /// bounds checks on `positions` and `sums`.
+    /// Each quad's vector area `(c − a) × (d − b)` added to its four corners' `sums`, strip by
+    /// strip, without bounds checks on `positions` and `sums`. Along a strip, quad `u₀ u₁ v₁ v₀`
+    /// gives `(v₁ − u₀) × (v₀ − u₁)` (the same bits as from any other corner), and the rung it
+    /// shares with the quad before is loaded once and updated once, with both quads' areas.
     ///
     /// Measured stand-alone on the shipped model (13378 quads): the eight checked loads and
-    /// updates made this loop about a quarter slower (59 µs a body against 47).
+    /// updates made this loop, quad by quad, about a quarter slower (59 µs a body against 47).
     ///
     /// # Panics
     /// If `positions` or `sums` is shorter than the topology's vertices.
@@ -179,43 +184,59 @@ impl NormalSolver {
             self.vertices
         );
         // Every corner is below `self.vertices` (`Self::new` sets it to one more than the largest
-        // index of the faces; the fields are private and never changed after), and both slices
-        // are at least that long (asserted above).
+        // index of the faces, and the strips hold only those corners; the fields are private and
+        // never changed after), and both slices are at least that long (asserted above).
         let at = |i: u32| {
             // SAFETY: `i` is a corner, below `self.vertices <= positions.len()` (see above).
             load(unsafe { positions.get_unchecked(i as usize) })
         };
-        for &[a, b, c, d] in &self.quads {
-            let n = (at(c) - at(a)).cross(at(d) - at(b));
-            for corner in [a, b, c, d] {
-                // SAFETY: a corner, below `self.vertices <= sums.len()` (see above).
-                unsafe { *sums.get_unchecked_mut(corner as usize) += n };
+        let mut add = |i: u32, n: Vec3A| {
+            // SAFETY: `i` is a corner, below `self.vertices <= sums.len()` (see above).
+            unsafe { *sums.get_unchecked_mut(i as usize) += n };
+        };
+        for rungs in self.quads.iter() {
+            let [mut u0, mut v0] = rungs[0];
+            let (mut pu0, mut pv0) = (at(u0), at(v0));
+            let mut before = Vec3A::ZERO;
+            for &[u1, v1] in &rungs[1..] {
+                let (pu1, pv1) = (at(u1), at(v1));
+                let n = (pv1 - pu0).cross(pv0 - pu1);
+                let shared = before + n;
+                add(u0, shared);
+                add(v0, shared);
+                (u0, v0, pu0, pv0, before) = (u1, v1, pu1, pv1, n);
             }
+            add(u0, before);
+            add(v0, before);
         }
     }
 }
 
-/// Each sum made a unit vector, four at a time (one vector square root and division a
-/// four): `s / |s|`, or +Y where `s` is zero or not finite. The same bits as one at a time.
+/// Each sum made a unit vector, four at a time: `s / |s|`, or +Y where `s` is zero or not
+/// finite. The same bits as one at a time ([`unit_or_up`]).
 fn normalise_in_place(sums: &mut [Vec3A]) {
     let (fours, rest) = sums.as_chunks_mut::<4>();
     for four in fours {
-        let x = Vec4::new(four[0].x, four[1].x, four[2].x, four[3].x);
-        let y = Vec4::new(four[0].y, four[1].y, four[2].y, four[3].y);
-        let z = Vec4::new(four[0].z, four[1].z, four[2].z, four[3].z);
-        let length_squared = x * x + y * y + z * z;
-        let usable = length_squared.cmpgt(Vec4::ZERO) & length_squared.is_finite_mask();
-        let r = length_squared.sqrt().recip();
-        let x = Vec4::select(usable, x * r, Vec4::ZERO);
-        let y = Vec4::select(usable, y * r, Vec4::ONE);
-        let z = Vec4::select(usable, z * r, Vec4::ZERO);
-        for (k, s) in four.iter_mut().enumerate() {
-            *s = Vec3A::new(x[k], y[k], z[k]);
-        }
+        *four = units_or_up(four.each_ref());
     }
     for s in rest {
         *s = unit_or_up(*s);
     }
+}
+
+/// [`unit_or_up`] of four sums at once (one vector square root and division a four).
+#[inline(always)]
+fn units_or_up(four: [&Vec3A; 4]) -> [Vec3A; 4] {
+    let x = Vec4::new(four[0].x, four[1].x, four[2].x, four[3].x);
+    let y = Vec4::new(four[0].y, four[1].y, four[2].y, four[3].y);
+    let z = Vec4::new(four[0].z, four[1].z, four[2].z, four[3].z);
+    let length_squared = x * x + y * y + z * z;
+    let usable = length_squared.cmpgt(Vec4::ZERO) & length_squared.is_finite_mask();
+    let r = length_squared.sqrt().recip();
+    let x = Vec4::select(usable, x * r, Vec4::ZERO);
+    let y = Vec4::select(usable, y * r, Vec4::ONE);
+    let z = Vec4::select(usable, z * r, Vec4::ZERO);
+    [0, 1, 2, 3].map(|k| Vec3A::new(x[k], y[k], z[k]))
 }
 
 /// `s / |s|`, or +Y where `s` is zero or not finite.

@@ -83,6 +83,22 @@ impl RenderLayout {
 /// # Panics
 /// If `at` and `out` differ in length, or an entry of `at` is not below `lanes.len()`.
 pub fn scatter_lanes(lanes: &[Vec3A], at: &[u32], out: &mut [[f32; 3]]) {
+    scatter_lanes_with(lanes, at, out, |four| four.map(|v| *v), |one| one);
+}
+
+/// [`scatter_lanes`] of `four(lanes gathered)` (and `one(lane)` for the last `len % 4`): a
+/// per-vertex function applied on the way, four vertices at a time.
+///
+/// # Panics
+/// As [`scatter_lanes`].
+#[inline(always)]
+pub(crate) fn scatter_lanes_with(
+    lanes: &[Vec3A],
+    at: &[u32],
+    out: &mut [[f32; 3]],
+    four: impl Fn([&Vec3A; 4]) -> [Vec3A; 4],
+    one: impl Fn(Vec3A) -> Vec3A,
+) {
     assert_eq!(
         at.len(),
         out.len(),
@@ -90,15 +106,15 @@ pub fn scatter_lanes(lanes: &[Vec3A], at: &[u32], out: &mut [[f32; 3]]) {
     );
     let (at_fours, at_rest) = at.as_chunks::<4>();
     let (out_fours, out_rest) = out.as_chunks_mut::<4>();
-    for (o, four) in out_fours.iter_mut().zip(at_fours) {
-        let [a, b, c, d] = four.map(|v| lanes[v as usize]);
+    for (o, indices) in out_fours.iter_mut().zip(at_fours) {
+        let [a, b, c, d] = four(indices.map(|v| &lanes[v as usize]));
         let o = o.as_flattened_mut();
         Vec4::new(a.x, a.y, a.z, b.x).write_to_slice(&mut o[0..4]);
         Vec4::new(b.y, b.z, c.x, c.y).write_to_slice(&mut o[4..8]);
         Vec4::new(c.z, d.x, d.y, d.z).write_to_slice(&mut o[8..12]);
     }
     for (o, &v) in out_rest.iter_mut().zip(at_rest) {
-        *o = lanes[v as usize].to_array();
+        *o = one(lanes[v as usize]).to_array();
     }
 }
 

@@ -11,7 +11,7 @@ use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use glam::{Vec3A, Vec4};
+use glam::{Vec3A, Vec4, Vec4Swizzles};
 
 use crate::core::{MeshTopology, Rows, UnknownName, parse_name};
 
@@ -315,13 +315,62 @@ impl UpsamplingMap {
             .0
             .iter()
             .zip(self.weights.as_chunks::<K>().0);
-        for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
+        // each base but the last read as one 16-byte load (its w lane, the next vertex's x,
+        // cleared)
+        let flat = base.as_flattened();
+        let xyz = glam::BVec4A::new(true, true, true, false);
+        for (v, (o, (indices, weights))) in out.iter_mut().zip(rows).enumerate() {
+            let b = match flat.get(3 * v..3 * v + 4) {
+                Some(four) => Vec4::select(xyz, Vec4::from_slice(four), Vec4::ZERO),
+                None => Vec3A::from_array(base[v]).extend(0.0),
+            };
             // SAFETY: the map's indices are below `index_bound <= displacements.len()`.
             write(o, unsafe {
-                accumulate_row(*b, indices, weights, displacements)
+                accumulate_row_of(b, indices, weights, displacements)
             });
         }
     }
+}
+
+/// [`accumulate_row`] for a compile-time K: the weights loaded four at a time (one load and
+/// four lane broadcasts), the products summed into two chains (half the dependent adds).
+///
+/// # Safety
+/// As [`accumulate_row`].
+#[expect(
+    unsafe_code,
+    reason = "bounds-check-free neighbour loads, as accumulate_row"
+)]
+#[inline(always)]
+unsafe fn accumulate_row_of<const K: usize>(
+    base: Vec4,
+    indices: &[u32; K],
+    weights: &[f32; K],
+    displacements: &[[f32; 4]],
+) -> Vec4 {
+    // SAFETY: every index is below `displacements.len()`, the caller's contract.
+    let d =
+        |j: usize| Vec4::from_array(unsafe { *displacements.get_unchecked(indices[j] as usize) });
+    let mut even = base;
+    let mut odd = Vec4::ZERO;
+    let (fours, rest) = weights.as_chunks::<4>();
+    for (c, w) in fours.iter().enumerate() {
+        let w = Vec4::from_array(*w);
+        let j = 4 * c;
+        even += w.xxxx() * d(j);
+        odd += w.yyyy() * d(j + 1);
+        even += w.zzzz() * d(j + 2);
+        odd += w.wwww() * d(j + 3);
+    }
+    for (t, &w) in rest.iter().enumerate() {
+        let j = 4 * fours.len() + t;
+        if t % 2 == 0 {
+            even += w * d(j);
+        } else {
+            odd += w * d(j);
+        }
+    }
+    even + odd
 }
 
 /// `base + Σ_j w_j d[i_j]` over one row of the map, in four lanes (one vector multiply-add a
