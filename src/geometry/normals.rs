@@ -5,7 +5,7 @@ use glam::{Vec3A, Vec4};
 use crate::core::MeshTopology;
 
 use super::quad_strips::QuadStrips;
-use super::render_layout::{scatter_lanes, scatter_lanes_with};
+use super::render_layout::{scatter_lanes_with, store_four};
 
 /// The faces of a topology, prepared once; [`Self::compute`] then writes normals in place.
 ///
@@ -124,8 +124,24 @@ impl NormalSolver {
             out_normals.len(),
             "positions and normals out differ in length"
         );
-        self.compute_at(positions, scratch, at, out_normals);
-        scatter_lanes(positions, at, out_positions);
+        assert_eq!(
+            at.len(),
+            out_normals.len(),
+            "normals and their vertices differ in length"
+        );
+        self.accumulate(positions, |p| *p, scratch);
+        let sums = &scratch.sums;
+        let (at_fours, at_rest) = at.as_chunks::<4>();
+        let (positions_fours, positions_rest) = out_positions.as_chunks_mut::<4>();
+        let (normals_fours, normals_rest) = out_normals.as_chunks_mut::<4>();
+        for ((p, n), four) in positions_fours.iter_mut().zip(normals_fours).zip(at_fours) {
+            store_four(four.map(|v| positions[v as usize]), p);
+            store_four(units_or_up(four.map(|v| &sums[v as usize])), n);
+        }
+        for ((p, n), &v) in positions_rest.iter_mut().zip(normals_rest).zip(at_rest) {
+            *p = positions[v as usize].to_array();
+            *n = unit_or_up(sums[v as usize]).to_array();
+        }
     }
 
     /// Each face's vector area added to its corners: `scratch.sums`, `[positions.len()]`, from

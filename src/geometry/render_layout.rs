@@ -107,15 +107,20 @@ pub(crate) fn scatter_lanes_with(
     let (at_fours, at_rest) = at.as_chunks::<4>();
     let (out_fours, out_rest) = out.as_chunks_mut::<4>();
     for (o, indices) in out_fours.iter_mut().zip(at_fours) {
-        let [a, b, c, d] = four(indices.map(|v| &lanes[v as usize]));
-        let o = o.as_flattened_mut();
-        Vec4::new(a.x, a.y, a.z, b.x).write_to_slice(&mut o[0..4]);
-        Vec4::new(b.y, b.z, c.x, c.y).write_to_slice(&mut o[4..8]);
-        Vec4::new(c.z, d.x, d.y, d.z).write_to_slice(&mut o[8..12]);
+        store_four(four(indices.map(|v| &lanes[v as usize])), o);
     }
     for (o, &v) in out_rest.iter_mut().zip(at_rest) {
         *o = one(lanes[v as usize]).to_array();
     }
+}
+
+/// Four vectors written as three 16-byte stores (a 12-byte store takes two).
+#[inline(always)]
+pub(crate) fn store_four([a, b, c, d]: [Vec3A; 4], out: &mut [[f32; 3]; 4]) {
+    let o = out.as_flattened_mut();
+    Vec4::new(a.x, a.y, a.z, b.x).write_to_slice(&mut o[0..4]);
+    Vec4::new(b.y, b.z, c.x, c.y).write_to_slice(&mut o[4..8]);
+    Vec4::new(c.z, d.x, d.y, d.z).write_to_slice(&mut o[8..12]);
 }
 
 #[cfg(test)]
