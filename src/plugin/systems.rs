@@ -386,7 +386,20 @@ pub(super) fn compute_body_shapes(
 
 /// The lowest height of positions in lanes (model units).
 fn lowest_y_of_lanes(positions: &[Vec3A]) -> f32 {
-    positions.iter().map(|p| p.y).fold(f32::INFINITY, f32::min)
+    // whole lanes compared, four chains at a time (a vector min each, no dependent chain of
+    // scalar mins); the same value for finite positions
+    let (fours, rest) = positions.as_chunks::<4>();
+    let mut lowest = [Vec3A::INFINITY; 4];
+    for four in fours {
+        for (l, p) in lowest.iter_mut().zip(four) {
+            *l = l.min(*p);
+        }
+    }
+    lowest
+        .iter()
+        .chain(rest)
+        .map(|p| p.y)
+        .fold(f32::INFINITY, f32::min)
 }
 
 /// Writes level `level` of the body in `scratch.positions` (valid at that level's vertices) into
@@ -510,5 +523,28 @@ pub(super) fn return_mesh_buffers(
             detach_body(&mut commands, entity, levels.as_deref(), skeleton);
         }
         // otherwise rejected coefficients: the meshes keep their last good shape
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lowest_of_lanes_is_the_plain_minimum_for_every_tail_length() {
+        let mut rng = crate::core::NormalRng::new(2);
+        for len in 0..23 {
+            let lanes: Vec<Vec3A> = (0..len)
+                .map(|_| {
+                    Vec3A::new(
+                        rng.next_normal() as f32,
+                        rng.next_normal() as f32,
+                        rng.next_normal() as f32,
+                    )
+                })
+                .collect();
+            let plain = lanes.iter().map(|p| p.y).fold(f32::INFINITY, f32::min);
+            assert_eq!(lowest_y_of_lanes(&lanes), plain, "{len} lanes");
+        }
     }
 }
