@@ -181,8 +181,9 @@ impl NormalSolver {
     /// gives `(v₁ − u₀) × (v₀ − u₁)` (the same bits as from any other corner), and the rung it
     /// shares with the quad before is loaded once and updated once, with both quads' areas.
     ///
-    /// Measured stand-alone on the shipped model (13378 quads): the eight checked loads and
-    /// updates made this loop, quad by quad, about a quarter slower (59 µs a body against 47).
+    /// Measured on the shipped model (13378 quads in 398 strips): the eight checked loads and
+    /// updates made the quad-by-quad loop about a quarter slower (59 µs a body against 47,
+    /// stand-alone); the strips took [`Self::compute`] from 84–89 µs to 72.5–73.5 µs (criterion).
     ///
     /// # Panics
     /// If `positions` or `sums` is shorter than the topology's vertices.
