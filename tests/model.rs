@@ -506,3 +506,41 @@ fn evaluate_padded_gives_evaluate_bit_for_bit_sampled_or_dense_and_checks_its_in
         );
     }
 }
+
+#[test]
+fn the_shipped_bodys_normals_match_a_plain_newell_reference() {
+    // the solver walks the quads as strips; every quad must count once, at each of its corners
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let model = bevy_pca_body::io::read_model(std::path::Path::new(path)).unwrap();
+    let topology = model.topology();
+    let mut coefficients = vec![0.0; model.component_count()];
+    coefficients[0] = 2.5;
+    coefficients[1] = -1.5;
+    let positions = model.evaluate_to_vec(&coefficients).unwrap();
+    let mut normals = vec![[0.0; 3]; positions.len()];
+    let solver = bevy_pca_body::geometry::NormalSolver::new(topology);
+    solver.compute(
+        &positions,
+        &mut bevy_pca_body::geometry::NormalScratch::default(),
+        &mut normals,
+    );
+    let p = |i: u32| glam::DVec3::from_array(positions[i as usize].map(f64::from));
+    let mut reference = vec![glam::DVec3::ZERO; positions.len()];
+    for (first, arity) in topology.faces() {
+        let face = &topology.indices[first..first + arity];
+        let newell: glam::DVec3 = (0..arity)
+            .map(|k| p(face[k]).cross(p(face[(k + 1) % arity])))
+            .sum();
+        for &corner in face {
+            reference[corner as usize] += newell;
+        }
+    }
+    for (i, (n, r)) in normals.iter().zip(&reference).enumerate() {
+        let r = r.normalize();
+        let n = glam::DVec3::from_array(n.map(f64::from));
+        assert!((n - r).length() < 1e-5, "vertex {i}: {n} against {r}");
+    }
+}

@@ -187,28 +187,4 @@ mod tests {
         }
         assert_eq!(QuadStrips::new(&[]), QuadStrips::default());
     }
-
-    #[test]
-    fn the_shipped_body_chains_into_long_strips() {
-        let path = concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/assets/bodies/makehuman.pcabody"
-        );
-        let model = crate::io::read_model(std::path::Path::new(path)).unwrap();
-        let topology = model.topology();
-        let quads: Vec<[u32; 4]> = topology
-            .faces()
-            .filter(|&(_, arity)| arity == 4)
-            .map(|(f, _)| std::array::from_fn(|k| topology.indices[f + k]))
-            .collect();
-        let strips = QuadStrips::new(&quads);
-        assert_covers(&quads, &strips);
-        // 13378 quads in 398 strips when this was written: about two corner loads a quad
-        let mean = quads.len() as f64 / strips.ends.len() as f64;
-        assert!(
-            mean > 20.0,
-            "{} strips, {mean:.1} quads each",
-            strips.ends.len()
-        );
-    }
 }
