@@ -7,6 +7,7 @@ mod parallel;
 mod points;
 mod random;
 mod topology;
+mod vex;
 
 pub use atomic::exit_removing_temporary_files;
 pub(crate) use atomic::write_atomically;
@@ -17,3 +18,4 @@ pub use points::{first_non_finite, vertex_errors};
 pub use random::{InvalidClip, NormalRng, check_clip};
 pub(crate) use topology::Rows;
 pub use topology::{MeshTopology, TopologyError};
+pub(crate) use vex::vex;

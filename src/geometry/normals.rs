@@ -2,7 +2,7 @@
 
 use glam::{Vec3A, Vec4};
 
-use crate::core::MeshTopology;
+use crate::core::{MeshTopology, vex};
 
 use super::quad_strips::QuadStrips;
 use super::render_layout::{scatter_lanes_with, store_four};
@@ -72,11 +72,16 @@ impl NormalSolver {
             out.len(),
             "normals and positions differ in length"
         );
-        self.accumulate(positions, |p| Vec3A::from_array(*p), scratch);
-        normalise_in_place(&mut scratch.sums);
-        for (o, s) in out.iter_mut().zip(&scratch.sums) {
-            *o = s.to_array();
-        }
+        vex(
+            #[inline(always)]
+            || {
+                self.accumulate(positions, |p| Vec3A::from_array(*p), scratch);
+                normalise_in_place(&mut scratch.sums);
+                for (o, s) in out.iter_mut().zip(&scratch.sums) {
+                    *o = s.to_array();
+                }
+            },
+        );
     }
 
     /// [`Self::compute`] from positions in 16-byte lanes ([`BodyModel::evaluate_padded`]'s
@@ -101,8 +106,13 @@ impl NormalSolver {
             out.len(),
             "normals and their vertices differ in length"
         );
-        self.accumulate(positions, |p| *p, scratch);
-        scatter_lanes_with(&scratch.sums, at, out, units_or_up, unit_or_up);
+        vex(
+            #[inline(always)]
+            || {
+                self.accumulate(positions, |p| *p, scratch);
+                scatter_lanes_with(&scratch.sums, at, out, units_or_up, unit_or_up);
+            },
+        );
     }
 
     /// [`Self::compute_at`] that also writes the positions: `out_positions[k]` and
@@ -129,19 +139,24 @@ impl NormalSolver {
             out_normals.len(),
             "normals and their vertices differ in length"
         );
-        self.accumulate(positions, |p| *p, scratch);
-        let sums = &scratch.sums;
-        let (at_fours, at_rest) = at.as_chunks::<4>();
-        let (positions_fours, positions_rest) = out_positions.as_chunks_mut::<4>();
-        let (normals_fours, normals_rest) = out_normals.as_chunks_mut::<4>();
-        for ((p, n), four) in positions_fours.iter_mut().zip(normals_fours).zip(at_fours) {
-            store_four(four.map(|v| positions[v as usize]), p);
-            store_four(units_or_up(four.map(|v| &sums[v as usize])), n);
-        }
-        for ((p, n), &v) in positions_rest.iter_mut().zip(normals_rest).zip(at_rest) {
-            *p = positions[v as usize].to_array();
-            *n = unit_or_up(sums[v as usize]).to_array();
-        }
+        vex(
+            #[inline(always)]
+            || {
+                self.accumulate(positions, |p| *p, scratch);
+                let sums = &scratch.sums;
+                let (at_fours, at_rest) = at.as_chunks::<4>();
+                let (positions_fours, positions_rest) = out_positions.as_chunks_mut::<4>();
+                let (normals_fours, normals_rest) = out_normals.as_chunks_mut::<4>();
+                for ((p, n), four) in positions_fours.iter_mut().zip(normals_fours).zip(at_fours) {
+                    store_four(four.map(|v| positions[v as usize]), p);
+                    store_four(units_or_up(four.map(|v| &sums[v as usize])), n);
+                }
+                for ((p, n), &v) in positions_rest.iter_mut().zip(normals_rest).zip(at_rest) {
+                    *p = positions[v as usize].to_array();
+                    *n = unit_or_up(sums[v as usize]).to_array();
+                }
+            },
+        );
     }
 
     /// Each face's vector area added to its corners: `scratch.sums`, `[positions.len()]`, from
@@ -310,6 +325,42 @@ mod tests {
         assert_eq!(sums[0], Vec3A::Y);
         assert_eq!(sums[3 * 3], Vec3A::Y); // 1e30² overflows
         assert_eq!(sums[4000 - 4], Vec3A::Y); // 1e-30² underflows to zero
+    }
+
+    #[test]
+    fn the_avx_build_gives_the_plain_builds_bits() {
+        // a bumpy 9 × 9 grid of quads; `compute` runs under `vex` (AVX where the CPU has it),
+        // the same steps called here directly run in the plain build
+        let side = 9u32;
+        let mut rng = crate::core::NormalRng::new(8);
+        let positions: Vec<[f32; 3]> = (0..side * side)
+            .map(|i| {
+                let z = 0.3 * rng.next_normal() as f32;
+                [(i % side) as f32, (i / side) as f32, z]
+            })
+            .collect();
+        let v = |x: u32, y: u32| y * side + x;
+        let faces: Vec<u32> = (0..side - 1)
+            .flat_map(|y| {
+                (0..side - 1)
+                    .flat_map(move |x| [v(x, y), v(x + 1, y), v(x + 1, y + 1), v(x, y + 1)])
+            })
+            .collect();
+        let topology = MeshTopology {
+            face_arities: vec![4; faces.len() / 4],
+            indices: faces,
+            ..Default::default()
+        };
+        let solver = NormalSolver::new(&topology);
+        let mut scratch = NormalScratch::default();
+        let mut normals = vec![[0.0; 3]; positions.len()];
+        solver.compute(&positions, &mut scratch, &mut normals);
+        let mut plain = NormalScratch::default();
+        solver.accumulate(&positions, |p| Vec3A::from_array(*p), &mut plain);
+        normalise_in_place(&mut plain.sums);
+        for (n, p) in normals.iter().zip(&plain.sums) {
+            assert_eq!(n.map(f32::to_bits), p.to_array().map(f32::to_bits));
+        }
     }
 
     #[test]

@@ -6,7 +6,7 @@ use thiserror::Error;
 use std::borrow::Cow;
 
 use crate::core::{
-    InvalidClip, MeshTopology, NormalRng, TopologyError, check_clip, first_non_finite,
+    InvalidClip, MeshTopology, NormalRng, TopologyError, check_clip, first_non_finite, vex,
 };
 use crate::geometry::{DEFAULT_DENSITY, Landmarks, MeasureError, Measurer};
 
@@ -791,30 +791,35 @@ pub(super) fn accumulate_components(
     coefficients: &[f32],
     std_devs: &[f32],
 ) {
-    let len = out.len();
-    let weights = coefficients.iter().zip(std_devs).map(|(c, s)| c * s);
-    let rows = basis.chunks_exact(len);
-    let mut pending: [(f32, &[f32]); 4] = [(0.0, &[]); 4];
-    let mut count = 0;
-    for (w, row) in weights.zip(rows) {
-        if w == 0.0 {
-            continue;
-        }
-        pending[count] = (w, row);
-        count += 1;
-        if count == 4 {
-            let [(w0, r0), (w1, r1), (w2, r2), (w3, r3)] = pending;
-            for ((((o, a), b), c), d) in out.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
-                *o += w0 * a + w1 * b + w2 * c + w3 * d;
+    vex(
+        #[inline(always)]
+        || {
+            let len = out.len();
+            let weights = coefficients.iter().zip(std_devs).map(|(c, s)| c * s);
+            let rows = basis.chunks_exact(len);
+            let mut pending: [(f32, &[f32]); 4] = [(0.0, &[]); 4];
+            let mut count = 0;
+            for (w, row) in weights.zip(rows) {
+                if w == 0.0 {
+                    continue;
+                }
+                pending[count] = (w, row);
+                count += 1;
+                if count == 4 {
+                    let [(w0, r0), (w1, r1), (w2, r2), (w3, r3)] = pending;
+                    for ((((o, a), b), c), d) in out.iter_mut().zip(r0).zip(r1).zip(r2).zip(r3) {
+                        *o += w0 * a + w1 * b + w2 * c + w3 * d;
+                    }
+                    count = 0;
+                }
             }
-            count = 0;
-        }
-    }
-    for &(w, row) in &pending[..count] {
-        for (o, a) in out.iter_mut().zip(row) {
-            *o += w * a;
-        }
-    }
+            for &(w, row) in &pending[..count] {
+                for (o, a) in out.iter_mut().zip(row) {
+                    *o += w * a;
+                }
+            }
+        },
+    );
 }
 
 /// Checks a coefficient vector for a model of `components` components: at most that many

@@ -13,7 +13,7 @@ use thiserror::Error;
 
 use glam::{Vec3A, Vec4, Vec4Swizzles};
 
-use crate::core::{MeshTopology, Rows, UnknownName, parse_name};
+use crate::core::{MeshTopology, Rows, UnknownName, parse_name, vex};
 
 /// For every model vertex, `neighbours` sample slots and their weights. Row `v` is
 /// `indices[v*K..(v+1)*K]` (indices into the model's sample list) and the matching `weights`.
@@ -273,26 +273,30 @@ impl UpsamplingMap {
             displacements.len(),
             self.index_bound.saturating_sub(1)
         );
-        match self.neighbours {
-            4 => self.apply_rows_of::<4, O>(base, displacements, out, write),
-            6 => self.apply_rows_of::<6, O>(base, displacements, out, write),
-            8 => self.apply_rows_of::<8, O>(base, displacements, out, write),
-            12 => self.apply_rows_of::<12, O>(base, displacements, out, write),
-            16 => self.apply_rows_of::<16, O>(base, displacements, out, write),
-            k => {
-                let k = k as usize;
-                let rows = self
-                    .indices
-                    .chunks_exact(k)
-                    .zip(self.weights.chunks_exact(k));
-                for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
-                    // SAFETY: the map's indices are below `index_bound <= displacements.len()`.
-                    write(o, unsafe {
-                        accumulate_row(*b, indices, weights, displacements)
-                    });
+        vex(
+            #[inline(always)]
+            || match self.neighbours {
+                4 => self.apply_rows_of::<4, O>(base, displacements, out, write),
+                6 => self.apply_rows_of::<6, O>(base, displacements, out, write),
+                8 => self.apply_rows_of::<8, O>(base, displacements, out, write),
+                12 => self.apply_rows_of::<12, O>(base, displacements, out, write),
+                16 => self.apply_rows_of::<16, O>(base, displacements, out, write),
+                k => {
+                    let k = k as usize;
+                    let rows = self
+                        .indices
+                        .chunks_exact(k)
+                        .zip(self.weights.chunks_exact(k));
+                    for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
+                        // SAFETY: the map's indices are below `index_bound <=
+                        // displacements.len()`.
+                        write(o, unsafe {
+                            accumulate_row(*b, indices, weights, displacements)
+                        });
+                    }
                 }
-            }
-        }
+            },
+        );
     }
 
     /// The rows of [`Self::apply_rows`] for a compile-time K; `displacements.len() >=
@@ -376,9 +380,10 @@ unsafe fn accumulate_row_of<const K: usize>(
 /// `base + Σ_j w_j d[i_j]` over one row of the map, in four lanes (one vector multiply-add a
 /// neighbour), without bounds checks on `d`.
 ///
-/// One of the crate's two `unsafe` exceptions (the other is the normals' quad loop). Measured on
-/// the shipped model (13380 vertices × 6 neighbours), skipping the per-neighbour bounds checks
-/// takes the whole evaluation from about 62 µs to about 50 µs (`cargo bench --bench evaluate`).
+/// One of the crate's three `unsafe` exceptions (the others: the normals' quad loop, and the call
+/// into AVX code in `core::vex`). Measured on the shipped model (13380 vertices × 6
+/// neighbours), skipping the per-neighbour bounds checks takes the whole evaluation from about
+/// 62 µs to about 50 µs (`cargo bench --bench evaluate`).
 ///
 /// # Safety
 /// Every index in `indices` must be below `displacements.len()`. [`UpsamplingMap::apply_padded`]
@@ -779,5 +784,35 @@ pub fn training_error(
         mean: mean_error,
         max,
         per_vertex_max,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_avx_build_gives_the_plain_builds_bits() {
+        // `apply_padded` runs under `vex` (AVX where the CPU has it); the rows called here
+        // directly run in the plain build
+        let (n, samples, k) = (50usize, 17usize, 6usize);
+        let mut rng = crate::core::NormalRng::new(4);
+        let mut next = || rng.next_normal() as f32;
+        let indices: Vec<u32> = (0..n * k)
+            .map(|i| ((i * 7 + i / 3) % samples) as u32)
+            .collect();
+        let weights: Vec<f32> = (0..n * k).map(|_| next()).collect();
+        let map = UpsamplingMap::new(k as u32, indices, weights, n, samples).unwrap();
+        let base: Vec<[f32; 3]> = (0..n).map(|_| [next(), next(), next()]).collect();
+        let padded: Vec<[f32; 4]> = (0..samples)
+            .map(|_| [next(), next(), next(), 0.0])
+            .collect();
+        let mut fast = vec![[0.0; 3]; n];
+        map.apply_padded(&base, &padded, &mut fast);
+        let mut plain = vec![[0.0; 3]; n];
+        map.apply_rows_of::<6, _>(&base, &padded, &mut plain, |o, sum| {
+            *o = Vec3A::from_vec4(sum).to_array();
+        });
+        assert_eq!(fast, plain);
     }
 }
