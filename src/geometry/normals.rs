@@ -117,7 +117,8 @@ impl NormalSolver {
 
     /// [`Self::compute_at`] that also writes the positions: `out_positions[k]` and
     /// `out_normals[k]` are the position and normal of vertex `at[k]`, in one pass (the plugin's
-    /// render buffers).
+    /// render buffers). Returns the lowest height (y) among the positions written, +∞ when
+    /// there are none (what the plugin's ground offset needs, found on the way).
     ///
     /// # Panics
     /// As [`Self::compute_at`], and if the two outputs differ in length.
@@ -128,7 +129,7 @@ impl NormalSolver {
         at: &[u32],
         out_positions: &mut [[f32; 3]],
         out_normals: &mut [[f32; 3]],
-    ) {
+    ) -> f32 {
         assert_eq!(
             out_positions.len(),
             out_normals.len(),
@@ -147,16 +148,25 @@ impl NormalSolver {
                 let (at_fours, at_rest) = at.as_chunks::<4>();
                 let (positions_fours, positions_rest) = out_positions.as_chunks_mut::<4>();
                 let (normals_fours, normals_rest) = out_normals.as_chunks_mut::<4>();
+                // four chains of vector mins, one a lane
+                let mut lowest = [Vec3A::INFINITY; 4];
                 for ((p, n), four) in positions_fours.iter_mut().zip(normals_fours).zip(at_fours) {
-                    store_four(four.map(|v| positions[v as usize]), p);
+                    let written = four.map(|v| positions[v as usize]);
+                    for (l, w) in lowest.iter_mut().zip(&written) {
+                        *l = l.min(*w);
+                    }
+                    store_four(written, p);
                     store_four(units_or_up(four.map(|v| &sums[v as usize])), n);
                 }
                 for ((p, n), &v) in positions_rest.iter_mut().zip(normals_rest).zip(at_rest) {
-                    *p = positions[v as usize].to_array();
+                    let written = positions[v as usize];
+                    lowest[0] = lowest[0].min(written);
+                    *p = written.to_array();
                     *n = unit_or_up(sums[v as usize]).to_array();
                 }
+                lowest.iter().map(|l| l.y).fold(f32::INFINITY, f32::min)
             },
-        );
+        )
     }
 
     /// Each face's vector area added to its corners: `scratch.sums`, `[positions.len()]`, from
@@ -364,6 +374,53 @@ mod tests {
     }
 
     #[test]
+    fn a_reused_scratch_gives_a_fresh_scratchs_bits() {
+        // after a bigger grid left its sums everywhere in the scratch: a 6 × 6 grid, one vertex
+        // no quad has, and two positions past the topology
+        let grid = |side: u32, skip_corner: bool| {
+            let v = move |x: u32, y: u32| y * side + x;
+            let faces: Vec<u32> = (0..side - 1)
+                .flat_map(|y| (0..side - 1).map(move |x| (x, y)))
+                .filter(|&xy| !(skip_corner && xy == (0, 0)))
+                .flat_map(|(x, y)| [v(x, y), v(x + 1, y), v(x + 1, y + 1), v(x, y + 1)])
+                .collect();
+            NormalSolver::new(&MeshTopology {
+                face_arities: vec![4; faces.len() / 4],
+                indices: faces,
+                ..Default::default()
+            })
+        };
+        let mut rng = crate::core::NormalRng::new(12);
+        let mut bumpy = |side: u32, n: u32| -> Vec<[f32; 3]> {
+            (0..n)
+                .map(|i| {
+                    [
+                        (i % side) as f32,
+                        (i / side) as f32,
+                        rng.next_normal() as f32,
+                    ]
+                })
+                .collect()
+        };
+        let (a, b) = (bumpy(8, 64), bumpy(6, 38));
+        let mut reused = NormalScratch::default();
+        grid(8, false).compute(&a, &mut reused, &mut vec![[0.0; 3]; a.len()]);
+        let solver = grid(6, true);
+        let mut normals = vec![[0.0; 3]; b.len()];
+        solver.compute(&b, &mut reused, &mut normals);
+        let mut fresh = vec![[0.0; 3]; b.len()];
+        solver.compute(&b, &mut NormalScratch::default(), &mut fresh);
+        let bits = |n: &[[f32; 3]]| n.iter().map(|p| p.map(f32::to_bits)).collect::<Vec<_>>();
+        assert_eq!(
+            bits(&normals),
+            bits(&fresh),
+            "a reused scratch must not leak the last body's sums"
+        );
+        assert_eq!(fresh[0], [0.0, 1.0, 0.0], "in no quad: +Y");
+        assert_eq!(fresh[37], [0.0, 1.0, 0.0], "past the topology: +Y");
+    }
+
+    #[test]
     fn unit_cube_corner_normals_point_outwards_diagonally() {
         // A cube with outward-facing quads (counter-clockwise seen from outside).
         let positions: Vec<[f32; 3]> = (0..8)
@@ -477,7 +534,7 @@ mod tests {
         // and with the positions written alongside
         let mut written = vec![[0.0; 3]; at.len()];
         let mut written_normals = vec![[0.0; 3]; at.len()];
-        solver.write_at(
+        let lowest = solver.write_at(
             &lanes,
             &mut scratch,
             &at,
@@ -485,6 +542,8 @@ mod tests {
             &mut written_normals,
         );
         assert_eq!(written_normals, scattered);
+        let plain_lowest = written.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+        assert_eq!(lowest, plain_lowest);
         for (w, &v) in written.iter().zip(&at) {
             assert_eq!(*w, positions[v as usize]);
         }

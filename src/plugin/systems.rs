@@ -352,11 +352,7 @@ pub(super) fn compute_body_shapes(
                 warn!("{entity}: body shape not updated, {err}");
                 return; // the lent buffers still hold the last good shape
             }
-            body.lowest = match body.level {
-                0 => lowest_y_of_lanes(&scratch.positions),
-                _ => lowest_y(&scratch.subset_positions),
-            };
-            write_level(
+            body.lowest = write_level(
                 layout,
                 body.level,
                 settings.normals,
@@ -404,7 +400,7 @@ fn lowest_y_of_lanes(positions: &[Vec3A]) -> f32 {
 
 /// Writes level `level` of the body in `scratch.positions` (valid at that level's vertices) into
 /// its render buffers: positions, and welded normals when `normals`, each straight to the render
-/// vertex that needs it.
+/// vertex that needs it. Returns the lowest height of the level's vertices.
 fn write_level(
     layout: &ModelLayout,
     level: usize,
@@ -412,7 +408,7 @@ fn write_level(
     scratch: &mut ShapeScratch,
     render_positions: &mut [[f32; 3]],
     render_normals: &mut [[f32; 3]],
-) {
+) -> f32 {
     let ShapeScratch {
         positions,
         level_positions,
@@ -435,9 +431,10 @@ fn write_level(
             &render.render_to_model,
             render_positions,
             render_normals,
-        );
+        )
     } else {
         scatter_lanes(positions, &render.render_to_model, render_positions);
+        lowest_y_of_lanes(positions)
     }
 }
 
