@@ -253,8 +253,8 @@ fn swap_render_buffers(
 /// nothing is allocated once every thread has seen the largest model.
 #[derive(Default)]
 pub(super) struct ShapeScratch {
-    /// Positions at the model's vertices (valid at those of the finest level drawn) in 16-byte
-    /// lanes, `[n]`: what the normals read.
+    /// Positions at the model's vertices (valid at those of the finest level drawn, when that
+    /// is the full body or when coarser levels are drawn too) in 16-byte lanes, `[n]`.
     positions: Vec<Vec3A>,
     /// A coarse level's positions out of [`SubsetModel::evaluate`](crate::model::SubsetModel),
     /// `[level vertices]`.
@@ -341,9 +341,17 @@ pub(super) fn compute_body_shapes(
                     let level = &layout.levels[k - 1];
                     let local = &mut scratch.subset_positions;
                     local.resize(level.shape.vertex_count(), [0.0; 3]);
+                    // the level's own positions, in its order (its shape's vertices are its
+                    // mesh's), and at the model's vertices only when other levels need them
+                    let others = levels.as_ref().is_some_and(|l| !l.levels.is_empty());
                     level.shape.evaluate(&shape.coefficients, local).map(|()| {
-                        for (p, &v) in local.iter().zip(level.shape.vertices()) {
-                            scratch.positions[v as usize] = Vec3A::from_array(*p);
+                        let lanes = local.iter().map(|p| Vec3A::from_array(*p));
+                        scratch.level_positions.clear();
+                        scratch.level_positions.extend(lanes);
+                        if others {
+                            for (p, &v) in local.iter().zip(level.shape.vertices()) {
+                                scratch.positions[v as usize] = Vec3A::from_array(*p);
+                            }
                         }
                     })
                 }
@@ -356,6 +364,7 @@ pub(super) fn compute_body_shapes(
                 layout,
                 body.level,
                 settings.normals,
+                true,
                 scratch,
                 &mut body.render_positions,
                 &mut body.render_normals,
@@ -369,6 +378,7 @@ pub(super) fn compute_body_shapes(
                         layout,
                         level.level,
                         settings.normals,
+                        false,
                         scratch,
                         &mut level.render_positions,
                         &mut level.render_normals,
@@ -400,11 +410,14 @@ fn lowest_y_of_lanes(positions: &[Vec3A]) -> f32 {
 
 /// Writes level `level` of the body in `scratch.positions` (valid at that level's vertices) into
 /// its render buffers: positions, and welded normals when `normals`, each straight to the render
-/// vertex that needs it. Returns the lowest height of the level's vertices.
+/// vertex that needs it; a coarse level's positions are gathered into `scratch.level_positions`
+/// first unless `gathered` (they are there already). Returns the lowest height of the level's
+/// vertices.
 fn write_level(
     layout: &ModelLayout,
     level: usize,
     normals: bool,
+    gathered: bool,
     scratch: &mut ShapeScratch,
     render_positions: &mut [[f32; 3]],
     render_normals: &mut [[f32; 3]],
@@ -419,8 +432,10 @@ fn write_level(
         0 => (&*positions, &layout.render, &layout.normals),
         k => {
             let lod = &layout.levels[k - 1].mesh;
-            level_positions.clear();
-            level_positions.extend(lod.model_vertices.iter().map(|&v| positions[v as usize]));
+            if !gathered {
+                level_positions.clear();
+                level_positions.extend(lod.model_vertices.iter().map(|&v| positions[v as usize]));
+            }
             (&*level_positions, &lod.render, &lod.normals)
         }
     };
