@@ -360,12 +360,16 @@ pub(super) fn compute_body_shapes(
                 warn!("{entity}: body shape not updated, {err}");
                 return; // the lent buffers still hold the last good shape
             }
+            let at_level = match body.level {
+                0 => &scratch.positions,
+                _ => &scratch.level_positions,
+            };
             body.lowest = write_level(
                 layout,
                 body.level,
                 settings.normals,
-                true,
-                scratch,
+                at_level,
+                &mut scratch.normal,
                 &mut body.render_positions,
                 &mut body.render_normals,
             );
@@ -374,12 +378,18 @@ pub(super) fn compute_body_shapes(
                 .flat_map(|l| l.into_inner().levels.iter_mut())
             {
                 if fits(level.level, &level.render_positions, &level.render_normals) {
+                    let at_level = gather_level(
+                        layout,
+                        level.level,
+                        &scratch.positions,
+                        &mut scratch.level_positions,
+                    );
                     write_level(
                         layout,
                         level.level,
                         settings.normals,
-                        false,
-                        scratch,
+                        at_level,
+                        &mut scratch.normal,
                         &mut level.render_positions,
                         &mut level.render_normals,
                     );
@@ -408,35 +418,42 @@ fn lowest_y_of_lanes(positions: &[Vec3A]) -> f32 {
         .fold(f32::INFINITY, f32::min)
 }
 
-/// Writes level `level` of the body in `scratch.positions` (valid at that level's vertices) into
+/// The positions of level `level`'s vertices, in its order: `positions` itself at level 0
+/// (the model's vertices), else gathered from it into `out`.
+fn gather_level<'a>(
+    layout: &ModelLayout,
+    level: usize,
+    positions: &'a [Vec3A],
+    out: &'a mut Vec<Vec3A>,
+) -> &'a [Vec3A] {
+    match level {
+        0 => positions,
+        k => {
+            let vertices = &layout.levels[k - 1].mesh.model_vertices;
+            out.clear();
+            out.extend(vertices.iter().map(|&v| positions[v as usize]));
+            out
+        }
+    }
+}
+
+/// Writes level `level` of the body, `positions` at that level's vertices (in its order), into
 /// its render buffers: positions, and welded normals when `normals`, each straight to the render
-/// vertex that needs it; a coarse level's positions are gathered into `scratch.level_positions`
-/// first unless `gathered` (they are there already). Returns the lowest height of the level's
-/// vertices.
+/// vertex that needs it. Returns the lowest height of the level's vertices.
 fn write_level(
     layout: &ModelLayout,
     level: usize,
     normals: bool,
-    gathered: bool,
-    scratch: &mut ShapeScratch,
+    positions: &[Vec3A],
+    normal: &mut NormalScratch,
     render_positions: &mut [[f32; 3]],
     render_normals: &mut [[f32; 3]],
 ) -> f32 {
-    let ShapeScratch {
-        positions,
-        level_positions,
-        normal,
-        ..
-    } = scratch;
-    let (positions, render, solver) = match level {
-        0 => (&*positions, &layout.render, &layout.normals),
+    let (render, solver) = match level {
+        0 => (&layout.render, &layout.normals),
         k => {
             let lod = &layout.levels[k - 1].mesh;
-            if !gathered {
-                level_positions.clear();
-                level_positions.extend(lod.model_vertices.iter().map(|&v| positions[v as usize]));
-            }
-            (&*level_positions, &lod.render, &lod.normals)
+            (&lod.render, &lod.normals)
         }
     };
     if normals {
