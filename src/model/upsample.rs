@@ -288,10 +288,11 @@ impl UpsamplingMap {
                         .chunks_exact(k)
                         .zip(self.weights.chunks_exact(k));
                     for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
+                        let b = Vec3A::from_array(*b).extend(0.0);
                         // SAFETY: the map's indices are below `index_bound <=
                         // displacements.len()`.
                         write(o, unsafe {
-                            accumulate_row(*b, indices, weights, displacements)
+                            accumulate_row(b, indices, weights, displacements)
                         });
                     }
                 }
@@ -330,55 +331,16 @@ impl UpsamplingMap {
             };
             // SAFETY: the map's indices are below `index_bound <= displacements.len()`.
             write(o, unsafe {
-                accumulate_row_of(b, indices, weights, displacements)
+                accumulate_row(b, indices, weights, displacements)
             });
         }
     }
 }
 
-/// [`accumulate_row`] for a compile-time K: the weights loaded four at a time (one load and
-/// four lane broadcasts), the products summed into two chains (half the dependent adds).
-///
-/// # Safety
-/// As [`accumulate_row`].
-#[expect(
-    unsafe_code,
-    reason = "bounds-check-free neighbour loads, as accumulate_row"
-)]
-#[inline(always)]
-unsafe fn accumulate_row_of<const K: usize>(
-    base: Vec4,
-    indices: &[u32; K],
-    weights: &[f32; K],
-    displacements: &[[f32; 4]],
-) -> Vec4 {
-    // SAFETY: every index is below `displacements.len()`, the caller's contract.
-    let d =
-        |j: usize| Vec4::from_array(unsafe { *displacements.get_unchecked(indices[j] as usize) });
-    let mut even = base;
-    let mut odd = Vec4::ZERO;
-    let (fours, rest) = weights.as_chunks::<4>();
-    for (c, w) in fours.iter().enumerate() {
-        let w = Vec4::from_array(*w);
-        let j = 4 * c;
-        even += w.xxxx() * d(j);
-        odd += w.yyyy() * d(j + 1);
-        even += w.zzzz() * d(j + 2);
-        odd += w.wwww() * d(j + 3);
-    }
-    for (t, &w) in rest.iter().enumerate() {
-        let j = 4 * fours.len() + t;
-        if t % 2 == 0 {
-            even += w * d(j);
-        } else {
-            odd += w * d(j);
-        }
-    }
-    even + odd
-}
-
 /// `base + Σ_j w_j d[i_j]` over one row of the map, in four lanes (one vector multiply-add a
-/// neighbour), without bounds checks on `d`.
+/// neighbour), without bounds checks on `d`: the weights loaded four at a time (one load and
+/// four lane broadcasts), the products summed into two chains (half the dependent adds). Called
+/// with arrays of a compile-time K, the loops unroll fully.
 ///
 /// One of the crate's three `unsafe` exceptions (the others: the normals' quad loop, and the call
 /// into AVX code in `core::vex`). Measured on the shipped model (13380 vertices × 6
@@ -396,18 +358,32 @@ unsafe fn accumulate_row_of<const K: usize>(
 )]
 #[inline(always)]
 unsafe fn accumulate_row(
-    base: [f32; 3],
+    base: Vec4,
     indices: &[u32],
     weights: &[f32],
     displacements: &[[f32; 4]],
 ) -> Vec4 {
-    let mut sum = Vec4::new(base[0], base[1], base[2], 0.0);
-    for (&i, &w) in indices.iter().zip(weights) {
-        // SAFETY: `i < displacements.len()`, the caller's contract.
-        let d = unsafe { *displacements.get_unchecked(i as usize) };
-        sum += w * Vec4::from_array(d);
+    // SAFETY: `i < displacements.len()`, the caller's contract.
+    let d = |i: u32| Vec4::from_array(unsafe { *displacements.get_unchecked(i as usize) });
+    let mut even = base;
+    let mut odd = Vec4::ZERO;
+    let (index_fours, index_rest) = indices.as_chunks::<4>();
+    let (weight_fours, weight_rest) = weights.as_chunks::<4>();
+    for (i, w) in index_fours.iter().zip(weight_fours) {
+        let w = Vec4::from_array(*w);
+        even += w.xxxx() * d(i[0]);
+        odd += w.yyyy() * d(i[1]);
+        even += w.zzzz() * d(i[2]);
+        odd += w.wwww() * d(i[3]);
     }
-    sum
+    for (t, (&i, &w)) in index_rest.iter().zip(weight_rest).enumerate() {
+        if t % 2 == 0 {
+            even += w * d(i);
+        } else {
+            odd += w * d(i);
+        }
+    }
+    even + odd
 }
 
 /// How the weights of an [`UpsamplingMap`] are chosen.
