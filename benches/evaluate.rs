@@ -122,6 +122,37 @@ fn evaluate(c: &mut Criterion) {
             })
         },
     );
+    // two bodies at once, side by side in 32-byte lanes (the plugin's pairs)
+    let other: Vec<f32> = coefficients.iter().map(|c| -0.5 * c).collect();
+    let mut pair = vec![bevy_pca_body::core::LanePair::ZERO; sampled.vertex_count()];
+    let mut render_b = render.clone();
+    let mut render_normals_b = render_normals.clone();
+    c.bench_function(
+        &format!(
+            "two bodies at level 0 at once ({} triangles each)",
+            layout.triangles.len()
+        ),
+        |b| {
+            b.iter(|| {
+                sampled
+                    .evaluate_pair_padded(
+                        [black_box(&coefficients), black_box(&other)],
+                        &mut scratch,
+                        &mut pair,
+                    )
+                    .unwrap();
+                solver.write_pair_at(
+                    &pair,
+                    &mut normal_scratch,
+                    &layout.render_to_model,
+                    [
+                        (&mut render, &mut render_normals),
+                        (&mut render_b, &mut render_normals_b),
+                    ],
+                );
+            })
+        },
+    );
     c.bench_function(
         "one body at level 0, the path before lanes (evaluate, normals, two scatters)",
         |b| {

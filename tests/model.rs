@@ -3,8 +3,8 @@
 
 mod common;
 
-use bevy_pca_body::core::MeshTopology;
 use bevy_pca_body::core::vertex_errors;
+use bevy_pca_body::core::{LanePair, MeshTopology};
 use bevy_pca_body::model::{
     BodyModel, BodyModelError, BodyModelScratch, BuildError, BuildOptions, ComponentSelection,
     SamplingMethod, WeightScheme, build_model,
@@ -504,6 +504,49 @@ fn evaluate_padded_gives_evaluate_bit_for_bit_sampled_or_dense_and_checks_its_in
                 .evaluate_padded(&[f32::NAN], &mut scratch, &mut lanes)
                 .is_err()
         );
+    }
+}
+
+#[test]
+fn evaluate_pair_padded_gives_each_body_its_own_bits_and_checks_both() {
+    let sampled = sampled_model(100, WeightScheme::LeastSquares);
+    for model in [sampled.clone(), sampled.to_dense()] {
+        let mut scratch = BodyModelScratch::default();
+        let n = model.vertex_count();
+        let mut pair = vec![LanePair::ZERO; n];
+        let mut lanes = vec![glam::Vec3A::ZERO; n];
+        let bodies = model.sample(6, 12, Some(3.0)).unwrap();
+        for two in bodies.chunks_exact(2) {
+            // (one body with fewer coefficients: the missing ones are zero)
+            let (a, b) = (&two[0][..], &two[1][..model.component_count() - 2]);
+            model
+                .evaluate_pair_padded([a, b], &mut scratch, &mut pair)
+                .unwrap();
+            for (body, c) in [a, b].into_iter().enumerate() {
+                model.evaluate_padded(c, &mut scratch, &mut lanes).unwrap();
+                let bits = |v: glam::Vec3A| v.to_array().map(f32::to_bits);
+                assert!(
+                    pair.iter()
+                        .zip(&lanes)
+                        .all(|(p, l)| bits(p.halves()[body]) == bits(*l)),
+                    "body {body}"
+                );
+            }
+        }
+        let before = pair.clone();
+        let good = &bodies[0][..];
+        for bad in [[good, &[f32::NAN][..]], [&[f32::INFINITY][..], good]] {
+            assert!(matches!(
+                model.evaluate_pair_padded(bad, &mut scratch, &mut pair),
+                Err(BodyModelError::NonFiniteCoefficient { .. })
+            ));
+        }
+        assert_eq!(pair, before, "a rejected pair writes nothing");
+        let mut short = vec![LanePair::ZERO; n - 1];
+        assert!(matches!(
+            model.evaluate_pair_padded([good, good], &mut scratch, &mut short),
+            Err(BodyModelError::VertexCount { .. })
+        ));
     }
 }
 

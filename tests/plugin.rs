@@ -953,3 +953,96 @@ fn every_level_of_a_skinned_body_follows_its_skeleton() {
         );
     }
 }
+
+#[test]
+fn bodies_shaped_in_pairs_get_the_bits_of_bodies_shaped_alone() {
+    // five bodies at full detail and three at level 2 (pairs and a body left over in each),
+    // then all reshaped, one of them with a rejected coefficient
+    use bevy_pca_body::plugin::BodyLod;
+    let mut app = shipped_app();
+    let handle = load(&mut app, SHIPPED);
+    let shape = |seed: u64| BodyShape::random(handle.clone(), 20, seed, Some(3.0)).unwrap();
+    let mut entities: Vec<(Entity, usize)> = (0..5)
+        .map(|seed| (app.world_mut().spawn(shape(seed)).id(), 0))
+        .collect();
+    entities.extend((5..8).map(|seed| {
+        let entity = app.world_mut().spawn((shape(seed), BodyLod::fixed(2)));
+        (entity.id(), 2)
+    }));
+    settle(&mut app);
+    let model = model_of(&app, &handle);
+    let layout = RenderLayout::new(model.topology());
+    let level = &shipped_levels(&model)[1];
+    let subset = model.subset(&level.model_vertices).unwrap();
+    // what the plugin writes for one body shaped alone, bit for bit
+    let alone = |coefficients: &[f32], level_drawn: usize| {
+        let lanes: Vec<Vec3A> = if level_drawn == 0 {
+            let mut lanes = vec![Vec3A::ZERO; model.vertex_count()];
+            let mut scratch = bevy_pca_body::model::BodyModelScratch::default();
+            model
+                .evaluate_padded(coefficients, &mut scratch, &mut lanes)
+                .unwrap();
+            lanes
+        } else {
+            let mut local = vec![[0.0; 3]; subset.vertex_count()];
+            subset.evaluate(coefficients, &mut local).unwrap();
+            local.iter().map(|p| Vec3A::from_array(*p)).collect()
+        };
+        let (solver, at) = if level_drawn == 0 {
+            (NormalSolver::new(model.topology()), &layout.render_to_model)
+        } else {
+            (level.normals.clone(), &level.render.render_to_model)
+        };
+        let mut p = vec![[0.0; 3]; at.len()];
+        let mut n = vec![[0.0; 3]; at.len()];
+        solver.write_at(&lanes, &mut NormalScratch::default(), at, &mut p, &mut n);
+        (p, n)
+    };
+    let drawn = |app: &App, entity: Entity| {
+        let handle = app
+            .world()
+            .get::<BodyShapeMesh>(entity)
+            .unwrap()
+            .mesh()
+            .clone();
+        let mesh = app.world().resource::<Assets<Mesh>>().get(&handle).unwrap();
+        let attribute = |id| match mesh.attribute(id) {
+            Some(VertexAttributeValues::Float32x3(v)) => v.clone(),
+            other => panic!("{other:?}"),
+        };
+        (
+            attribute(Mesh::ATTRIBUTE_POSITION),
+            attribute(Mesh::ATTRIBUTE_NORMAL),
+        )
+    };
+    let bits = |(p, n): (Vec<[f32; 3]>, Vec<[f32; 3]>)| {
+        let of = |v: Vec<[f32; 3]>| -> Vec<[u32; 3]> {
+            v.into_iter().map(|p| p.map(f32::to_bits)).collect()
+        };
+        (of(p), of(n))
+    };
+    for round in 0..2 {
+        if round == 1 {
+            for (k, &(entity, _)) in entities.iter().enumerate() {
+                let mut shape = app.world_mut().get_mut::<BodyShape>(entity).unwrap();
+                shape.coefficients[1] = if k == 2 { f32::NAN } else { -0.5 * k as f32 };
+            }
+            settle(&mut app);
+        }
+        for (k, &(entity, level_drawn)) in entities.iter().enumerate() {
+            let mut coefficients = app
+                .world()
+                .get::<BodyShape>(entity)
+                .unwrap()
+                .coefficients
+                .clone();
+            if round == 1 && k == 2 {
+                coefficients[1] = shape(2).coefficients[1]; // the last good shape
+            }
+            assert!(
+                bits(drawn(&app, entity)) == bits(alone(&coefficients, level_drawn)),
+                "round {round}, body {k} (level {level_drawn})"
+            );
+        }
+    }
+}

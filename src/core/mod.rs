@@ -2,6 +2,7 @@
 //! source, atomic file writes and a parallel map. Imports nothing from the crate.
 
 mod atomic;
+mod lanes;
 mod names;
 mod parallel;
 mod points;
@@ -11,6 +12,8 @@ mod vex;
 
 pub use atomic::exit_removing_temporary_files;
 pub(crate) use atomic::write_atomically;
+pub use lanes::LanePair;
+pub(crate) use lanes::Lanes;
 pub use names::UnknownName;
 pub(crate) use names::parse_name;
 pub use parallel::parallel_map;

@@ -12,6 +12,6 @@ pub use lod::{DEFAULT_LOD_RATIOS, LodDeviation, LodError, LodMesh, lod_deviation
 pub use measure::{
     DEFAULT_DENSITY, Landmarks, MeasureError, Measurement, Measurements, Measurer, convex_perimeter,
 };
-pub use normals::{NormalScratch, NormalSolver};
+pub use normals::{NormalScratch, NormalSolver, RenderBuffers};
 pub use render_layout::{RenderLayout, scatter_lanes};
 pub use surface::{Closest, Surface, closest_on_triangle};

@@ -2,7 +2,7 @@
 
 use glam::{Vec3A, Vec4};
 
-use crate::core::{MeshTopology, vex};
+use crate::core::{LanePair, Lanes, MeshTopology, vex};
 
 use super::quad_strips::QuadStrips;
 use super::render_layout::{scatter_lanes_with, store_four};
@@ -26,11 +26,17 @@ pub struct NormalSolver {
     vertices: usize,
 }
 
+/// One body's render positions and normals, `([r], [r])` (what [`NormalSolver::write_pair_at`]
+/// writes for each body).
+pub type RenderBuffers<'a> = (&'a mut [[f32; 3]], &'a mut [[f32; 3]]);
+
 /// The per-vertex sums of the last [`NormalSolver::compute`], kept so that later calls allocate
 /// nothing (one per thread, like [`BodyModelScratch`](crate::model::BodyModelScratch)).
 #[derive(Clone, Debug, Default)]
 pub struct NormalScratch {
     sums: Vec<Vec3A>,
+    /// Two bodies' sums, for [`NormalSolver::write_pair_at`].
+    pair_sums: Vec<LanePair>,
 }
 
 impl NormalSolver {
@@ -75,7 +81,7 @@ impl NormalSolver {
         vex(
             #[inline(always)]
             || {
-                self.accumulate(positions, |p| Vec3A::from_array(*p), scratch);
+                self.accumulate(positions, |p| Vec3A::from_array(*p), &mut scratch.sums);
                 normalise_in_place(&mut scratch.sums);
                 for (o, s) in out.iter_mut().zip(&scratch.sums) {
                     *o = s.to_array();
@@ -109,7 +115,7 @@ impl NormalSolver {
         vex(
             #[inline(always)]
             || {
-                self.accumulate(positions, |p| *p, scratch);
+                self.accumulate(positions, |p| *p, &mut scratch.sums);
                 scatter_lanes_with(&scratch.sums, at, out, units_or_up, unit_or_up);
             },
         );
@@ -143,56 +149,119 @@ impl NormalSolver {
         vex(
             #[inline(always)]
             || {
-                self.accumulate(positions, |p| *p, scratch);
-                let sums = &scratch.sums;
-                let (at_fours, at_rest) = at.as_chunks::<4>();
-                let (positions_fours, positions_rest) = out_positions.as_chunks_mut::<4>();
-                let (normals_fours, normals_rest) = out_normals.as_chunks_mut::<4>();
-                // four chains of vector mins, one a lane
-                let mut lowest = [Vec3A::INFINITY; 4];
-                for ((p, n), four) in positions_fours.iter_mut().zip(normals_fours).zip(at_fours) {
-                    let written = four.map(|v| positions[v as usize]);
-                    for (l, w) in lowest.iter_mut().zip(&written) {
-                        *l = l.min(*w);
-                    }
-                    store_four(written, p);
-                    store_four(units_or_up(four.map(|v| &sums[v as usize])), n);
-                }
-                for ((p, n), &v) in positions_rest.iter_mut().zip(normals_rest).zip(at_rest) {
-                    let written = positions[v as usize];
-                    lowest[0] = lowest[0].min(written);
-                    *p = written.to_array();
-                    *n = unit_or_up(sums[v as usize]).to_array();
-                }
-                lowest.iter().map(|l| l.y).fold(f32::INFINITY, f32::min)
+                self.accumulate(positions, |p| *p, &mut scratch.sums);
+                let (sums, own) = (&scratch.sums, |p: &Vec3A| *p);
+                write_lanes(
+                    (positions, own),
+                    (sums, own),
+                    at,
+                    out_positions,
+                    out_normals,
+                )
             },
         )
     }
 
-    /// Each face's vector area added to its corners: `scratch.sums`, `[positions.len()]`, from
+    /// [`Self::write_at`] for two bodies at once: `positions[v]` holds both bodies' positions
+    /// of vertex `v` (see [`LanePair`]), and `out[b]` gets body `b`'s render positions and
+    /// normals. Each body gets the bits [`Self::write_at`] gives it alone, for about the cost of
+    /// one (each face's corners and sums are one load or update for both). Returns each body's
+    /// lowest height.
+    ///
+    /// # Panics
+    /// As [`Self::write_at`], for each body.
+    pub fn write_pair_at(
+        &self,
+        positions: &[LanePair],
+        scratch: &mut NormalScratch,
+        at: &[u32],
+        out: [RenderBuffers<'_>; 2],
+    ) -> [f32; 2] {
+        for (p, n) in &out {
+            assert_eq!(
+                p.len(),
+                n.len(),
+                "positions and normals out differ in length"
+            );
+            assert_eq!(
+                at.len(),
+                n.len(),
+                "normals and their vertices differ in length"
+            );
+        }
+        vex(
+            #[inline(always)]
+            || {
+                self.accumulate(positions, |p| *p, &mut scratch.pair_sums);
+                let sums = &scratch.pair_sums;
+                let [(pa, na), (pb, nb)] = out;
+                let (at_fours, at_rest) = at.as_chunks::<4>();
+                let (pa_fours, pa_rest) = pa.as_chunks_mut::<4>();
+                let (na_fours, na_rest) = na.as_chunks_mut::<4>();
+                let (pb_fours, pb_rest) = pb.as_chunks_mut::<4>();
+                let (nb_fours, nb_rest) = nb.as_chunks_mut::<4>();
+                // each body's half read straight from memory (one 16-byte load)
+                let half = |p: &LanePair, b: usize| {
+                    Vec3A::from_vec4(Vec4::from_slice(&p.0[4 * b..4 * b + 4]))
+                };
+                let mut lowest = [[Vec3A::INFINITY; 4]; 2];
+                let fours = at_fours
+                    .iter()
+                    .zip(pa_fours.iter_mut().zip(na_fours))
+                    .zip(pb_fours.iter_mut().zip(nb_fours));
+                for ((four, (pa, na)), (pb, nb)) in fours {
+                    let [v0, v1, v2, v3] = [four[0], four[1], four[2], four[3]].map(|v| v as usize);
+                    let (p0, p1, p2, p3) = (
+                        &positions[v0],
+                        &positions[v1],
+                        &positions[v2],
+                        &positions[v3],
+                    );
+                    let (s0, s1, s2, s3) = (&sums[v0], &sums[v1], &sums[v2], &sums[v3]);
+                    for (b, (p, n)) in [(pa, na), (pb, nb)].into_iter().enumerate() {
+                        let written = [half(p0, b), half(p1, b), half(p2, b), half(p3, b)];
+                        for (l, w) in lowest[b].iter_mut().zip(&written) {
+                            *l = l.min(*w);
+                        }
+                        store_four(written, p);
+                        store_four(
+                            units_or_up(
+                                [half(s0, b), half(s1, b), half(s2, b), half(s3, b)].each_ref(),
+                            ),
+                            n,
+                        );
+                    }
+                }
+                let rest = at_rest
+                    .iter()
+                    .zip(pa_rest.iter_mut().zip(na_rest))
+                    .zip(pb_rest.iter_mut().zip(nb_rest));
+                for ((&v, (pa, na)), (pb, nb)) in rest {
+                    let (p, s) = (&positions[v as usize], &sums[v as usize]);
+                    for (b, (o, n)) in [(pa, na), (pb, nb)].into_iter().enumerate() {
+                        lowest[b][0] = lowest[b][0].min(half(p, b));
+                        *o = half(p, b).to_array();
+                        *n = unit_or_up(half(s, b)).to_array();
+                    }
+                }
+                lowest.map(|l| l.iter().map(|l| l.y).fold(f32::INFINITY, f32::min))
+            },
+        )
+    }
+
+    /// Each face's vector area added to its corners: `sums`, `[positions.len()]`, from
     /// `positions` (at least the topology's vertices; read through `load`).
     #[inline(always)]
-    fn accumulate<P>(
-        &self,
-        positions: &[P],
-        load: impl Fn(&P) -> Vec3A,
-        scratch: &mut NormalScratch,
-    ) {
-        let sums = &mut scratch.sums;
+    fn accumulate<P, L: Lanes>(&self, positions: &[P], load: impl Fn(&P) -> L, sums: &mut Vec<L>) {
         sums.clear();
-        sums.resize(positions.len(), Vec3A::ZERO);
-        self.add_quads(positions, &load, sums);
+        sums.resize(positions.len(), L::ZERO);
+        self.add_quads_and_triangles(positions, &load, sums);
         let at = |i: u32| load(&positions[i as usize]);
-        for &[a, b, c] in &self.triangles {
-            let n = (at(b) - at(a)).cross(at(c) - at(a));
-            sums[a as usize] += n;
-            sums[b as usize] += n;
-            sums[c as usize] += n;
-        }
         for polygon in &self.polygons {
-            let n: Vec3A = (0..polygon.len())
+            // (as `Sum` adds, from zero)
+            let n = (0..polygon.len())
                 .map(|k| at(polygon[k]).cross(at(polygon[(k + 1) % polygon.len()])))
-                .sum();
+                .fold(L::ZERO, |sum, c| sum + c);
             for (k, &v) in polygon.iter().enumerate() {
                 if !polygon[..k].contains(&v) {
                     sums[v as usize] += n;
@@ -202,13 +271,17 @@ impl NormalSolver {
     }
 
     /// Each quad's vector area `(c − a) × (d − b)` added to its four corners' `sums`, strip by
-    /// strip, without bounds checks on `positions` and `sums`. Along a strip, quad `u₀ u₁ v₁ v₀`
+    /// strip, then each triangle's `(b − a) × (c − a)` to its three, without bounds checks on
+    /// `positions` and `sums`. Along a strip, quad `u₀ u₁ v₁ v₀`
     /// gives `(v₁ − u₀) × (v₀ − u₁)` (the same bits as from any other corner), and the rung it
     /// shares with the quad before is loaded once and updated once, with both quads' areas.
     ///
     /// Measured on the shipped model (13378 quads in 398 strips): the eight checked loads and
     /// updates made the quad-by-quad loop about a quarter slower (59 µs a body against 47,
     /// stand-alone); the strips took [`Self::compute`] from 84–89 µs to 72.5–73.5 µs (criterion).
+    /// The triangles (all of a coarse level's faces) the same way: 1000 bodies at level 2 took
+    /// 8.5–8.9 ms a frame with checked triangles, 8.2–8.5 ms without (`cargo bench --bench
+    /// plugin`, three interleaved rounds).
     ///
     /// # Panics
     /// If `positions` or `sums` is shorter than the topology's vertices.
@@ -217,7 +290,12 @@ impl NormalSolver {
         reason = "bounds-check-free corner loads and updates, measured: 59 → 47 µs per body"
     )]
     #[inline(always)]
-    fn add_quads<P>(&self, positions: &[P], load: &impl Fn(&P) -> Vec3A, sums: &mut [Vec3A]) {
+    fn add_quads_and_triangles<P, L: Lanes>(
+        &self,
+        positions: &[P],
+        load: &impl Fn(&P) -> L,
+        sums: &mut [L],
+    ) {
         assert!(
             positions.len() >= self.vertices && sums.len() >= self.vertices,
             "{} positions ({} sums) for a topology of {} vertices",
@@ -232,14 +310,14 @@ impl NormalSolver {
             // SAFETY: `i` is a corner, below `self.vertices <= positions.len()` (see above).
             load(unsafe { positions.get_unchecked(i as usize) })
         };
-        let mut add = |i: u32, n: Vec3A| {
+        let mut add = |i: u32, n: L| {
             // SAFETY: `i` is a corner, below `self.vertices <= sums.len()` (see above).
             unsafe { *sums.get_unchecked_mut(i as usize) += n };
         };
         for rungs in self.quads.iter() {
             let [mut u0, mut v0] = rungs[0];
             let (mut pu0, mut pv0) = (at(u0), at(v0));
-            let mut before = Vec3A::ZERO;
+            let mut before = L::ZERO;
             for &[u1, v1] in &rungs[1..] {
                 let (pu1, pv1) = (at(u1), at(v1));
                 let n = (pv1 - pu0).cross(pv0 - pu1);
@@ -251,7 +329,61 @@ impl NormalSolver {
             add(u0, before);
             add(v0, before);
         }
+        for &[a, b, c] in &self.triangles {
+            let pa = at(a);
+            let n = (at(b) - pa).cross(at(c) - pa);
+            add(a, n);
+            add(b, n);
+            add(c, n);
+        }
     }
+}
+
+/// Positions and unit normals written to render vertices: `out_positions[k]` and
+/// `out_normals[k]` from model vertex `at[k]`, reading `positions` and the normal `sums`
+/// through their loads (a body's own lanes, or one half of a [`LanePair`]), four vertices at
+/// a time. Returns the lowest height written (+∞ for none).
+#[inline(always)]
+fn write_lanes<P, S>(
+    (positions, position): (&[P], impl Fn(&P) -> Vec3A),
+    (sums, sum): (&[S], impl Fn(&S) -> Vec3A),
+    at: &[u32],
+    out_positions: &mut [[f32; 3]],
+    out_normals: &mut [[f32; 3]],
+) -> f32 {
+    let (at_fours, at_rest) = at.as_chunks::<4>();
+    let (positions_fours, positions_rest) = out_positions.as_chunks_mut::<4>();
+    let (normals_fours, normals_rest) = out_normals.as_chunks_mut::<4>();
+    // four chains of vector mins, one a lane
+    let mut lowest = [Vec3A::INFINITY; 4];
+    for ((p, n), four) in positions_fours.iter_mut().zip(normals_fours).zip(at_fours) {
+        // (indexed one by one: `array::map` with a bounds check is not always inlined)
+        let [v0, v1, v2, v3] = [four[0], four[1], four[2], four[3]].map(|v| v as usize);
+        let at_positions = |v: usize| position(&positions[v]);
+        let written = [v0, v1, v2, v3];
+        let written = [
+            at_positions(written[0]),
+            at_positions(written[1]),
+            at_positions(written[2]),
+            at_positions(written[3]),
+        ];
+        for (l, w) in lowest.iter_mut().zip(&written) {
+            *l = l.min(*w);
+        }
+        store_four(written, p);
+        let at_sums = |v: usize| sum(&sums[v]);
+        store_four(
+            units_or_up([at_sums(v0), at_sums(v1), at_sums(v2), at_sums(v3)].each_ref()),
+            n,
+        );
+    }
+    for ((p, n), &v) in positions_rest.iter_mut().zip(normals_rest).zip(at_rest) {
+        let written = position(&positions[v as usize]);
+        lowest[0] = lowest[0].min(written);
+        *p = written.to_array();
+        *n = unit_or_up(sum(&sums[v as usize])).to_array();
+    }
+    lowest.iter().map(|l| l.y).fold(f32::INFINITY, f32::min)
 }
 
 /// Each sum made a unit vector, four at a time: `s / |s|`, or +Y where `s` is zero or not
@@ -366,7 +498,7 @@ mod tests {
         let mut normals = vec![[0.0; 3]; positions.len()];
         solver.compute(&positions, &mut scratch, &mut normals);
         let mut plain = NormalScratch::default();
-        solver.accumulate(&positions, |p| Vec3A::from_array(*p), &mut plain);
+        solver.accumulate(&positions, |p| Vec3A::from_array(*p), &mut plain.sums);
         normalise_in_place(&mut plain.sums);
         for (n, p) in normals.iter().zip(&plain.sums) {
             assert_eq!(n.map(f32::to_bits), p.to_array().map(f32::to_bits));
@@ -469,12 +601,11 @@ mod tests {
         }
     }
 
-    #[test]
-    fn mixed_polygons_match_a_plain_newell_reference_summed_at_the_corners() {
-        // a 7 × 7 grid of bumpy heights: quads, some split into triangles, two merged into a
-        // pentagon (the shared edge's middle vertex kept as a corner), and a vertex no face uses
+    /// A 7 × 7 grid of bumpy heights: quads, some split into triangles, two merged into a
+    /// pentagon (the shared edge's middle vertex kept as a corner), and a vertex no face uses.
+    fn mixed_mesh(seed: u64) -> (Vec<[f32; 3]>, Vec<Vec<u32>>, MeshTopology) {
         let side = 7u32;
-        let mut rng = crate::core::NormalRng::new(5);
+        let mut rng = crate::core::NormalRng::new(seed);
         let mut positions: Vec<[f32; 3]> = (0..side * side)
             .map(|i| {
                 let z = 0.3 * rng.next_normal() as f32;
@@ -503,6 +634,57 @@ mod tests {
             indices: faces.iter().flatten().copied().collect(),
             ..Default::default()
         };
+        (positions, faces, topology)
+    }
+
+    #[test]
+    fn a_pair_of_bodies_gets_each_bodys_bits() {
+        // two bodies of the mixed mesh (a vertex no face uses: +Y), the second with a collapsed
+        // quad, at every tail length of the render vertices
+        let (a, _, topology) = mixed_mesh(6);
+        let (mut b, ..) = mixed_mesh(7);
+        for v in [8, 9, 15, 16] {
+            b[v] = b[8];
+        }
+        let solver = NormalSolver::new(&topology);
+        let lanes =
+            |p: &[[f32; 3]]| -> Vec<Vec3A> { p.iter().map(|p| Vec3A::from_array(*p)).collect() };
+        let (a, b) = (lanes(&a), lanes(&b));
+        let pair: Vec<LanePair> = a
+            .iter()
+            .zip(&b)
+            .map(|(a, b)| LanePair::new(*a, *b))
+            .collect();
+        let mut scratch = NormalScratch::default();
+        for extra in 0..5u32 {
+            let at: Vec<u32> = (0..a.len() as u32)
+                .chain([3, 0, 49, 17].into_iter().take(extra as usize))
+                .collect();
+            let buffers = || (vec![[f32::NAN; 3]; at.len()], vec![[f32::NAN; 3]; at.len()]);
+            let ((mut pa, mut na), (mut pb, mut nb)) = (buffers(), buffers());
+            let lowest = solver.write_pair_at(
+                &pair,
+                &mut scratch,
+                &at,
+                [(&mut pa, &mut na), (&mut pb, &mut nb)],
+            );
+            let together = [(&a, &pa, &na, lowest[0]), (&b, &pb, &nb, lowest[1])];
+            for (body, (own, positions, normals, lowest)) in together.into_iter().enumerate() {
+                let (mut p, mut n) = buffers();
+                let alone = solver.write_at(own, &mut scratch, &at, &mut p, &mut n);
+                let bits = |v: &[[f32; 3]]| -> Vec<[u32; 3]> {
+                    v.iter().map(|p| p.map(f32::to_bits)).collect()
+                };
+                assert_eq!(bits(positions), bits(&p), "{extra} extra, body {body}");
+                assert_eq!(bits(normals), bits(&n), "{extra} extra, body {body}");
+                assert_eq!(lowest, alone, "{extra} extra, body {body}");
+            }
+        }
+    }
+
+    #[test]
+    fn mixed_polygons_match_a_plain_newell_reference_summed_at_the_corners() {
+        let (positions, faces, topology) = mixed_mesh(5);
         let mut normals = vec![[0.0; 3]; positions.len()];
         let mut scratch = NormalScratch::default();
         let solver = NormalSolver::new(&topology);

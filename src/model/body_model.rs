@@ -6,7 +6,8 @@ use thiserror::Error;
 use std::borrow::Cow;
 
 use crate::core::{
-    InvalidClip, MeshTopology, NormalRng, TopologyError, check_clip, first_non_finite, vex,
+    InvalidClip, LanePair, MeshTopology, NormalRng, TopologyError, check_clip, first_non_finite,
+    vex,
 };
 use crate::geometry::{DEFAULT_DENSITY, Landmarks, MeasureError, Measurer};
 
@@ -240,6 +241,8 @@ pub struct BodyModelScratch {
     displacements: Vec<[f32; 3]>,
     /// The same padded to four lanes for [`UpsamplingMap::apply_padded`], `[s]`.
     padded: Vec<[f32; 4]>,
+    /// Two bodies' padded displacements side by side, `[s]`.
+    pair: Vec<LanePair>,
 }
 
 impl BodyModel {
@@ -539,6 +542,50 @@ impl BodyModel {
             Some((map, _)) => {
                 self.padded_sample_displacements(coefficients, scratch);
                 map.apply_padded_to_lanes(&self.parts.mean, &scratch.padded, out);
+            }
+        }
+        Ok(())
+    }
+
+    /// [`Self::evaluate_padded`] for two bodies at once: `out[v]` holds both bodies' positions
+    /// of vertex `v` (see [`LanePair`]), each half the bits [`Self::evaluate_padded`] gives that
+    /// body alone. The map's rows are read once for both, and each row's arithmetic is one
+    /// 256-bit operation under AVX (for
+    /// [`NormalSolver::write_pair_at`](crate::geometry::NormalSolver::write_pair_at)).
+    ///
+    /// # Errors
+    /// As [`Self::evaluate_padded`], for the first of the two whose coefficients are rejected
+    /// (nothing is written then).
+    pub fn evaluate_pair_padded(
+        &self,
+        coefficients: [&[f32]; 2],
+        scratch: &mut BodyModelScratch,
+        out: &mut [LanePair],
+    ) -> Result<(), BodyModelError> {
+        for c in coefficients {
+            self.check_call(c, out.len(), self.vertex_count())?;
+        }
+        match &self.parts.upsampling {
+            None => {
+                for (b, c) in coefficients.into_iter().enumerate() {
+                    let d = &mut scratch.displacements;
+                    d.resize(self.vertex_count(), [0.0; 3]);
+                    self.evaluate_dense(c, d);
+                    for (o, p) in out.iter_mut().zip(d.iter()) {
+                        o.0[4 * b..4 * b + 3].copy_from_slice(p);
+                    }
+                }
+            }
+            Some((map, _)) => {
+                scratch.pair.clear();
+                scratch.pair.resize(self.sample_count(), LanePair::ZERO);
+                for (b, c) in coefficients.into_iter().enumerate() {
+                    self.padded_sample_displacements(c, scratch);
+                    for (o, p) in scratch.pair.iter_mut().zip(&scratch.padded) {
+                        o.0[4 * b..4 * b + 4].copy_from_slice(p);
+                    }
+                }
+                map.apply_pair_to_lanes(&self.parts.mean, &scratch.pair, out);
             }
         }
         Ok(())

@@ -11,9 +11,9 @@ use nalgebra::{DMatrix, DVector, Matrix4, Vector4};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use glam::{Vec3A, Vec4, Vec4Swizzles};
+use glam::{Vec3A, Vec4};
 
-use crate::core::{MeshTopology, Rows, UnknownName, parse_name, vex};
+use crate::core::{LanePair, Lanes, MeshTopology, Rows, UnknownName, parse_name, vex};
 
 /// For every model vertex, `neighbours` sample slots and their weights. Row `v` is
 /// `indices[v*K..(v+1)*K]` (indices into the model's sample list) and the matching `weights`.
@@ -231,8 +231,8 @@ impl UpsamplingMap {
         displacements: &[[f32; 4]],
         out: &mut [[f32; 3]],
     ) {
-        self.apply_rows(base, displacements, out, |o, sum| {
-            *o = Vec3A::from_vec4(sum).to_array();
+        self.apply_rows(base, displacements, padded_lanes, out, |o, sum| {
+            *o = sum.to_array();
         });
     }
 
@@ -247,9 +247,23 @@ impl UpsamplingMap {
         displacements: &[[f32; 4]],
         out: &mut [Vec3A],
     ) {
-        self.apply_rows(base, displacements, out, |o, sum| {
-            *o = Vec3A::from_vec4(sum)
-        });
+        self.apply_rows(base, displacements, padded_lanes, out, |o, sum| *o = sum);
+    }
+
+    /// [`Self::apply_padded_to_lanes`] for two bodies at once: `displacements[s]` holds both
+    /// bodies' displacements of sample `s`, `out[v]` gets both bodies' positions of vertex `v`
+    /// (see [`LanePair`]). Each half has the bits [`Self::apply_padded_to_lanes`] gives that
+    /// body alone.
+    ///
+    /// # Panics
+    /// As [`Self::apply_padded`].
+    pub fn apply_pair_to_lanes(
+        &self,
+        base: &[[f32; 3]],
+        displacements: &[LanePair],
+        out: &mut [LanePair],
+    ) {
+        self.apply_rows(base, displacements, |d| *d, out, |o, sum| *o = sum);
     }
 
     /// The rows of [`Self::apply_padded`], each written by `write`.
@@ -258,12 +272,13 @@ impl UpsamplingMap {
         reason = "calls accumulate_row after checking the bound it needs"
     )]
     #[inline(always)]
-    fn apply_rows<O>(
+    fn apply_rows<D, L: Lanes, O>(
         &self,
         base: &[[f32; 3]],
-        displacements: &[[f32; 4]],
+        displacements: &[D],
+        load: impl Fn(&D) -> L,
         out: &mut [O],
-        write: impl Fn(&mut O, Vec4),
+        write: impl Fn(&mut O, L),
     ) {
         assert_eq!(out.len(), self.vertex_count(), "output length");
         assert_eq!(base.len(), out.len(), "base length");
@@ -276,11 +291,11 @@ impl UpsamplingMap {
         vex(
             #[inline(always)]
             || match self.neighbours {
-                4 => self.apply_rows_of::<4, O>(base, displacements, out, write),
-                6 => self.apply_rows_of::<6, O>(base, displacements, out, write),
-                8 => self.apply_rows_of::<8, O>(base, displacements, out, write),
-                12 => self.apply_rows_of::<12, O>(base, displacements, out, write),
-                16 => self.apply_rows_of::<16, O>(base, displacements, out, write),
+                4 => self.apply_rows_of::<4, _, _, _>(base, displacements, &load, out, &write),
+                6 => self.apply_rows_of::<6, _, _, _>(base, displacements, &load, out, &write),
+                8 => self.apply_rows_of::<8, _, _, _>(base, displacements, &load, out, &write),
+                12 => self.apply_rows_of::<12, _, _, _>(base, displacements, &load, out, &write),
+                16 => self.apply_rows_of::<16, _, _, _>(base, displacements, &load, out, &write),
                 k => {
                     let k = k as usize;
                     let rows = self
@@ -288,11 +303,11 @@ impl UpsamplingMap {
                         .chunks_exact(k)
                         .zip(self.weights.chunks_exact(k));
                     for ((o, b), (indices, weights)) in out.iter_mut().zip(base).zip(rows) {
-                        let b = Vec3A::from_array(*b).extend(0.0);
+                        let b = L::broadcast(Vec3A::from_array(*b));
                         // SAFETY: the map's indices are below `index_bound <=
                         // displacements.len()`.
                         write(o, unsafe {
-                            accumulate_row(b, indices, weights, displacements)
+                            accumulate_row(b, indices, weights, displacements, &load)
                         });
                     }
                 }
@@ -307,12 +322,13 @@ impl UpsamplingMap {
         reason = "calls accumulate_row; its caller checked the bound"
     )]
     #[inline(always)]
-    fn apply_rows_of<const K: usize, O>(
+    fn apply_rows_of<const K: usize, D, L: Lanes, O>(
         &self,
         base: &[[f32; 3]],
-        displacements: &[[f32; 4]],
+        displacements: &[D],
+        load: &impl Fn(&D) -> L,
         out: &mut [O],
-        write: impl Fn(&mut O, Vec4),
+        write: &impl Fn(&mut O, L),
     ) {
         let rows = self
             .indices
@@ -326,12 +342,14 @@ impl UpsamplingMap {
         let xyz = glam::BVec4A::new(true, true, true, false);
         for (v, (o, (indices, weights))) in out.iter_mut().zip(rows).enumerate() {
             let b = match flat.get(3 * v..3 * v + 4) {
-                Some(four) => Vec4::select(xyz, Vec4::from_slice(four), Vec4::ZERO),
-                None => Vec3A::from_array(base[v]).extend(0.0),
+                Some(four) => {
+                    Vec3A::from_vec4(Vec4::select(xyz, Vec4::from_slice(four), Vec4::ZERO))
+                }
+                None => Vec3A::from_array(base[v]),
             };
             // SAFETY: the map's indices are below `index_bound <= displacements.len()`.
             write(o, unsafe {
-                accumulate_row(b, indices, weights, displacements)
+                accumulate_row(L::broadcast(b), indices, weights, displacements, load)
             });
         }
     }
@@ -357,33 +375,40 @@ impl UpsamplingMap {
     reason = "bounds-check-free neighbour loads, measured: 62 → 50 µs per body"
 )]
 #[inline(always)]
-unsafe fn accumulate_row(
-    base: Vec4,
+unsafe fn accumulate_row<D, L: Lanes>(
+    base: L,
     indices: &[u32],
     weights: &[f32],
-    displacements: &[[f32; 4]],
-) -> Vec4 {
+    displacements: &[D],
+    load: impl Fn(&D) -> L,
+) -> L {
     // SAFETY: `i < displacements.len()`, the caller's contract.
-    let d = |i: u32| Vec4::from_array(unsafe { *displacements.get_unchecked(i as usize) });
+    let d = |i: u32| load(unsafe { displacements.get_unchecked(i as usize) });
     let mut even = base;
-    let mut odd = Vec4::ZERO;
+    let mut odd = L::ZERO;
     let (index_fours, index_rest) = indices.as_chunks::<4>();
     let (weight_fours, weight_rest) = weights.as_chunks::<4>();
     for (i, w) in index_fours.iter().zip(weight_fours) {
         let w = Vec4::from_array(*w);
-        even += w.xxxx() * d(i[0]);
-        odd += w.yyyy() * d(i[1]);
-        even += w.zzzz() * d(i[2]);
-        odd += w.wwww() * d(i[3]);
+        even += d(i[0]).scale(w.x);
+        odd += d(i[1]).scale(w.y);
+        even += d(i[2]).scale(w.z);
+        odd += d(i[3]).scale(w.w);
     }
     for (t, (&i, &w)) in index_rest.iter().zip(weight_rest).enumerate() {
         if t % 2 == 0 {
-            even += w * d(i);
+            even += d(i).scale(w);
         } else {
-            odd += w * d(i);
+            odd += d(i).scale(w);
         }
     }
     even + odd
+}
+
+/// A padded displacement `[x, y, z, 0]` as one 16-byte load.
+#[inline(always)]
+fn padded_lanes(d: &[f32; 4]) -> Vec3A {
+    Vec3A::from_vec4(Vec4::from_array(*d))
 }
 
 /// How the weights of an [`UpsamplingMap`] are chosen.
@@ -786,9 +811,56 @@ mod tests {
         let mut fast = vec![[0.0; 3]; n];
         map.apply_padded(&base, &padded, &mut fast);
         let mut plain = vec![[0.0; 3]; n];
-        map.apply_rows_of::<6, _>(&base, &padded, &mut plain, |o, sum| {
-            *o = Vec3A::from_vec4(sum).to_array();
-        });
+        let write = |o: &mut [f32; 3], sum: Vec3A| *o = sum.to_array();
+        map.apply_rows_of::<6, _, _, _>(&base, &padded, &padded_lanes, &mut plain, &write);
         assert_eq!(fast, plain);
+    }
+
+    #[test]
+    fn a_pair_of_bodies_gets_each_bodys_bits() {
+        // compile-time K (4, 6, 8) and run-time K (5, 7), with and without AVX
+        for k in [4usize, 5, 6, 7, 8] {
+            let (n, samples) = (41usize, 13usize);
+            let mut rng = crate::core::NormalRng::new(k as u64);
+            let mut next = || rng.next_normal() as f32;
+            let indices: Vec<u32> = (0..n * k)
+                .map(|i| ((i * 5 + i / 4) % samples) as u32)
+                .collect();
+            let weights: Vec<f32> = (0..n * k).map(|_| next()).collect();
+            let map = UpsamplingMap::new(k as u32, indices, weights, n, samples).unwrap();
+            let base: Vec<[f32; 3]> = (0..n).map(|_| [next(), next(), next()]).collect();
+            let mut body = || -> Vec<[f32; 4]> {
+                (0..samples)
+                    .map(|_| [next(), next(), next(), 0.0])
+                    .collect()
+            };
+            let (a, b) = (body(), body());
+            let pair: Vec<LanePair> = a
+                .iter()
+                .zip(&b)
+                .map(|(a, b)| LanePair([a[0], a[1], a[2], a[3], b[0], b[1], b[2], b[3]]))
+                .collect();
+            let mut together = vec![LanePair::ZERO; n];
+            map.apply_pair_to_lanes(&base, &pair, &mut together);
+            for (body, d) in [&a, &b].into_iter().enumerate() {
+                let mut alone = vec![Vec3A::ZERO; n];
+                map.apply_padded_to_lanes(&base, d, &mut alone);
+                let bits = |v: Vec3A| v.to_array().map(f32::to_bits);
+                for (v, (t, o)) in together.iter().zip(&alone).enumerate() {
+                    assert_eq!(
+                        bits(t.halves()[body]),
+                        bits(*o),
+                        "K {k}, body {body}, vertex {v}"
+                    );
+                }
+            }
+            // and the plain build's pair rows agree with the (AVX) ones
+            let mut plain = vec![LanePair::ZERO; n];
+            let write = |o: &mut LanePair, sum: LanePair| *o = sum;
+            if k == 6 {
+                map.apply_rows_of::<6, _, _, _>(&base, &pair, &|d| *d, &mut plain, &write);
+                assert_eq!(plain, together);
+            }
+        }
     }
 }

@@ -115,6 +115,14 @@ impl ModelLayout {
         }
     }
 
+    /// The normal solver of `level` (0: the full mesh), over that level's vertices.
+    pub(super) fn level_normals(&self, level: usize) -> &NormalSolver {
+        match level {
+            0 => &self.normals,
+            k => &self.levels[k - 1].mesh.normals,
+        }
+    }
+
     /// A render mesh for a shape at the model's vertices (the full mesh).
     pub(super) fn mesh(
         &self,

@@ -11,8 +11,10 @@ use bevy::log::warn;
 use bevy::math::Vec3A;
 use bevy::mesh::morph::{MeshMorphWeights, MorphWeights};
 use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
+use bevy::tasks::ComputeTaskPool;
 use bevy::utils::Parallel;
 
+use crate::core::LanePair;
 use crate::geometry::{NormalScratch, scatter_lanes};
 use crate::model::{BodyModel, BodyModelScratch};
 use crate::rig::lowest_y;
@@ -261,14 +263,21 @@ pub(super) struct ShapeScratch {
     subset_positions: Vec<[f32; 3]>,
     /// One level's positions, in lanes, `[level vertices]`.
     level_positions: Vec<Vec3A>,
+    /// Two bodies' positions at the model's vertices, side by side, `[n]`.
+    pair_positions: Vec<LanePair>,
     model: BodyModelScratch,
     normal: NormalScratch,
 }
 
 /// Evaluates the marked bodies in parallel: positions through the model (its upsampling map, or
 /// the baked level when the finest level drawn is a coarse one), then each drawn level's
-/// positions and welded normals written straight into its lent render buffers. A body whose
-/// coefficients are rejected keeps its last good shape and gets a warning naming the entity.
+/// positions and welded normals written straight into its lent render buffers. Bodies drawn at
+/// full detail alone are shaped two at a time where they share a model
+/// ([`BodyModel::evaluate_pair_padded`], [`NormalSolver::write_pair_at`]: the same bits as one
+/// at a time). A body whose coefficients are rejected keeps its last good shape and gets a
+/// warning naming the entity.
+///
+/// [`NormalSolver::write_pair_at`]: crate::geometry::NormalSolver::write_pair_at
 #[expect(
     clippy::type_complexity,
     reason = "a system's parameters are its data access"
@@ -287,117 +296,257 @@ pub(super) fn compute_body_shapes(
     settings: Res<BodyModelSettings>,
     scratch: Local<Parallel<ShapeScratch>>,
 ) {
-    shapes
-        .par_iter_mut()
-        .for_each(|(entity, shape, mut body, levels, weights, skeleton)| {
-            if body.state != ReshapeState::Lent {
-                return;
-            }
-            let id = shape.model.id();
-            let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
-                return;
-            };
-            let body = &mut *body;
-            if body.shared {
-                let Some(mut weights) = weights else {
-                    return;
-                };
-                if let Err(err) = model.check_coefficients(&shape.coefficients) {
-                    warn!("{entity}: body shape not updated, {err}");
-                    return; // the weights keep the last good shape
-                }
-                write_weights(weights.weights_mut(), &shape.coefficients);
-                // the ground offset, for the skeleton (a body without one never needs it)
-                if skeleton && let Some(sole) = &layout.sole {
-                    let mut scratch = scratch.borrow_local_mut();
-                    let positions = &mut scratch.subset_positions;
-                    positions.resize(sole.vertex_count(), [0.0; 3]);
-                    if sole.evaluate(&shape.coefficients, positions).is_ok() {
-                        body.lowest = lowest_y(positions);
+    // (one list a frame, of the lent bodies only: the pairs need two bodies' data at once)
+    let mut lent: Vec<ShapeItem> = shapes
+        .iter_mut()
+        .filter(|item| item.2.state == ReshapeState::Lent)
+        .collect();
+    if lent.is_empty() {
+        return;
+    }
+    let reshaper = Reshaper {
+        models: &models,
+        layouts: &layouts,
+        normals: settings.normals,
+    };
+    let pool = ComputeTaskPool::get();
+    // a few batches a thread, for balance; even, so that pairs rarely straddle two
+    let batch = lent
+        .len()
+        .div_ceil(4 * pool.thread_num().max(1))
+        .next_multiple_of(2);
+    let (reshaper, scratch) = (&reshaper, &*scratch);
+    pool.scope(|scope| {
+        for batch in lent.chunks_mut(batch) {
+            scope.spawn(async move {
+                let mut scratch = scratch.borrow_local_mut();
+                let mut waiting: Option<(&mut ShapeItem, (AssetId<BodyModel>, usize))> = None;
+                for item in batch {
+                    let Some(drawn) = reshaper.pairable(item) else {
+                        reshaper.one(item, &mut scratch);
+                        continue;
+                    };
+                    match waiting.take() {
+                        Some((first, other)) if other == drawn => {
+                            reshaper.pair([first, item], drawn, &mut scratch);
+                        }
+                        other => {
+                            if let Some((first, _)) = other {
+                                reshaper.one(first, &mut scratch);
+                            }
+                            waiting = Some((item, drawn));
+                        }
                     }
                 }
-                body.model = id;
-                body.state = ReshapeState::Reshaped;
-                return;
-            }
-            let fits = |level: usize, positions: &[[f32; 3]], normals: &[[f32; 3]]| {
-                let count = (level < layout.level_count())
-                    .then(|| layout.level_render(level).vertex_count());
-                count == Some(positions.len()) && count == Some(normals.len())
-            };
-            if !fits(body.level, &body.render_positions, &body.render_normals) {
-                return; // a new topology: handled when the buffers are handed back
-            }
-            let mut scratch = scratch.borrow_local_mut();
-            let scratch = &mut *scratch;
-            scratch.positions.resize(model.vertex_count(), Vec3A::ZERO);
-            let evaluated = match body.level {
-                0 => model.evaluate_padded(
-                    &shape.coefficients,
-                    &mut scratch.model,
-                    &mut scratch.positions,
-                ),
-                k => {
-                    let level = &layout.levels[k - 1];
-                    let local = &mut scratch.subset_positions;
-                    local.resize(level.shape.vertex_count(), [0.0; 3]);
-                    // the level's own positions, in its order (its shape's vertices are its
-                    // mesh's), and at the model's vertices only when other levels need them
-                    let others = levels.as_ref().is_some_and(|l| !l.levels.is_empty());
-                    level.shape.evaluate(&shape.coefficients, local).map(|()| {
-                        let lanes = local.iter().map(|p| Vec3A::from_array(*p));
-                        scratch.level_positions.clear();
-                        scratch.level_positions.extend(lanes);
-                        if others {
-                            for (p, &v) in local.iter().zip(level.shape.vertices()) {
-                                scratch.positions[v as usize] = Vec3A::from_array(*p);
-                            }
-                        }
-                    })
+                if let Some((last, _)) = waiting {
+                    reshaper.one(last, &mut scratch);
                 }
-            };
-            if let Err(err) = evaluated {
-                warn!("{entity}: body shape not updated, {err}");
-                return; // the lent buffers still hold the last good shape
+            });
+        }
+    });
+}
+
+/// One body as [`compute_body_shapes`] queries it.
+type ShapeItem<'w> = (
+    Entity,
+    &'w BodyShape,
+    Mut<'w, BodyShapeMesh>,
+    Option<Mut<'w, BodyLodMeshes>>,
+    Option<Mut<'w, MorphWeights>>,
+    bool,
+);
+
+/// What [`compute_body_shapes`] reads besides the bodies.
+struct Reshaper<'a> {
+    models: &'a Assets<BodyModel>,
+    layouts: &'a BodyModelLayouts,
+    /// [`BodyModelSettings::normals`].
+    normals: bool,
+}
+
+impl Reshaper<'_> {
+    /// The body's model and level when it can be shaped in a pair: lent, its own mesh, one
+    /// level drawn (no cross-faded others), with normals, its buffers of the right size and
+    /// its coefficients accepted.
+    fn pairable(
+        &self,
+        (_, shape, body, levels, ..): &ShapeItem,
+    ) -> Option<(AssetId<BodyModel>, usize)> {
+        let id = shape.model.id();
+        let (model, layout) = (self.models.get(id)?, self.layouts.get(id)?);
+        let count = (body.level < layout.level_count())
+            .then(|| layout.level_render(body.level).vertex_count());
+        let pairable = self.normals
+            && body.state == ReshapeState::Lent
+            && !body.shared
+            && levels.as_ref().is_none_or(|l| l.levels.is_empty())
+            && count == Some(body.render_positions.len())
+            && count == Some(body.render_normals.len())
+            && model.check_coefficients(&shape.coefficients).is_ok();
+        pairable.then_some((id, body.level))
+    }
+
+    /// Two [`Self::pairable`] bodies drawn at `level` of model `id`, shaped together.
+    fn pair(
+        &self,
+        [a, b]: [&mut ShapeItem; 2],
+        (id, level): (AssetId<BodyModel>, usize),
+        scratch: &mut ShapeScratch,
+    ) {
+        let (Some(model), Some(layout)) = (self.models.get(id), self.layouts.get(id)) else {
+            return;
+        };
+        let coefficients = [&a.1.coefficients[..], &b.1.coefficients[..]];
+        let positions = &mut scratch.pair_positions;
+        let evaluated = match level {
+            0 => {
+                positions.resize(model.vertex_count(), LanePair::ZERO);
+                model.evaluate_pair_padded(coefficients, &mut scratch.model, positions)
             }
-            let at_level = match body.level {
-                0 => &scratch.positions,
-                _ => &scratch.level_positions,
+            k => {
+                // each body's level positions (the baked subset), then side by side
+                let shape = &layout.levels[k - 1].shape;
+                positions.resize(shape.vertex_count(), LanePair::ZERO);
+                let local = &mut scratch.subset_positions;
+                local.resize(shape.vertex_count(), [0.0; 3]);
+                coefficients.into_iter().enumerate().try_for_each(|(b, c)| {
+                    shape.evaluate(c, local)?;
+                    for (o, p) in positions.iter_mut().zip(local.iter()) {
+                        o.0[4 * b..4 * b + 3].copy_from_slice(p);
+                    }
+                    Ok(())
+                })
+            }
+        };
+        if evaluated.is_err() {
+            // (checked by `pairable`; each alone names what is wrong)
+            self.one(a, scratch);
+            self.one(b, scratch);
+            return;
+        }
+        let (body_a, body_b) = (&mut *a.2, &mut *b.2);
+        let lowest = layout.level_normals(level).write_pair_at(
+            positions,
+            &mut scratch.normal,
+            &layout.level_render(level).render_to_model,
+            [
+                (&mut body_a.render_positions, &mut body_a.render_normals),
+                (&mut body_b.render_positions, &mut body_b.render_normals),
+            ],
+        );
+        for (body, lowest) in [body_a, body_b].into_iter().zip(lowest) {
+            body.lowest = lowest;
+            body.model = id;
+            body.state = ReshapeState::Reshaped;
+        }
+    }
+
+    /// One lent body shaped alone.
+    fn one(&self, item: &mut ShapeItem, scratch: &mut ShapeScratch) {
+        let (entity, shape, body, levels, weights, skeleton) = item;
+        let (entity, skeleton) = (*entity, *skeleton);
+        if body.state != ReshapeState::Lent {
+            return;
+        }
+        let id = shape.model.id();
+        let (Some(model), Some(layout)) = (self.models.get(id), self.layouts.get(id)) else {
+            return;
+        };
+        let body = &mut **body;
+        if body.shared {
+            let Some(weights) = weights else {
+                return;
             };
-            body.lowest = write_level(
-                layout,
-                body.level,
-                settings.normals,
-                at_level,
-                &mut scratch.normal,
-                &mut body.render_positions,
-                &mut body.render_normals,
-            );
-            for level in levels
-                .into_iter()
-                .flat_map(|l| l.into_inner().levels.iter_mut())
-            {
-                if fits(level.level, &level.render_positions, &level.render_normals) {
-                    let at_level = gather_level(
-                        layout,
-                        level.level,
-                        &scratch.positions,
-                        &mut scratch.level_positions,
-                    );
-                    write_level(
-                        layout,
-                        level.level,
-                        settings.normals,
-                        at_level,
-                        &mut scratch.normal,
-                        &mut level.render_positions,
-                        &mut level.render_normals,
-                    );
+            if let Err(err) = model.check_coefficients(&shape.coefficients) {
+                warn!("{entity}: body shape not updated, {err}");
+                return; // the weights keep the last good shape
+            }
+            write_weights(weights.weights_mut(), &shape.coefficients);
+            // the ground offset, for the skeleton (a body without one never needs it)
+            if skeleton && let Some(sole) = &layout.sole {
+                let positions = &mut scratch.subset_positions;
+                positions.resize(sole.vertex_count(), [0.0; 3]);
+                if sole.evaluate(&shape.coefficients, positions).is_ok() {
+                    body.lowest = lowest_y(positions);
                 }
             }
             body.model = id;
             body.state = ReshapeState::Reshaped;
-        });
+            return;
+        }
+        let fits = |level: usize, positions: &[[f32; 3]], normals: &[[f32; 3]]| {
+            let count =
+                (level < layout.level_count()).then(|| layout.level_render(level).vertex_count());
+            count == Some(positions.len()) && count == Some(normals.len())
+        };
+        if !fits(body.level, &body.render_positions, &body.render_normals) {
+            return; // a new topology: handled when the buffers are handed back
+        }
+        scratch.positions.resize(model.vertex_count(), Vec3A::ZERO);
+        let evaluated = match body.level {
+            0 => model.evaluate_padded(
+                &shape.coefficients,
+                &mut scratch.model,
+                &mut scratch.positions,
+            ),
+            k => {
+                let level = &layout.levels[k - 1];
+                let local = &mut scratch.subset_positions;
+                local.resize(level.shape.vertex_count(), [0.0; 3]);
+                // the level's own positions, in its order (its shape's vertices are its
+                // mesh's), and at the model's vertices only when other levels need them
+                let others = levels.as_ref().is_some_and(|l| !l.levels.is_empty());
+                level.shape.evaluate(&shape.coefficients, local).map(|()| {
+                    let lanes = local.iter().map(|p| Vec3A::from_array(*p));
+                    scratch.level_positions.clear();
+                    scratch.level_positions.extend(lanes);
+                    if others {
+                        for (p, &v) in local.iter().zip(level.shape.vertices()) {
+                            scratch.positions[v as usize] = Vec3A::from_array(*p);
+                        }
+                    }
+                })
+            }
+        };
+        if let Err(err) = evaluated {
+            warn!("{entity}: body shape not updated, {err}");
+            return; // the lent buffers still hold the last good shape
+        }
+        let at_level = match body.level {
+            0 => &scratch.positions,
+            _ => &scratch.level_positions,
+        };
+        body.lowest = write_level(
+            layout,
+            body.level,
+            self.normals,
+            at_level,
+            &mut scratch.normal,
+            &mut body.render_positions,
+            &mut body.render_normals,
+        );
+        for level in levels.iter_mut().flat_map(|l| l.levels.iter_mut()) {
+            if fits(level.level, &level.render_positions, &level.render_normals) {
+                let at_level = gather_level(
+                    layout,
+                    level.level,
+                    &scratch.positions,
+                    &mut scratch.level_positions,
+                );
+                write_level(
+                    layout,
+                    level.level,
+                    self.normals,
+                    at_level,
+                    &mut scratch.normal,
+                    &mut level.render_positions,
+                    &mut level.render_normals,
+                );
+            }
+        }
+        body.model = id;
+        body.state = ReshapeState::Reshaped;
+    }
 }
 
 /// The lowest height of positions in lanes (model units).
@@ -449,13 +598,7 @@ fn write_level(
     render_positions: &mut [[f32; 3]],
     render_normals: &mut [[f32; 3]],
 ) -> f32 {
-    let (render, solver) = match level {
-        0 => (&layout.render, &layout.normals),
-        k => {
-            let lod = &layout.levels[k - 1].mesh;
-            (&lod.render, &lod.normals)
-        }
-    };
+    let (render, solver) = (layout.level_render(level), layout.level_normals(level));
     if normals {
         solver.write_at(
             positions,
