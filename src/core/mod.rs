@@ -1,5 +1,6 @@
 //! Foundations every other layer builds on: mesh topology, point helpers, the seeded random
-//! source, atomic file writes and a parallel map. Imports nothing from the crate.
+//! source, atomic file writes, a parallel map, and the vectors and AVX choice of the hot loops.
+//! Imports nothing from the crate.
 
 mod atomic;
 mod lanes;

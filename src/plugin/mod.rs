@@ -12,8 +12,9 @@
 //!    and their `MorphWeights` ([`BodyRender::SharedMesh`]), and every own-mesh body in it
 //!    borrows its mesh's position and normal buffers (a `Vec` swap, no copy);
 //! 4. they are evaluated in parallel (model positions through the upsampling map, welded
-//!    normals) straight into those buffers, in place; a shared-mesh body's weights are its
-//!    coefficients;
+//!    normals) straight into those buffers, in place, two bodies of one model and level at a
+//!    time where they can be (the same bits as one at a time); a shared-mesh body's weights are
+//!    its coefficients;
 //! 5. the buffers go back to the meshes, and a [`BodyShapeMeshRebuilt`] message is written for
 //!    each reshaped entity;
 //! 6. entities with a [`BodySkeleton`] get their joint entities, skin attributes and
