@@ -76,8 +76,9 @@
 //! # }
 //! ```
 // Three measured exceptions: bounds-check-free loads in hot loops whose indices are checked once
-// up front (`model::upsample`'s `accumulate_row` and `geometry::normals`' quad loop), and the call
-// into AVX code after the CPU was checked for AVX (`core::vex`); see their SAFETY comments.
+// up front (`model::upsample`'s `accumulate_row` and `geometry::normals`' quad and triangle
+// loop), and the call into AVX code after the CPU was checked for AVX (`core::vex`); see their
+// SAFETY comments.
 // Everything else is safe code (`unsafe_code = "deny"` in Cargo.toml's lints).
 
 pub mod core;

@@ -150,14 +150,27 @@ impl NormalSolver {
             #[inline(always)]
             || {
                 self.accumulate(positions, |p| *p, &mut scratch.sums);
-                let (sums, own) = (&scratch.sums, |p: &Vec3A| *p);
-                write_lanes(
-                    (positions, own),
-                    (sums, own),
-                    at,
-                    out_positions,
-                    out_normals,
-                )
+                let sums = &scratch.sums;
+                let (at_fours, at_rest) = at.as_chunks::<4>();
+                let (positions_fours, positions_rest) = out_positions.as_chunks_mut::<4>();
+                let (normals_fours, normals_rest) = out_normals.as_chunks_mut::<4>();
+                // four chains of vector mins, one a lane
+                let mut lowest = [Vec3A::INFINITY; 4];
+                for ((p, n), four) in positions_fours.iter_mut().zip(normals_fours).zip(at_fours) {
+                    let written = four.map(|v| positions[v as usize]);
+                    for (l, w) in lowest.iter_mut().zip(&written) {
+                        *l = l.min(*w);
+                    }
+                    store_four(written, p);
+                    store_four(units_or_up(four.map(|v| &sums[v as usize])), n);
+                }
+                for ((p, n), &v) in positions_rest.iter_mut().zip(normals_rest).zip(at_rest) {
+                    let written = positions[v as usize];
+                    lowest[0] = lowest[0].min(written);
+                    *p = written.to_array();
+                    *n = unit_or_up(sums[v as usize]).to_array();
+                }
+                lowest.iter().map(|l| l.y).fold(f32::INFINITY, f32::min)
             },
         )
     }
@@ -200,7 +213,8 @@ impl NormalSolver {
                 let (na_fours, na_rest) = na.as_chunks_mut::<4>();
                 let (pb_fours, pb_rest) = pb.as_chunks_mut::<4>();
                 let (nb_fours, nb_rest) = nb.as_chunks_mut::<4>();
-                // each body's half read straight from memory (one 16-byte load)
+                // `write_at`'s loop for both bodies, each body's half read straight from
+                // memory (one 16-byte load; a pair taken apart in registers costs more)
                 let half = |p: &LanePair, b: usize| {
                     Vec3A::from_vec4(Vec4::from_slice(&p.0[4 * b..4 * b + 4]))
                 };
@@ -337,53 +351,6 @@ impl NormalSolver {
             add(c, n);
         }
     }
-}
-
-/// Positions and unit normals written to render vertices: `out_positions[k]` and
-/// `out_normals[k]` from model vertex `at[k]`, reading `positions` and the normal `sums`
-/// through their loads (a body's own lanes, or one half of a [`LanePair`]), four vertices at
-/// a time. Returns the lowest height written (+∞ for none).
-#[inline(always)]
-fn write_lanes<P, S>(
-    (positions, position): (&[P], impl Fn(&P) -> Vec3A),
-    (sums, sum): (&[S], impl Fn(&S) -> Vec3A),
-    at: &[u32],
-    out_positions: &mut [[f32; 3]],
-    out_normals: &mut [[f32; 3]],
-) -> f32 {
-    let (at_fours, at_rest) = at.as_chunks::<4>();
-    let (positions_fours, positions_rest) = out_positions.as_chunks_mut::<4>();
-    let (normals_fours, normals_rest) = out_normals.as_chunks_mut::<4>();
-    // four chains of vector mins, one a lane
-    let mut lowest = [Vec3A::INFINITY; 4];
-    for ((p, n), four) in positions_fours.iter_mut().zip(normals_fours).zip(at_fours) {
-        // (indexed one by one: `array::map` with a bounds check is not always inlined)
-        let [v0, v1, v2, v3] = [four[0], four[1], four[2], four[3]].map(|v| v as usize);
-        let at_positions = |v: usize| position(&positions[v]);
-        let written = [v0, v1, v2, v3];
-        let written = [
-            at_positions(written[0]),
-            at_positions(written[1]),
-            at_positions(written[2]),
-            at_positions(written[3]),
-        ];
-        for (l, w) in lowest.iter_mut().zip(&written) {
-            *l = l.min(*w);
-        }
-        store_four(written, p);
-        let at_sums = |v: usize| sum(&sums[v]);
-        store_four(
-            units_or_up([at_sums(v0), at_sums(v1), at_sums(v2), at_sums(v3)].each_ref()),
-            n,
-        );
-    }
-    for ((p, n), &v) in positions_rest.iter_mut().zip(normals_rest).zip(at_rest) {
-        let written = position(&positions[v as usize]);
-        lowest[0] = lowest[0].min(written);
-        *p = written.to_array();
-        *n = unit_or_up(sum(&sums[v as usize])).to_array();
-    }
-    lowest.iter().map(|l| l.y).fold(f32::INFINITY, f32::min)
 }
 
 /// Each sum made a unit vector, four at a time: `s / |s|`, or +Y where `s` is zero or not

@@ -355,12 +355,13 @@ impl UpsamplingMap {
     }
 }
 
-/// `base + Σ_j w_j d[i_j]` over one row of the map, in four lanes (one vector multiply-add a
-/// neighbour), without bounds checks on `d`: the weights loaded four at a time (one load and
+/// `base + Σ_j w_j d[i_j]` over one row of the map, in one body's four lanes or two bodies'
+/// eight ([`LanePair`]; one vector multiply-add a neighbour), `d[i]` read through `load`,
+/// without bounds checks on `d`: the weights loaded four at a time (one load and
 /// four lane broadcasts), the products summed into two chains (half the dependent adds). Called
 /// with arrays of a compile-time K, the loops unroll fully.
 ///
-/// One of the crate's three `unsafe` exceptions (the others: the normals' quad loop, and the call
+/// One of the crate's three `unsafe` exceptions (the others: the normals' quad and triangle loop, and the call
 /// into AVX code in `core::vex`). Measured on the shipped model (13380 vertices × 6
 /// neighbours), skipping the per-neighbour bounds checks takes the whole evaluation from about
 /// 62 µs to about 50 µs (`cargo bench --bench evaluate`).
