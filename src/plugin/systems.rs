@@ -365,8 +365,8 @@ struct Reshaper<'a> {
 }
 
 impl Reshaper<'_> {
-    /// The body's model and level when it can be shaped in a pair: lent, its own mesh, one
-    /// level drawn (no cross-faded others), with normals, its buffers of the right size and
+    /// The model and level of a lent body (the only ones [`compute_body_shapes`] passes on)
+    /// when it can be shaped in a pair: its own mesh, one level drawn (no cross-faded others), with normals, its buffers of the right size and
     /// its coefficients accepted.
     fn pairable(
         &self,
@@ -377,7 +377,6 @@ impl Reshaper<'_> {
         let count = (body.level < layout.level_count())
             .then(|| layout.level_render(body.level).vertex_count());
         let pairable = self.normals
-            && body.state == ReshapeState::Lent
             && !body.shared
             && levels.as_ref().is_none_or(|l| l.levels.is_empty())
             && count == Some(body.render_positions.len())
@@ -445,9 +444,6 @@ impl Reshaper<'_> {
     fn one(&self, item: &mut ShapeItem, scratch: &mut ShapeScratch) {
         let (entity, shape, body, levels, weights, skeleton) = item;
         let (entity, skeleton) = (*entity, *skeleton);
-        if body.state != ReshapeState::Lent {
-            return;
-        }
         let id = shape.model.id();
         let (Some(model), Some(layout)) = (self.models.get(id), self.layouts.get(id)) else {
             return;
