@@ -71,6 +71,15 @@ fn load(app: &mut App, path: &str) -> Handle<BodyModel> {
 }
 
 fn mesh_positions(app: &App, entity: Entity) -> Vec<[f32; 3]> {
+    mesh_attribute(app, entity, Mesh::ATTRIBUTE_POSITION)
+}
+
+/// A three-float attribute of the entity's own mesh.
+fn mesh_attribute(
+    app: &App,
+    entity: Entity,
+    attribute: bevy::mesh::MeshVertexAttribute,
+) -> Vec<[f32; 3]> {
     let body = app
         .world()
         .get::<BodyShapeMesh>(entity)
@@ -80,9 +89,9 @@ fn mesh_positions(app: &App, entity: Entity) -> Vec<[f32; 3]> {
         .resource::<Assets<Mesh>>()
         .get(body.mesh())
         .expect("the mesh asset");
-    match mesh.attribute(Mesh::ATTRIBUTE_POSITION) {
+    match mesh.attribute(attribute) {
         Some(VertexAttributeValues::Float32x3(p)) => p.clone(),
-        other => panic!("positions: {other:?}"),
+        other => panic!("{}: {other:?}", attribute.name),
     }
 }
 
@@ -122,15 +131,7 @@ fn assert_mesh_is_model_body(
         &mut NormalScratch::default(),
         &mut reference,
     );
-    let mesh = app
-        .world()
-        .resource::<Assets<Mesh>>()
-        .get(app.world().get::<BodyShapeMesh>(entity).unwrap().mesh())
-        .unwrap();
-    let Some(VertexAttributeValues::Float32x3(normals)) = mesh.attribute(Mesh::ATTRIBUTE_NORMAL)
-    else {
-        panic!("no normals");
-    };
+    let normals = mesh_attribute(app, entity, Mesh::ATTRIBUTE_NORMAL);
     for (n, &v) in normals.iter().zip(&layout.render_to_model) {
         let r = reference[v as usize];
         let error = (0..3).map(|a| (n[a] - r[a]).abs()).fold(0.0, f32::max);
@@ -999,20 +1000,9 @@ fn bodies_shaped_in_pairs_get_the_bits_of_bodies_shaped_alone() {
         (p, n)
     };
     let drawn = |app: &App, entity: Entity| {
-        let handle = app
-            .world()
-            .get::<BodyShapeMesh>(entity)
-            .unwrap()
-            .mesh()
-            .clone();
-        let mesh = app.world().resource::<Assets<Mesh>>().get(&handle).unwrap();
-        let attribute = |id| match mesh.attribute(id) {
-            Some(VertexAttributeValues::Float32x3(v)) => v.clone(),
-            other => panic!("{other:?}"),
-        };
         (
-            attribute(Mesh::ATTRIBUTE_POSITION),
-            attribute(Mesh::ATTRIBUTE_NORMAL),
+            mesh_positions(app, entity),
+            mesh_attribute(app, entity, Mesh::ATTRIBUTE_NORMAL),
         )
     };
     let bits = |(p, n): (Vec<[f32; 3]>, Vec<[f32; 3]>)| {

@@ -361,8 +361,8 @@ impl UpsamplingMap {
 /// four lane broadcasts), the products summed into two chains (half the dependent adds). Called
 /// with arrays of a compile-time K, the loops unroll fully.
 ///
-/// One of the crate's three `unsafe` exceptions (the others: the normals' quad and triangle loop, and the call
-/// into AVX code in `core::vex`). Measured on the shipped model (13380 vertices × 6
+/// One of the crate's three `unsafe` exceptions (the others: the normals' quad and triangle
+/// loop, and the call into AVX code in `core::vex`). Measured on the shipped model (13380 vertices × 6
 /// neighbours), skipping the per-neighbour bounds checks takes the whole evaluation from about
 /// 62 µs to about 50 µs (`cargo bench --bench evaluate`).
 ///
@@ -793,22 +793,39 @@ pub fn training_error(
 mod tests {
     use super::*;
 
-    #[test]
-    fn the_avx_build_gives_the_plain_builds_bits() {
-        // `apply_padded` runs under `vex` (AVX where the CPU has it); the rows called here
-        // directly run in the plain build
-        let (n, samples, k) = (50usize, 17usize, 6usize);
-        let mut rng = crate::core::NormalRng::new(4);
+    /// A map of `n` vertices × `k` random weights over `samples` samples, and a random base.
+    fn random_map(
+        rng: &mut crate::core::NormalRng,
+        k: usize,
+        n: usize,
+        samples: usize,
+    ) -> (UpsamplingMap, Vec<[f32; 3]>) {
         let mut next = || rng.next_normal() as f32;
         let indices: Vec<u32> = (0..n * k)
             .map(|i| ((i * 7 + i / 3) % samples) as u32)
             .collect();
         let weights: Vec<f32> = (0..n * k).map(|_| next()).collect();
         let map = UpsamplingMap::new(k as u32, indices, weights, n, samples).unwrap();
-        let base: Vec<[f32; 3]> = (0..n).map(|_| [next(), next(), next()]).collect();
-        let padded: Vec<[f32; 4]> = (0..samples)
+        let base = (0..n).map(|_| [next(), next(), next()]).collect();
+        (map, base)
+    }
+
+    /// `samples` random displacements, padded.
+    fn random_padded(rng: &mut crate::core::NormalRng, samples: usize) -> Vec<[f32; 4]> {
+        let mut next = || rng.next_normal() as f32;
+        (0..samples)
             .map(|_| [next(), next(), next(), 0.0])
-            .collect();
+            .collect()
+    }
+
+    #[test]
+    fn the_avx_build_gives_the_plain_builds_bits() {
+        // `apply_padded` runs under `vex` (AVX where the CPU has it); the rows called here
+        // directly run in the plain build
+        let (n, samples) = (50, 17);
+        let mut rng = crate::core::NormalRng::new(4);
+        let (map, base) = random_map(&mut rng, 6, n, samples);
+        let padded = random_padded(&mut rng, samples);
         let mut fast = vec![[0.0; 3]; n];
         map.apply_padded(&base, &padded, &mut fast);
         let mut plain = vec![[0.0; 3]; n];
@@ -821,21 +838,13 @@ mod tests {
     fn a_pair_of_bodies_gets_each_bodys_bits() {
         // compile-time K (4, 6, 8) and run-time K (5, 7), with and without AVX
         for k in [4usize, 5, 6, 7, 8] {
-            let (n, samples) = (41usize, 13usize);
+            let (n, samples) = (41, 13);
             let mut rng = crate::core::NormalRng::new(k as u64);
-            let mut next = || rng.next_normal() as f32;
-            let indices: Vec<u32> = (0..n * k)
-                .map(|i| ((i * 5 + i / 4) % samples) as u32)
-                .collect();
-            let weights: Vec<f32> = (0..n * k).map(|_| next()).collect();
-            let map = UpsamplingMap::new(k as u32, indices, weights, n, samples).unwrap();
-            let base: Vec<[f32; 3]> = (0..n).map(|_| [next(), next(), next()]).collect();
-            let mut body = || -> Vec<[f32; 4]> {
-                (0..samples)
-                    .map(|_| [next(), next(), next(), 0.0])
-                    .collect()
-            };
-            let (a, b) = (body(), body());
+            let (map, base) = random_map(&mut rng, k, n, samples);
+            let (a, b) = (
+                random_padded(&mut rng, samples),
+                random_padded(&mut rng, samples),
+            );
             let pair: Vec<LanePair> = a
                 .iter()
                 .zip(&b)
@@ -856,9 +865,9 @@ mod tests {
                 }
             }
             // and the plain build's pair rows agree with the (AVX) ones
-            let mut plain = vec![LanePair::ZERO; n];
-            let write = |o: &mut LanePair, sum: LanePair| *o = sum;
             if k == 6 {
+                let mut plain = vec![LanePair::ZERO; n];
+                let write = |o: &mut LanePair, sum: LanePair| *o = sum;
                 map.apply_rows_of::<6, _, _, _>(&base, &pair, &|d| *d, &mut plain, &write);
                 assert_eq!(plain, together);
             }
