@@ -38,6 +38,25 @@ impl LanePair {
         ]
     }
 
+    /// Body `body`'s four lanes (0: the first half, 1: the second).
+    ///
+    /// # Panics
+    /// If `body` is not 0 or 1.
+    #[inline(always)]
+    #[must_use]
+    pub fn half(&self, body: usize) -> &[f32; 4] {
+        &self.0.as_chunks::<4>().0[body]
+    }
+
+    /// [`Self::half`], to write.
+    ///
+    /// # Panics
+    /// If `body` is not 0 or 1.
+    #[inline(always)]
+    pub fn half_mut(&mut self, body: usize) -> &mut [f32; 4] {
+        &mut self.0.as_chunks_mut::<4>().0[body]
+    }
+
     /// Each half's components rotated: `[y z x w]` from `[x y z w]`.
     #[inline(always)]
     fn yzx(self) -> Self {
@@ -155,6 +174,11 @@ mod tests {
             let bits = |p: [Vec3A; 2]| p.map(|h| h.to_array().map(f32::to_bits));
             let pair = |x: Vec3A, y: Vec3A| bits([x, y]);
             assert_eq!(bits(a.halves()), pair(a0, a1));
+            let half = |h: &[f32; 4]| Vec3A::from_slice(&h[..3]);
+            assert_eq!(bits([half(a.half(0)), half(a.half(1))]), pair(a0, a1));
+            let mut c = LanePair::ZERO;
+            (*c.half_mut(0), *c.half_mut(1)) = (*b.half(0), *b.half(1));
+            assert_eq!(c, b);
             assert_eq!(bits((a + b).halves()), pair(a0 + b0, a1 + b1));
             assert_eq!(bits((a - b).halves()), pair(a0 - b0, a1 - b1));
             assert_eq!(bits(a.scale(w).halves()), pair(a0.scale(w), a1.scale(w)));

@@ -215,9 +215,7 @@ impl NormalSolver {
                 let (nb_fours, nb_rest) = nb.as_chunks_mut::<4>();
                 // `write_at`'s loop for both bodies, each body's half read straight from
                 // memory (one 16-byte load; a pair taken apart in registers costs more)
-                let half = |p: &LanePair, b: usize| {
-                    Vec3A::from_vec4(Vec4::from_slice(&p.0[4 * b..4 * b + 4]))
-                };
+                let half = |p: &LanePair, b: usize| Vec3A::from_vec4(Vec4::from_array(*p.half(b)));
                 let mut lowest = [[Vec3A::INFINITY; 4]; 2];
                 let fours = at_fours
                     .iter()

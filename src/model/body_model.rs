@@ -572,7 +572,7 @@ impl BodyModel {
                     d.resize(self.vertex_count(), [0.0; 3]);
                     self.evaluate_dense(c, d);
                     for (o, p) in out.iter_mut().zip(d.iter()) {
-                        o.0[4 * b..4 * b + 3].copy_from_slice(p);
+                        o.half_mut(b)[..3].copy_from_slice(p);
                     }
                 }
             }
@@ -582,7 +582,7 @@ impl BodyModel {
                 for (b, c) in coefficients.into_iter().enumerate() {
                     self.padded_sample_displacements(c, scratch);
                     for (o, p) in scratch.pair.iter_mut().zip(&scratch.padded) {
-                        o.0[4 * b..4 * b + 4].copy_from_slice(p);
+                        *o.half_mut(b) = *p;
                     }
                 }
                 map.apply_pair_to_lanes(&self.parts.mean, &scratch.pair, out);

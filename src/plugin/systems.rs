@@ -411,7 +411,7 @@ impl Reshaper<'_> {
                 coefficients.into_iter().enumerate().try_for_each(|(b, c)| {
                     shape.evaluate(c, local)?;
                     for (o, p) in positions.iter_mut().zip(local.iter()) {
-                        o.0[4 * b..4 * b + 3].copy_from_slice(p);
+                        o.half_mut(b)[..3].copy_from_slice(p);
                     }
                     Ok(())
                 })
