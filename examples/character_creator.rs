@@ -464,7 +464,11 @@ fn panel(
                     ui.label("code");
                     ui.text_edit_singleline(&mut creator.code);
                     if ui.button("Apply").clicked() {
-                        match bevy_pca_body::model::ShapeCode::decode_str(&creator.code, model) {
+                        match creator
+                            .code
+                            .parse::<bevy_pca_body::model::ShapeCode>()
+                            .and_then(|code| code.decode(model))
+                        {
                             Ok(c) => {
                                 creator.undo.push(current.clone());
                                 creator.status = format!("applied code {}", creator.code.trim());

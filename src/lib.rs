@@ -82,6 +82,7 @@
 // Everything else is safe code (`unsafe_code = "deny"` in Cargo.toml's lints).
 
 pub mod core;
+#[cfg(feature = "fit")]
 pub mod fit;
 pub mod geometry;
 pub mod io;
@@ -99,9 +100,10 @@ pub mod prelude {
     pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch, ShapeCode};
     #[cfg(feature = "bevy")]
     pub use crate::plugin::{
-        BodyLod, BodyModelPlugin, BodyModelSettings, BodyRender, BodyReshapeBacklog, BodyShape,
-        BodyShapeMesh, BodyShapeSystems, BodySkeleton, BodySkeletonJoints, ReshapeBudget,
-        animation_clip,
+        BodyBuilt, BodyLod, BodyModelFailed, BodyModelPlugin, BodyModelSettings, BodyRender,
+        BodyReshapeBacklog, BodyShape, BodyShapeMesh, BodyShapeSystems, BodySkeleton,
+        BodySkeletonJoints, BodySkeletonReady, BodySolve, BodySolved, BodySystems, DEFAULT_MODEL,
+        ReshapeBudget, animation_clip,
     };
     pub use crate::rig::{Motion, Pose, StillPose};
     pub use crate::semantic::{Target, TargetOptions};

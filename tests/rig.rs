@@ -242,7 +242,7 @@ fn still_poses_and_clips_move_the_arms_and_legs() {
     );
     for motion in Motion::ALL {
         let clip = motion.clip(&model).unwrap();
-        assert_eq!(Motion::from_name(motion.name()).unwrap(), motion);
+        assert_eq!(motion.name().parse::<Motion>().unwrap(), motion);
         assert!(
             clip.keys
                 .iter()
@@ -255,7 +255,7 @@ fn still_poses_and_clips_move_the_arms_and_legs() {
             assert!(a.angle_between(*b) < 0.01);
         }
     }
-    assert!(Motion::from_name("dance").is_err());
+    assert!("dance".parse::<Motion>().is_err());
 }
 
 #[test]

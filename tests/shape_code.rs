@@ -34,7 +34,11 @@ fn a_thousand_random_bodies_round_trip_within_half_a_millimetre() {
     {
         let code = ShapeCode::encode(&model, &c).unwrap();
         longest = longest.max(code.as_str().len());
-        let decoded = ShapeCode::decode_str(code.as_str(), &model).unwrap();
+        let decoded = code
+            .as_str()
+            .parse::<ShapeCode>()
+            .and_then(|code| code.decode(&model))
+            .unwrap();
         let error = max_distance(&model, &c, &decoded);
         assert!(error <= 5e-4, "body {i}: {error} m, code {code}");
         worst = worst.max(error);
@@ -48,7 +52,10 @@ fn a_thousand_random_bodies_round_trip_within_half_a_millimetre() {
     let mean = ShapeCode::encode(&model, &[]).unwrap();
     assert!(mean.as_str().len() <= 8, "{mean}");
     assert_eq!(
-        ShapeCode::decode_str(mean.as_str(), &model).unwrap(),
+        mean.as_str()
+            .parse::<ShapeCode>()
+            .and_then(|code| code.decode(&model))
+            .unwrap(),
         Vec::<f32>::new()
     );
 }
@@ -68,20 +75,30 @@ fn damaged_codes_and_codes_of_other_models_are_refused() {
             }
             damaged[position] = replacement;
             let damaged: String = damaged.into_iter().collect();
-            let result = ShapeCode::decode_str(&damaged, &model);
+            let result = damaged
+                .parse::<ShapeCode>()
+                .and_then(|code| code.decode(&model));
             assert!(result.is_err(), "{damaged} decoded");
         }
     }
     assert_eq!(
-        ShapeCode::decode_str(&code[..code.len() - 1], &model).unwrap_err(),
+        code[..code.len() - 1]
+            .parse::<ShapeCode>()
+            .and_then(|code| code.decode(&model))
+            .unwrap_err(),
         ShapeCodeError::Checksum
     );
     assert!(matches!(
-        ShapeCode::decode_str(&format!("{code}!"), &model).unwrap_err(),
+        format!("{code}!")
+            .parse::<ShapeCode>()
+            .and_then(|code| code.decode(&model))
+            .unwrap_err(),
         ShapeCodeError::BadCharacter { found: '!', .. }
     ));
     assert!(matches!(
-        ShapeCode::decode_str("AB", &model).unwrap_err(),
+        "AB".parse::<ShapeCode>()
+            .and_then(|code| code.decode(&model))
+            .unwrap_err(),
         ShapeCodeError::Truncated { .. }
     ));
     // another model: a different shape space, refused by its fingerprint with both named
@@ -89,7 +106,10 @@ fn damaged_codes_and_codes_of_other_models_are_refused() {
     parts.std_devs[0] *= 1.01;
     let other = BodyModel::from_parts(parts).unwrap();
     assert_ne!(other.fingerprint(), model.fingerprint());
-    let err = ShapeCode::decode_str(&code, &other).unwrap_err();
+    let err = code
+        .parse::<ShapeCode>()
+        .and_then(|code| code.decode(&other))
+        .unwrap_err();
     assert!(matches!(err, ShapeCodeError::OtherModel { .. }), "{err}");
     assert!(err.to_string().contains("another model"));
     // what cannot be coded
@@ -117,4 +137,31 @@ fn body_shapes_go_to_codes_and_back() {
         "a decoded body codes to the same text"
     );
     assert!(BodyShape::from_code(shape.model.clone(), &model, "not a code").is_err());
+}
+
+#[test]
+fn a_code_parses_without_its_model_and_round_trips_through_serde() {
+    let model = model();
+    let code = ShapeCode::encode(&model, &[1.0, -0.5, 2.0]).unwrap();
+    let parsed: ShapeCode = format!("  {code}\n").parse().unwrap();
+    assert_eq!(parsed, code, "whitespace around a code is ignored");
+    let json = serde_json::to_string(&code).unwrap();
+    assert_eq!(json, format!("\"{code}\""), "stored as its text");
+    let back: ShapeCode = serde_json::from_str(&json).unwrap();
+    assert_eq!(back.decode(&model).unwrap(), code.decode(&model).unwrap());
+    // damage is refused before any model is at hand, by parse and by serde alike
+    let mut chars: Vec<char> = code.as_str().chars().collect();
+    let last = chars.len() - 1;
+    chars[last] = if chars[last] == 'A' { 'B' } else { 'A' };
+    let damaged: String = chars.into_iter().collect();
+    assert_eq!(
+        damaged.parse::<ShapeCode>().unwrap_err(),
+        ShapeCodeError::Checksum
+    );
+    let error = serde_json::from_str::<ShapeCode>(&format!("\"{damaged}\"")).unwrap_err();
+    assert!(error.to_string().contains("damaged"), "{error}");
+    assert!(
+        serde_json::from_str::<ShapeCode>("17").is_err(),
+        "not a string"
+    );
 }

@@ -521,7 +521,10 @@ fn run(cli: Cli) -> CliResult {
         } => {
             let model = read_model(&model).map_err(err)?;
             let body = match &decode {
-                Some(code) => ShapeCode::decode_str(code, &model).map_err(err)?,
+                Some(code) => code
+                    .parse::<ShapeCode>()
+                    .and_then(|code| code.decode(&model))
+                    .map_err(err)?,
                 None => body.coefficients(&model)?,
             };
             let code = ShapeCode::encode(&model, &body).map_err(err)?;
@@ -567,7 +570,7 @@ fn run(cli: Cli) -> CliResult {
             let body = body.coefficients(&model)?;
             let clips = clip
                 .iter()
-                .map(|c| Motion::from_name(c).map_err(err))
+                .map(|c| c.parse::<Motion>().map_err(err))
                 .collect::<Result<Vec<_>, _>>()?;
             let options = GltfExportOptions {
                 shape_keys,
@@ -905,7 +908,8 @@ fn build_rig(model: &BodyModel, set: &RegisteredSet, args: &RigArgs) -> Result<R
 /// `--pose NAME` or `--pose CLIP@PHASE`.
 fn parse_pose(model: &BodyModel, given: &str) -> Result<Pose, String> {
     match given.split_once('@') {
-        None => StillPose::from_name(given)
+        None => given
+            .parse::<StillPose>()
             .map_err(err)?
             .pose(model)
             .map_err(err),
@@ -915,7 +919,8 @@ fn parse_pose(model: &BodyModel, given: &str) -> Result<Pose, String> {
                 .ok()
                 .filter(|p: &f32| (0.0..1.0).contains(p))
                 .ok_or_else(|| format!("--pose {given}: the phase must be a number in [0, 1)"))?;
-            let clip = Motion::from_name(clip)
+            let clip = clip
+                .parse::<Motion>()
                 .map_err(err)?
                 .clip(model)
                 .map_err(err)?;

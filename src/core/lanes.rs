@@ -4,6 +4,7 @@ use std::ops::{Add, AddAssign, Mul, Sub};
 
 use glam::Vec3A;
 
+#[doc(hidden)] // not part of the API (semver-exempt): the paired fast path, for benchmarks and tests
 /// Two bodies' values at one vertex, side by side: `[x₀ y₀ z₀ w₀ x₁ y₁ z₁ w₁]`, 32 bytes,
 /// 32-byte aligned. Under AVX each operation is one 256-bit instruction (two 128-bit ones in
 /// the plain build), so the map rows and the normals shape two bodies for about the cost of

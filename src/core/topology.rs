@@ -24,6 +24,7 @@ pub struct MeshTopology {
 
 /// What is inconsistent in a [`MeshTopology`].
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum TopologyError {
     /// The mesh has no faces.
     #[error("the mesh has no faces")]

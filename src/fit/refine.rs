@@ -41,6 +41,7 @@ pub struct AffineSystem {
 
 /// Why the refinement's linear system could not be solved.
 #[derive(Debug, Clone, Copy, thiserror::Error)]
+#[non_exhaustive]
 pub enum SolveError {
     /// The system could not be factorised (a vertex with neither edges nor data, or a
     /// non-finite weight).

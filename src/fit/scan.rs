@@ -79,6 +79,7 @@ pub fn read_markers(path: &Path) -> Result<Vec<Marker>, FitError> {
 
 /// Why a scan could not be fitted.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum FitError {
     /// The scan has no vertices or no faces.
     #[error("the scan is empty ({vertices} vertices, {faces} faces)")]

@@ -37,6 +37,7 @@ pub struct LodMesh {
 
 /// Why levels of detail could not be made.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum LodError {
     /// A triangle ratio is not in (0, 1) or not below the one before it.
     #[error("level {level}: triangle ratio {ratio} must lie in (0, 1) and below the level before")]

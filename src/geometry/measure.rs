@@ -147,6 +147,7 @@ impl Measurements {
 
 /// What went wrong while measuring.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum MeasureError {
     /// The positions do not match the topology.
     #[error("{found} positions for a mesh of {expected} vertices")]

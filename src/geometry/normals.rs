@@ -175,6 +175,7 @@ impl NormalSolver {
         )
     }
 
+    #[doc(hidden)] // not part of the API (semver-exempt): the paired fast path, for benchmarks and tests
     /// [`Self::write_at`] for two bodies at once: `positions[v]` holds both bodies' positions
     /// of vertex `v` (see [`LanePair`]), and `out[b]` gets body `b`'s render positions and
     /// normals. Each body gets the bits [`Self::write_at`] gives it alone, for about the cost of

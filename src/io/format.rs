@@ -48,6 +48,7 @@ const MAX_CHUNKS: u32 = 1024;
 
 /// Why a `.pcabody` file could not be read or written.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum FormatError {
     /// The file could not be read or written.
     #[error("{path}: {source}")]

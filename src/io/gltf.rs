@@ -50,6 +50,7 @@ pub const SHIPPED_MODEL_COPYRIGHT: &str = "CC0 1.0: body shape space by bevy_pca
 
 /// Why a body could not be exported.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum GltfExportError {
     /// A skin (or a clip) was asked for a model without a rig.
     #[error("the model has no rig: export without a skin, or build the model with --rig")]

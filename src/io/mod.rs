@@ -1,18 +1,23 @@
 //! Files: the `.pcabody` model format, OBJ meshes (registered sets in, bodies out) and rig
 //! descriptions in MakeHuman's JSON in; glTF 2.0 (GLB) bodies with skeleton, skin and live shape keys
-//! out; everything written atomically. Builds on [`crate::model`].
+//! out; everything written atomically. Builds on [`crate::model`]. OBJ needs the feature `obj`
+//! (tobj), glTF the feature `gltf` (gltf-json); both are on by default.
 
 mod format;
+#[cfg(feature = "gltf")]
 mod gltf;
+#[cfg(feature = "obj")]
 mod obj;
 mod rig_json;
 
 pub use format::{
     ChunkDamage, FORMAT_VERSION, FormatError, MAGIC, from_bytes, read_model, to_bytes, write_model,
 };
+#[cfg(feature = "gltf")]
 pub use gltf::{
     GltfExportError, GltfExportOptions, SHIPPED_MODEL_COPYRIGHT, export_gltf, write_gltf,
 };
+#[cfg(feature = "obj")]
 pub use obj::{
     ObjError, ObjMesh, collect_obj_paths, read_obj, read_obj_bytes, read_registered_set, write_obj,
     write_obj_to,

@@ -25,6 +25,7 @@ pub struct ObjMesh {
 
 /// Why an OBJ file or a registered set could not be read.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum ObjError {
     /// The file could not be read or written.
     #[error("{path}: {source}")]

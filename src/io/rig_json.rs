@@ -12,6 +12,7 @@ use crate::rig::{BoneSource, JointRule, RigSource};
 
 /// Why a rig or joints file could not be read.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum RigFileError {
     /// The file could not be read.
     #[error("{path}: {source}")]

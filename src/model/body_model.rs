@@ -81,6 +81,7 @@ pub struct BodyModel {
 
 /// Why a model could not be made or used.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum BodyModelError {
     /// The model has no vertices.
     #[error("the model has no vertices")]
@@ -461,6 +462,9 @@ impl BodyModel {
     }
 
     /// Component `i` over the samples, `[3s]` (`x y z` per sample); see [`BodyModelParts::basis`].
+    ///
+    /// # Panics
+    /// If `i` is not below [`Self::component_count`].
     #[must_use]
     pub fn component(&self, i: usize) -> &[f32] {
         let len = 3 * self.sample_count();
@@ -547,6 +551,7 @@ impl BodyModel {
         Ok(())
     }
 
+    #[doc(hidden)] // not part of the API (semver-exempt): the paired fast path, for benchmarks and tests
     /// [`Self::evaluate_padded`] for two bodies at once: `out[v]` holds both bodies' positions
     /// of vertex `v` (see [`LanePair`]), each half the bits [`Self::evaluate_padded`] gives that
     /// body alone. The map's rows are read once for both, and each row's arithmetic is one

@@ -77,6 +77,7 @@ pub enum BuildStage {
 
 /// Why a model could not be built.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum BuildError {
     /// PCA needs at least two bodies.
     #[error("{found} mesh(es) given, at least 2 are needed to build a shape space")]

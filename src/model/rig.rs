@@ -71,6 +71,7 @@ pub struct JointRegressor {
 
 /// Why a stored [`Rig`] does not fit its model.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum RigError {
     /// No bones, or more than [`MAX_BONES`].
     #[error("the rig has {0} bones, expected 1 to {MAX_BONES}")]

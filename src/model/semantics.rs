@@ -42,6 +42,7 @@ pub struct FeatureRegression {
 
 /// Why a stored [`FeatureRegression`] does not fit its model.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum RegressionError {
     /// The regression was fitted for another number of components.
     #[error("the regression is for {regression} components, the model has {model}")]

@@ -30,12 +30,24 @@ const STEP: f64 = 2.0e-4;
 const VERSION: u32 = 1;
 const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
 
-/// A body of one model as text, e.g. `"BKcG…"`; see the module docs for the layout.
+/// A body of one model as text, e.g. `"BKcG…"`; see the module docs for the layout. Parse one
+/// with [`str::parse`] (checked without a model), store it with serde (as its text), decode it
+/// with [`Self::decode`].
+///
+/// **Saved codes and model changes.** A code names its model by a fingerprint of the mean, the
+/// standard deviations and the components. A model rebuilt from other bodies, with other
+/// options, or patched in any of those (a new release of a game's model file) has another
+/// fingerprint: its old codes decode to [`ShapeCodeError::OtherModel`], not to a wrong body (but
+/// for one chance in 2²⁰ of the 20-bit fingerprints meeting).
+/// Keep the coefficients themselves (`BodyShape` serialises them) where saves must outlive a
+/// model change; a change that keeps those three parts (new semantics, a new rig, other levels
+/// of detail) keeps every code.
 #[derive(Clone, Debug, PartialEq, Eq, Hash)]
 pub struct ShapeCode(String);
 
 /// Why a body could not be coded, or a code not decoded.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum ShapeCodeError {
     /// A character outside base64url.
     #[error("shape code character {position} ({found:?}) is not base64url (A–Z a–z 0–9 - _)")]
@@ -238,16 +250,65 @@ impl ShapeCode {
         &self.0
     }
 
-    /// The coefficients of `model` this code stands for, `[n ≤ m]`.
+    /// The coefficients of `model` this code stands for, `[n ≤ m]`: a code of another model is
+    /// a fingerprint error ([`ShapeCodeError::OtherModel`]).
     pub fn decode(&self, model: &BodyModel) -> Result<Vec<f32>, ShapeCodeError> {
-        Self::decode_str(&self.0, model)
+        let header = Header::read(&self.0)?;
+        let expected = model.fingerprint();
+        if header.fingerprint != expected {
+            return Err(ShapeCodeError::OtherModel {
+                found: header.fingerprint,
+                expected,
+            });
+        }
+        let widths = model.shape_code_bits();
+        if header.n > widths.len() {
+            return Err(ShapeCodeError::TooManyCoefficients {
+                found: header.n,
+                components: widths.len(),
+            });
+        }
+        let (bits, mut at) = (&header.bits, HEADER_BITS);
+        let coefficients = widths
+            .iter()
+            .take(header.n)
+            .map(|&b| take(bits, &mut at, b).map(|q| dequantise(q, b)))
+            .collect::<Result<Vec<f32>, _>>()?;
+        let rest = &bits[at..];
+        if rest.len() >= 6 || rest.iter().any(|&b| b) {
+            return Err(ShapeCodeError::Checksum); // more than padding after the payload
+        }
+        Ok(coefficients)
     }
 
-    /// Parses and decodes `text` against `model`: a changed character is a checksum error, a code
-    /// of another model a fingerprint error.
+    /// Parses and decodes `text` against `model`: the same as
+    /// `text.parse::<ShapeCode>()?.decode(model)`.
+    #[deprecated(
+        since = "0.2.0",
+        note = "use `text.parse::<ShapeCode>()?.decode(model)` (the model last, as in `encode`'s \
+                counterpart `decode(&self, model)`)"
+    )]
     pub fn decode_str(text: &str, model: &BodyModel) -> Result<Vec<f32>, ShapeCodeError> {
+        text.parse::<Self>()?.decode(model)
+    }
+}
+
+/// Bits of the header: version, fingerprint, count and checksum.
+const HEADER_BITS: usize = 46;
+
+/// A code's bits and the header fields read from them.
+struct Header {
+    bits: Vec<bool>,
+    fingerprint: u32,
+    n: usize,
+}
+
+impl Header {
+    /// Reads what needs no model: base64url characters, the header, the checksum and the
+    /// version.
+    fn read(text: &str) -> Result<Self, ShapeCodeError> {
         let mut bits = Vec::with_capacity(text.len() * 6);
-        for (position, found) in text.trim().chars().enumerate() {
+        for (position, found) in text.chars().enumerate() {
             let v = ALPHABET
                 .iter()
                 .position(|&a| char::from(a) == found)
@@ -261,37 +322,49 @@ impl ShapeCode {
         let fingerprint = take(&bits, &mut at, 20)?;
         let n = take(&bits, &mut at, 6)? as usize;
         let crc = take(&bits, &mut at, 16)?;
-        let checked: Vec<bool> = bits[..30].iter().chain(&bits[46..]).copied().collect();
+        let checked: Vec<bool> = bits[..30]
+            .iter()
+            .chain(&bits[HEADER_BITS..])
+            .copied()
+            .collect();
         if crc != crc16(&checked) {
             return Err(ShapeCodeError::Checksum);
         }
         if version != VERSION {
             return Err(ShapeCodeError::Version(version));
         }
-        let expected = model.fingerprint();
-        if fingerprint != expected {
-            return Err(ShapeCodeError::OtherModel {
-                found: fingerprint,
-                expected,
-            });
-        }
-        let widths = model.shape_code_bits();
-        if n > widths.len() {
-            return Err(ShapeCodeError::TooManyCoefficients {
-                found: n,
-                components: widths.len(),
-            });
-        }
-        let coefficients = widths
-            .iter()
-            .take(n)
-            .map(|&b| take(&bits, &mut at, b).map(|q| dequantise(q, b)))
-            .collect::<Result<Vec<f32>, _>>()?;
-        let rest = &bits[at..];
-        if rest.len() >= 6 || rest.iter().any(|&b| b) {
-            return Err(ShapeCodeError::Checksum); // more than padding after the payload
-        }
-        Ok(coefficients)
+        Ok(Self {
+            bits,
+            fingerprint,
+            n,
+        })
+    }
+}
+
+impl std::str::FromStr for ShapeCode {
+    type Err = ShapeCodeError;
+
+    /// A code as text (surrounding whitespace ignored), checked for what needs no model:
+    /// base64url characters, the header, the checksum and the version. [`ShapeCode::decode`]
+    /// then checks that it is a code of the given model.
+    fn from_str(text: &str) -> Result<Self, Self::Err> {
+        let text = text.trim();
+        Header::read(text)?;
+        Ok(Self(text.to_string()))
+    }
+}
+
+impl serde::Serialize for ShapeCode {
+    fn serialize<S: serde::Serializer>(&self, serializer: S) -> Result<S::Ok, S::Error> {
+        serializer.serialize_str(&self.0)
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for ShapeCode {
+    /// From its text, checked as by [`FromStr`](std::str::FromStr).
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        let text = <std::borrow::Cow<'de, str>>::deserialize(deserializer)?;
+        text.parse().map_err(serde::de::Error::custom)
     }
 }
 

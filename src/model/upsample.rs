@@ -68,6 +68,7 @@ impl TryFrom<MapData> for UpsamplingMap {
 
 /// What is inconsistent in an [`UpsamplingMap`].
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum UpsamplingMapError {
     /// K is zero.
     #[error("an upsampling map needs at least one neighbour per vertex")]
@@ -250,6 +251,7 @@ impl UpsamplingMap {
         self.apply_rows(base, displacements, padded_lanes, out, |o, sum| *o = sum);
     }
 
+    #[doc(hidden)] // not part of the API (semver-exempt): the paired fast path, for benchmarks and tests
     /// [`Self::apply_padded_to_lanes`] for two bodies at once: `displacements[s]` holds both
     /// bodies' displacements of sample `s`, `out[v]` gets both bodies' positions of vertex `v`
     /// (see [`LanePair`]). Each half has the bits [`Self::apply_padded_to_lanes`] gives that

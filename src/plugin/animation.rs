@@ -15,11 +15,21 @@ use super::skeleton::BodyRootMotion;
 /// one rotation curve per bone (the rest rotation times the pose's, sampled at the clip's keys
 /// and closed on the first key) and one [`BodyRootMotion`] curve on the root.
 ///
-/// # Panics
-/// Never for a clip with keys and a positive duration (the built-in ones): the key times are
-/// then distinct and increasing, which the curves' `expect` states.
+/// # Errors
+/// [`SkeletonError::NoRig`] for a model without a rig, [`SkeletonError::PoseLength`] or
+/// [`SkeletonError::NonFinitePose`] for a key that does not fit it, and
+/// [`SkeletonError::InvalidClip`] for a clip with no keys or a duration that is not finite and
+/// positive.
 pub fn animation_clip(model: &BodyModel, clip: &Clip) -> Result<AnimationClip, SkeletonError> {
     let rig = model.rig().ok_or(SkeletonError::NoRig)?;
+    if clip.keys.is_empty() {
+        return Err(SkeletonError::InvalidClip("it has no keys"));
+    }
+    if !(clip.duration.is_finite() && clip.duration > 0.0) {
+        return Err(SkeletonError::InvalidClip(
+            "its duration is not finite and positive",
+        ));
+    }
     for pose in &clip.keys {
         pose.check(rig.bones.len())?;
     }
@@ -34,7 +44,7 @@ pub fn animation_clip(model: &BodyModel, clip: &Clip) -> Result<AnimationClip, S
         let target = AnimationTargetId::from_iter(rig.bone_path(b));
         let rotations = (0..=k).map(|i| (rest.local_rotation[b] * key(i).rotations[b]).normalize());
         let curve = UnevenSampleAutoCurve::new(times.iter().copied().zip(rotations))
-            .expect("at least two distinct, increasing key times");
+            .map_err(|_| SkeletonError::InvalidClip("its key times are not increasing"))?;
         out.add_curve_to_target(
             target,
             AnimatableCurve::new(animated_field!(Transform::rotation), curve),
@@ -42,7 +52,7 @@ pub fn animation_clip(model: &BodyModel, clip: &Clip) -> Result<AnimationClip, S
     }
     let offsets = (0..=k).map(|i| key(i).root_translation);
     let curve = UnevenSampleAutoCurve::new(times.iter().copied().zip(offsets))
-        .expect("at least two distinct, increasing key times");
+        .map_err(|_| SkeletonError::InvalidClip("its key times are not increasing"))?;
     out.add_curve_to_target(
         AnimationTargetId::from_iter(rig.bone_path(0)),
         AnimatableCurve::new(animated_field!(BodyRootMotion::offset), curve),

@@ -7,25 +7,39 @@
 //! none waits forever.
 
 use std::collections::{HashMap, HashSet};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use bevy::asset::{AssetId, AssetServer, LoadState};
 use bevy::camera::Camera;
 use bevy::camera::primitives::{Frustum, Sphere};
 use bevy::ecs::prelude::*;
 use bevy::log::error;
+use bevy::platform::time::Instant;
+use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
+use bevy::reflect::std_traits::ReflectDefault;
 use bevy::transform::components::GlobalTransform;
 
 use crate::model::BodyModel;
 
 use super::BodyModelSettings;
 use super::components::{BodyShape, BodyShapeMesh};
+use super::events::BodyModelFailed;
 use super::systems::BodyModelLayouts;
 
 /// How much building and reshaping the plugin does per frame (a setting of
 /// [`BodyModelPlugin`](super::BodyModelPlugin), changeable at run time in
 /// [`BodyModelSettings`]). At least one waiting body is done each frame whatever the budget.
-#[derive(Clone, Copy, Debug, Default, PartialEq)]
+#[derive(
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    bevy::reflect::Reflect,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[reflect(Default, Clone, Serialize, Deserialize)]
 pub enum ReshapeBudget {
     /// Every waiting body, this frame (the default).
     #[default]
@@ -76,6 +90,7 @@ pub(super) struct ReshapeQueue {
     reason = "a system's parameters are its data access"
 )]
 pub(super) fn queue_reshapes(
+    mut commands: Commands,
     shapes: Query<(
         Entity,
         Ref<BodyShape>,
@@ -113,11 +128,17 @@ pub(super) fn queue_reshapes(
             && let Some(LoadState::Failed(err)) = asset_server.get_load_state(id)
             && reported.insert((entity, id))
         {
-            let path = shape
-                .model
-                .path()
-                .map_or_else(|| format!("{id:?}"), |p| p.to_string());
-            error!("{entity}: body model {path} failed to load: {err}");
+            let path = shape.model.path().cloned();
+            let shown = path
+                .as_ref()
+                .map_or_else(|| format!("{id:?}"), ToString::to_string);
+            error!("{entity}: body model {shown} failed to load: {err}");
+            commands.trigger(BodyModelFailed {
+                entity,
+                model: id,
+                path,
+                error: err,
+            });
         }
     }
     // despawned entities leave the queue

@@ -86,7 +86,11 @@ impl BodyShape {
         model: &BodyModel,
         code: &str,
     ) -> Result<Self, ShapeCodeError> {
-        Ok(Self::new(handle, ShapeCode::decode_str(code, model)?))
+        Ok(Self::new(
+            handle,
+            code.parse::<ShapeCode>()
+                .and_then(|code| code.decode(model))?,
+        ))
     }
 
     /// This body's measurements; `model` is the loaded asset of [`Self::model`] (from
@@ -143,7 +147,13 @@ pub struct BodyShapeMesh {
     /// Drawn through the model's shared mesh (see [`BodyRender`](super::BodyRender)): `mesh` is
     /// that mesh, and a reshape writes the body's `MorphWeights`.
     pub(super) shared: bool,
+    /// Whether [`BodyBuilt`](super::BodyBuilt) was triggered for these meshes.
+    pub(super) announced: bool,
 }
+
+/// Written by the plugin on a body whose meshes were built once: its next build is a rebuild.
+#[derive(Component, Debug, Default)]
+pub(super) struct BuiltBefore;
 
 /// Where an entity's reshape stands within one run of [`BodyShapeSystems`](super::BodyShapeSystems).
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
@@ -173,6 +183,7 @@ impl BodyShapeMesh {
             lowest: 0.0,
             level: 0,
             shared: false,
+            announced: false,
         }
     }
 

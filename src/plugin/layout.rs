@@ -35,6 +35,8 @@ pub(super) struct SkinLayout {
     pub(super) rest_rotations: Vec<Quat>,
     /// Bone names, in the rig's order.
     pub(super) names: Arc<[String]>,
+    /// Each bone's parent bone, in the rig's order.
+    pub(super) parents: Arc<[Option<u16>]>,
     /// `JOINT_INDEX` per render vertex.
     pub(super) joint_indices: Vec<[u16; 4]>,
     /// `JOINT_WEIGHT` per render vertex.
@@ -57,6 +59,7 @@ impl ModelLayout {
         let skin = model.rig().map(|rig| SkinLayout {
             rest_rotations: rig.rest_rotations(),
             names: rig.bones.iter().map(|b| b.name.clone()).collect(),
+            parents: rig.bones.iter().map(|b| b.parent).collect(),
             joint_indices: render
                 .render_to_model
                 .iter()

@@ -1,16 +1,23 @@
 //! The `.pcabody` asset loader and its labeled sub-assets.
 
+use std::collections::HashMap;
 use std::fmt;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, PoisonError};
 
 use bevy::asset::io::Reader;
 use bevy::asset::{AssetLoader, AssetPath, LoadContext, RenderAssetUsages};
+use bevy::ecs::prelude::*;
 use bevy::reflect::TypePath;
+use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::geometry::NormalScratch;
+use crate::geometry::{DEFAULT_LOD_RATIOS, NormalScratch};
 use crate::io::{FormatError, from_bytes};
 use crate::model::BodyModel;
+use crate::rig::{Motion, SkeletonError};
 
+use super::animation::animation_clip;
 use super::layout::ModelLayout;
 
 /// The labeled sub-assets of a `.pcabody` asset (like bevy_gltf's `GltfAssetLabel`).
@@ -24,6 +31,10 @@ use super::layout::ModelLayout;
 pub enum BodyModelAssetLabel {
     /// The mean body as a render [`Mesh`](bevy::mesh::Mesh) (UV seams split, welded normals): `model.pcabody#Mesh`.
     Mesh,
+    /// A built-in motion as a looping `AnimationClip` for bodies with a
+    /// [`BodySkeleton`](super::BodySkeleton) (see [`animation_clip`]): `model.pcabody#Clip/walk`.
+    /// Only for a model with a rig, in an app with Bevy's `AnimationPlugin`.
+    Clip(Motion),
 }
 
 impl BodyModelAssetLabel {
@@ -32,6 +43,9 @@ impl BodyModelAssetLabel {
     pub fn as_str(self) -> &'static str {
         match self {
             Self::Mesh => "Mesh",
+            Self::Clip(Motion::Idle) => "Clip/idle",
+            Self::Clip(Motion::Walk) => "Clip/walk",
+            Self::Clip(Motion::Wave) => "Clip/wave",
         }
     }
 
@@ -49,12 +63,92 @@ impl fmt::Display for BodyModelAssetLabel {
 }
 
 /// Loads `.pcabody` files as [`BodyModel`] assets, with the mean body as the labeled
-/// sub-asset [`BodyModelAssetLabel::Mesh`] (`model.pcabody#Mesh`).
-#[derive(Default, TypePath)]
-pub struct BodyModelLoader;
+/// sub-asset [`BodyModelAssetLabel::Mesh`] (`model.pcabody#Mesh`) and, for a model with a rig and
+/// an app with Bevy's `AnimationPlugin`, the built-in clips as
+/// [`BodyModelAssetLabel::Clip`] (`model.pcabody#Clip/walk`).
+///
+/// Everything the plugin derives once per model (the render layout with its UV-seam split, the
+/// normal solver, the skin attributes, the levels of detail) is made here, on Bevy's asset
+/// threads, not in a frame.
+#[derive(TypePath)]
+pub struct BodyModelLoader {
+    /// The levels of detail made unless the load's settings say otherwise.
+    lod_ratios: Vec<f32>,
+    /// Whether `AnimationClip` is an asset type of the app (the clips are made only then).
+    clips: ClipAssets,
+    /// Layouts made by loads, taken by the plugin when the model asset arrives.
+    layouts: LoadedLayouts,
+}
+
+impl Default for BodyModelLoader {
+    /// The default levels of detail ([`DEFAULT_LOD_RATIOS`]), no clips.
+    fn default() -> Self {
+        Self::new(
+            DEFAULT_LOD_RATIOS.to_vec(),
+            ClipAssets::default(),
+            LoadedLayouts::default(),
+        )
+    }
+}
+
+impl BodyModelLoader {
+    pub(super) fn new(lod_ratios: Vec<f32>, clips: ClipAssets, layouts: LoadedLayouts) -> Self {
+        Self {
+            lod_ratios,
+            clips,
+            layouts,
+        }
+    }
+}
+
+/// Per-load settings of [`BodyModelLoader`] (a `.meta` file, or
+/// `asset_server.load_builder().with_settings(..)`).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[non_exhaustive]
+pub struct BodyModelLoaderSettings {
+    /// The coarser levels of detail to make, as fractions of the triangles (decreasing); `None`:
+    /// the plugin's [`BodyModelPlugin::lod_ratios`](super::BodyModelPlugin::lod_ratios).
+    pub lod_ratios: Option<Vec<f32>>,
+}
+
+/// Whether the app has `AnimationClip` assets, shared by the plugin (which learns it) and the
+/// loader (which makes the clips only then).
+#[derive(Resource, Clone, Default)]
+pub(super) struct ClipAssets(Arc<AtomicBool>);
+
+impl ClipAssets {
+    pub(super) fn set(&self, exist: bool) {
+        self.0.store(exist, Ordering::Relaxed);
+    }
+
+    fn get(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
+/// Layouts made by the loader, by asset path, until the plugin takes them (a model's
+/// `AssetEvent::Added` or `Modified`).
+#[derive(Resource, Clone, Default)]
+pub(super) struct LoadedLayouts(Arc<Mutex<HashMap<AssetPath<'static>, Arc<ModelLayout>>>>);
+
+impl LoadedLayouts {
+    fn put(&self, path: AssetPath<'static>, layout: Arc<ModelLayout>) {
+        self.0
+            .lock()
+            .unwrap_or_else(PoisonError::into_inner)
+            .insert(path, layout);
+    }
+
+    /// The layout the loader made for the model at `path`, if it made one since last asked.
+    pub(super) fn take(&self, path: &AssetPath<'_>) -> Option<Arc<ModelLayout>> {
+        let mut layouts = self.0.lock().unwrap_or_else(PoisonError::into_inner);
+        layouts.remove(&path.clone_owned())
+    }
+}
 
 /// Why a `.pcabody` asset failed to load.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum BodyModelLoaderError {
     /// The asset source could not be read.
     #[error("could not read the model file: {0}")]
@@ -62,23 +156,32 @@ pub enum BodyModelLoaderError {
     /// The bytes are not a valid model.
     #[error(transparent)]
     Format(#[from] FormatError),
+    /// A built-in clip could not be made for the model's rig.
+    #[error("the built-in clip {clip} does not fit the model's rig: {error}")]
+    Clip {
+        /// The clip's name.
+        clip: &'static str,
+        /// Why.
+        error: SkeletonError,
+    },
 }
 
 impl AssetLoader for BodyModelLoader {
     type Asset = BodyModel;
-    type Settings = ();
+    type Settings = BodyModelLoaderSettings;
     type Error = BodyModelLoaderError;
 
     async fn load(
         &self,
         reader: &mut dyn Reader,
-        _: &(),
+        settings: &BodyModelLoaderSettings,
         ctx: &mut LoadContext<'_>,
     ) -> Result<BodyModel, Self::Error> {
         let mut bytes = Vec::new();
         reader.read_to_end(&mut bytes).await?;
         let model = from_bytes(&bytes)?;
-        let layout = ModelLayout::new(&model, &[]);
+        let ratios = settings.lod_ratios.as_deref().unwrap_or(&self.lod_ratios);
+        let layout = ModelLayout::new(&model, ratios);
         let mean = model.mean().to_vec();
         let mut normals = vec![[0.0; 3]; mean.len()];
         layout
@@ -88,6 +191,19 @@ impl AssetLoader for BodyModelLoader {
             BodyModelAssetLabel::Mesh.to_string(),
             layout.mesh(&mean, &normals, RenderAssetUsages::default()),
         );
+        if self.clips.get() && model.rig().is_some() {
+            for motion in Motion::ALL {
+                let clip = motion
+                    .clip(&model)
+                    .and_then(|clip| animation_clip(&model, &clip));
+                let clip = clip.map_err(|error| BodyModelLoaderError::Clip {
+                    clip: motion.name(),
+                    error,
+                })?;
+                ctx.add_labeled_asset(BodyModelAssetLabel::Clip(motion).to_string(), clip);
+            }
+        }
+        self.layouts.put(ctx.path().clone_owned(), Arc::new(layout));
         Ok(model)
     }
 

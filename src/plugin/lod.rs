@@ -14,18 +14,18 @@ use bevy::ecs::prelude::*;
 use bevy::mesh::Mesh;
 use bevy::mesh::morph::{MeshMorphWeights, MorphWeights};
 use bevy::mesh::skinning::SkinnedMesh;
+use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 
 use super::components::BodyShapeMesh;
-use super::skeleton::BodySkeletonJoints;
 
 /// Opt-in, next to a [`BodyShape`](super::BodyShape): which levels of detail draw the body and at
 /// which camera distances they hand over. Level 0 is the full mesh; levels 1, 2, … are the
 /// model's coarser ones ([`BodyModelPlugin::lod_ratios`](super::BodyModelPlugin::lod_ratios)).
 /// The body entity's own mesh is level [`Self::first`]; each further level is a child entity.
 /// Changing it rebuilds the body's meshes.
-#[derive(Component, Reflect, Clone, Debug, PartialEq)]
-#[reflect(Component, Default)]
+#[derive(Component, Reflect, Clone, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
+#[reflect(Component, Default, Serialize, Deserialize)]
 pub struct BodyLod {
     /// The finest level drawn.
     pub first: usize,
@@ -119,39 +119,33 @@ pub(super) struct LevelMesh {
     pub(super) render_normals: Vec<[f32; 3]>,
 }
 
-/// Bodies whose [`BodyLod`] changed or went away since they were built lose their meshes, level
-/// entities and skeleton, so they are built again (within the reshape budget) as asked.
+/// Bodies whose [`BodyLod`] changed or went away since they were built lose their meshes and
+/// level entities, so they are built again (within the reshape budget) as asked.
 pub(super) fn reset_changed_lods(
     mut commands: Commands,
     changed: Query<Entity, (Changed<BodyLod>, With<BodyShapeMesh>)>,
     mut removed: RemovedComponents<BodyLod>,
-    bodies: Query<(Option<&BodyLodMeshes>, Option<&BodySkeletonJoints>), With<BodyShapeMesh>>,
+    bodies: Query<Option<&BodyLodMeshes>, With<BodyShapeMesh>>,
 ) {
     for entity in changed.iter().chain(removed.read()) {
-        if let Ok((levels, skeleton)) = bodies.get(entity) {
-            detach_body(&mut commands, entity, levels, skeleton);
+        if let Ok(levels) = bodies.get(entity) {
+            detach_body(&mut commands, entity, levels);
         }
     }
 }
 
-/// Takes a built body apart (its meshes, level entities, skeleton, visibility range and morph
-/// weights), so the plugin builds it again from scratch.
-pub(super) fn detach_body(
-    commands: &mut Commands,
-    entity: Entity,
-    levels: Option<&BodyLodMeshes>,
-    skeleton: Option<&BodySkeletonJoints>,
-) {
+/// Takes a built body's meshes apart (its meshes, level entities, visibility range, morph weights
+/// and its skin's binding), so the plugin builds them again from scratch. Its joint entities and
+/// [`BodySkeletonJoints`](super::BodySkeletonJoints) stay: the next build binds the same joints
+/// again (or, for another rig, moves what hangs on them to the new joints of the same names), so
+/// whatever a game parented to a joint survives.
+pub(super) fn detach_body(commands: &mut Commands, entity: Entity, levels: Option<&BodyLodMeshes>) {
     for level in levels.iter().flat_map(|l| &l.levels) {
         commands.entity(level.entity).try_despawn();
-    }
-    for &joint in skeleton.map_or(&[][..], |s| s.joints()) {
-        commands.entity(joint).try_despawn();
     }
     commands.entity(entity).remove::<(
         BodyShapeMesh,
         BodyLodMeshes,
-        BodySkeletonJoints,
         SkinnedMesh,
         VisibilityRange,
         (MorphWeights, MeshMorphWeights, Aabb, NoAutoAabb),
@@ -175,9 +169,17 @@ impl<M> Default for BodyLodMaterialPlugin<M> {
 #[cfg(feature = "pbr")]
 impl<M: bevy::pbr::Material> bevy::app::Plugin for BodyLodMaterialPlugin<M> {
     fn build(&self, app: &mut bevy::app::App) {
+        // the main plugin's schedule when it was added first (it adds the StandardMaterial one)
+        let schedule = app
+            .world()
+            .get_resource::<super::BodySchedule>()
+            .map_or_else(
+                || bevy::ecs::schedule::ScheduleLabel::intern(&bevy::app::PostUpdate),
+                |s| s.0,
+            );
         app.add_systems(
-            bevy::app::PostUpdate,
-            copy_lod_materials::<M>.after(super::BodyShapeSystems),
+            schedule,
+            copy_lod_materials::<M>.in_set(super::BodySystems::LodMaterials),
         );
     }
 }

@@ -1,8 +1,10 @@
 //! The Bevy plugin: `.pcabody` files as assets, a [`BodyShape`] per entity, and a system that
 //! rewrites each entity's own mesh in place through the model's upsampling map.
 //!
-//! Data flow each frame, all in [`PostUpdate`] inside [`BodyShapeSystems`] (which runs before
-//! [`AssetEventSystems`], so the meshes' bounds are refreshed in the same frame):
+//! Data flow each frame, all in the plugin's schedule ([`PostUpdate`] unless
+//! [`BodyModelPlugin::with_schedule`] says otherwise), in the stages of [`BodySystems`], inside
+//! [`BodyShapeSystems`] (which runs before [`AssetEventSystems`], so the meshes' bounds are
+//! refreshed in the same frame):
 //! 1. model asset events refresh the per-model render layout (UV-seam split, triangles);
 //! 2. bodies that need work (new ones whose model has loaded, changed [`BodyShape`]s, changed or
 //!    reloaded models) join a queue, and this frame's share of it is taken within the
@@ -16,18 +18,24 @@
 //!    time where they can be (the same bits as one at a time); a shared-mesh body's weights are
 //!    its coefficients;
 //! 5. the buffers go back to the meshes, and a [`BodyShapeMeshRebuilt`] message is written for
-//!    each reshaped entity;
+//!    each reshaped entity, and the entity event [`BodyBuilt`] after a body's first build or a
+//!    rebuild (steps 1–5: [`BodySystems::Reshape`]);
 //! 6. entities with a [`BodySkeleton`] get their joint entities, skin attributes and
-//!    `SkinnedMesh` once, and after each reshape their joints' rest translations and inverse bind
-//!    poses follow the new shape (still before transform propagation, so the same frame shows
-//!    mesh and skeleton together);
+//!    `SkinnedMesh` once (kept through rebuilds; [`BodySkeletonReady`]), and after each reshape
+//!    their joints' rest translations and inverse bind poses follow the new shape (still before
+//!    transform propagation, so the same frame shows mesh and skeleton together;
+//!    [`BodySystems::Skeleton`]);
 //! 7. after animation ([`AnimationSystems`]), each root joint's translation is set from the
-//!    body's ground offset and its [`BodyRootMotion`].
+//!    body's ground offset and its [`BodyRootMotion`] ([`BodySystems::RootMotion`]).
 
 use bevy::app::{AnimationSystems, App, Plugin, PostUpdate};
 use bevy::asset::{AssetApp, AssetEventSystems, RenderAssetUsages};
 use bevy::ecs::prelude::*;
+use bevy::ecs::schedule::{InternedScheduleLabel, ScheduleLabel};
+use bevy::reflect::Reflect;
+use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
 use bevy::transform::TransformSystems;
+use serde::{Deserialize, Serialize};
 
 use crate::geometry::DEFAULT_LOD_RATIOS;
 use crate::model::BodyModel;
@@ -35,33 +43,51 @@ use crate::model::BodyModel;
 mod animation;
 mod budget;
 mod components;
+mod events;
 mod layout;
 mod loader;
 mod lod;
 mod shared;
 mod skeleton;
+mod solve;
 mod systems;
 
 pub use animation::animation_clip;
 pub use budget::{BodyReshapeBacklog, ReshapeBudget, UNSEEN_DELAY_FRAMES};
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
-pub use loader::{BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError};
+pub use events::{BodyBuilt, BodyModelFailed, BodySkeletonReady};
+pub use loader::{
+    BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError, BodyModelLoaderSettings,
+};
 #[cfg(feature = "pbr")]
 pub use lod::BodyLodMaterialPlugin;
 pub use lod::{BodyLod, BodyLodMeshes};
 pub use shared::{BodyRender, MAX_MORPH_BYTES, SharedMeshError};
 pub use skeleton::{BodyRootMotion, BodySkeleton, BodySkeletonJoints};
+pub use solve::{
+    BodySolve, BodySolved, BodySolving, BodyVariety, BodyVarietyDrawing, BodyVarietyReady,
+    BodyVarietyRequest,
+};
 
 use budget::{ReshapeQueue, measure_reshapes, queue_reshapes};
+use loader::{ClipAssets, LoadedLayouts};
 use lod::reset_changed_lods;
 use shared::{SharedBodyMeshes, reset_changed_render};
 use skeleton::{apply_root_motion, attach_skeletons, update_skeletons};
+use solve::{TaskModels, finish_solves, forget_task_models, start_solves};
 use systems::{
     BodyModelLayouts, attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
     return_mesh_buffers,
 };
 
-/// Adds the [`BodyModel`] asset, its `.pcabody` loader and the [`BodyShape`] systems.
+/// The asset path of the model shipped inside the crate (feature `embedded-model`, on by
+/// default): MakeHuman's body shape space, 120 bodies, with its 53-bone rig. Load it like any
+/// asset, `asset_server.load(DEFAULT_MODEL)`; a game needs no `assets/` folder for it.
+pub const DEFAULT_MODEL: &str = "embedded://bevy_pca_body/bodies/makehuman.pcabody";
+
+/// Adds the [`BodyModel`] asset, its `.pcabody` loader, the [`BodyShape`] systems and (feature
+/// `embedded-model`) the shipped model at [`DEFAULT_MODEL`]. Add it after `AssetPlugin`
+/// (`DefaultPlugins`).
 ///
 /// ```no_run
 /// use bevy::prelude::*;
@@ -83,10 +109,14 @@ pub struct BodyModelPlugin {
     /// The coarser levels of detail made for each model on load, as fractions of its triangles
     /// (decreasing; default [`DEFAULT_LOD_RATIOS`]: 25 %, 8 %, 2.5 %); [`BodyLod`] picks among
     /// them. Empty: none (saves their simplification and baking on load: about 40 ms and 9 ms
-    /// for the shipped model, release build).
+    /// for the shipped model, release build, on the asset loader's thread). A load's
+    /// [`BodyModelLoaderSettings::lod_ratios`] overrides them for that model.
     pub lod_ratios: Vec<f32>,
     /// How bodies without a [`BodyRender`] are drawn (default [`BodyRender::OwnMesh`]).
     pub render: BodyRender,
+    /// The schedule the plugin's systems run in (default [`PostUpdate`]; see
+    /// [`Self::with_schedule`]).
+    pub schedule: InternedScheduleLabel,
 }
 
 impl Default for BodyModelPlugin {
@@ -97,6 +127,7 @@ impl Default for BodyModelPlugin {
             reshape_budget: ReshapeBudget::Unlimited,
             lod_ratios: DEFAULT_LOD_RATIOS.to_vec(),
             render: BodyRender::OwnMesh,
+            schedule: PostUpdate.intern(),
         }
     }
 }
@@ -130,6 +161,16 @@ impl BodyModelPlugin {
         self
     }
 
+    /// The schedule the plugin's systems run in, like avian's `PhysicsPlugins::new(schedule)`
+    /// (default [`PostUpdate`], where they run before [`AssetEventSystems`] and transform
+    /// propagation). In another schedule, order [`BodyShapeSystems`] yourself where those sets
+    /// are not.
+    #[must_use]
+    pub fn with_schedule(mut self, schedule: impl ScheduleLabel) -> Self {
+        self.schedule = schedule.intern();
+        self
+    }
+
     /// How many bodies are built or reshaped per frame (see [`ReshapeBudget`]).
     #[must_use]
     pub fn with_reshape_budget(mut self, budget: ReshapeBudget) -> Self {
@@ -138,8 +179,11 @@ impl BodyModelPlugin {
     }
 }
 
-/// The plugin's settings as a resource (written by [`BodyModelPlugin`]).
-#[derive(Resource, Clone, Debug)]
+/// The plugin's settings as a resource (written by [`BodyModelPlugin`]; reflected and
+/// serialisable, so a game can save and restore them).
+#[derive(Resource, Reflect, Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[reflect(Resource, Clone, Serialize, Deserialize)]
+#[non_exhaustive]
 pub struct BodyModelSettings {
     /// See [`BodyModelPlugin::normals`].
     pub normals: bool,
@@ -147,7 +191,9 @@ pub struct BodyModelSettings {
     pub mesh_usages: RenderAssetUsages,
     /// See [`BodyModelPlugin::reshape_budget`] (may be changed while the app runs).
     pub reshape_budget: ReshapeBudget,
-    /// See [`BodyModelPlugin::lod_ratios`] (a change applies to models loaded afterwards).
+    /// See [`BodyModelPlugin::lod_ratios`]. The loader takes them when the app starts; a change
+    /// here applies to models added to `Assets<BodyModel>` by hand afterwards (their layout is
+    /// made in the frame they arrive).
     pub lod_ratios: Vec<f32>,
     /// See [`BodyModelPlugin::render`] (a change applies to bodies built afterwards).
     pub render: BodyRender,
@@ -155,15 +201,28 @@ pub struct BodyModelSettings {
 
 impl Plugin for BodyModelPlugin {
     fn build(&self, app: &mut App) {
-        #[cfg(feature = "pbr")]
-        app.add_plugins(BodyLodMaterialPlugin::<bevy::pbr::StandardMaterial>::default());
+        #[cfg(feature = "embedded-model")]
+        embed_default_model(app);
+        // the built-in clips as sub-assets once Bevy's AnimationPlugin made clips an asset type
+        // (known here when it was added first, else in `finish`)
+        let clips = ClipAssets::default();
+        clips.set(clip_assets_exist(app));
+        let layouts = LoadedLayouts::default();
         app.init_asset::<BodyModel>()
-            .init_asset_loader::<BodyModelLoader>()
+            .register_asset_loader(BodyModelLoader::new(
+                self.lod_ratios.clone(),
+                clips.clone(),
+                layouts.clone(),
+            ))
+            .insert_resource(layouts)
+            .insert_resource(clips)
             .register_type::<BodyShape>()
             .register_type::<BodySkeleton>()
             .register_type::<BodyRootMotion>()
             .register_type::<BodyLod>()
             .register_type::<BodyRender>()
+            .register_type::<ReshapeBudget>()
+            .register_type::<BodyModelSettings>()
             .add_message::<BodyShapeMeshRebuilt>()
             .insert_resource(BodyModelSettings {
                 normals: self.normals,
@@ -176,42 +235,134 @@ impl Plugin for BodyModelPlugin {
             .init_resource::<BodyModelLayouts>()
             .init_resource::<ReshapeQueue>()
             .init_resource::<BodyReshapeBacklog>()
-            .configure_sets(
-                PostUpdate,
-                BodyShapeSystems
-                    .before(AssetEventSystems)
-                    .before(TransformSystems::Propagate),
+            .init_resource::<TaskModels>()
+            .insert_resource(BodySchedule(self.schedule));
+        let schedule = self.schedule;
+        app.configure_sets(
+            schedule,
+            (
+                BodySystems::Solve,
+                BodySystems::Reshape,
+                BodySystems::Skeleton,
             )
-            .add_systems(
-                PostUpdate,
-                (
-                    refresh_layouts,
-                    reset_changed_lods,
-                    reset_changed_render,
-                    queue_reshapes,
-                    attach_body_meshes,
-                    lend_mesh_buffers,
-                    compute_body_shapes,
-                    return_mesh_buffers,
-                    attach_skeletons,
-                    update_skeletons,
-                    measure_reshapes,
-                )
-                    .chain()
-                    .in_set(BodyShapeSystems),
+                .chain()
+                .in_set(BodyShapeSystems),
+        )
+        .configure_sets(
+            schedule,
+            BodyShapeSystems
+                .before(AssetEventSystems)
+                .before(TransformSystems::Propagate),
+        )
+        .configure_sets(
+            schedule,
+            BodySystems::RootMotion
+                .after(AnimationSystems)
+                .after(BodyShapeSystems)
+                .before(TransformSystems::Propagate),
+        )
+        .configure_sets(schedule, BodySystems::LodMaterials.after(BodyShapeSystems))
+        .add_systems(
+            schedule,
+            (
+                refresh_layouts,
+                reset_changed_lods,
+                reset_changed_render,
+                queue_reshapes,
+                attach_body_meshes,
+                lend_mesh_buffers,
+                compute_body_shapes,
+                return_mesh_buffers,
             )
-            .add_systems(
-                PostUpdate,
-                apply_root_motion
-                    .after(AnimationSystems)
-                    .after(BodyShapeSystems)
-                    .before(TransformSystems::Propagate),
-            );
+                .chain()
+                .in_set(BodySystems::Reshape),
+        )
+        .add_systems(
+            schedule,
+            (forget_task_models, finish_solves, start_solves)
+                .chain()
+                .in_set(BodySystems::Solve),
+        )
+        .add_systems(
+            schedule,
+            (attach_skeletons, update_skeletons, measure_reshapes)
+                .chain()
+                .in_set(BodySystems::Skeleton),
+        )
+        .add_systems(schedule, apply_root_motion.in_set(BodySystems::RootMotion));
+        #[cfg(feature = "pbr")]
+        app.add_plugins(BodyLodMaterialPlugin::<bevy::pbr::StandardMaterial>::default());
+    }
+
+    fn finish(&self, app: &mut App) {
+        let exist = clip_assets_exist(app);
+        app.world().resource::<ClipAssets>().set(exist);
     }
 }
 
-/// The systems that reshape body meshes, in [`PostUpdate`], before [`AssetEventSystems`].
-/// Order systems that edit [`BodyShape`] before this set (for example in `Update`) to see the
-/// result in the same frame; read [`BodyShapeMeshRebuilt`] after it.
+/// Whether `AnimationClip` is an asset type of the app (Bevy's `AnimationPlugin` is in).
+fn clip_assets_exist(app: &App) -> bool {
+    app.world()
+        .contains_resource::<bevy::asset::Assets<bevy::animation::AnimationClip>>()
+}
+
+/// Puts the shipped model's bytes (compiled into the crate) at [`DEFAULT_MODEL`].
+#[cfg(feature = "embedded-model")]
+fn embed_default_model(app: &mut App) {
+    const FILE: &str = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let Some(registry) = app
+        .world()
+        .get_resource::<bevy::asset::io::embedded::EmbeddedAssetRegistry>()
+    else {
+        panic!("BodyModelPlugin needs AssetPlugin (part of DefaultPlugins) added before it");
+    };
+    let path = DEFAULT_MODEL.trim_start_matches("embedded://");
+    registry.insert_asset(
+        FILE.into(),
+        std::path::Path::new(path),
+        include_bytes!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/assets/bodies/makehuman.pcabody"
+        ))
+        .as_slice(),
+    );
+}
+
+/// All systems that solve, build and reshape bodies and their skeletons ([`BodySystems::Solve`],
+/// [`BodySystems::Reshape`], then [`BodySystems::Skeleton`]), in the plugin's schedule (`PostUpdate` by default), before
+/// [`AssetEventSystems`] (bounds refresh in the same frame) and transform propagation. Order
+/// systems that edit [`BodyShape`] before this set (for example in `Update`) to see the result in
+/// the same frame; read [`BodyShapeMeshRebuilt`] after it.
 #[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
 pub struct BodyShapeSystems;
+
+/// The plugin's stages, in the order they run in its schedule (see
+/// [`BodyModelPlugin::with_schedule`]).
+#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
+pub enum BodySystems {
+    /// Finished [`BodySolve`]s write their coefficients ([`BodySolved`]) and new ones start on
+    /// the async pool; the same for [`BodyVarietyRequest`]s.
+    Solve,
+    /// Render layouts refreshed on model events, bodies queued within the [`ReshapeBudget`],
+    /// built ([`BodyBuilt`]) and reshaped: their meshes rewritten in place, their
+    /// [`BodyShapeMeshRebuilt`] messages written.
+    Reshape,
+    /// Skeletons bound to their meshes ([`BodySkeletonReady`]); after a reshape, joint rest
+    /// translations and inverse bind poses follow the shape.
+    Skeleton,
+    /// After animation ([`AnimationSystems`]): each root joint placed from the body's ground
+    /// offset and its [`BodyRootMotion`].
+    RootMotion,
+    /// After [`BodyShapeSystems`]: each body's material copied to its level-of-detail entities
+    /// ([`BodyLodMaterialPlugin`]).
+    LodMaterials,
+}
+
+/// The schedule the plugin runs in (written by [`BodyModelPlugin`], read by
+/// [`BodyLodMaterialPlugin`]s added after it).
+#[derive(Resource, Clone, Copy, Debug)]
+pub struct BodySchedule(pub InternedScheduleLabel);

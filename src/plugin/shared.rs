@@ -11,6 +11,7 @@ use bevy::ecs::prelude::*;
 use bevy::math::Vec3;
 use bevy::mesh::Mesh;
 use bevy::mesh::morph::{MAX_MORPH_WEIGHTS, MorphAttributes};
+use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 use thiserror::Error;
 
@@ -20,14 +21,24 @@ use super::BodyModelSettings;
 use super::components::BodyShapeMesh;
 use super::layout::ModelLayout;
 use super::lod::{BodyLodMeshes, detach_body};
-use super::skeleton::BodySkeletonJoints;
 use super::systems::BodyModelLayouts;
 
 /// How a body is drawn (written by users; a body without it is drawn as
 /// [`BodyModelPlugin::render`](super::BodyModelPlugin::render) says). Changing it rebuilds the
 /// body.
-#[derive(Component, Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
-#[reflect(Component, Default)]
+#[derive(
+    Component,
+    Reflect,
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[reflect(Component, Default, Serialize, Deserialize)]
 pub enum BodyRender {
     /// Its own mesh, rewritten on the CPU at each reshape (exact normals; about 1 MB of vertex
     /// data a body at full detail). Right for a character creator and for hundreds of bodies.
@@ -42,6 +53,7 @@ pub enum BodyRender {
 
 /// Why a model's shared meshes could not be made (its bodies then get their own meshes).
 #[derive(Debug, Error, Clone, PartialEq, Eq)]
+#[non_exhaustive]
 pub enum SharedMeshError {
     /// More components than a mesh may have morph targets.
     #[error("{targets} components, but a mesh has at most {max} morph targets")]
@@ -257,17 +269,16 @@ pub(super) fn reset_changed_render(
         Option<&BodyRender>,
         &BodyShapeMesh,
         Option<&BodyLodMeshes>,
-        Option<&BodySkeletonJoints>,
     )>,
     layouts: Res<BodyModelLayouts>,
     settings: Res<BodyModelSettings>,
 ) {
     let mut detach = |entity: Entity| {
-        if let Ok((entity, render, body, levels, skeleton)) = bodies.get(entity)
+        if let Ok((entity, render, body, levels)) = bodies.get(entity)
             && (body.shared != wants_shared(render, settings.render)
                 || (body.shared && layouts.reloaded(body.model)))
         {
-            detach_body(&mut commands, entity, levels, skeleton);
+            detach_body(&mut commands, entity, levels);
         }
     };
     // after a model (re)load, every built body is looked at: its shared meshes are gone

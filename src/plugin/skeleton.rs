@@ -14,6 +14,7 @@ use bevy::log::warn;
 use bevy::math::{Mat4, Vec3};
 use bevy::mesh::Mesh;
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
+use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 use bevy::transform::components::Transform;
 
@@ -21,6 +22,8 @@ use crate::model::BodyModel;
 use crate::rig::RestSkeleton;
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
+use super::events::BodySkeletonReady;
+use super::layout::SkinLayout;
 use super::lod::{BodyLodMeshes, detach_body};
 use super::shared::SharedBodyMeshes;
 use super::systems::BodyModelLayouts;
@@ -29,8 +32,19 @@ use super::systems::BodyModelLayouts;
 /// descendants, one per bone, with `Name` and `AnimationTargetId` from the bone path, animated by
 /// this entity's `AnimationPlayer`), skin weights on its mesh and a `SkinnedMesh`. Its feet stand
 /// on y = 0 in the rest pose.
-#[derive(Component, Reflect, Clone, Copy, Debug, Default, PartialEq, Eq)]
-#[reflect(Component, Default)]
+#[derive(
+    Component,
+    Reflect,
+    Clone,
+    Copy,
+    Debug,
+    Default,
+    PartialEq,
+    Eq,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[reflect(Component, Default, Serialize, Deserialize)]
 pub struct BodySkeleton;
 
 /// Written by the plugin: an entity's joint entities, its inverse bind poses and its rest
@@ -39,6 +53,7 @@ pub struct BodySkeleton;
 pub struct BodySkeletonJoints {
     joints: Vec<Entity>,
     names: Arc<[String]>,
+    parents: Arc<[Option<u16>]>,
     inverse_bindposes: Handle<SkinnedMeshInverseBindposes>,
     rest: RestSkeleton,
     model: AssetId<BodyModel>,
@@ -71,13 +86,21 @@ impl BodySkeletonJoints {
     pub fn inverse_bindposes(&self) -> &Handle<SkinnedMeshInverseBindposes> {
         &self.inverse_bindposes
     }
+
+    /// Whether these joints are those of the rig laid out in `skin` (the same bones, names and
+    /// parents, in the same order).
+    fn is_rig(&self, skin: &SkinLayout) -> bool {
+        self.names == skin.names && self.parents == skin.parents
+    }
 }
 
 /// On the root joint: root motion in hip heights (see [`crate::rig::Pose::root_translation`]),
 /// animatable with `animated_field!(BodyRootMotion::offset)`; the plugin sets the root's
 /// translation from it after animation, so a clip's bob or stride scales with each body.
-#[derive(Component, Reflect, Clone, Copy, Debug, Default, PartialEq)]
-#[reflect(Component, Default)]
+#[derive(
+    Component, Reflect, Clone, Copy, Debug, Default, PartialEq, serde::Serialize, serde::Deserialize,
+)]
+#[reflect(Component, Default, Serialize, Deserialize)]
 pub struct BodyRootMotion {
     /// Root translation in hip heights.
     pub offset: Vec3,
@@ -87,20 +110,41 @@ fn inverse_bindposes(rest: &RestSkeleton) -> Vec<Mat4> {
     rest.world.iter().map(|w| Mat4::from(w.inverse())).collect()
 }
 
-/// Entities that asked for a skeleton and have none yet.
-type SkeletonToAttach = (With<BodySkeleton>, Without<BodySkeletonJoints>);
+/// Entities that asked for a skeleton and whose mesh is not bound to joints (a new body, or
+/// one rebuilt since: its joints, if any, are kept).
+type SkeletonToAttach = (With<BodySkeleton>, Without<SkinnedMesh>);
 
-/// Gives skeleton entities whose body mesh exists their joints, skin attributes and `SkinnedMesh`.
+/// Binds skeleton entities whose body mesh exists to their joints: skin attributes on the
+/// meshes, a `SkinnedMesh` on the body and its level entities, fresh inverse bind poses. A
+/// rebuilt body with the same rig keeps its joint entities (moved to the new rest); with
+/// another rig it gets new ones and the old joints' other children (a game's attachments) move
+/// to the new joint of the same bone name, or to the body with a warning. Then
+/// [`BodySkeletonReady`] is triggered on the body.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system's parameters are its data access"
+)]
 pub(super) fn attach_skeletons(
     mut commands: Commands,
-    shapes: Query<(Entity, &BodyShape, &BodyShapeMesh, Option<&BodyLodMeshes>), SkeletonToAttach>,
+    shapes: Query<
+        (
+            Entity,
+            &BodyShape,
+            &BodyShapeMesh,
+            Option<&BodyLodMeshes>,
+            Option<&BodySkeletonJoints>,
+        ),
+        SkeletonToAttach,
+    >,
+    children: Query<&Children>,
+    mut transforms: Query<&mut Transform, Without<BodyShape>>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
     shared: Res<SharedBodyMeshes>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut bindposes: ResMut<Assets<SkinnedMeshInverseBindposes>>,
 ) {
-    for (entity, shape, body, levels) in &shapes {
+    for (entity, shape, body, levels, old) in &shapes {
         let id = body.model();
         let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
             continue;
@@ -114,7 +158,7 @@ pub(super) fn attach_skeletons(
             && shared.get(id).and_then(|l| l.skinned()?.get(body.level())) != Some(body.mesh())
         {
             // built before it asked for a skeleton: again, with the skinned shared meshes
-            detach_body(&mut commands, entity, levels, None);
+            detach_body(&mut commands, entity, levels);
             continue;
         }
         let Ok(joints) = model.joints(&shape.coefficients) else {
@@ -134,28 +178,52 @@ pub(super) fn attach_skeletons(
                 }
             }
         }
-        let mut entities: Vec<Entity> = Vec::with_capacity(rig.bones.len());
-        for (b, bone) in rig.bones.iter().enumerate() {
-            let path = rig.bone_path(b);
-            let mut translation = rest.local_translation[b];
-            if b == 0 {
-                translation += rest.root_offset(Vec3::ZERO);
+        let translation = |b: usize| match b {
+            0 => rest.local_translation[0] + rest.root_offset(Vec3::ZERO),
+            _ => rest.local_translation[b],
+        };
+        let kept = old.filter(|old| old.is_rig(skin));
+        let entities = match kept {
+            Some(old) => {
+                // the same rig: the same joints, at this body's rest (rotations are animation's)
+                for (b, &joint) in old.joints.iter().enumerate() {
+                    if let Ok(mut transform) = transforms.get_mut(joint) {
+                        transform.translation = translation(b);
+                    }
+                }
+                old.joints.clone()
             }
-            let transform =
-                Transform::from_translation(translation).with_rotation(rest.local_rotation[b]);
-            let parent = bone.parent.map_or(entity, |p| entities[usize::from(p)]);
-            let mut joint = commands.spawn((
-                Name::new(bone.name.clone()),
-                transform,
-                AnimationTargetId::from_iter(path),
-                AnimatedBy(entity),
-                ChildOf(parent),
-            ));
-            if b == 0 {
-                joint.insert(BodyRootMotion::default());
+            None => {
+                let mut entities: Vec<Entity> = Vec::with_capacity(rig.bones.len());
+                for (b, bone) in rig.bones.iter().enumerate() {
+                    let transform = Transform::from_translation(translation(b))
+                        .with_rotation(rest.local_rotation[b]);
+                    let parent = bone.parent.map_or(entity, |p| entities[usize::from(p)]);
+                    let mut joint = commands.spawn((
+                        Name::new(bone.name.clone()),
+                        transform,
+                        AnimationTargetId::from_iter(rig.bone_path(b)),
+                        AnimatedBy(entity),
+                        ChildOf(parent),
+                    ));
+                    if b == 0 {
+                        joint.insert(BodyRootMotion::default());
+                    }
+                    entities.push(joint.id());
+                }
+                if let Some(old) = old {
+                    move_attachments(
+                        &mut commands,
+                        entity,
+                        old,
+                        &skin.names,
+                        &entities,
+                        &children,
+                    );
+                }
+                entities
             }
-            entities.push(joint.id());
-        }
+        };
         let inverse = bindposes.add(SkinnedMeshInverseBindposes::from(inverse_bindposes(&rest)));
         // every level is skinned by the same joints and bind poses
         for level in levels {
@@ -172,11 +240,54 @@ pub(super) fn attach_skeletons(
             BodySkeletonJoints {
                 joints: entities,
                 names: skin.names.clone(),
+                parents: skin.parents.clone(),
                 inverse_bindposes: inverse,
                 rest,
                 model: id,
             },
         ));
+        commands.trigger(BodySkeletonReady {
+            entity,
+            kept_joints: kept.is_some(),
+        });
+    }
+}
+
+/// Moves what a game parented to `old`'s joints (their children that are not joints) to the new
+/// joint of the same bone name, or to the body when the new rig has no such bone (with a
+/// warning that names them), then despawns the old joints.
+fn move_attachments(
+    commands: &mut Commands,
+    body: Entity,
+    old: &BodySkeletonJoints,
+    names: &[String],
+    joints: &[Entity],
+    children: &Query<&Children>,
+) {
+    let mut lost = Vec::new();
+    for (&joint, name) in old.joints.iter().zip(old.names.iter()) {
+        let new_parent = names.iter().position(|n| n == name).map(|b| joints[b]);
+        let attached = children
+            .get(joint)
+            .into_iter()
+            .flatten()
+            .filter(|child| !old.joints.contains(child));
+        for &child in attached {
+            commands
+                .entity(child)
+                .insert(ChildOf(new_parent.unwrap_or(body)));
+            if new_parent.is_none() {
+                lost.push(name.as_str());
+            }
+        }
+    }
+    if !lost.is_empty() {
+        warn!(
+            "{body}: the new rig has no bones {lost:?}; what was attached to them now hangs on the body"
+        );
+    }
+    if let Some(&root) = old.joints.first() {
+        commands.entity(root).try_despawn(); // (the joints below it with it)
     }
 }
 
@@ -202,14 +313,9 @@ pub(super) fn update_skeletons(
         let (Some(rig), Some(skin)) = (model.rig(), layout.skin.as_ref()) else {
             continue;
         };
-        if skeleton.model != id && rig.bones.len() != skeleton.joints.len() {
-            // another rig: start again with fresh joints
-            for &joint in &skeleton.joints {
-                commands.entity(joint).despawn();
-            }
-            commands
-                .entity(message.entity)
-                .remove::<(BodySkeletonJoints, SkinnedMesh)>();
+        if !skeleton.is_rig(skin) {
+            // another rig: bound again to new joints, what hangs on the old ones moved over
+            commands.entity(message.entity).remove::<SkinnedMesh>();
             continue;
         }
         let Ok(joints) = model.joints(&shape.coefficients) else {
@@ -235,7 +341,6 @@ pub(super) fn update_skeletons(
         }
         skeleton.rest = rest;
         skeleton.model = id;
-        skeleton.names = skin.names.clone();
     }
 }
 

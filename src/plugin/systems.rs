@@ -3,7 +3,7 @@
 use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 
-use bevy::asset::{AssetEvent, AssetId, Assets, Handle};
+use bevy::asset::{AssetEvent, AssetId, AssetServer, Assets, Handle};
 use bevy::camera::visibility::NoAutoAabb;
 use bevy::ecs::name::Name;
 use bevy::ecs::prelude::*;
@@ -21,11 +21,15 @@ use crate::rig::lowest_y;
 
 use super::BodyModelSettings;
 use super::budget::ReshapeQueue;
-use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, ReshapeState};
+use super::components::{
+    BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, BuiltBefore, ReshapeState,
+};
+use super::events::BodyBuilt;
 use super::layout::ModelLayout;
+use super::loader::LoadedLayouts;
 use super::lod::{BodyLod, BodyLodMeshes, LevelMesh, detach_body};
 use super::shared::{BodyRender, SharedBodyMeshes, shared_bounds, wants_shared, write_weights};
-use super::skeleton::{BodySkeleton, BodySkeletonJoints};
+use super::skeleton::BodySkeleton;
 
 /// Render layouts of the loaded models, refreshed on their asset events.
 #[derive(Resource, Default)]
@@ -52,10 +56,14 @@ impl BodyModelLayouts {
     }
 }
 
+/// Takes the layouts the loader made for (re)loaded models; a model added by hand (no path, or
+/// no layout from the loader) gets one made here, in this frame.
 pub(super) fn refresh_layouts(
     mut events: MessageReader<AssetEvent<BodyModel>>,
     models: Res<Assets<BodyModel>>,
     settings: Res<BodyModelSettings>,
+    asset_server: Res<AssetServer>,
+    loaded: Res<LoadedLayouts>,
     mut layouts: ResMut<BodyModelLayouts>,
     mut shared: ResMut<SharedBodyMeshes>,
 ) {
@@ -65,9 +73,11 @@ pub(super) fn refresh_layouts(
             AssetEvent::Added { id } | AssetEvent::Modified { id } => {
                 shared.forget(id);
                 if let Some(model) = models.get(id) {
-                    layouts
-                        .layouts
-                        .insert(id, Arc::new(ModelLayout::new(model, &settings.lod_ratios)));
+                    let layout = asset_server
+                        .get_path(id)
+                        .and_then(|path| loaded.take(&path))
+                        .unwrap_or_else(|| Arc::new(ModelLayout::new(model, &settings.lod_ratios)));
+                    layouts.layouts.insert(id, layout);
                     layouts.reloaded.insert(id);
                 }
             }
@@ -611,7 +621,7 @@ fn write_level(
 
 /// Hands the lent buffers back to the meshes; a reshaped mesh is marked modified (one
 /// `AssetEvent::Modified` per reshaped mesh) and the body is announced with
-/// [`BodyShapeMeshRebuilt`]. A body whose model changed topology (hot reload of a different
+/// [`BodyShapeMeshRebuilt`], and after a (re)build with the entity event [`BodyBuilt`]. A body whose model changed topology (hot reload of a different
 /// file) loses its meshes here and is built again from the new model.
 #[expect(
     clippy::type_complexity,
@@ -624,19 +634,31 @@ pub(super) fn return_mesh_buffers(
         &BodyShape,
         &mut BodyShapeMesh,
         Option<&mut BodyLodMeshes>,
-        Option<&BodySkeletonJoints>,
+        Has<BuiltBefore>,
     )>,
     layouts: Res<BodyModelLayouts>,
     mut meshes: ResMut<Assets<Mesh>>,
     mut rebuilt: MessageWriter<BodyShapeMeshRebuilt>,
 ) {
-    for (entity, shape, mut body, mut levels, skeleton) in &mut shapes {
+    for (entity, shape, mut body, mut levels, built_before) in &mut shapes {
         if body.state == ReshapeState::Idle {
             continue;
         }
         let body = &mut *body;
         let state = std::mem::take(&mut body.state);
         let dirty = state == ReshapeState::Reshaped;
+        // the first return after a (re)build: the meshes hold the body's shape (or the mean,
+        // for rejected coefficients)
+        let mut announce = |body: &mut BodyShapeMesh| {
+            if !std::mem::replace(&mut body.announced, true) {
+                commands.entity(entity).insert(BuiltBefore);
+                commands.trigger(BodyBuilt {
+                    entity,
+                    mesh: body.mesh.id(),
+                    rebuilt: built_before,
+                });
+            }
+        };
         if body.shared {
             if dirty {
                 rebuilt.write(BodyShapeMeshRebuilt {
@@ -644,6 +666,7 @@ pub(super) fn return_mesh_buffers(
                     mesh: body.mesh.id(),
                 });
             }
+            announce(body);
             continue; // (a model change rebuilds it: `reset_changed_render`)
         }
         let mut give_back = |mesh: &Handle<Mesh>, p: &mut Vec<[f32; 3]>, n: &mut Vec<[f32; 3]>| {
@@ -677,6 +700,7 @@ pub(super) fn return_mesh_buffers(
                 entity,
                 mesh: body.mesh.id(),
             });
+            announce(body);
             continue;
         }
         let Some(layout) = layouts.get(shape.model.id()) else {
@@ -686,11 +710,13 @@ pub(super) fn return_mesh_buffers(
             && meshes.get(&body.mesh).is_some_and(|m| {
                 m.count_vertices() == layout.level_render(body.level).vertex_count()
             });
-        if !fits {
+        if fits {
+            // rejected coefficients: the meshes keep their last good shape
+            announce(body);
+        } else {
             // a new topology: built again from the new model (within the reshape budget)
-            detach_body(&mut commands, entity, levels.as_deref(), skeleton);
+            detach_body(&mut commands, entity, levels.as_deref());
         }
-        // otherwise rejected coefficients: the meshes keep their last good shape
     }
 }
 

@@ -57,6 +57,7 @@ pub struct TrainingJoints<'a> {
 
 /// Why a rig could not be made for a model.
 #[derive(Debug, Error)]
+#[non_exhaustive]
 pub enum RigFitError {
     /// A joint rule names a vertex the model does not have, or has mismatched lists.
     #[error("joint rule {rule}: {reason}")]

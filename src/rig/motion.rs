@@ -84,7 +84,12 @@ impl Motion {
     }
 
     /// The motion called `name`.
+    #[deprecated(since = "0.2.0", note = "use `name.parse::<Motion>()` (`FromStr`)")]
     pub fn from_name(name: &str) -> Result<Self, UnknownName> {
+        name.parse()
+    }
+
+    fn parse(name: &str) -> Result<Self, UnknownName> {
         parse_name(
             "motion",
             name,
@@ -132,6 +137,24 @@ impl Motion {
     }
 }
 
+impl std::str::FromStr for Motion {
+    type Err = UnknownName;
+
+    /// The motion called `name` (`idle`, `walk`, `wave`).
+    fn from_str(name: &str) -> Result<Self, UnknownName> {
+        Self::parse(name)
+    }
+}
+
+impl std::str::FromStr for StillPose {
+    type Err = UnknownName;
+
+    /// The pose called `name` (`rest`, `t-pose`, `a-pose`).
+    fn from_str(name: &str) -> Result<Self, UnknownName> {
+        Self::parse(name)
+    }
+}
+
 impl StillPose {
     /// Every still pose.
     pub const ALL: [StillPose; 3] = [StillPose::Rest, StillPose::TPose, StillPose::APose];
@@ -143,7 +166,12 @@ impl StillPose {
     }
 
     /// The pose called `name`.
+    #[deprecated(since = "0.2.0", note = "use `name.parse::<StillPose>()` (`FromStr`)")]
     pub fn from_name(name: &str) -> Result<Self, UnknownName> {
+        name.parse()
+    }
+
+    fn parse(name: &str) -> Result<Self, UnknownName> {
         parse_name(
             "pose",
             name,

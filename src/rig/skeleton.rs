@@ -8,6 +8,7 @@ use crate::model::{BodyModel, BodyModelError, Rig};
 
 /// Why a skeleton operation failed.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum SkeletonError {
     /// The model was built without a rig (`pcabody build --rig`).
     #[error("the model has no rig (build it with `pcabody build --rig RIG.json`)")]
@@ -26,6 +27,9 @@ pub enum SkeletonError {
     /// A pose has a rotation or translation that is not finite.
     #[error("the pose's {0} is not finite")]
     NonFinitePose(&'static str),
+    /// A clip that cannot be played: no keys, or a duration that is not finite and positive.
+    #[error("the clip cannot be played: {0}")]
+    InvalidClip(&'static str),
 }
 
 /// One body's skeleton in its rest pose (the pose the mesh was modelled in), model frame.

@@ -14,6 +14,7 @@ use crate::model::{BodyModel, BodyModelError, FeatureRegression, Semantics};
 
 /// Why a regression could not be fitted, or a feature is unknown.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum SemanticError {
     /// Fewer bodies than features + 2.
     #[error("{bodies} bodies cannot fit a regression of {features} features")]

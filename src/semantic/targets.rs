@@ -65,6 +65,7 @@ impl TargetOptions {
 
 /// Why targets could not be met.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum TargetError {
     /// NaN, infinite, zero or negative.
     #[error("target {measurement} = {value} is not a positive finite value")]

@@ -65,6 +65,7 @@ pub struct Variety {
 
 /// Why no variety could be drawn.
 #[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
 pub enum VarietyError {
     /// The clip is NaN or negative.
     #[error(transparent)]
