@@ -25,7 +25,7 @@ use bevy_pca_body::io::{read_model, read_registered_set};
 use bevy_pca_body::model::{BodyModel, BuildOptions, ComponentSelection, build_model};
 use bevy_pca_body::plugin::{
     BodyModelPlugin, BodyRootMotion, BodyShape, BodyShapeMesh, BodySkeleton, BodySkeletonJoints,
-    animation_clip,
+    BodySolve, BodySolved, animation_clip,
 };
 use bevy_pca_body::rig::{Motion, StillPose};
 use bevy_pca_body::semantic::{Target, TargetOptions};
@@ -95,8 +95,6 @@ struct Creator {
     /// The body sliders' values (cm, kg), and the one being dragged (solved on release).
     body_values: [f32; 5],
     body_drag: Option<usize>,
-    /// `--height` / `--mass` from the command line, applied once the model is loaded.
-    pending_targets: Vec<Target>,
     /// The chosen entry of [`POSES`], and the one on screen.
     pose: usize,
     shown_pose: Option<usize>,
@@ -132,7 +130,6 @@ impl Default for Creator {
             measured: None,
             body_values: [0.0; 5],
             body_drag: None,
-            pending_targets: Vec::new(),
             pose: 0,
             shown_pose: None,
             skeleton_overlay: false,
@@ -220,14 +217,13 @@ fn setup(
                 .collect()
         })
         .unwrap_or_default();
+    let mut targets = Vec::new();
     for (flag, measurement) in [
         ("--height", Measurement::Stature),
         ("--mass", Measurement::Mass),
     ] {
         if let Some(value) = common::flag(flag).and_then(|v| v.parse().ok()) {
-            creator
-                .pending_targets
-                .push(Target::new(measurement, value));
+            targets.push(Target::new(measurement, value));
         }
     }
     if let Some(dir) = common::flag("--train-dir") {
@@ -240,13 +236,22 @@ fn setup(
         });
     }
     common::spawn_stage(&mut commands, &mut meshes, &mut materials, 60.0);
-    let body = commands
-        .spawn((
-            BodyShape::new(creator.model.clone(), coefficients),
-            BodySkeleton,
-            MeshMaterial3d(materials.add(common::skin_material(0.25))),
-        ))
-        .id();
+    let mut body = commands.spawn((
+        BodyShape::new(creator.model.clone(), coefficients),
+        BodySkeleton,
+        MeshMaterial3d(materials.add(common::skin_material(0.25))),
+    ));
+    if !targets.is_empty() {
+        // solved on the async pool once the model has loaded; the status line tells how it went
+        body.insert(BodySolve::targets(targets)).observe(
+            |solved: On<BodySolved>, mut creator: ResMut<Creator>| {
+                if let Err(e) = &solved.result {
+                    creator.status = e.to_string();
+                }
+            },
+        );
+    }
+    let body = body.id();
     creator.body = Some(body);
     let orbit = OrbitCamera {
         focus: Vec3::new(0.0, 0.88, 0.0),
@@ -292,13 +297,6 @@ fn panel(
                     ui.label("loading the model…");
                     return;
                 };
-                if !creator.pending_targets.is_empty() {
-                    let targets = std::mem::take(&mut creator.pending_targets);
-                    if let Err(e) = shape.apply_targets(model, &targets, &TargetOptions::default())
-                    {
-                        creator.status = e.to_string();
-                    }
-                }
                 let m = model.component_count();
                 let vertices = if bodies.contains(entity) {
                     model.vertex_count()

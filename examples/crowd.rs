@@ -34,7 +34,8 @@ use bevy_pca_body::core::NormalRng;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
     BodyLod, BodyLodMeshes, BodyModelPlugin, BodyRender, BodyReshapeBacklog, BodyShape,
-    BodyShapeMesh, BodySkeleton, ReshapeBudget, animation_clip,
+    BodyShapeMesh, BodySkeleton, BodyVariety, BodyVarietyReady, BodyVarietyRequest, ReshapeBudget,
+    animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::VarietyOptions;
@@ -108,7 +109,6 @@ fn main() -> AppExit {
             first_frame,
             time_frames,
             start_animations,
-            spawn_variety,
             (
                 common::exit_if_a_model_failed,
                 common::screenshot_when_ready,
@@ -130,7 +130,7 @@ struct Crowd {
     lod: bool,
     /// The screenshot asked for, held back until every body is built.
     screenshot: Option<ScreenshotRequest>,
-    /// The variety sampler's options, when a variety flag was given (bodies wait for the model).
+    /// The variety sampler's options until the crowd is drawn (bodies wait for the model).
     variety: Option<VarietyOptions>,
     rng: NormalRng,
     model: Handle<BodyModel>,
@@ -174,6 +174,13 @@ fn setup(
     mut materials: ResMut<Assets<StandardMaterial>>,
 ) {
     crowd.model = asset_server.load("bodies/makehuman.pcabody");
+    if let Some(options) = crowd.variety.clone() {
+        // drawn on the async pool, not in a frame; the bodies are spawned when it is done
+        let model = crowd.model.clone();
+        commands
+            .spawn(BodyVarietyRequest { model, options })
+            .observe(spawn_variety);
+    }
     let count = crowd.count;
     let rows = count.div_ceil((count as f32).sqrt().ceil().max(1.0) as usize * 2);
     common::spawn_stage(
@@ -220,18 +227,23 @@ fn redraw(
     }
 }
 
-/// Once the model has loaded: draws the crowd with the variety sampler and spawns it (reporting
-/// what was reached when the options could not all be met).
-fn spawn_variety(mut commands: Commands, mut crowd: ResMut<Crowd>, models: Res<Assets<BodyModel>>) {
-    let Some(options) = crowd.variety.clone() else {
+/// When the variety sampler has drawn the crowd (on the async pool, once the model loaded):
+/// spawns it, reporting what was reached when the options could not all be met.
+fn spawn_variety(
+    ready: On<BodyVarietyReady>,
+    mut commands: Commands,
+    mut crowd: ResMut<Crowd>,
+    drawn: Query<&BodyVariety>,
+) {
+    let Some(options) = crowd.variety.take() else {
         return;
     };
-    let Some(model) = models.get(&crowd.model) else {
+    let Ok(BodyVariety(result)) = drawn.get(ready.entity) else {
         return;
     };
-    crowd.variety = None;
-    let variety = match model.sample_variety(&options) {
-        Ok(v) => v,
+    commands.entity(ready.entity).despawn();
+    let variety = match result {
+        Ok(v) => v.clone(),
         Err(e) => {
             error!("variety sampler: {e}");
             return;

@@ -14,7 +14,7 @@ use bevy::prelude::*;
 use bevy::render::RenderPlugin;
 use bevy::render::settings::WgpuSettings;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
-use bevy_pca_body::plugin::{BodyShapeMeshRebuilt, BodyShapeSystems};
+use bevy_pca_body::plugin::{BodyShapeMeshRebuilt, BodyShapeSystems, BodySolve, BodySolving};
 
 /// `--name value` from the command line.
 pub fn flag(name: &str) -> Option<String> {
@@ -122,8 +122,11 @@ pub struct SceneReady;
 /// A built body or a [`SceneReady`] entity.
 type ReadyFilter = Or<(With<bevy_pca_body::plugin::BodyShapeMesh>, With<SceneReady>)>;
 
-/// Counts frames once the bodies (or [`SceneReady`] entities) are in place, then takes the
-/// screenshot and exits; exits with an error if nothing appeared within two minutes (a model
+/// A body whose semantic solve waits or runs.
+type Solving = Or<(With<BodySolve>, With<BodySolving>)>;
+
+/// Counts frames once the bodies (or [`SceneReady`] entities) are in place and no solve is
+/// running, then takes the screenshot and exits; exits with an error if nothing appeared within two minutes (a model
 /// that failed to load).
 pub fn screenshot_when_ready(
     mut commands: Commands,
@@ -131,6 +134,7 @@ pub fn screenshot_when_ready(
     mut frames: Local<u32>,
     mut taken: Local<bool>,
     ready: Query<(), ReadyFilter>,
+    solving: Query<(), Solving>,
     time: Res<Time<Real>>,
     mut exit: MessageWriter<AppExit>,
 ) {
@@ -138,7 +142,7 @@ pub fn screenshot_when_ready(
     if *taken {
         return;
     }
-    if ready.is_empty() {
+    if ready.is_empty() || !solving.is_empty() {
         if time.elapsed_secs() > 120.0 {
             error!("no body was built within two minutes: no screenshot");
             exit.write(AppExit::error());

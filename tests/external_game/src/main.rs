@@ -21,16 +21,16 @@ fn setup(
     commands.spawn((body, skin.clone()));
     // A reproducible random body within ±3 σ.
     let random = BodyShape::random(model.clone(), 20, 42, Some(3.0)).expect("a valid clip");
-    commands.spawn((random, skin.clone(), Transform::from_xyz(0.8, 0.0, 0.0)));
+    commands.spawn((random, skin.clone(), Transform::from_xyz(1.0, 0.0, 0.0)));
     // "1.80 m, 75 kg", solved once the body is built (its model has loaded).
     commands
         .spawn((
             BodyShape::mean(model),
             skin,
-            Transform::from_xyz(-0.8, 0.0, 0.0),
+            Transform::from_xyz(-1.0, 0.0, 0.0),
         ))
         .observe(make_tall);
-    let eye = Transform::from_xyz(0.0, 1.1, 4.2).looking_at(Vec3::new(0.0, 0.9, 0.0), Vec3::Y);
+    let eye = Transform::from_xyz(0.0, 1.1, 4.6).looking_at(Vec3::new(0.0, 0.9, 0.0), Vec3::Y);
     commands.spawn((Camera3d::default(), eye));
     let sun = Transform::from_xyz(2.0, 4.0, 3.0).looking_at(Vec3::ZERO, Vec3::Y);
     commands.spawn((DirectionalLight::default(), sun));
