@@ -8,6 +8,9 @@
 //!
 //! And the shared-mesh path with 10,000 bodies: none, 100 or all reshaped in a frame (each
 //! writes its morph weights), and all of them walking.
+//!
+//! And the main thread's longest frame while a model loads and while a body is solved for
+//! semantic targets (see `main_thread`).
 #![expect(
     missing_docs,
     reason = "criterion_group! defines an undocumented public function"
@@ -17,11 +20,15 @@ use bevy::asset::{AssetPlugin, AssetServer, Assets, Handle};
 use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
 use bevy_pca_body::model::BodyModel;
+use std::time::{Duration, Instant};
+
+use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::plugin::{
     BodyLod, BodyModelPlugin, BodyRender, BodyShape, BodyShapeMesh, BodySkeleton,
-    BodySkeletonJoints, animation_clip,
+    BodySkeletonJoints, BodySolve, BodySolving, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
+use bevy_pca_body::semantic::{Target, TargetOptions};
 use criterion::{Criterion, criterion_group, criterion_main};
 
 const ENTITIES: usize = 1000;
@@ -94,7 +101,7 @@ fn crowd_app_of(
     let entities: Vec<Entity> = (0..count as u64)
         .map(|seed| {
             let shape =
-                BodyShape::random(handle.clone(), 20, seed, Some(3.0)).expect("a valid clip");
+                BodyShape::sample(handle.clone(), seed, 20, Some(3.0)).expect("a valid clip");
             let mut entity = app.world_mut().spawn(shape);
             if let Some(level) = level {
                 entity.insert(BodyLod::fixed(level));
@@ -213,5 +220,157 @@ fn shared(c: &mut Criterion) {
     group.finish();
 }
 
-criterion_group!(benches, recompute, walking, shared);
+/// A headless app with the plugin, its asset folder the crate's `assets/`, and both cores for
+/// compute and async work.
+fn stall_app() -> App {
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").into(),
+            ..Default::default()
+        },
+        MeshPlugin,
+        BodyModelPlugin::default(),
+    ));
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// Runs frames until `done`, returning the longest one (the main thread's worst stall).
+fn longest_frame_until(app: &mut App, mut done: impl FnMut(&App) -> bool) -> Duration {
+    let mut longest = Duration::ZERO;
+    while !done(app) {
+        let start = Instant::now();
+        app.update();
+        longest = longest.max(start.elapsed());
+    }
+    longest
+}
+
+fn built(body: Entity) -> impl Fn(&App) -> bool {
+    move |app| app.world().get::<BodyShapeMesh>(body).is_some()
+}
+
+/// Marks a body whose targets a system solves in its frame (the way before `BodySolve`).
+#[derive(Component)]
+struct SolveHere;
+
+fn solve_here(
+    mut commands: Commands,
+    models: Res<Assets<BodyModel>>,
+    mut shapes: Query<(Entity, &mut BodyShape), With<SolveHere>>,
+) {
+    for (entity, mut shape) in &mut shapes {
+        let Some(model) = models.get(&shape.model) else {
+            continue;
+        };
+        shape
+            .apply_targets(model, &TALL, &TargetOptions::default())
+            .unwrap();
+        commands.entity(entity).remove::<SolveHere>();
+    }
+}
+
+const TALL: [Target; 2] = [
+    Target {
+        measurement: Measurement::Stature,
+        value: 1.80,
+    },
+    Target {
+        measurement: Measurement::Mass,
+        value: 75.0,
+    },
+];
+
+/// The main thread's longest frame while the shipped model loads and its first body is built
+/// (the layout and levels of detail made by the loader, against a model added by hand, whose
+/// layout is made in the frame as every load's was before), and while one body is solved for
+/// "1.80 m, 75 kg" (`apply_targets` in a system, against `BodySolve` on the async pool).
+fn main_thread(c: &mut Criterion) {
+    let mut group = c.benchmark_group("main thread, longest frame");
+    group.sample_size(10);
+    group.bench_function(
+        "load: through the asset server (layout by the loader)",
+        |b| {
+            b.iter_custom(|iters| {
+                (0..iters)
+                    .map(|_| {
+                        let mut app = stall_app();
+                        let model: Handle<BodyModel> = app
+                            .world()
+                            .resource::<AssetServer>()
+                            .load("bodies/makehuman.pcabody");
+                        let body = app.world_mut().spawn(BodyShape::mean(model)).id();
+                        longest_frame_until(&mut app, built(body))
+                    })
+                    .sum()
+            })
+        },
+    );
+    let shipped = bevy_pca_body::io::read_model(
+        concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/assets/bodies/makehuman.pcabody"
+        )
+        .as_ref(),
+    )
+    .unwrap();
+    group.bench_function("load: added by hand (layout in the frame)", |b| {
+        b.iter_custom(|iters| {
+            (0..iters)
+                .map(|_| {
+                    let mut app = stall_app();
+                    let model = app
+                        .world_mut()
+                        .resource_mut::<Assets<BodyModel>>()
+                        .add(shipped.clone());
+                    let body = app.world_mut().spawn(BodyShape::mean(model)).id();
+                    longest_frame_until(&mut app, built(body))
+                })
+                .sum()
+        })
+    });
+    for (name, async_pool) in [
+        ("targets: apply_targets in a system", false),
+        ("targets: BodySolve on the async pool", true),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                let mut app = stall_app();
+                app.add_systems(Update, solve_here);
+                let model: Handle<BodyModel> = app
+                    .world()
+                    .resource::<AssetServer>()
+                    .load("bodies/makehuman.pcabody");
+                let body = app.world_mut().spawn(BodyShape::mean(model)).id();
+                longest_frame_until(&mut app, built(body));
+                (0..iters)
+                    .map(|k| {
+                        let start = vec![0.01 * k as f32];
+                        let mut entity = app.world_mut().entity_mut(body);
+                        entity.get_mut::<BodyShape>().unwrap().coefficients = start.clone();
+                        match async_pool {
+                            true => entity.insert(BodySolve::targets(TALL)),
+                            false => entity.insert(SolveHere),
+                        };
+                        // the first frame solves in place, or starts the task
+                        let start = Instant::now();
+                        app.update();
+                        let first = start.elapsed();
+                        first.max(longest_frame_until(&mut app, |app| {
+                            app.world().get::<BodySolving>(body).is_none()
+                                && app.world().get::<BodySolve>(body).is_none()
+                                && app.world().get::<SolveHere>(body).is_none()
+                        }))
+                    })
+                    .sum()
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, recompute, walking, shared, main_thread);
 criterion_main!(benches);

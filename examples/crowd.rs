@@ -213,7 +213,7 @@ fn redraw(
         for mut shape in &mut shapes {
             let seed = crowd.rng.next_u64();
             *shape =
-                BodyShape::random(shape.model.clone(), 20, seed, Some(2.5)).expect("a valid clip");
+                BodyShape::sample(shape.model.clone(), seed, 20, Some(2.5)).expect("a valid clip");
         }
     }
     if keys.pressed(KeyCode::Space) {
@@ -222,7 +222,7 @@ fn redraw(
         let seed = crowd.rng.next_u64();
         if let Some(mut shape) = shapes.iter_mut().nth(pick) {
             *shape =
-                BodyShape::random(shape.model.clone(), 20, seed, Some(2.5)).expect("a valid clip");
+                BodyShape::sample(shape.model.clone(), seed, 20, Some(2.5)).expect("a valid clip");
         }
     }
 }

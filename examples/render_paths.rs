@@ -88,7 +88,7 @@ fn measure(render: BodyRender, count: usize) {
     let mut middle = 0;
     for half in [0..count / 2, count / 2..count] {
         for seed in half {
-            let shape = BodyShape::random(handle.clone(), m, seed as u64, Some(3.0)).unwrap();
+            let shape = BodyShape::sample(handle.clone(), seed as u64, m, Some(3.0)).unwrap();
             entities.push(app.world_mut().spawn(shape).id());
         }
         for _ in 0..3 {

@@ -100,10 +100,10 @@ pub mod prelude {
     pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch, ShapeCode};
     #[cfg(feature = "bevy")]
     pub use crate::plugin::{
-        BodyBuilt, BodyLod, BodyModelFailed, BodyModelPlugin, BodyModelSettings, BodyRender,
-        BodyReshapeBacklog, BodyShape, BodyShapeMesh, BodyShapeSystems, BodySkeleton,
-        BodySkeletonJoints, BodySkeletonReady, BodySolve, BodySolved, BodySystems, DEFAULT_MODEL,
-        ReshapeBudget, animation_clip,
+        BodyBuilt, BodyLod, BodyModelAssetLabel, BodyModelFailed, BodyModelPlugin,
+        BodyModelSettings, BodyRender, BodyReshapeBacklog, BodyShape, BodyShapeMesh,
+        BodyShapeSystems, BodySkeleton, BodySkeletonJoints, BodySkeletonReady, BodySolve,
+        BodySolved, BodySystems, DEFAULT_MODEL, ReshapeBudget, animation_clip,
     };
     pub use crate::rig::{Motion, Pose, StillPose};
     pub use crate::semantic::{Target, TargetOptions};

@@ -2,6 +2,8 @@
 //! the entity events (built, rebuilt, skeleton ready, load failed), and an attachment on
 //! `hand_r` that survives every kind of rebuild.
 
+mod common;
+
 use std::path::Path;
 
 use bevy::asset::{AssetPlugin, AssetServer, Assets, Handle};
@@ -14,6 +16,7 @@ use bevy_pca_body::plugin::{
     BodyBuilt, BodyLod, BodyModelFailed, BodyModelPlugin, BodyRender, BodyShape, BodyShapeMesh,
     BodySkeleton, BodySkeletonJoints, BodySkeletonReady, DEFAULT_MODEL,
 };
+use common::update_until;
 
 const SHIPPED: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -55,18 +58,6 @@ fn app(root: &Path) -> App {
     app.finish();
     app.cleanup();
     app
-}
-
-/// Runs frames until `done` or panics after `frames`.
-fn update_until(app: &mut App, frames: usize, mut done: impl FnMut(&mut App) -> bool) {
-    for _ in 0..frames {
-        app.update();
-        if done(app) {
-            return;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    panic!("condition not reached in {frames} frames");
 }
 
 fn settle(app: &mut App) {
@@ -276,48 +267,26 @@ fn a_sword_on_hand_r_survives_every_rebuild() {
             .unwrap()
             .mesh()
             .clone();
-        app.world()
-            .resource::<Assets<Mesh>>()
-            .get(&handle)
-            .unwrap()
-            .count_vertices()
+        let meshes = app.world().resource::<Assets<Mesh>>();
+        meshes.get(&handle).unwrap().count_vertices()
     };
     let before = vertices(&app);
-    write_variant(dir.path(), |parts| {
+    let seen = reload_variant(&mut app, dir.path(), |parts| {
         parts.topology.uv_indices.iter_mut().for_each(|i| *i = 0);
     });
-    app.world().resource::<AssetServer>().reload("body.pcabody");
-    update_until(&mut app, 3000, |app| {
-        !app.world().resource::<Seen>().skeletons.is_empty()
-    });
-    settle(&mut app);
-    let seen = take_seen(&mut app);
     assert_eq!(seen.built, [(body, true)], "the new topology: one rebuild");
     assert_eq!(seen.skeletons, [(body, true)]);
+    let after = vertices(&app);
     assert!(
-        vertices(&app) < before,
-        "{} render vertices, not fewer than {before}",
-        vertices(&app)
+        after < before,
+        "{after} render vertices, not fewer than {before}"
     );
     assert_bound(&app, body, sword, hand);
 
     // another rig (a bone above the hand renamed): new joints, the sword moves to the new hand_r
-    write_variant(dir.path(), |parts| {
-        let bone = parts
-            .rig
-            .as_mut()
-            .unwrap()
-            .bones
-            .iter_mut()
-            .find(|b| b.name == "spine_01");
-        bone.unwrap().name = "spine_1".into();
+    let seen = reload_variant(&mut app, dir.path(), |parts| {
+        rename(parts, "spine_01", "spine_1")
     });
-    app.world().resource::<AssetServer>().reload("body.pcabody");
-    update_until(&mut app, 3000, |app| {
-        !app.world().resource::<Seen>().skeletons.is_empty()
-    });
-    settle(&mut app);
-    let seen = take_seen(&mut app);
     assert_eq!(seen.skeletons, [(body, false)], "another rig: new joints");
     let new_hand = joint(&app, body, "hand_r");
     assert_ne!(new_hand, hand);
@@ -332,23 +301,33 @@ fn a_sword_on_hand_r_survives_every_rebuild() {
     assert_bound(&app, body, sword, new_hand);
 
     // a rig without hand_r: the sword hangs on the body (and a warning says so)
-    write_variant(dir.path(), |parts| {
-        let bone = parts
-            .rig
-            .as_mut()
-            .unwrap()
-            .bones
-            .iter_mut()
-            .find(|b| b.name == "hand_r");
-        bone.unwrap().name = "right_hand".into();
+    reload_variant(&mut app, dir.path(), |parts| {
+        rename(parts, "hand_r", "right_hand")
     });
-    app.world().resource::<AssetServer>().reload("body.pcabody");
-    update_until(&mut app, 3000, |app| {
-        !app.world().resource::<Seen>().skeletons.is_empty()
-    });
-    settle(&mut app);
     assert!(app.world().get_entity(new_hand).is_err());
     assert_bound(&app, body, sword, body);
+}
+
+/// Renames the rig's bone `from` to `to`.
+fn rename(parts: &mut bevy_pca_body::model::BodyModelParts, from: &str, to: &str) {
+    let bones = &mut parts.rig.as_mut().unwrap().bones;
+    bones.iter_mut().find(|b| b.name == from).unwrap().name = to.into();
+}
+
+/// Writes the shipped model with `edit` over `dir/body.pcabody`, reloads it, runs until a
+/// skeleton is bound again and returns what the observers saw.
+fn reload_variant(
+    app: &mut App,
+    dir: &Path,
+    edit: impl FnOnce(&mut bevy_pca_body::model::BodyModelParts),
+) -> Seen {
+    write_variant(dir, edit);
+    app.world().resource::<AssetServer>().reload("body.pcabody");
+    update_until(app, 3000, |app| {
+        !app.world().resource::<Seen>().skeletons.is_empty()
+    });
+    settle(app);
+    take_seen(app)
 }
 
 /// The folder the shipped-model variants are written to.
@@ -515,4 +494,37 @@ fn a_variety_request_is_drawn_off_the_frame() {
         .unwrap();
     assert_eq!(drawn, direct, "the same bodies as drawn in place");
     assert_eq!(drawn.bodies.len(), 6);
+}
+
+#[test]
+fn what_a_game_saves_round_trips_through_serde() {
+    use bevy_pca_body::plugin::{BodyModelSettings, ReshapeBudget, SavedBodyShape};
+    let empty = tempfile::tempdir().unwrap();
+    let app = app(empty.path());
+    let server = app.world().resource::<AssetServer>().clone();
+    let shape = BodyShape::new(server.load(DEFAULT_MODEL), vec![1.0, -0.5]);
+    let json = serde_json::to_string(&shape.to_saved().unwrap()).unwrap();
+    assert!(json.contains(DEFAULT_MODEL), "{json}");
+    let saved: SavedBodyShape = serde_json::from_str(&json).unwrap();
+    assert_eq!(
+        saved.load(&server),
+        shape,
+        "the same model handle and coefficients"
+    );
+    // a model added by hand has no path to save
+    let by_hand = Handle::<BodyModel>::default();
+    assert!(BodyShape::mean(by_hand).to_saved().is_none());
+    // the components and the settings resource
+    let lod = BodyLod::fixed(2);
+    let back: BodyLod = serde_json::from_str(&serde_json::to_string(&lod).unwrap()).unwrap();
+    assert_eq!(back, lod);
+    let render: BodyRender = serde_json::from_str("\"SharedMesh\"").unwrap();
+    assert_eq!(render, BodyRender::SharedMesh);
+    let settings = app.world().resource::<BodyModelSettings>().clone();
+    let mut changed = settings.clone();
+    changed.reshape_budget = ReshapeBudget::Time(std::time::Duration::from_millis(4));
+    let text = serde_json::to_string(&changed).unwrap();
+    let back: BodyModelSettings = serde_json::from_str(&text).unwrap();
+    assert_eq!(back, changed);
+    assert_ne!(back, settings);
 }

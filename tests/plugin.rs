@@ -22,6 +22,7 @@ use bevy_pca_body::plugin::{
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::{Target, TargetOptions};
+use common::update_until;
 
 const SHIPPED: &str = "bodies/makehuman.pcabody";
 
@@ -47,18 +48,6 @@ fn app_with(asset_root: &str, plugin: BodyModelPlugin) -> App {
 
 fn shipped_app() -> App {
     app(concat!(env!("CARGO_MANIFEST_DIR"), "/assets"))
-}
-
-/// Runs frames until `done` or panics after `frames`.
-fn update_until(app: &mut App, frames: usize, mut done: impl FnMut(&mut App) -> bool) {
-    for _ in 0..frames {
-        app.update();
-        if done(app) {
-            return;
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    panic!("condition not reached in {frames} frames");
 }
 
 fn load(app: &mut App, path: &str) -> Handle<BodyModel> {
@@ -232,7 +221,7 @@ fn changing_one_entity_rewrites_only_its_mesh() {
     let entities: Vec<Entity> = (0..3)
         .map(|i| {
             app.world_mut()
-                .spawn(BodyShape::random(handle.clone(), 10, i, Some(3.0)).expect("a valid clip"))
+                .spawn(BodyShape::sample(handle.clone(), i, 10, Some(3.0)).expect("a valid clip"))
                 .id()
         })
         .collect();
@@ -364,7 +353,7 @@ fn despawning_frees_the_meshes() {
     for cycle in 0..1000u64 {
         let entity = app
             .world_mut()
-            .spawn(BodyShape::random(handle.clone(), 5, cycle, None).expect("a valid clip"))
+            .spawn(BodyShape::sample(handle.clone(), cycle, 5, None).expect("a valid clip"))
             .id();
         app.update();
         assert!(app.world().get::<BodyShapeMesh>(entity).is_some());
@@ -670,7 +659,7 @@ fn ten_thousand_bodies_spawned_at_once_are_built_within_the_budget_each_once() {
     let (_dir, mut app, handle) = small_model_app(ReshapeBudget::Bodies(BUDGET));
     let entities: HashSet<Entity> = (0..BODIES)
         .map(|i| {
-            let shape = BodyShape::random(handle.clone(), 5, i as u64, Some(3.0)).unwrap();
+            let shape = BodyShape::sample(handle.clone(), i as u64, 5, Some(3.0)).unwrap();
             app.world_mut().spawn(shape).id()
         })
         .collect();
@@ -773,7 +762,7 @@ fn a_zero_time_budget_still_builds_one_body_a_frame_and_measures_its_cost() {
     let (_dir, mut app, handle) = small_model_app(ReshapeBudget::Time(Duration::ZERO));
     for i in 0..3 {
         app.world_mut()
-            .spawn(BodyShape::random(handle.clone(), 5, i, None).unwrap());
+            .spawn(BodyShape::sample(handle.clone(), i, 5, None).unwrap());
     }
     for frame in 1..=3 {
         app.update();
@@ -962,7 +951,7 @@ fn bodies_shaped_in_pairs_get_the_bits_of_bodies_shaped_alone() {
     use bevy_pca_body::plugin::BodyLod;
     let mut app = shipped_app();
     let handle = load(&mut app, SHIPPED);
-    let shape = |seed: u64| BodyShape::random(handle.clone(), 20, seed, Some(3.0)).unwrap();
+    let shape = |seed: u64| BodyShape::sample(handle.clone(), seed, 20, Some(3.0)).unwrap();
     let mut entities: Vec<(Entity, usize)> = (0..5)
         .map(|seed| (app.world_mut().spawn(shape(seed)).id(), 0))
         .collect();
@@ -1035,4 +1024,31 @@ fn bodies_shaped_in_pairs_get_the_bits_of_bodies_shaped_alone() {
             );
         }
     }
+}
+
+#[test]
+fn lerp_goes_from_a_at_zero_to_b_at_one() {
+    let model = Handle::<BodyModel>::default();
+    let a = BodyShape::new(model.clone(), vec![1.0, 2.0]);
+    let b = BodyShape::new(model, vec![3.0]);
+    assert_eq!(BodyShape::lerp(&a, &b, 0.0).coefficients, [1.0, 2.0]);
+    assert_eq!(BodyShape::lerp(&a, &b, 1.0).coefficients, [3.0, 0.0]);
+    assert_eq!(BodyShape::lerp(&a, &b, 0.25).coefficients, [1.5, 1.5]);
+}
+
+#[test]
+fn a_sampled_body_is_the_models_first_sample_for_the_same_seed() {
+    let model = io::read_model(
+        &Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("assets")
+            .join(SHIPPED),
+    )
+    .unwrap();
+    let m = model.component_count();
+    for seed in [0, 7, 2026] {
+        let shape = BodyShape::sample(Handle::default(), seed, m, Some(3.0)).unwrap();
+        let first = model.sample(seed, 1, Some(3.0)).unwrap().remove(0);
+        assert_eq!(shape.coefficients, first, "seed {seed}");
+    }
+    assert!(BodyShape::sample(Handle::default(), 1, 3, Some(f32::NAN)).is_err());
 }

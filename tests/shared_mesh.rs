@@ -107,13 +107,13 @@ fn shared_bodies_draw_one_mesh_whose_blend_is_each_body_and_reshape_by_weights_o
     let m = model.component_count();
     let bodies: Vec<Entity> = (0..3)
         .map(|seed| {
-            let shape = BodyShape::random(handle.clone(), m, seed, Some(3.0)).unwrap();
+            let shape = BodyShape::sample(handle.clone(), seed, m, Some(3.0)).unwrap();
             app.world_mut().spawn((shape, BodyRender::SharedMesh)).id()
         })
         .collect();
     let own = app
         .world_mut()
-        .spawn(BodyShape::random(handle.clone(), m, 9, Some(3.0)).unwrap())
+        .spawn(BodyShape::sample(handle.clone(), 9, m, Some(3.0)).unwrap())
         .id();
     settle(&mut app);
     let mesh_of =
@@ -195,7 +195,7 @@ fn shared_levels_of_detail_and_skeletons_follow_the_shape() {
     let body = app
         .world_mut()
         .spawn((
-            BodyShape::random(handle.clone(), m, 4, Some(3.0)).unwrap(),
+            BodyShape::sample(handle.clone(), 4, m, Some(3.0)).unwrap(),
             BodyRender::SharedMesh,
             BodyLod::default(),
             BodySkeleton,
@@ -204,7 +204,7 @@ fn shared_levels_of_detail_and_skeletons_follow_the_shape() {
     let other = app
         .world_mut()
         .spawn((
-            BodyShape::random(handle.clone(), m, 5, Some(3.0)).unwrap(),
+            BodyShape::sample(handle.clone(), 5, m, Some(3.0)).unwrap(),
             BodyRender::SharedMesh,
             BodyLod::default(),
             BodySkeleton,
@@ -213,7 +213,7 @@ fn shared_levels_of_detail_and_skeletons_follow_the_shape() {
     let unrigged = app
         .world_mut()
         .spawn((
-            BodyShape::random(handle.clone(), m, 6, Some(3.0)).unwrap(),
+            BodyShape::sample(handle.clone(), 6, m, Some(3.0)).unwrap(),
             BodyRender::SharedMesh,
             BodyLod::default(),
         ))

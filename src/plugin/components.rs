@@ -1,12 +1,14 @@
 //! The components: [`BodyShape`] (written by users) and [`BodyShapeMesh`] (written by the
 //! plugin), and the [`BodyShapeMeshRebuilt`] message.
 
-use bevy::asset::{AssetId, Handle};
+use bevy::asset::{AssetId, AssetPath, AssetServer, Handle};
 use bevy::camera::visibility::Visibility;
 use bevy::ecs::prelude::*;
 use bevy::mesh::{Mesh, Mesh3d};
+use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 use bevy::transform::components::Transform;
+use serde::{Deserialize, Serialize};
 
 use crate::core::{InvalidClip, NormalRng};
 use crate::geometry::{Measurement, Measurements};
@@ -47,10 +49,32 @@ impl BodyShape {
     }
 
     /// A random body: `components` values from N(0, 1), reproducible for `seed`, clamped to
-    /// ±`clip` standard deviations when given (use no more components than the model has).
+    /// ±`clip` standard deviations when given (use no more components than the model has). The
+    /// same order as [`BodyModel::sample`]`(seed, count, clip)`, and the same values as its
+    /// first body for `components` = the model's count.
     ///
     /// # Errors
     /// [`InvalidClip`] for a NaN or negative clip.
+    pub fn sample(
+        model: Handle<BodyModel>,
+        seed: u64,
+        components: usize,
+        clip: Option<f32>,
+    ) -> Result<Self, InvalidClip> {
+        Ok(Self {
+            model,
+            coefficients: NormalRng::new(seed).coefficients(components, clip)?,
+        })
+    }
+
+    /// A random body (see [`Self::sample`], which takes the seed first).
+    ///
+    /// # Errors
+    /// [`InvalidClip`] for a NaN or negative clip.
+    #[deprecated(
+        since = "0.2.0",
+        note = "use `BodyShape::sample(model, seed, components, clip)`: the order of `BodyModel::sample`"
+    )]
     pub fn random(
         model: Handle<BodyModel>,
         components: usize,
@@ -63,8 +87,24 @@ impl BodyShape {
         })
     }
 
+    /// The body `t` of the way from `a` (t = 0) to `b` (t = 1): coefficients
+    /// `(1 − t) a + t b` (the model of `a` is kept; missing values are zero), the convention of
+    /// [`Pose::lerp`](crate::rig::Pose::lerp) and glam's `lerp`.
+    #[must_use]
+    pub fn lerp(a: &BodyShape, b: &BodyShape, t: f32) -> Self {
+        Self {
+            model: a.model.clone(),
+            coefficients: interpolate_coefficients(&b.coefficients, &a.coefficients, t),
+        }
+    }
+
     /// The source report's interpolation `α a + (1 − α) b` of two bodies' coefficients (the model
-    /// of `a` is kept; missing values are zero).
+    /// of `a` is kept; missing values are zero): `a` at α = 1, unlike [`Self::lerp`].
+    #[deprecated(
+        since = "0.2.0",
+        note = "use `BodyShape::lerp(a, b, t)`: `a` at t = 0, like `Pose::lerp` (this is `lerp(b, a, α)` \
+                with `a`'s model)"
+    )]
     #[must_use]
     pub fn interpolate(a: &BodyShape, b: &BodyShape, alpha: f32) -> Self {
         Self {
@@ -124,6 +164,50 @@ impl BodyShape {
         self.coefficients =
             model.edit_measurement(&self.coefficients, measurement, value, options)?;
         Ok(())
+    }
+}
+
+/// A [`BodyShape`] as a game saves it (serde, reflect): its model's asset path and its
+/// coefficients. [`BodyShape::to_saved`] makes one; [`Self::load`] turns it back into a
+/// `BodyShape` through the asset server.
+///
+/// ```
+/// # #[cfg(feature = "bevy")] {
+/// use bevy_pca_body::plugin::SavedBodyShape;
+/// let saved: SavedBodyShape = serde_json::from_str(
+///     r#"{"model":"embedded://bevy_pca_body/bodies/makehuman.pcabody","coefficients":[1.5,-1.0]}"#,
+/// )
+/// .unwrap();
+/// assert_eq!(saved.coefficients, [1.5, -1.0]);
+/// # }
+/// ```
+#[derive(Clone, Debug, PartialEq, Reflect, Serialize, Deserialize)]
+#[reflect(Clone, Serialize, Deserialize)]
+pub struct SavedBodyShape {
+    /// The model's asset path (e.g. `bodies/makehuman.pcabody`, or
+    /// [`DEFAULT_MODEL`](super::DEFAULT_MODEL)).
+    pub model: AssetPath<'static>,
+    /// Coefficients in standard deviations.
+    pub coefficients: Vec<f32>,
+}
+
+impl SavedBodyShape {
+    /// The body, its model loaded (or found, when already loaded) through `server`.
+    #[must_use]
+    pub fn load(&self, server: &AssetServer) -> BodyShape {
+        BodyShape::new(server.load(self.model.clone()), self.coefficients.clone())
+    }
+}
+
+impl BodyShape {
+    /// This body as a game saves it; `None` when its model has no asset path (added to
+    /// `Assets<BodyModel>` by hand).
+    #[must_use]
+    pub fn to_saved(&self) -> Option<SavedBodyShape> {
+        Some(SavedBodyShape {
+            model: self.model.path()?.clone_owned(),
+            coefficients: self.coefficients.clone(),
+        })
     }
 }
 

@@ -54,7 +54,7 @@ mod systems;
 
 pub use animation::animation_clip;
 pub use budget::{BodyReshapeBacklog, ReshapeBudget, UNSEEN_DELAY_FRAMES};
-pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
+pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, SavedBodyShape};
 pub use events::{BodyBuilt, BodyModelFailed, BodySkeletonReady};
 pub use loader::{
     BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError, BodyModelLoaderSettings,
@@ -223,6 +223,7 @@ impl Plugin for BodyModelPlugin {
             .register_type::<BodyRender>()
             .register_type::<ReshapeBudget>()
             .register_type::<BodyModelSettings>()
+            .register_type::<SavedBodyShape>()
             .add_message::<BodyShapeMeshRebuilt>()
             .insert_resource(BodyModelSettings {
                 normals: self.normals,

@@ -122,3 +122,20 @@ pub fn set(k: usize, seed: u64) -> bevy_pca_body::model::RegisteredSet {
         bodies: bodies(k, seed),
     }
 }
+
+/// Runs `app`'s frames (2 ms apart, so the asset threads get time) until `done` holds; panics
+/// after `frames`.
+pub fn update_until(
+    app: &mut bevy::app::App,
+    frames: usize,
+    mut done: impl FnMut(&mut bevy::app::App) -> bool,
+) {
+    for _ in 0..frames {
+        app.update();
+        if done(app) {
+            return;
+        }
+        std::thread::sleep(std::time::Duration::from_millis(2));
+    }
+    panic!("condition not reached in {frames} frames");
+}

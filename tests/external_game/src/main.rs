@@ -20,7 +20,7 @@ fn setup(
     let body = BodyShape::new(model.clone(), vec![1.5, -1.0, 0.5]);
     commands.spawn((body, skin.clone()));
     // A reproducible random body within ±3 σ.
-    let random = BodyShape::random(model.clone(), 20, 42, Some(3.0)).expect("a valid clip");
+    let random = BodyShape::sample(model.clone(), 42, 20, Some(3.0)).expect("a valid clip");
     commands.spawn((random, skin.clone(), Transform::from_xyz(1.0, 0.0, 0.0)));
     // "1.80 m, 75 kg", solved once the body is built (its model has loaded).
     commands

@@ -2,19 +2,6 @@
 //! game's own `setup` (`src/main.rs`), waits until its three bodies are built, renders a few more
 //! frames, saves the window to `OUT.png` and exits (with an error if no body came in 2 minutes).
 
-#[allow(
-    dead_code,
-    reason = "this binary runs the game's setup with a camera that exits"
-)]
-mod game {
-    include!("../main.rs");
-
-    /// The game's systems, as its `main` adds them.
-    pub(crate) fn add_to(app: &mut App) {
-        app.add_systems(Startup, setup);
-    }
-}
-
 use bevy::prelude::*;
 use bevy::render::RenderPlugin;
 use bevy::render::view::screenshot::{Screenshot, ScreenshotCaptured, save_to_disk};
@@ -49,7 +36,7 @@ fn main() -> AppExit {
     })
     .add_observer(|_: On<BodyBuilt>, mut shot: ResMut<Shot>| shot.built += 1)
     .add_systems(Update, take_when_built);
-    game::add_to(&mut app);
+    external_game::add_game(&mut app);
     app.run()
 }
 
