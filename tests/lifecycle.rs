@@ -218,7 +218,7 @@ fn a_sword_on_hand_r_survives_every_rebuild() {
         .id();
 
     // each rebuild with the same rig keeps the joints, so the sword stays on the same entity
-    let same_rig: [(&str, fn(&mut App, Entity)); 4] = [
+    let same_rig: [(&str, Rebuild); 4] = [
         ("levels of detail", |app, body| {
             app.world_mut().entity_mut(body).insert(BodyLod::default());
         }),
@@ -329,6 +329,9 @@ fn reload_variant(
     settle(app);
     take_seen(app)
 }
+
+/// A change that rebuilds a body.
+type Rebuild = fn(&mut App, Entity);
 
 /// The folder the shipped-model variants are written to.
 #[derive(Resource)]

@@ -128,6 +128,10 @@ type Solving = Or<(With<BodySolve>, With<BodySolving>)>;
 /// Counts frames once the bodies (or [`SceneReady`] entities) are in place and no solve is
 /// running, then takes the screenshot and exits; exits with an error if nothing appeared within two minutes (a model
 /// that failed to load).
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system's parameters are its data access"
+)]
 pub fn screenshot_when_ready(
     mut commands: Commands,
     request: Option<Res<ScreenshotRequest>>,

@@ -252,6 +252,7 @@ impl<T> Rows<T> {
     }
 
     /// Values in all rows.
+    #[cfg(feature = "fit")]
     pub(crate) fn total(&self) -> usize {
         self.values.len()
     }

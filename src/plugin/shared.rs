@@ -256,10 +256,6 @@ pub(super) fn wants_shared(render: Option<&BodyRender>, default: BodyRender) -> 
 
 /// Takes apart built bodies whose [`BodyRender`] changed to the other path, and shared bodies
 /// whose model changed (their shared meshes are made again): the plugin builds them again.
-#[expect(
-    clippy::type_complexity,
-    reason = "a system's parameters are its data access"
-)]
 pub(super) fn reset_changed_render(
     mut commands: Commands,
     changed: Query<Entity, (Changed<BodyRender>, With<BodyShapeMesh>)>,

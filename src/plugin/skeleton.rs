@@ -122,6 +122,7 @@ type SkeletonToAttach = (With<BodySkeleton>, Without<SkinnedMesh>);
 /// [`BodySkeletonReady`] is triggered on the body.
 #[expect(
     clippy::too_many_arguments,
+    clippy::type_complexity,
     reason = "a system's parameters are its data access"
 )]
 pub(super) fn attach_skeletons(
