@@ -306,7 +306,7 @@ fn start_animations(
             .into_iter()
             .map(|motion| {
                 let clip = motion.clip(model).expect("the shipped model has a rig");
-                let duration = clip.duration;
+                let duration = clip.duration();
                 (
                     clips.add(animation_clip(model, &clip).expect("a valid clip")),
                     duration,

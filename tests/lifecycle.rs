@@ -377,7 +377,7 @@ fn the_loader_makes_the_built_in_clips_and_takes_its_settings() {
     let models = app.world().resource::<Assets<BodyModel>>();
     let loaded = models.get(&model).unwrap();
     let expected = Motion::Walk.clip(loaded).unwrap();
-    assert_eq!(clip.duration(), expected.duration);
+    assert_eq!(clip.duration(), expected.duration());
     let bones = loaded.rig().unwrap().bones.len();
     assert_eq!(clip.curves().len(), bones, "one target a bone");
     // the default levels of detail for one, none for the other

@@ -6,7 +6,7 @@ use bevy_pca_body::core::vertex_errors;
 use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::io::{from_bytes, read_model, to_bytes};
 use bevy_pca_body::model::{BodyModel, BodyModelError, RigError};
-use bevy_pca_body::rig::{Motion, Pose, SkeletonError, StillPose};
+use bevy_pca_body::rig::{Clip, Motion, Pose, SkeletonError, StillPose};
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use glam::{DMat4, DQuat, DVec3, Quat, Vec3};
 
@@ -244,12 +244,12 @@ fn still_poses_and_clips_move_the_arms_and_legs() {
         let clip = motion.clip(&model).unwrap();
         assert_eq!(motion.name().parse::<Motion>().unwrap(), motion);
         assert!(
-            clip.keys
+            clip.keys()
                 .iter()
                 .all(|pose| pose.check(rig.bones.len()).is_ok())
         );
         // looping: the end blends into the start
-        let end = clip.sample(clip.duration - 1e-4);
+        let end = clip.sample(clip.duration() - 1e-4);
         let start = clip.sample(0.0);
         for (a, b) in end.rotations.iter().zip(&start.rotations) {
             assert!(a.angle_between(*b) < 0.01);
@@ -279,6 +279,20 @@ fn bad_poses_and_rigless_models_are_typed_errors() {
         model.joints(&[f32::INFINITY]).unwrap_err(),
         SkeletonError::Model(BodyModelError::NonFiniteCoefficient { .. })
     ));
+    // clips are validated when made, so playing one never panics
+    let invalid = |r: Result<Clip, SkeletonError>| matches!(r, Err(SkeletonError::InvalidClip(_)));
+    assert!(invalid(Clip::new("empty", 1.0, vec![])));
+    for duration in [0.0, -1.0, f32::NAN, f32::INFINITY] {
+        assert!(invalid(Clip::new("d", duration, vec![Pose::rest(b)])));
+    }
+    assert!(invalid(Clip::new("mixed", 1.0, vec![Pose::rest(b), Pose::rest(b - 1)])));
+    assert_eq!(
+        Clip::new("nan", 1.0, vec![Pose::rest(b), nan.clone()]).unwrap_err(),
+        SkeletonError::NonFinitePose("rotation")
+    );
+    let still = Clip::new(String::from("still"), 2.0, vec![Pose::rest(b)]).unwrap();
+    assert_eq!((still.name(), still.duration(), still.keys().len()), ("still", 2.0, 1));
+    assert_eq!(still.sample(-7.3), Pose::rest(b));
     let rigless = model.clone().with_rig(None).unwrap();
     assert_eq!(rigless.joints(&[]).unwrap_err(), SkeletonError::NoRig);
     assert_eq!(

@@ -467,9 +467,9 @@ fn add_clip(
     node: &dyn Fn(usize) -> json::Index<json::Node>,
 ) -> Result<(), GltfExportError> {
     let clip = motion.clip(model)?;
-    let keys = clip.keys.len();
+    let keys = clip.keys().len();
     let times: Vec<f32> = (0..=keys)
-        .map(|i| clip.duration * i as f32 / keys as f32)
+        .map(|i| clip.duration() * i as f32 / keys as f32)
         .collect();
     let input = b.accessor(
         &f32_bytes(times.iter().copied()),
@@ -481,7 +481,7 @@ fn add_clip(
             json::Value::from(vec![times[0]]),
             json::Value::from(vec![times[keys]]),
         )),
-        Some(format!("{} times", clip.name)),
+        Some(format!("{} times", clip.name())),
     );
     let mut channels = Vec::new();
     let mut samplers = Vec::new();
@@ -516,7 +516,7 @@ fn add_clip(
     };
     for bone in 0..rig.bones.len() {
         let rotations = (0..=keys).flat_map(|i| {
-            let (_, q) = rest.local_transform(bone, &clip.keys[i % keys]);
+            let (_, q) = rest.local_transform(bone, &clip.keys()[i % keys]);
             q.to_array()
         });
         add(
@@ -528,7 +528,7 @@ fn add_clip(
         );
     }
     let translations = (0..=keys).flat_map(|i| {
-        let (t, _) = rest.local_transform(0, &clip.keys[i % keys]);
+        let (t, _) = rest.local_transform(0, &clip.keys()[i % keys]);
         t.to_array()
     });
     add(
@@ -542,7 +542,7 @@ fn add_clip(
         extensions: None,
         extras: None,
         channels,
-        name: Some(clip.name.into()),
+        name: Some(clip.name().into()),
         samplers,
     });
     Ok(())

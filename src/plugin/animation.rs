@@ -17,28 +17,18 @@ use super::skeleton::BodyRootMotion;
 ///
 /// # Errors
 /// [`SkeletonError::NoRig`] for a model without a rig, [`SkeletonError::PoseLength`] or
-/// [`SkeletonError::NonFinitePose`] for a key that does not fit it, and
-/// [`SkeletonError::InvalidClip`] for a clip with no keys or a duration that is not finite and
-/// positive.
+/// [`SkeletonError::NonFinitePose`] for a key that does not fit it.
 pub fn animation_clip(model: &BodyModel, clip: &Clip) -> Result<AnimationClip, SkeletonError> {
     let rig = model.rig().ok_or(SkeletonError::NoRig)?;
-    if clip.keys.is_empty() {
-        return Err(SkeletonError::InvalidClip("it has no keys"));
-    }
-    if !(clip.duration.is_finite() && clip.duration > 0.0) {
-        return Err(SkeletonError::InvalidClip(
-            "its duration is not finite and positive",
-        ));
-    }
-    for pose in &clip.keys {
+    for pose in clip.keys() {
         pose.check(rig.bones.len())?;
     }
     let rest = rig.rest_skeleton(&rig.joints.mean, &rig.rest_rotations(), 0.0);
-    let k = clip.keys.len();
+    let k = clip.keys().len();
     let times: Vec<f32> = (0..=k)
-        .map(|i| clip.duration * i as f32 / k as f32)
+        .map(|i| clip.duration() * i as f32 / k as f32)
         .collect();
-    let key = |i: usize| &clip.keys[i % k];
+    let key = |i: usize| &clip.keys()[i % k];
     let mut out = AnimationClip::default();
     for b in 0..rig.bones.len() {
         let target = AnimationTargetId::from_iter(rig.bone_path(b));
@@ -57,6 +47,6 @@ pub fn animation_clip(model: &BodyModel, clip: &Clip) -> Result<AnimationClip, S
         AnimationTargetId::from_iter(rig.bone_path(0)),
         AnimatableCurve::new(animated_field!(BodyRootMotion::offset), curve),
     );
-    out.set_duration(clip.duration);
+    out.set_duration(clip.duration());
     Ok(out)
 }

@@ -80,13 +80,19 @@ pub struct BodyModelLoader {
     layouts: LoadedLayouts,
 }
 
-impl Default for BodyModelLoader {
-    /// The default levels of detail ([`DEFAULT_LOD_RATIOS`]), no clips.
-    fn default() -> Self {
+impl FromWorld for BodyModelLoader {
+    /// The loader [`BodyModelPlugin`](super::BodyModelPlugin) registers, for
+    /// `init_asset_loader::<BodyModelLoader>()`: it shares the plugin's state when the plugin was
+    /// added first (its levels of detail, clips and the layouts it takes), else the default
+    /// levels of detail and no clips.
+    fn from_world(world: &mut World) -> Self {
+        let lod_ratios = world
+            .get_resource::<super::BodyModelSettings>()
+            .map_or_else(|| DEFAULT_LOD_RATIOS.to_vec(), |s| s.lod_ratios.clone());
         Self::new(
-            DEFAULT_LOD_RATIOS.to_vec(),
-            ClipAssets::default(),
-            LoadedLayouts::default(),
+            lod_ratios,
+            world.get_resource_or_init::<ClipAssets>().clone(),
+            world.get_resource_or_init::<LoadedLayouts>().clone(),
         )
     }
 }
@@ -143,6 +149,22 @@ impl LoadedLayouts {
     pub(super) fn take(&self, path: &AssetPath<'_>) -> Option<Arc<ModelLayout>> {
         let mut layouts = self.0.lock().unwrap_or_else(PoisonError::into_inner);
         layouts.remove(&path.clone_owned())
+    }
+
+    /// Drops the layouts of loads nobody waits for any more (`loaded(path)` false: every handle
+    /// to the model was dropped before it arrived).
+    pub(super) fn forget_unless(&self, loaded: impl Fn(&AssetPath<'static>) -> bool) {
+        let mut layouts = self.0.lock().unwrap_or_else(PoisonError::into_inner);
+        if !layouts.is_empty() {
+            layouts.retain(|path, _| loaded(path));
+        }
+    }
+
+    /// The paths whose layouts wait to be taken.
+    #[cfg(all(test, feature = "embedded-model"))]
+    fn paths(&self) -> Vec<AssetPath<'static>> {
+        let layouts = self.0.lock().unwrap_or_else(PoisonError::into_inner);
+        layouts.keys().cloned().collect()
     }
 }
 
@@ -209,5 +231,48 @@ impl AssetLoader for BodyModelLoader {
 
     fn extensions(&self) -> &[&str] {
         &["pcabody"]
+    }
+}
+
+#[cfg(all(test, feature = "embedded-model"))]
+mod tests {
+    use bevy::asset::{AssetPlugin, AssetServer};
+    use bevy::prelude::*;
+
+    use super::*;
+    use crate::plugin::{BodyModelPlugin, DEFAULT_MODEL};
+
+    /// The layout of a load nobody waits for is dropped, a load's own is taken: none is left.
+    #[test]
+    fn layouts_of_dropped_loads_are_not_kept() {
+        let mut app = App::new();
+        app.add_plugins((
+            MinimalPlugins,
+            AssetPlugin::default(),
+            bevy::mesh::MeshPlugin,
+            TransformPlugin,
+            BodyModelPlugin::default(),
+        ));
+        let bytes = include_bytes!(concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/assets/bodies/makehuman.pcabody"
+        ));
+        let model = from_bytes(bytes).unwrap();
+        let layouts = app.world().resource::<LoadedLayouts>().clone();
+        let orphan = AssetPath::from("bodies/nobody-loads-this.pcabody");
+        layouts.put(orphan.clone(), Arc::new(ModelLayout::new(&model, &[])));
+        let handle: Handle<BodyModel> = app.world().resource::<AssetServer>().load(DEFAULT_MODEL);
+        app.update();
+        assert!(!layouts.paths().contains(&orphan), "the orphan layout was kept");
+        for _ in 0..2000 {
+            app.update();
+            if app.world().resource::<Assets<BodyModel>>().contains(&handle) {
+                break;
+            }
+            std::thread::sleep(std::time::Duration::from_millis(5));
+        }
+        app.update();
+        assert!(app.world().resource::<Assets<BodyModel>>().contains(&handle));
+        assert_eq!(layouts.paths(), vec![], "the loaded model's layout was not taken");
     }
 }

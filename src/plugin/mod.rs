@@ -310,10 +310,11 @@ fn clip_assets_exist(app: &App) -> bool {
 /// Puts the shipped model's bytes (compiled into the crate) at [`DEFAULT_MODEL`].
 #[cfg(feature = "embedded-model")]
 fn embed_default_model(app: &mut App) {
-    const FILE: &str = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/assets/bodies/makehuman.pcabody"
-    );
+    macro_rules! shipped_model {
+        () => {
+            concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bodies/makehuman.pcabody")
+        };
+    }
     let Some(registry) = app
         .world()
         .get_resource::<bevy::asset::io::embedded::EmbeddedAssetRegistry>()
@@ -322,13 +323,9 @@ fn embed_default_model(app: &mut App) {
     };
     let path = DEFAULT_MODEL.trim_start_matches("embedded://");
     registry.insert_asset(
-        FILE.into(),
+        shipped_model!().into(),
         std::path::Path::new(path),
-        include_bytes!(concat!(
-            env!("CARGO_MANIFEST_DIR"),
-            "/assets/bodies/makehuman.pcabody"
-        ))
-        .as_slice(),
+        include_bytes!(shipped_model!()).as_slice(),
     );
 }
 

@@ -88,6 +88,7 @@ pub(super) fn refresh_layouts(
             _ => {}
         }
     }
+    loaded.forget_unless(|path| asset_server.get_path_id(path).is_some());
 }
 
 /// Gives this frame's share of new bodies (see [`ReshapeQueue`]) their mesh: their own, at the

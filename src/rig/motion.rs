@@ -17,22 +17,71 @@ use super::skeleton::{SkeletonError, lowest_y};
 use super::skinning::skin_vertices;
 
 /// A looping clip: poses at evenly spaced keys over `duration` seconds; the last key blends back
-/// into the first.
+/// into the first. Made by [`Clip::new`] (or [`Motion::clip`]), so it always has a key, a finite
+/// positive duration and keys of one bone count.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Clip {
-    /// The clip's name (`idle`, `walk`, `wave`).
-    pub name: &'static str,
-    /// Seconds per loop.
-    pub duration: f32,
-    /// Key `k` is the pose at `k / keys.len() × duration`.
-    pub keys: Vec<Pose>,
+    name: String,
+    duration: f32,
+    keys: Vec<Pose>,
 }
 
 impl Clip {
-    /// The pose at `time` seconds (looping), interpolated between keys.
+    /// A clip named `name` of `keys` over `duration` seconds (key `k` at
+    /// `k / keys.len() × duration`).
     ///
-    /// # Panics
-    /// If the clip has no keys (a built-in clip always has).
+    /// # Errors
+    /// [`SkeletonError::InvalidClip`] for no keys, a duration that is not finite and positive, or
+    /// keys of different bone counts; [`SkeletonError::NonFinitePose`] for a key that is not
+    /// finite.
+    pub fn new(
+        name: impl Into<String>,
+        duration: f32,
+        keys: Vec<Pose>,
+    ) -> Result<Self, SkeletonError> {
+        let Some(first) = keys.first() else {
+            return Err(SkeletonError::InvalidClip("it has no keys"));
+        };
+        if !(duration.is_finite() && duration > 0.0) {
+            return Err(SkeletonError::InvalidClip(
+                "its duration is not finite and positive",
+            ));
+        }
+        let bones = first.rotations.len();
+        for key in &keys {
+            if key.rotations.len() != bones {
+                return Err(SkeletonError::InvalidClip(
+                    "its keys have different bone counts",
+                ));
+            }
+            key.check(bones)?;
+        }
+        Ok(Self {
+            name: name.into(),
+            duration,
+            keys,
+        })
+    }
+
+    /// The clip's name (`idle`, `walk`, `wave` for the built-in ones).
+    #[must_use]
+    pub fn name(&self) -> &str {
+        &self.name
+    }
+
+    /// Seconds per loop (finite, > 0).
+    #[must_use]
+    pub fn duration(&self) -> f32 {
+        self.duration
+    }
+
+    /// The keys: key `k` is the pose at `k / keys.len() × duration` (at least one).
+    #[must_use]
+    pub fn keys(&self) -> &[Pose] {
+        &self.keys
+    }
+
+    /// The pose at `time` seconds (looping), interpolated between keys.
     #[must_use]
     pub fn sample(&self, time: f32) -> Pose {
         let k = self.keys.len();
@@ -129,11 +178,7 @@ impl Motion {
             })
             .collect();
         keep_on_ground(model, rig, &mut poses);
-        Ok(Clip {
-            name: self.name(),
-            duration: self.duration(),
-            keys: poses,
-        })
+        Clip::new(self.name(), self.duration(), poses)
     }
 }
 
