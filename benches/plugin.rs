@@ -24,8 +24,8 @@ use std::time::{Duration, Instant};
 
 use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::plugin::{
-    BodyLod, BodyModelPlugin, BodyRender, BodyShape, BodyShapeMesh, BodySkeleton,
-    BodySkeletonJoints, BodySolve, BodySolving, animation_clip,
+    BodyLod, BodyModelLoaderSettings, BodyModelPlugin, BodyRender, BodyShape, BodyShapeMesh,
+    BodySkeleton, BodySkeletonJoints, BodySolve, BodySolving, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::{Target, TargetOptions};
@@ -287,7 +287,9 @@ const TALL: [Target; 2] = [
 /// The main thread's longest frame while the shipped model loads and its first body is built
 /// (the layout and levels of detail made by the loader, against a model added by hand, whose
 /// layout is made in the frame as every load's was before), and while one body is solved for
-/// "1.80 m, 75 kg" (`apply_targets` in a system, against `BodySolve` on the async pool).
+/// "1.80 m, 75 kg" (`apply_targets` in a system, against `BodySolve` on the async pool); the
+/// first body on the shared-mesh path with its model's shared meshes made by the loader
+/// (`BodyModelLoaderSettings::render`) or in the frame.
 fn main_thread(c: &mut Criterion) {
     let mut group = c.benchmark_group("main thread, longest frame");
     group.sample_size(10);
@@ -332,6 +334,32 @@ fn main_thread(c: &mut Criterion) {
                 .sum()
         })
     });
+    for (name, by_loader) in [
+        ("first shared body: shared meshes by the loader", true),
+        ("first shared body: shared meshes made in the frame", false),
+    ] {
+        group.bench_function(name, |b| {
+            b.iter_custom(|iters| {
+                (0..iters)
+                    .map(|_| {
+                        let mut app = stall_app();
+                        let render = by_loader.then_some(BodyRender::SharedMesh);
+                        let model: Handle<BodyModel> = app
+                            .world()
+                            .resource::<AssetServer>()
+                            .load_builder()
+                            .with_settings(move |s: &mut BodyModelLoaderSettings| s.render = render)
+                            .load("bodies/makehuman.pcabody");
+                        let body = app
+                            .world_mut()
+                            .spawn((BodyShape::mean(model), BodyRender::SharedMesh))
+                            .id();
+                        longest_frame_until(&mut app, built(body))
+                    })
+                    .sum()
+            })
+        });
+    }
     for (name, async_pool) in [
         ("targets: apply_targets in a system", false),
         ("targets: BodySolve on the async pool", true),

@@ -506,17 +506,15 @@ fn panel(
                     ui.label("shape keys");
                     ui.add(egui::DragValue::new(&mut creator.shape_keys).range(0..=m));
                     if ui.button("Export glTF").clicked() {
-                        let options = bevy_pca_body::io::GltfExportOptions {
-                            shape_keys: creator.shape_keys.min(m),
-                            skin: model.rig().is_some(),
-                            clips: if model.rig().is_some() {
-                                vec![Motion::Idle, Motion::Walk]
-                            } else {
-                                Vec::new()
-                            },
-                            copyright: creator.copyright.clone(),
-                            ..Default::default()
-                        };
+                        let rigged = model.rig().is_some();
+                        let options = bevy_pca_body::io::GltfExportOptions::default()
+                            .shape_keys(creator.shape_keys.min(m))
+                            .skin(rigged)
+                            .clips(match rigged {
+                                true => vec![Motion::Idle, Motion::Walk],
+                                false => Vec::new(),
+                            })
+                            .copyright(creator.copyright.clone());
                         let path = std::path::Path::new(&creator.gltf_path);
                         creator.status =
                             match bevy_pca_body::io::write_gltf(path, model, &current, &options) {
@@ -777,11 +775,9 @@ fn build_panel(ui: &mut egui::Ui, train: &mut TrainPanel) {
                 })
                 .map_err(|e| e.to_string())
                 .and_then(|set| {
-                    let options = BuildOptions {
-                        components: ComponentSelection::Count(components),
-                        samples: Some(samples),
-                        ..default()
-                    };
+                    let options = BuildOptions::default()
+                        .components(ComponentSelection::Count(components))
+                        .samples(Some(samples));
                     build_model(&set, &options, &mut |stage| {
                         set_progress(0.75, &format!("{stage:?}"))
                     })

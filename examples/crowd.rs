@@ -56,16 +56,16 @@ fn main() -> AppExit {
     let min_distance: f32 = common::flag("--min-distance")
         .and_then(|d| d.parse().ok())
         .unwrap_or(10.0);
-    let variety = Some(VarietyOptions {
-        count,
-        seed: 2026,
-        min_distance: min_distance / 1000.0,
-        clip: Some(2.5),
-        stature: range("--stature"),
-        mass: range("--mass"),
-        male_share: common::flag("--male-share").and_then(|s| s.parse().ok()),
-        ..Default::default()
-    });
+    let variety = Some(
+        VarietyOptions::default()
+            .count(count)
+            .seed(2026)
+            .min_distance(min_distance / 1000.0)
+            .clip(Some(2.5))
+            .stature(range("--stature"))
+            .mass(range("--mass"))
+            .male_share(common::flag("--male-share").and_then(|s| s.parse().ok())),
+    );
     let lod = !std::env::args().any(|a| a == "--no-lod");
     let render = match std::env::args().any(|a| a == "--gpu") {
         true => BodyRender::SharedMesh,

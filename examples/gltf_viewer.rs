@@ -118,11 +118,9 @@ fn export_a_body() -> Result<PathBuf, String> {
     let folder = std::env::temp_dir().join(format!("bevy_pca_body_viewer_{}", std::process::id()));
     std::fs::create_dir_all(&folder).map_err(|e| format!("{}: {e}", folder.display()))?;
     let file = folder.join("body.glb");
-    let options = GltfExportOptions {
-        clips: vec![Motion::Walk],
-        copyright: Some(SHIPPED_MODEL_COPYRIGHT.into()),
-        ..Default::default()
-    };
+    let options = GltfExportOptions::default()
+        .clips(vec![Motion::Walk])
+        .copyright(Some(SHIPPED_MODEL_COPYRIGHT.into()));
     let bytes = write_gltf(&file, &model, &coefficients, &options).map_err(|e| e.to_string())?;
     info!("exported {} ({bytes} bytes)", file.display());
     Ok(file)

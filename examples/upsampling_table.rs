@@ -31,11 +31,9 @@ fn main() {
         .ok()
         .and_then(|k| k.parse().ok())
         .unwrap_or(8);
-    let options = BuildOptions {
-        components: ComponentSelection::Count(20),
-        neighbours,
-        ..Default::default()
-    };
+    let options = BuildOptions::default()
+        .components(ComponentSelection::Count(20))
+        .neighbours(neighbours);
     let full = build_model(&set, &options, &mut |_| {}).expect("full model");
     let bodies = full.sample(2026, 200, Some(3.0)).unwrap();
     let reference: Vec<Vec<[f32; 3]>> = bodies
@@ -50,12 +48,10 @@ fn main() {
     for &count in &counts {
         for sampling in [SamplingMethod::Fps, SamplingMethod::Refine] {
             for scheme in schemes() {
-                let options = BuildOptions {
-                    samples: Some(count),
-                    sampling,
-                    weights: scheme,
-                    ..options.clone()
-                };
+                let options = BuildOptions::default()
+                    .samples(Some(count))
+                    .sampling(sampling)
+                    .weights(scheme);
                 let model = build_model(&set, &options, &mut |_| {}).expect("sampled model");
                 row(
                     &count.to_string(),

@@ -156,11 +156,7 @@ fn a_moved_noisy_scan_with_a_hole_is_fitted_back() {
 fn bad_scans_and_markers_are_typed_errors() {
     let model = shipped();
     let case = synthetic_scan(&model, 1, Rotation3::identity(), Vector3::zeros());
-    let options = FitOptions {
-        refine: false,
-        model_iterations: 1,
-        ..Default::default()
-    };
+    let options = FitOptions::default().refine(false).model_iterations(1);
     let empty = ObjMesh {
         positions: Vec::new(),
         topology: MeshTopology::default(),
@@ -212,11 +208,7 @@ fn bad_scans_and_markers_are_typed_errors() {
 fn scans_the_model_cannot_fit_are_named_not_fitted() {
     let model = shipped();
     let case = synthetic_scan(&model, 2, Rotation3::identity(), Vector3::zeros());
-    let options = FitOptions {
-        refine: false,
-        model_iterations: 2,
-        ..Default::default()
-    };
+    let options = FitOptions::default().refine(false).model_iterations(2);
     // a scan in millimetres with markers in metres, and the other way round
     let mut mm = case.scan.clone();
     for c in mm.positions.as_flattened_mut() {

@@ -9,11 +9,9 @@ use bevy_pca_body::model::{
 };
 
 fn model(samples: Option<usize>) -> BodyModel {
-    let options = BuildOptions {
-        components: ComponentSelection::Count(5),
-        samples,
-        ..Default::default()
-    };
+    let options = BuildOptions::default()
+        .components(ComponentSelection::Count(5))
+        .samples(samples);
     build_model(&common::set(12, 2), &options, &mut |_| {}).unwrap()
 }
 

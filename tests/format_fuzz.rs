@@ -45,11 +45,9 @@ static ALLOCATOR: LargestAllocation = LargestAllocation;
 
 #[test]
 fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
-    let options = BuildOptions {
-        components: ComponentSelection::Count(4),
-        samples: Some(50),
-        ..Default::default()
-    };
+    let options = BuildOptions::default()
+        .components(ComponentSelection::Count(4))
+        .samples(Some(50));
     let model = build_model(&common::set(8, 3), &options, &mut |_| {}).unwrap();
     // a SEMA chunk too, so its decoding is fuzzed (sphere bodies have no landmarks to find)
     let features: Vec<Vec<f64>> = (0..8).map(|i| vec![i as f64, (i * i) as f64]).collect();

@@ -74,11 +74,7 @@ fn max_distance(a: &[[f32; 3]], b: &[[f32; 3]]) -> f32 {
 fn morph_weights_reproduce_the_model_for_any_coefficients() {
     let model = model();
     let c = model.sample(3, 1, Some(2.5)).unwrap().remove(0);
-    let options = GltfExportOptions {
-        shape_keys: 10,
-        skin: false,
-        ..Default::default()
-    };
+    let options = GltfExportOptions::default().shape_keys(10).skin(false);
     let (root, bin) = parse_glb(&export_gltf(&model, &c, &options).unwrap());
     let mesh = &root.meshes[0];
     let primitive = &mesh.primitives[0];
@@ -160,10 +156,7 @@ fn morph_weights_reproduce_the_model_for_any_coefficients() {
 #[test]
 fn bad_requests_are_typed_errors_and_write_nothing() {
     let model = model();
-    let too_many = GltfExportOptions {
-        shape_keys: 21,
-        ..Default::default()
-    };
+    let too_many = GltfExportOptions::default().shape_keys(21);
     assert!(matches!(
         export_gltf(&model, &[], &too_many).unwrap_err(),
         GltfExportError::TooManyShapeKeys {
@@ -176,11 +169,9 @@ fn bad_requests_are_typed_errors_and_write_nothing() {
         export_gltf(&rigless, &[], &GltfExportOptions::default()).unwrap_err(),
         GltfExportError::NoRig
     ));
-    let clips_without_skin = GltfExportOptions {
-        skin: false,
-        clips: vec![Motion::Walk],
-        ..Default::default()
-    };
+    let clips_without_skin = GltfExportOptions::default()
+        .skin(false)
+        .clips(vec![Motion::Walk]);
     assert!(matches!(
         export_gltf(&model, &[], &clips_without_skin).unwrap_err(),
         GltfExportError::ClipsWithoutSkin
@@ -248,11 +239,9 @@ fn bevys_gltf_loader_reads_the_mesh_skin_shape_keys_and_clip() {
     let rig = model.rig().unwrap();
     let c = model.sample(5, 1, Some(2.5)).unwrap().remove(0);
     let dir = tempfile::tempdir().unwrap();
-    let options = GltfExportOptions {
-        shape_keys: 10,
-        clips: vec![Motion::Walk],
-        ..Default::default()
-    };
+    let options = GltfExportOptions::default()
+        .shape_keys(10)
+        .clips(vec![Motion::Walk]);
     write_gltf(&dir.path().join("body.glb"), &model, &c, &options).unwrap();
     let (app, handle) = load_with_bevy(dir.path(), "body.glb");
     let world = app.world();

@@ -340,15 +340,13 @@ struct ModelDir(std::path::PathBuf);
 #[test]
 fn the_loader_makes_the_built_in_clips_and_takes_its_settings() {
     use bevy::animation::AnimationClip;
-    use bevy_pca_body::plugin::{BodyLodMeshes, BodyModelLoaderSettings};
+    use bevy_pca_body::plugin::{BodyLodMeshes, BodyModelAssetLabel, BodyModelLoaderSettings};
     use bevy_pca_body::rig::Motion;
     let dir = tempfile::tempdir().unwrap();
     write_variant(dir.path(), |_| {});
-    std::fs::copy(
-        dir.path().join("body.pcabody"),
-        dir.path().join("plain.pcabody"),
-    )
-    .unwrap();
+    for copy in ["plain.pcabody", "shared.pcabody"] {
+        std::fs::copy(dir.path().join("body.pcabody"), dir.path().join(copy)).unwrap();
+    }
     let mut app = app(dir.path());
     let server = app.world().resource::<AssetServer>().clone();
     let walk: Handle<AnimationClip> = server.load("body.pcabody#Clip/walk");
@@ -358,20 +356,42 @@ fn the_loader_makes_the_built_in_clips_and_takes_its_settings() {
         .load_builder()
         .with_settings(|s: &mut BodyModelLoaderSettings| s.lod_ratios = Some(Vec::new()))
         .load("plain.pcabody");
+    // and once prepared for the shared-mesh path
+    let shared: Handle<BodyModel> = server
+        .load_builder()
+        .with_settings(|s: &mut BodyModelLoaderSettings| s.render = Some(BodyRender::SharedMesh))
+        .load("shared.pcabody");
     let bodies = [model.clone(), plain].map(|m| {
         app.world_mut()
             .spawn((BodyShape::mean(m), BodyLod::default()))
             .id()
     });
+    let shared_body = app
+        .world_mut()
+        .spawn((BodyShape::mean(shared), BodyRender::SharedMesh))
+        .id();
     update_until(&mut app, 3000, |app| {
         app.world()
             .resource::<Assets<AnimationClip>>()
             .contains(&walk)
             && bodies
                 .iter()
+                .chain([&shared_body])
                 .all(|&b| app.world().get::<BodyShapeMesh>(b).is_some())
     });
     settle(&mut app);
+    // the shared body draws the mesh the loader made; the other loads made none
+    let loader_made: Handle<Mesh> = server
+        .get_handle("shared.pcabody#SharedMesh/0")
+        .expect("the loader made the shared mesh");
+    let drawn = app.world().get::<Mesh3d>(shared_body).unwrap();
+    assert_eq!(drawn.id(), loader_made.id());
+    let meshes = app.world().resource::<Assets<Mesh>>();
+    assert!(meshes.get(&loader_made).unwrap().morph_targets().is_some());
+    for other in ["body.pcabody", "plain.pcabody"] {
+        let label = BodyModelAssetLabel::SharedMesh(0).from_asset(other);
+        assert!(server.get_handle::<Mesh>(label).is_none(), "{other}");
+    }
     let clips = app.world().resource::<Assets<AnimationClip>>();
     let clip = clips.get(&walk).unwrap();
     let models = app.world().resource::<Assets<BodyModel>>();
@@ -464,11 +484,7 @@ fn a_variety_request_is_drawn_off_the_frame() {
     let empty = tempfile::tempdir().unwrap();
     let mut app = app(empty.path());
     let model: Handle<BodyModel> = app.world().resource::<AssetServer>().load(DEFAULT_MODEL);
-    let options = VarietyOptions {
-        count: 6,
-        seed: 3,
-        ..VarietyOptions::default()
-    };
+    let options = VarietyOptions::default().count(6).seed(3);
     let request = app
         .world_mut()
         .spawn(BodyVarietyRequest {

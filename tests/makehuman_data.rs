@@ -77,10 +77,7 @@ fn bodies_are_predicted_from_their_measurements_leave_one_out() {
     let set = data();
     let (header, rows) = params();
     let gender = column(&header, &rows, "gender");
-    let options = BuildOptions {
-        components: ComponentSelection::Count(20),
-        ..Default::default()
-    };
+    let options = BuildOptions::default().components(ComponentSelection::Count(20));
     let model = build_model(&set, &options, &mut |_| {}).unwrap();
     let measurer = model.measurer().unwrap();
     let mut features = Vec::new();
@@ -160,10 +157,7 @@ fn data_dir() -> PathBuf {
 fn explained_variance_matches_the_svd_reference() {
     let set = data();
     assert_eq!(set.bodies.len(), 120);
-    let options = BuildOptions {
-        components: ComponentSelection::Count(200),
-        ..Default::default()
-    };
+    let options = BuildOptions::default().components(ComponentSelection::Count(200));
     let model = build_model(&set, &options, &mut |_| {}).unwrap();
     let cumulative = model.cumulative_variance();
     // numpy's SVD of the 120 × 40140 centred matrix: 92.5 %, 99.00 %, 99.63 %, 99.94 %, 99.995 %.
@@ -209,18 +203,11 @@ fn explained_variance_matches_the_svd_reference() {
 #[ignore = "needs ../shared/data/makehuman-bodies"]
 fn default_upsampling_stays_within_bounds_of_the_full_model() {
     let set = data();
-    let options = BuildOptions {
-        components: ComponentSelection::Count(20),
-        ..Default::default()
-    };
+    let options = BuildOptions::default().components(ComponentSelection::Count(20));
     let full = build_model(&set, &options, &mut |_| {}).unwrap();
     let bodies = full.sample(2026, 200, Some(3.0)).unwrap();
     let measure = |weights| {
-        let options = BuildOptions {
-            samples: Some(1500),
-            weights,
-            ..options.clone()
-        };
+        let options = BuildOptions::default().samples(Some(1500)).weights(weights);
         let sampled = build_model(&set, &options, &mut |_| {}).unwrap();
         let (mut mean, mut max, mut over_10mm) = (0f64, 0f32, 0usize);
         for c in &bodies {
@@ -288,11 +275,9 @@ fn joint_regressor_accuracy_on_unseen_bodies() {
         bodies: train.iter().map(|&i| set.bodies[i].clone()).collect(),
     };
     for (components, mean_bound) in [(20, 2.0e-3), (40, 1.5e-3)] {
-        let options = BuildOptions {
-            components: ComponentSelection::Count(components),
-            samples: Some(1500),
-            ..Default::default()
-        };
+        let options = BuildOptions::default()
+            .components(ComponentSelection::Count(components))
+            .samples(Some(1500));
         let model = build_model(&train_set, &options, &mut |_| {}).unwrap();
         let training: Vec<TrainingJoints> = train
             .iter()

@@ -12,20 +12,15 @@ use bevy_pca_body::model::{
 use bevy_pca_body::model::{MapInput, build_map};
 
 fn full_model(k: usize, components: usize) -> BodyModel {
-    let options = BuildOptions {
-        components: ComponentSelection::Count(components),
-        ..Default::default()
-    };
+    let options = BuildOptions::default().components(ComponentSelection::Count(components));
     build_model(&common::set(k, 1), &options, &mut |_| {}).unwrap()
 }
 
 fn sampled_model(samples: usize, weights: WeightScheme) -> BodyModel {
-    let options = BuildOptions {
-        components: ComponentSelection::Count(6),
-        samples: Some(samples),
-        weights,
-        ..Default::default()
-    };
+    let options = BuildOptions::default()
+        .components(ComponentSelection::Count(6))
+        .samples(Some(samples))
+        .weights(weights);
     build_model(&common::set(30, 1), &options, &mut |_| {}).unwrap()
 }
 
@@ -105,10 +100,7 @@ fn std_devs_match_the_training_coefficients() {
 #[test]
 fn variance_selection_keeps_the_fewest_components_that_reach_it() {
     let set = common::set(20, 1);
-    let options = BuildOptions {
-        components: ComponentSelection::Variance(0.9),
-        ..Default::default()
-    };
+    let options = BuildOptions::default().components(ComponentSelection::Variance(0.9));
     let model = build_model(&set, &options, &mut |_| {}).unwrap();
     let cumulative = model.cumulative_variance();
     assert!(*cumulative.last().unwrap() >= 0.9 - 1e-6);
@@ -261,27 +253,11 @@ fn build_rejects_too_few_identical_or_bad_options() {
     ));
     let set = common::set(5, 1);
     for options in [
-        BuildOptions {
-            components: ComponentSelection::Count(0),
-            ..Default::default()
-        },
-        BuildOptions {
-            components: ComponentSelection::Variance(1.5),
-            ..Default::default()
-        },
-        BuildOptions {
-            samples: Some(0),
-            ..Default::default()
-        },
-        BuildOptions {
-            samples: Some(1_000_000),
-            ..Default::default()
-        },
-        BuildOptions {
-            samples: Some(50),
-            neighbours: 0,
-            ..Default::default()
-        },
+        BuildOptions::default().components(ComponentSelection::Count(0)),
+        BuildOptions::default().components(ComponentSelection::Variance(1.5)),
+        BuildOptions::default().samples(Some(0)),
+        BuildOptions::default().samples(Some(1_000_000)),
+        BuildOptions::default().samples(Some(50)).neighbours(0),
     ] {
         assert!(
             matches!(
@@ -344,19 +320,14 @@ fn sampled_components_are_orthonormal_once_upsampled() {
 #[test]
 fn least_squares_map_reproduces_the_full_model_closely() {
     let set = common::set(30, 1);
-    let options = BuildOptions {
-        components: ComponentSelection::Count(6),
-        ..Default::default()
-    };
+    let options = BuildOptions::default().components(ComponentSelection::Count(6));
     let full = build_model(&set, &options, &mut |_| {}).unwrap();
     let errors = |weights, sampling| {
-        let options = BuildOptions {
-            samples: Some(120),
-            weights,
-            sampling,
-            neighbours: 8,
-            ..options.clone()
-        };
+        let options = BuildOptions::default()
+            .samples(Some(120))
+            .weights(weights)
+            .sampling(sampling)
+            .neighbours(8);
         let model = build_model(&set, &options, &mut |_| {}).unwrap();
         let mut worst = 0f32;
         for c in full.sample(9, 50, Some(3.0)).unwrap() {

@@ -631,10 +631,7 @@ fn reshaping_while_a_clip_plays_moves_joints_and_bind_poses_in_the_same_frame() 
 fn small_model_app(budget: ReshapeBudget) -> (tempfile::TempDir, App, Handle<BodyModel>) {
     use bevy_pca_body::model::{BuildOptions, ComponentSelection, build_model};
     let dir = tempfile::tempdir().unwrap();
-    let options = BuildOptions {
-        components: ComponentSelection::Count(5),
-        ..Default::default()
-    };
+    let options = BuildOptions::default().components(ComponentSelection::Count(5));
     let model = build_model(&common::set(20, 3), &options, &mut |_| {}).unwrap();
     io::write_model(&dir.path().join("small.pcabody"), &model).unwrap();
     let mut app = app_with(

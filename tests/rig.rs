@@ -285,13 +285,20 @@ fn bad_poses_and_rigless_models_are_typed_errors() {
     for duration in [0.0, -1.0, f32::NAN, f32::INFINITY] {
         assert!(invalid(Clip::new("d", duration, vec![Pose::rest(b)])));
     }
-    assert!(invalid(Clip::new("mixed", 1.0, vec![Pose::rest(b), Pose::rest(b - 1)])));
+    assert!(invalid(Clip::new(
+        "mixed",
+        1.0,
+        vec![Pose::rest(b), Pose::rest(b - 1)]
+    )));
     assert_eq!(
         Clip::new("nan", 1.0, vec![Pose::rest(b), nan.clone()]).unwrap_err(),
         SkeletonError::NonFinitePose("rotation")
     );
     let still = Clip::new(String::from("still"), 2.0, vec![Pose::rest(b)]).unwrap();
-    assert_eq!((still.name(), still.duration(), still.keys().len()), ("still", 2.0, 1));
+    assert_eq!(
+        (still.name(), still.duration(), still.keys().len()),
+        ("still", 2.0, 1)
+    );
     assert_eq!(still.sample(-7.3), Pose::rest(b));
     let rigless = model.clone().with_rig(None).unwrap();
     assert_eq!(rigless.joints(&[]).unwrap_err(), SkeletonError::NoRig);

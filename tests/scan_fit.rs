@@ -33,10 +33,7 @@ fn held_out_model(components: usize) -> BodyModel {
         .map(|i| bodies().join(format!("body_{i:03}.obj")))
         .collect();
     let set = read_registered_set(&files, None, &|_, _| {}).expect("the MakeHuman bodies");
-    let options = BuildOptions {
-        components: ComponentSelection::Count(components),
-        ..Default::default()
-    };
+    let options = BuildOptions::default().components(ComponentSelection::Count(components));
     build_model(&set, &options, &mut |_| {}).unwrap()
 }
 

@@ -337,14 +337,12 @@ fn err_lists<T: std::str::FromStr<Err = bevy_pca_body::core::UnknownName>>(name:
 fn the_variety_sampler_keeps_bodies_apart_and_within_their_ranges() {
     use bevy_pca_body::semantic::VarietyOptions;
     let model = shipped();
-    let options = VarietyOptions {
-        count: 40,
-        seed: 9,
-        min_distance: 0.012,
-        stature: Some((1.60, 1.90)),
-        mass: Some((50.0, 100.0)),
-        ..Default::default()
-    };
+    let options = VarietyOptions::default()
+        .count(40)
+        .seed(9)
+        .min_distance(0.012)
+        .stature(Some((1.60, 1.90)))
+        .mass(Some((50.0, 100.0)));
     let variety = model.sample_variety(&options).unwrap();
     assert!(
         variety.complete,
@@ -387,18 +385,13 @@ fn the_variety_sampler_keeps_bodies_apart_and_within_their_ranges() {
         model.rms_distance(a, b)
     );
     // an infeasible distance: reports what it reached instead of looping
-    let too_far = VarietyOptions {
-        count: 50,
-        min_distance: 0.2,
-        max_attempts: 2000,
-        ..Default::default()
-    };
+    let too_far = VarietyOptions::default()
+        .count(50)
+        .min_distance(0.2)
+        .max_attempts(2000);
     let reached = model.sample_variety(&too_far).unwrap();
     assert!(!reached.complete && reached.attempts == 2000 && reached.bodies.len() < 50);
-    let bad = VarietyOptions {
-        stature: Some((1.9, 1.6)),
-        ..Default::default()
-    };
+    let bad = VarietyOptions::default().stature(Some((1.9, 1.6)));
     assert!(model.sample_variety(&bad).is_err());
 }
 
@@ -413,13 +406,11 @@ fn the_variety_sampler_draws_the_share_of_men_asked_for() {
         .feature_index("gender")
         .expect("the shipped model has a gender feature");
     for share in [0.0, 0.3, 1.0] {
-        let options = VarietyOptions {
-            count: 40,
-            seed: 4,
-            min_distance: 0.01,
-            male_share: Some(share),
-            ..Default::default()
-        };
+        let options = VarietyOptions::default()
+            .count(40)
+            .seed(4)
+            .min_distance(0.01)
+            .male_share(Some(share));
         let variety = model.sample_variety(&options).unwrap();
         assert!(variety.complete, "share {share}");
         let men = variety
@@ -429,10 +420,7 @@ fn the_variety_sampler_draws_the_share_of_men_asked_for() {
             .count();
         assert_eq!(men, (share * 40.0).round() as usize, "share {share}");
     }
-    let bad = VarietyOptions {
-        male_share: Some(1.5),
-        ..Default::default()
-    };
+    let bad = VarietyOptions::default().male_share(Some(1.5));
     assert!(matches!(
         model.sample_variety(&bad),
         Err(VarietyError::BadOption {
@@ -441,10 +429,7 @@ fn the_variety_sampler_draws_the_share_of_men_asked_for() {
         })
     ));
     let plain = model.clone().with_semantics(None).unwrap();
-    let asked = VarietyOptions {
-        male_share: Some(0.5),
-        ..Default::default()
-    };
+    let asked = VarietyOptions::default().male_share(Some(0.5));
     assert!(matches!(
         plain.sample_variety(&asked),
         Err(VarietyError::NoGender(_))

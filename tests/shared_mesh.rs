@@ -375,10 +375,7 @@ fn a_model_with_more_components_than_morph_targets_falls_back_to_own_meshes() {
     // repeated with a tiny σ
     let model = build_model(
         &common::set(20, 3),
-        &BuildOptions {
-            components: ComponentSelection::Count(5),
-            ..Default::default()
-        },
+        &BuildOptions::default().components(ComponentSelection::Count(5)),
         &mut |_| {},
     )
     .unwrap();

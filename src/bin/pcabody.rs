@@ -484,13 +484,12 @@ fn run(cli: Cli) -> CliResult {
                 (Some(n), None) => ComponentSelection::Count(n),
                 (None, None) => ComponentSelection::Count(20),
             };
-            let options = BuildOptions {
-                components,
-                samples,
-                sampling,
-                neighbours,
-                weights,
-            };
+            let options = BuildOptions::default()
+                .components(components)
+                .samples(samples)
+                .sampling(sampling)
+                .neighbours(neighbours)
+                .weights(weights);
             let semantics = (!no_semantics).then_some(SemanticArgs {
                 features,
                 columns: feature_columns,
@@ -534,10 +533,7 @@ fn run(cli: Cli) -> CliResult {
                     .extension()
                     .is_some_and(|e| e.eq_ignore_ascii_case("glb"))
                 {
-                    let options = GltfExportOptions {
-                        skin: model.rig().is_some(),
-                        ..GltfExportOptions::default()
-                    };
+                    let options = GltfExportOptions::default().skin(model.rig().is_some());
                     io::write_gltf(output, &model, &body, &options).map_err(err)?;
                 } else {
                     let positions = model.evaluate_to_vec(&body).map_err(err)?;
@@ -572,16 +568,14 @@ fn run(cli: Cli) -> CliResult {
                 .iter()
                 .map(|c| c.parse::<Motion>().map_err(err))
                 .collect::<Result<Vec<_>, _>>()?;
-            let options = GltfExportOptions {
-                shape_keys,
-                skin: !no_skin,
-                clips,
-                copyright: copyright.map(|c| match c.as_str() {
+            let options = GltfExportOptions::default()
+                .shape_keys(shape_keys)
+                .skin(!no_skin)
+                .clips(clips)
+                .copyright(copyright.map(|c| match c.as_str() {
                     "shipped" => io::SHIPPED_MODEL_COPYRIGHT.to_string(),
                     _ => c,
-                }),
-                ..GltfExportOptions::default()
-            };
+                }));
             check_writable_folder(&output)?;
             let bytes = io::write_gltf(&output, &model, &body, &options).map_err(err)?;
             let summary = ExportReport {
@@ -1501,10 +1495,7 @@ fn fit(
     let model = read_model(model_path).map_err(err)?;
     let outputs = output_paths(scans, output, "fit.obj")?;
     std::fs::create_dir_all(output).map_err(|e| format!("{}: {e}", output.display()))?;
-    let options = FitOptions {
-        refine,
-        ..Default::default()
-    };
+    let options = FitOptions::default().refine(refine);
     let bar = ProgressBar::new(scans.len() as u64).with_style(
         ProgressStyle::with_template("fitting {msg} [{bar:30}] {pos}/{len}")
             .expect("a valid template")

@@ -9,6 +9,7 @@ use std::sync::Mutex;
 static IN_FLIGHT: Mutex<Vec<PathBuf>> = Mutex::new(Vec::new());
 
 #[doc(hidden)] // not part of the API (semver-exempt): the pcabody tool's signal handler
+#[cfg(feature = "cli")]
 /// Removes the temporary files of the writes in progress and exits the process with `code`:
 /// for a signal handler (SIGINT, SIGTERM), so an interrupted write leaves nothing behind. No
 /// write can create a temporary file once this has begun.

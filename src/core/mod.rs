@@ -8,9 +8,11 @@ mod names;
 mod parallel;
 mod points;
 mod random;
+mod setters;
 mod topology;
 mod vex;
 
+#[cfg(feature = "cli")]
 pub use atomic::exit_removing_temporary_files;
 pub(crate) use atomic::write_atomically;
 pub use lanes::LanePair;
@@ -20,6 +22,7 @@ pub(crate) use names::parse_name;
 pub use parallel::parallel_map;
 pub use points::{first_non_finite, vertex_errors};
 pub use random::{InvalidClip, NormalRng, check_clip};
+pub(crate) use setters::setters;
 pub(crate) use topology::Rows;
 pub use topology::{MeshTopology, TopologyError};
 pub(crate) use vex::vex;

@@ -17,6 +17,7 @@
 //! its normal disagrees by more than [`FitOptions::max_normal_angle`]: holes then follow the
 //! smoothness term and the prior instead of being pulled across gaps.
 
+use crate::core::setters;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -247,6 +248,7 @@ fn check_scan(
 
 /// How a scan is fitted; the defaults are tuned on the shared scans (metres).
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct FitOptions {
     /// Alternations of coefficients and pose in the model fit.
     pub model_iterations: usize,
@@ -267,6 +269,18 @@ pub struct FitOptions {
     /// Run the non-rigid refinement (stage 3); without it the result is the model fit.
     pub refine: bool,
 }
+
+setters!(FitOptions {
+    model_iterations: usize,
+    prior_weight: f64,
+    marker_weight: f64,
+    stiffness: Vec<f64>,
+    iterations_per_stiffness: usize,
+    model_max_distance: f32,
+    max_distance: f32,
+    max_normal_angle: f32,
+    refine: bool,
+});
 
 impl Default for FitOptions {
     fn default() -> Self {

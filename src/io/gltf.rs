@@ -3,6 +3,7 @@
 //! targets, and the built-in clips as animations. Written with `gltf-json`, the document model
 //! Bevy's own glTF loader reads.
 
+use crate::core::setters;
 use std::path::{Path, PathBuf};
 
 use glam::{Mat4, Vec3};
@@ -17,6 +18,7 @@ use crate::rig::{Motion, RestSkeleton, SkeletonError, lowest_y};
 
 /// What [`export_gltf`] puts in the file.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct GltfExportOptions {
     /// Leading components exported as morph targets `PC1`…`PCK` (0: none), with the mesh's
     /// default weights set to the body's coefficients.
@@ -30,6 +32,14 @@ pub struct GltfExportOptions {
     /// `asset.copyright`: the model's licence and provenance (e.g. CC0 for the shipped model).
     pub copyright: Option<String>,
 }
+
+setters!(GltfExportOptions {
+    shape_keys: usize,
+    skin: bool,
+    clips: Vec<Motion>,
+    base_color: [f32; 4],
+    copyright: Option<String>,
+});
 
 impl Default for GltfExportOptions {
     fn default() -> Self {

@@ -1,5 +1,6 @@
 //! Building a [`BodyModel`] from a registered set: mean, PCA, sampling, upsampling map.
 
+use crate::core::setters;
 use nalgebra::DMatrix;
 use thiserror::Error;
 
@@ -34,6 +35,7 @@ pub enum ComponentSelection {
 
 /// Options of [`build_model`].
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct BuildOptions {
     /// Components to keep.
     pub components: ComponentSelection,
@@ -46,6 +48,14 @@ pub struct BuildOptions {
     /// Weights of the upsampling map.
     pub weights: WeightScheme,
 }
+
+setters!(BuildOptions {
+    components: ComponentSelection,
+    samples: Option<usize>,
+    sampling: SamplingMethod,
+    neighbours: usize,
+    weights: WeightScheme,
+});
 
 impl Default for BuildOptions {
     fn default() -> Self {

@@ -6,8 +6,9 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, PoisonError};
 
 use bevy::asset::io::Reader;
-use bevy::asset::{AssetLoader, AssetPath, LoadContext, RenderAssetUsages};
+use bevy::asset::{AssetLoader, AssetPath, Handle, LoadContext, RenderAssetUsages};
 use bevy::ecs::prelude::*;
+use bevy::mesh::Mesh;
 use bevy::reflect::TypePath;
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -19,6 +20,7 @@ use crate::rig::{Motion, SkeletonError};
 
 use super::animation::animation_clip;
 use super::layout::ModelLayout;
+use super::shared::{BodyRender, SharedMeshError, shared_meshes};
 
 /// The labeled sub-assets of a `.pcabody` asset (like bevy_gltf's `GltfAssetLabel`).
 ///
@@ -28,37 +30,36 @@ use super::layout::ModelLayout;
 /// assert_eq!(path.to_string(), "bodies/makehuman.pcabody#Mesh");
 /// ```
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+#[non_exhaustive]
 pub enum BodyModelAssetLabel {
-    /// The mean body as a render [`Mesh`](bevy::mesh::Mesh) (UV seams split, welded normals): `model.pcabody#Mesh`.
+    /// The mean body as a render [`Mesh`] (UV seams split, welded normals): `model.pcabody#Mesh`.
     Mesh,
     /// A built-in motion as a looping `AnimationClip` for bodies with a
     /// [`BodySkeleton`](super::BodySkeleton) (see [`animation_clip`]): `model.pcabody#Clip/walk`.
     /// Only for a model with a rig, in an app with Bevy's `AnimationPlugin`.
     Clip(Motion),
+    /// The shared mesh of a level of detail (the mean body with the components as morph targets,
+    /// see [`BodyRender::SharedMesh`]): `model.pcabody#SharedMesh/0`. Only for a load whose
+    /// render path is the shared mesh ([`BodyModelLoaderSettings::render`]).
+    SharedMesh(usize),
 }
 
 impl BodyModelAssetLabel {
-    /// The label as it appears after `#` in an asset path.
-    #[must_use]
-    pub fn as_str(self) -> &'static str {
-        match self {
-            Self::Mesh => "Mesh",
-            Self::Clip(Motion::Idle) => "Clip/idle",
-            Self::Clip(Motion::Walk) => "Clip/walk",
-            Self::Clip(Motion::Wave) => "Clip/wave",
-        }
-    }
-
     /// The path of this sub-asset of the model at `path`.
     #[must_use]
     pub fn from_asset(self, path: impl Into<AssetPath<'static>>) -> AssetPath<'static> {
-        path.into().with_label(self.as_str())
+        path.into().with_label(self.to_string())
     }
 }
 
 impl fmt::Display for BodyModelAssetLabel {
+    /// The label as it appears after `#` in an asset path.
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
-        f.write_str(self.as_str())
+        match self {
+            Self::Mesh => f.write_str("Mesh"),
+            Self::Clip(motion) => write!(f, "Clip/{}", motion.name()),
+            Self::SharedMesh(level) => write!(f, "SharedMesh/{level}"),
+        }
     }
 }
 
@@ -68,12 +69,15 @@ impl fmt::Display for BodyModelAssetLabel {
 /// [`BodyModelAssetLabel::Clip`] (`model.pcabody#Clip/walk`).
 ///
 /// Everything the plugin derives once per model (the render layout with its UV-seam split, the
-/// normal solver, the skin attributes, the levels of detail) is made here, on Bevy's asset
-/// threads, not in a frame.
+/// normal solver, the skin attributes, the levels of detail, and for the shared-mesh render path
+/// the shared meshes with their morph targets, [`BodyModelAssetLabel::SharedMesh`]) is made here,
+/// on Bevy's asset threads, not in a frame.
 #[derive(TypePath)]
 pub struct BodyModelLoader {
     /// The levels of detail made unless the load's settings say otherwise.
     lod_ratios: Vec<f32>,
+    /// The render path prepared for unless the load's settings say otherwise.
+    render: BodyRender,
     /// Whether `AnimationClip` is an asset type of the app (the clips are made only then).
     clips: ClipAssets,
     /// Layouts made by loads, taken by the plugin when the model asset arrives.
@@ -86,11 +90,15 @@ impl FromWorld for BodyModelLoader {
     /// added first (its levels of detail, clips and the layouts it takes), else the default
     /// levels of detail and no clips.
     fn from_world(world: &mut World) -> Self {
-        let lod_ratios = world
+        let (lod_ratios, render) = world
             .get_resource::<super::BodyModelSettings>()
-            .map_or_else(|| DEFAULT_LOD_RATIOS.to_vec(), |s| s.lod_ratios.clone());
+            .map_or_else(
+                || (DEFAULT_LOD_RATIOS.to_vec(), BodyRender::default()),
+                |s| (s.lod_ratios.clone(), s.render),
+            );
         Self::new(
             lod_ratios,
+            render,
             world.get_resource_or_init::<ClipAssets>().clone(),
             world.get_resource_or_init::<LoadedLayouts>().clone(),
         )
@@ -98,9 +106,15 @@ impl FromWorld for BodyModelLoader {
 }
 
 impl BodyModelLoader {
-    pub(super) fn new(lod_ratios: Vec<f32>, clips: ClipAssets, layouts: LoadedLayouts) -> Self {
+    pub(super) fn new(
+        lod_ratios: Vec<f32>,
+        render: BodyRender,
+        clips: ClipAssets,
+        layouts: LoadedLayouts,
+    ) -> Self {
         Self {
             lod_ratios,
+            render,
             clips,
             layouts,
         }
@@ -115,6 +129,11 @@ pub struct BodyModelLoaderSettings {
     /// The coarser levels of detail to make, as fractions of the triangles (decreasing); `None`:
     /// the plugin's [`BodyModelPlugin::lod_ratios`](super::BodyModelPlugin::lod_ratios).
     pub lod_ratios: Option<Vec<f32>>,
+    /// The render path to prepare for: with [`BodyRender::SharedMesh`] the loader makes the
+    /// shared meshes ([`BodyModelAssetLabel::SharedMesh`]) that bodies drawn that way use;
+    /// `None`: the plugin's [`BodyModelPlugin::render`](super::BodyModelPlugin::render). (The
+    /// shared meshes of any other load are made in the frame its first shared body is built.)
+    pub render: Option<BodyRender>,
 }
 
 /// Whether the app has `AnimationClip` assets, shared by the plugin (which learns it) and the
@@ -132,21 +151,29 @@ impl ClipAssets {
     }
 }
 
-/// Layouts made by the loader, by asset path, until the plugin takes them (a model's
-/// `AssetEvent::Added` or `Modified`).
+/// What the loader made for a model that the plugin takes when the model asset arrives.
+pub(super) struct LoadedModel {
+    /// The render layout and levels of detail.
+    pub(super) layout: Arc<ModelLayout>,
+    /// The shared meshes, one a level, when the load prepared the shared-mesh path.
+    pub(super) shared: Option<Result<Vec<Handle<Mesh>>, SharedMeshError>>,
+}
+
+/// What loads made, by asset path, until the plugin takes it (a model's `AssetEvent::Added` or
+/// `Modified`).
 #[derive(Resource, Clone, Default)]
-pub(super) struct LoadedLayouts(Arc<Mutex<HashMap<AssetPath<'static>, Arc<ModelLayout>>>>);
+pub(super) struct LoadedLayouts(Arc<Mutex<HashMap<AssetPath<'static>, LoadedModel>>>);
 
 impl LoadedLayouts {
-    fn put(&self, path: AssetPath<'static>, layout: Arc<ModelLayout>) {
+    fn put(&self, path: AssetPath<'static>, loaded: LoadedModel) {
         self.0
             .lock()
             .unwrap_or_else(PoisonError::into_inner)
-            .insert(path, layout);
+            .insert(path, loaded);
     }
 
-    /// The layout the loader made for the model at `path`, if it made one since last asked.
-    pub(super) fn take(&self, path: &AssetPath<'_>) -> Option<Arc<ModelLayout>> {
+    /// What the loader made for the model at `path`, if it made anything since last asked.
+    pub(super) fn take(&self, path: &AssetPath<'_>) -> Option<LoadedModel> {
         let mut layouts = self.0.lock().unwrap_or_else(PoisonError::into_inner);
         layouts.remove(&path.clone_owned())
     }
@@ -225,7 +252,19 @@ impl AssetLoader for BodyModelLoader {
                 ctx.add_labeled_asset(BodyModelAssetLabel::Clip(motion).to_string(), clip);
             }
         }
-        self.layouts.put(ctx.path().clone_owned(), Arc::new(layout));
+        let shared =
+            (settings.render.unwrap_or(self.render) == BodyRender::SharedMesh).then(|| {
+                shared_meshes(&model, &layout).map(|levels| {
+                    let label = |level| BodyModelAssetLabel::SharedMesh(level).to_string();
+                    let levels = levels.into_iter().enumerate();
+                    levels
+                        .map(|(level, mesh)| ctx.add_labeled_asset(label(level), mesh))
+                        .collect()
+                })
+            });
+        let layout = Arc::new(layout);
+        self.layouts
+            .put(ctx.path().clone_owned(), LoadedModel { layout, shared });
         Ok(model)
     }
 
@@ -260,19 +299,41 @@ mod tests {
         let model = from_bytes(bytes).unwrap();
         let layouts = app.world().resource::<LoadedLayouts>().clone();
         let orphan = AssetPath::from("bodies/nobody-loads-this.pcabody");
-        layouts.put(orphan.clone(), Arc::new(ModelLayout::new(&model, &[])));
+        let layout = Arc::new(ModelLayout::new(&model, &[]));
+        layouts.put(
+            orphan.clone(),
+            LoadedModel {
+                layout,
+                shared: None,
+            },
+        );
         let handle: Handle<BodyModel> = app.world().resource::<AssetServer>().load(DEFAULT_MODEL);
         app.update();
-        assert!(!layouts.paths().contains(&orphan), "the orphan layout was kept");
+        assert!(
+            !layouts.paths().contains(&orphan),
+            "the orphan layout was kept"
+        );
         for _ in 0..2000 {
             app.update();
-            if app.world().resource::<Assets<BodyModel>>().contains(&handle) {
+            if app
+                .world()
+                .resource::<Assets<BodyModel>>()
+                .contains(&handle)
+            {
                 break;
             }
             std::thread::sleep(std::time::Duration::from_millis(5));
         }
         app.update();
-        assert!(app.world().resource::<Assets<BodyModel>>().contains(&handle));
-        assert_eq!(layouts.paths(), vec![], "the loaded model's layout was not taken");
+        assert!(
+            app.world()
+                .resource::<Assets<BodyModel>>()
+                .contains(&handle)
+        );
+        assert_eq!(
+            layouts.paths(),
+            vec![],
+            "the loaded model's layout was not taken"
+        );
     }
 }

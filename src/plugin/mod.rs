@@ -211,6 +211,7 @@ impl Plugin for BodyModelPlugin {
         app.init_asset::<BodyModel>()
             .register_asset_loader(BodyModelLoader::new(
                 self.lod_ratios.clone(),
+                self.render,
                 clips.clone(),
                 layouts.clone(),
             ))
@@ -312,7 +313,10 @@ fn clip_assets_exist(app: &App) -> bool {
 fn embed_default_model(app: &mut App) {
     macro_rules! shipped_model {
         () => {
-            concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bodies/makehuman.pcabody")
+            concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/assets/bodies/makehuman.pcabody"
+            )
         };
     }
     let Some(registry) = app

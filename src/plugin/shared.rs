@@ -126,14 +126,9 @@ impl SharedBodyMeshes {
         skinned: bool,
     ) -> Result<&[Handle<Mesh>], &SharedMeshError> {
         let made = self.meshes.entry(id).or_insert_with(|| {
-            let made = shared_meshes(model, layout).map(|levels| SharedLevels {
-                plain: levels.into_iter().map(|mesh| meshes.add(mesh)).collect(),
-                skinned: None,
-            });
-            if let Err(err) = &made {
-                bevy::log::warn!("shared body meshes: {err}; these bodies get their own meshes");
-            }
-            made
+            let made = shared_meshes(model, layout)
+                .map(|levels| levels.into_iter().map(|mesh| meshes.add(mesh)).collect());
+            levels_or_warning(made)
         });
         let levels = match made {
             Ok(levels) => levels,
@@ -155,6 +150,15 @@ impl SharedBodyMeshes {
         Ok(levels.levels(skinned))
     }
 
+    /// Takes the shared meshes the loader made for `model`.
+    pub(super) fn insert(
+        &mut self,
+        id: AssetId<BodyModel>,
+        made: Result<Vec<Handle<Mesh>>, SharedMeshError>,
+    ) {
+        self.meshes.insert(id, levels_or_warning(made));
+    }
+
     /// The meshes made for `model`, if any.
     pub(super) fn get(&self, id: AssetId<BodyModel>) -> Option<&SharedLevels> {
         self.meshes.get(&id)?.as_ref().ok()
@@ -164,6 +168,19 @@ impl SharedBodyMeshes {
     pub(super) fn forget(&mut self, id: AssetId<BodyModel>) {
         self.meshes.remove(&id);
     }
+}
+
+/// A model's plain shared meshes, or the reason it has none (said once, here).
+fn levels_or_warning(
+    made: Result<Vec<Handle<Mesh>>, SharedMeshError>,
+) -> Result<SharedLevels, SharedMeshError> {
+    if let Err(err) = &made {
+        bevy::log::warn!("shared body meshes: {err}; these bodies get their own meshes");
+    }
+    made.map(|plain| SharedLevels {
+        plain,
+        skinned: None,
+    })
 }
 
 /// Every level's shared mesh: the mean body with the m components as morph targets (one σ each,

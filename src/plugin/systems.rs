@@ -26,7 +26,7 @@ use super::components::{
 };
 use super::events::BodyBuilt;
 use super::layout::ModelLayout;
-use super::loader::LoadedLayouts;
+use super::loader::{LoadedLayouts, LoadedModel};
 use super::lod::{BodyLod, BodyLodMeshes, LevelMesh, detach_body};
 use super::shared::{BodyRender, SharedBodyMeshes, shared_bounds, wants_shared, write_weights};
 use super::skeleton::BodySkeleton;
@@ -73,10 +73,21 @@ pub(super) fn refresh_layouts(
             AssetEvent::Added { id } | AssetEvent::Modified { id } => {
                 shared.forget(id);
                 if let Some(model) = models.get(id) {
-                    let layout = asset_server
+                    let made = asset_server
                         .get_path(id)
-                        .and_then(|path| loaded.take(&path))
-                        .unwrap_or_else(|| Arc::new(ModelLayout::new(model, &settings.lod_ratios)));
+                        .and_then(|path| loaded.take(&path));
+                    let layout = match made {
+                        Some(LoadedModel {
+                            layout,
+                            shared: meshes,
+                        }) => {
+                            if let Some(meshes) = meshes {
+                                shared.insert(id, meshes);
+                            }
+                            layout
+                        }
+                        None => Arc::new(ModelLayout::new(model, &settings.lod_ratios)),
+                    };
                     layouts.layouts.insert(id, layout);
                     layouts.reloaded.insert(id);
                 }

@@ -3,6 +3,7 @@
 //! constraints, and the model's measuring methods, added to [`BodyModel`] here so the model
 //! itself knows nothing of targets.
 
+use crate::core::setters;
 use nalgebra::{DMatrix, DVector};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
@@ -29,6 +30,7 @@ impl Target {
 
 /// How [`BodyModel::fit_targets`](BodyModel::fit_targets) searches.
 #[derive(Clone, Copy, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct TargetOptions {
     /// Gauss-Newton steps at most.
     pub max_iterations: usize,
@@ -40,6 +42,13 @@ pub struct TargetOptions {
     /// is outside what the model has seen, and the target counts as unreachable.
     pub coefficient_limit: f32,
 }
+
+setters!(TargetOptions {
+    max_iterations: usize,
+    length_tolerance: f32,
+    mass_tolerance: f32,
+    coefficient_limit: f32,
+});
 
 impl Default for TargetOptions {
     fn default() -> Self {

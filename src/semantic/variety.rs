@@ -5,6 +5,7 @@
 //! and cheap in coefficient space: the components are orthonormal over all vertices, so
 //! `RMS(x − x')² = Σᵢ σᵢ² (cᵢ − c'ᵢ)² / n`.
 
+use crate::core::setters;
 use thiserror::Error;
 
 use crate::core::{InvalidClip, NormalRng};
@@ -12,6 +13,7 @@ use crate::model::{BodyModel, BodyModelError};
 
 /// What [`BodyModel::sample_variety`] draws.
 #[derive(Clone, Debug, PartialEq)]
+#[non_exhaustive]
 pub struct VarietyOptions {
     /// Bodies wanted.
     pub count: usize,
@@ -34,6 +36,17 @@ pub struct VarietyOptions {
     /// Candidates to draw at most before reporting what was reached.
     pub max_attempts: usize,
 }
+
+setters!(VarietyOptions {
+    count: usize,
+    seed: u64,
+    min_distance: f32,
+    clip: Option<f32>,
+    stature: Option<(f32, f32)>,
+    mass: Option<(f32, f32)>,
+    male_share: Option<f32>,
+    max_attempts: usize,
+});
 
 impl Default for VarietyOptions {
     fn default() -> Self {
