@@ -22,7 +22,21 @@
 //! One folder per concern, imports pointing one way (a test keeps it so):
 //! [`core`] → [`geometry`] → [`model`] → [`semantic`] / [`rig`] → [`io`] → [`fit`] → `plugin`
 //! (feature `bevy`). Every item has one public path, in its folder's module; [`prelude`] gathers
-//! what a game uses daily.
+//! what a game uses daily. The guide (`docs/guide.md` in the repository) walks through each
+//! feature; `docs/results.md` has the figures.
+//!
+//! # Cargo features
+//!
+//! | feature | default | what |
+//! | --- | --- | --- |
+//! | `bevy` | yes | the plugin (`plugin`): asset loader, `BodyShape`, the reshape systems |
+//! | `pbr` | yes | Bevy's PBR materials on a body's levels of detail |
+//! | `embedded-model` | yes | the shipped model in the binary (1.6 MB), `plugin::DEFAULT_MODEL` |
+//! | `obj` | yes | OBJ reading and writing (`io::read_obj`, `io::write_obj`; tobj) |
+//! | `gltf` | yes | glTF 2.0 export (`io::export_gltf`; gltf-json) |
+//! | `fit` | yes | range-scan fitting ([`fit`]; faer), needs `obj` |
+//! | `file_watcher` | no | hot reload of `.pcabody` files |
+//! | `cli` | no | the `pcabody` tool (clap, indicatif, ctrlc) |
 //!
 //! # Quick start: the library
 //!
@@ -80,6 +94,8 @@
 // loop), and the call into AVX code after the CPU was checked for AVX (`core::vex`); see their
 // SAFETY comments.
 // Everything else is safe code (`unsafe_code = "deny"` in Cargo.toml's lints).
+// docs.rs (nightly) labels each feature-gated item with its feature.
+#![cfg_attr(docsrs, feature(doc_cfg))]
 
 pub mod core;
 #[cfg(feature = "fit")]

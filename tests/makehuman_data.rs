@@ -250,7 +250,7 @@ fn rig_path() -> PathBuf {
 
 /// The joint regressor fitted to the exact joints of bodies 008–119, applied to the projections
 /// of bodies 000–007 (never seen): mean and worst joint error against their exact joints, for
-/// 20 and 40 components of a sampled model as shipped (1500 samples). Prints the README's table.
+/// 20 and 40 components of a sampled model as shipped (1500 samples). Prints the table in docs/results.md.
 #[test]
 #[ignore = "needs ../shared/data/makehuman-bodies and ../shared/data/makehuman-rig"]
 fn joint_regressor_accuracy_on_unseen_bodies() {

@@ -1,11 +1,11 @@
-//! The README's Rust, as a game outside the crate with no `assets/` folder runs it:
+//! The Rust of the README and of `docs/guide.md`, as a game outside the crate with no `assets/`
+//! folder runs it:
 //! - its game snippet is this crate's `src/main.rs` word for word, and headless, its `setup`
 //!   builds three bodies of the embedded model, the one that asked for 1.80 m and 75 kg that tall
 //!   and that heavy;
 //! - each other block is a fragment, copied below into the function that gives it the names it
-//!   uses (and the library block is run); a test checks that this file still holds each README
-//!   block line for line (leading whitespace aside), so the README cannot drift from code that
-//!   compiles.
+//!   uses (and the library block is run); a test checks that this file still holds each block
+//!   line for line (leading whitespace aside), so the pages cannot drift from code that compiles.
 
 use bevy::mesh::MeshPlugin;
 use bevy::prelude::*;
@@ -133,18 +133,24 @@ fn the_library_block_runs() -> std::result::Result<(), Box<dyn std::error::Error
     Ok(())
 }
 
-/// The Rust blocks of the README, each as its lines with leading whitespace removed.
+/// The Rust blocks of the README, then of the guide, each as its lines with leading whitespace
+/// removed.
 fn readme_blocks() -> Vec<Vec<String>> {
     let mut blocks = Vec::new();
-    let mut lines = include_str!("../../../README.md").lines();
-    while let Some(line) = lines.next() {
-        if line.starts_with("```rust") {
-            let block = lines
-                .by_ref()
-                .take_while(|l| !l.starts_with("```"))
-                .map(|l| l.trim_start().to_string())
-                .collect();
-            blocks.push(block);
+    for page in [
+        include_str!("../../../README.md"),
+        include_str!("../../../docs/guide.md"),
+    ] {
+        let mut lines = page.lines();
+        while let Some(line) = lines.next() {
+            if line.starts_with("```rust") {
+                let block = lines
+                    .by_ref()
+                    .take_while(|l| !l.starts_with("```"))
+                    .map(|l| l.trim_start().to_string())
+                    .collect();
+                blocks.push(block);
+            }
         }
     }
     blocks
@@ -155,7 +161,7 @@ fn every_readme_block_is_compiled_here_or_in_the_external_game() {
     let blocks = readme_blocks();
     assert!(
         blocks.len() >= 6,
-        "{} Rust blocks in the README",
+        "{} Rust blocks in the README and the guide",
         blocks.len()
     );
     let game: Vec<String> = include_str!("../src/main.rs")
@@ -173,7 +179,7 @@ fn every_readme_block_is_compiled_here_or_in_the_external_game() {
     for block in &blocks[1..] {
         assert!(
             here.windows(block.len()).any(|w| w == &block[..]),
-            "this README block is not in tests/external_game/tests/readme.rs:\n{}",
+            "this README or guide block is not in tests/external_game/tests/readme.rs:\n{}",
             block.join("\n")
         );
     }
