@@ -1,12 +1,21 @@
-//! The architecture test: every `crate::…` path in `src/` points from a folder to itself or to
-//! a folder below it, in the one order of the layers. A backward import fails with its file and
-//! line.
+//! The architecture tests: every `crate::…` path in `src/` points from a folder to itself or to
+//! a folder below it, in the one order of the layers (a backward import fails with its file and
+//! line); and inside each folder the files import each other without a circle (`super::…`
+//! paths; a circle fails with the files on it).
 
+use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
-/// The layers, lowest first; a folder may use its own layer and those before it.
-const LAYERS: [&str; 8] = [
-    "core", "geometry", "model", "semantic", "rig", "io", "fit", "plugin",
+/// The layers, lowest first; a folder may use its own layer and those before it. Folders that
+/// share a layer (`semantic` and `rig`) may not use each other.
+const LAYERS: [&[&str]; 7] = [
+    &["core"],
+    &["geometry"],
+    &["model"],
+    &["semantic", "rig"],
+    &["io"],
+    &["fit"],
+    &["plugin"],
 ];
 
 /// One path from a lower layer to a higher one.
@@ -19,7 +28,7 @@ struct Violation {
 }
 
 fn rank(layer: &str) -> Option<usize> {
-    LAYERS.iter().position(|l| *l == layer)
+    LAYERS.iter().position(|l| l.contains(&layer))
 }
 
 /// The layers named by `crate::` paths in `source`, with their line numbers (1-based); comments
@@ -95,12 +104,16 @@ fn violations(src: &Path) -> Vec<Violation> {
             let source = std::fs::read_to_string(&path).unwrap();
             for (line, to) in crate_paths(&source) {
                 match rank(&to) {
-                    Some(to_rank) if to_rank > from_rank => out.push(Violation {
-                        file: relative.to_path_buf(),
-                        line,
-                        from: from.clone(),
-                        to,
-                    }),
+                    Some(to_rank)
+                        if to_rank > from_rank || (to_rank == from_rank && to != from) =>
+                    {
+                        out.push(Violation {
+                            file: relative.to_path_buf(),
+                            line,
+                            from: from.clone(),
+                            to,
+                        })
+                    }
                     Some(_) => {}
                     None => panic!(
                         "{}:{line}: `crate::{to}` is not a layer ({LAYERS:?}); add it to the test",
@@ -112,6 +125,188 @@ fn violations(src: &Path) -> Vec<Violation> {
     }
     out.sort_by(|a, b| (&a.file, a.line).cmp(&(&b.file, b.line)));
     out
+}
+
+/// `source` without its line comments (doc comments too) and without its trailing
+/// `#[cfg(test)]` / `#[cfg(all(test, …))]` module.
+fn code_of(source: &str) -> String {
+    let end = ["#[cfg(test)]", "#[cfg(all(test"]
+        .iter()
+        .filter_map(|m| source.find(m))
+        .min()
+        .unwrap_or(source.len());
+    source[..end]
+        .lines()
+        .map(|l| l.split("//").next().unwrap_or(""))
+        .collect::<Vec<_>>()
+        .join("\n")
+}
+
+/// The files of a folder that `code` (a file of that folder) imports through `super::`:
+/// `super::name::…` is the file `name`, any other `super::Item` is the folder's `mod`.
+fn super_imports(code: &str, files: &BTreeSet<String>) -> BTreeSet<String> {
+    let ident = |s: &str| -> String {
+        s.chars()
+            .take_while(|c| c.is_alphanumeric() || *c == '_')
+            .collect()
+    };
+    let target = |name: &str, rest: &str| match rest.starts_with("::") && files.contains(name) {
+        true => name.to_string(),
+        false => "mod".to_string(),
+    };
+    let mut found = BTreeSet::new();
+    for (start, _) in code.match_indices("super::") {
+        let rest = &code[start + "super::".len()..];
+        if let Some(group) = rest.strip_prefix('{') {
+            let (mut depth, mut segment_start) = (0usize, true);
+            for (i, c) in group.char_indices() {
+                match c {
+                    '{' => depth += 1,
+                    '}' if depth == 0 => break,
+                    '}' => depth -= 1,
+                    ',' if depth == 0 => segment_start = true,
+                    c if segment_start && (c.is_alphanumeric() || c == '_') => {
+                        let name = ident(&group[i..]);
+                        found.insert(target(&name, &group[i + name.len()..]));
+                        segment_start = false;
+                    }
+                    _ => {}
+                }
+            }
+        } else {
+            let name = ident(rest);
+            found.insert(target(&name, &rest[name.len()..]));
+        }
+    }
+    found
+}
+
+/// For each folder of `src` (and `src` itself), the first circle of `super::` imports between
+/// its files, as the files on it (the first repeated at the end). `mod.rs` imports the files it
+/// `use`s (not the ones it only declares).
+fn circles(src: &Path) -> Vec<Vec<String>> {
+    let mut out = Vec::new();
+    let mut stack = vec![src.to_path_buf()];
+    while let Some(dir) = stack.pop() {
+        let mut sources = BTreeMap::new();
+        for entry in std::fs::read_dir(&dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path.extension().is_some_and(|e| e == "rs") {
+                let name = path.file_stem().unwrap().to_string_lossy().to_string();
+                sources.insert(name, code_of(&std::fs::read_to_string(&path).unwrap()));
+            }
+        }
+        let files: BTreeSet<String> = sources.keys().cloned().collect();
+        let mut edges: BTreeMap<String, BTreeSet<String>> = BTreeMap::new();
+        for (name, code) in &sources {
+            let mut to = super_imports(code, &files);
+            if name == "mod" {
+                // a folder root names its files directly: `use budget::…`, `pub use shared::…`
+                to = files
+                    .iter()
+                    .filter(|f| {
+                        *f != "mod"
+                            && (code.contains(&format!("use {f}::"))
+                                || code.contains(&format!("use {f}::{{")))
+                    })
+                    .cloned()
+                    .collect();
+            }
+            to.remove(name);
+            edges.insert(name.clone(), to);
+        }
+        if let Some(circle) = first_circle(&edges) {
+            let folder = dir.strip_prefix(src).unwrap().display().to_string();
+            out.push(
+                circle
+                    .into_iter()
+                    .map(|f| format!("src/{folder}/{f}.rs").replace("src//", "src/"))
+                    .collect(),
+            );
+        }
+    }
+    out.sort();
+    out
+}
+
+/// A circle in a directed graph, by depth-first search, or `None`.
+fn first_circle(edges: &BTreeMap<String, BTreeSet<String>>) -> Option<Vec<String>> {
+    fn visit(
+        at: &str,
+        edges: &BTreeMap<String, BTreeSet<String>>,
+        path: &mut Vec<String>,
+        done: &mut BTreeSet<String>,
+    ) -> Option<Vec<String>> {
+        if let Some(i) = path.iter().position(|p| p == at) {
+            let mut circle = path[i..].to_vec();
+            circle.push(at.to_string());
+            return Some(circle);
+        }
+        if done.contains(at) {
+            return None;
+        }
+        path.push(at.to_string());
+        for next in edges.get(at).into_iter().flatten() {
+            if let Some(circle) = visit(next, edges, path, done) {
+                return Some(circle);
+            }
+        }
+        path.pop();
+        done.insert(at.to_string());
+        None
+    }
+    let mut done = BTreeSet::new();
+    edges
+        .keys()
+        .find_map(|start| visit(start, edges, &mut Vec::new(), &mut done))
+}
+
+#[test]
+fn files_inside_a_folder_import_each_other_without_a_circle() {
+    let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
+    let found = circles(&src);
+    let report: Vec<String> = found.iter().map(|c| c.join(" → ")).collect();
+    assert!(
+        report.is_empty(),
+        "files that import each other in a circle:\n{}",
+        report.join("\n")
+    );
+}
+
+#[test]
+fn a_circle_of_files_is_found() {
+    let dir = tempfile::tempdir().unwrap();
+    let src = dir.path();
+    std::fs::create_dir(src.join("plugin")).unwrap();
+    let write =
+        |name: &str, text: &str| std::fs::write(src.join("plugin").join(name), text).unwrap();
+    write(
+        "mod.rs",
+        "mod a;\nmod b;\nmod c;\npub use a::A;\npub struct Settings;\n",
+    );
+    write(
+        "a.rs",
+        "use super::b::B;\n/// [`super::c::C`] in a doc is no import.\npub struct A;\n",
+    );
+    write("b.rs", "use super::{c::C, Settings};\npub struct B;\n");
+    write(
+        "c.rs",
+        "pub struct C;\n#[cfg(test)]\nmod tests { use super::super::a::A; }\n",
+    );
+    // b → mod (Settings) → a → b
+    assert_eq!(
+        circles(src),
+        vec![vec![
+            "src/plugin/a.rs".to_string(),
+            "src/plugin/b.rs".into(),
+            "src/plugin/mod.rs".into(),
+            "src/plugin/a.rs".into(),
+        ]]
+    );
+    write("b.rs", "use super::c::C;\npub struct B;\n");
+    assert_eq!(circles(src), Vec::<Vec<String>>::new());
 }
 
 #[test]
@@ -140,7 +335,7 @@ fn imports_point_down_the_layers() {
 #[test]
 fn every_layer_is_a_folder_of_src() {
     let src = Path::new(env!("CARGO_MANIFEST_DIR")).join("src");
-    for layer in LAYERS {
+    for layer in LAYERS.iter().flat_map(|l| l.iter()) {
         assert!(
             src.join(layer).join("mod.rs").is_file(),
             "src/{layer}/mod.rs"

@@ -6,9 +6,9 @@ mod common;
 
 use std::path::Path;
 
-use bevy::asset::{AssetPlugin, AssetServer, Assets, Handle};
+use bevy::asset::{AssetServer, Assets, Handle};
+use bevy::mesh::Mesh;
 use bevy::mesh::skinning::SkinnedMesh;
-use bevy::mesh::{Mesh, MeshPlugin};
 use bevy::prelude::*;
 use bevy_pca_body::io;
 use bevy_pca_body::model::BodyModel;
@@ -16,7 +16,7 @@ use bevy_pca_body::plugin::{
     BodyBuilt, BodyLod, BodyModelFailed, BodyModelPlugin, BodyRender, BodyShape, BodyShapeMesh,
     BodySkeleton, BodySkeletonJoints, BodySkeletonReady, DEFAULT_MODEL,
 };
-use common::update_until;
+use common::{headless_app, settle, update_until};
 
 const SHIPPED: &str = concat!(
     env!("CARGO_MANIFEST_DIR"),
@@ -33,18 +33,7 @@ struct Seen {
 
 /// A headless app whose asset folder is `root`, with observers recording the lifecycle events.
 fn app(root: &Path) -> App {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        AssetPlugin {
-            file_path: root.to_str().unwrap().to_string(),
-            ..Default::default()
-        },
-        MeshPlugin,
-        TransformPlugin,
-        bevy::animation::AnimationPlugin,
-        BodyModelPlugin::default(),
-    ));
+    let mut app = headless_app(root.to_str().unwrap(), BodyModelPlugin::default());
     app.init_resource::<Seen>()
         .add_observer(|e: On<BodyBuilt>, mut seen: ResMut<Seen>| {
             seen.built.push((e.entity, e.rebuilt));
@@ -55,15 +44,7 @@ fn app(root: &Path) -> App {
         .add_observer(|e: On<BodyModelFailed>, mut seen: ResMut<Seen>| {
             seen.failed.push((e.entity, e.error.to_string()));
         });
-    app.finish();
-    app.cleanup();
     app
-}
-
-fn settle(app: &mut App) {
-    for _ in 0..4 {
-        app.update();
-    }
 }
 
 fn take_seen(app: &mut App) -> Seen {

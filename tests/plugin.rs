@@ -7,9 +7,9 @@ use std::collections::HashSet;
 use std::path::Path;
 use std::time::Duration;
 
-use bevy::asset::{AssetEvent, AssetPlugin, AssetServer, Assets, Handle, LoadState};
+use bevy::asset::{AssetEvent, AssetServer, Assets, Handle, LoadState};
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
-use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
+use bevy::mesh::{Mesh, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::geometry::{NormalScratch, NormalSolver, RenderLayout};
@@ -22,7 +22,7 @@ use bevy_pca_body::plugin::{
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::{Target, TargetOptions};
-use common::update_until;
+use common::{ASSETS, headless_app, load_model, model_of, settle, update_until};
 
 const SHIPPED: &str = "bodies/makehuman.pcabody";
 
@@ -31,32 +31,15 @@ fn app(asset_root: &str) -> App {
 }
 
 fn app_with(asset_root: &str, plugin: BodyModelPlugin) -> App {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        AssetPlugin {
-            file_path: asset_root.to_string(),
-            ..Default::default()
-        },
-        MeshPlugin,
-        plugin,
-    ));
-    app.finish();
-    app.cleanup();
-    app
+    headless_app(asset_root, plugin)
 }
 
 fn shipped_app() -> App {
-    app(concat!(env!("CARGO_MANIFEST_DIR"), "/assets"))
+    app(ASSETS)
 }
 
 fn load(app: &mut App, path: &str) -> Handle<BodyModel> {
-    let handle: Handle<BodyModel> = app.world().resource::<AssetServer>().load(path.to_string());
-    let h = handle.clone();
-    update_until(app, 2000, move |app| {
-        app.world().resource::<Assets<BodyModel>>().contains(&h)
-    });
-    handle
+    load_model(app, path)
 }
 
 fn mesh_positions(app: &App, entity: Entity) -> Vec<[f32; 3]> {
@@ -81,12 +64,6 @@ fn mesh_attribute(
     match mesh.attribute(attribute) {
         Some(VertexAttributeValues::Float32x3(p)) => p.clone(),
         other => panic!("{}: {other:?}", attribute.name),
-    }
-}
-
-fn settle(app: &mut App) {
-    for _ in 0..3 {
-        app.update();
     }
 }
 
@@ -439,29 +416,7 @@ fn semantic_targets_reshape_the_entity_mesh() {
 
 /// The headless app with transforms and animation, for skeletons.
 fn animated_app() -> App {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        AssetPlugin {
-            file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").to_string(),
-            ..Default::default()
-        },
-        MeshPlugin,
-        TransformPlugin,
-        bevy::animation::AnimationPlugin,
-        BodyModelPlugin::default(),
-    ));
-    app.finish();
-    app.cleanup();
-    app
-}
-
-fn model_of(app: &App, handle: &Handle<BodyModel>) -> BodyModel {
-    app.world()
-        .resource::<Assets<BodyModel>>()
-        .get(handle)
-        .unwrap()
-        .clone()
+    shipped_app()
 }
 
 /// Σ w · (joint global × inverse bind) · v for every render vertex: what the GPU draws.

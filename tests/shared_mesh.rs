@@ -3,11 +3,11 @@
 //! is the model's body; reshapes write weights and never the mesh; levels of detail and
 //! skeletons work as on the own-mesh path; switching paths rebuilds the body.
 
-use bevy::asset::{AssetEvent, AssetPlugin, AssetServer, Assets, Handle};
+use bevy::asset::{AssetEvent, AssetServer, Assets, Handle};
 use bevy::camera::primitives::Aabb;
 use bevy::mesh::morph::{MeshMorphWeights, MorphWeights};
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
-use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
+use bevy::mesh::{Mesh, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_pca_body::core::vertex_errors;
 use bevy_pca_body::geometry::RenderLayout;
@@ -20,51 +20,12 @@ use bevy_pca_body::rig::lowest_y;
 
 mod common;
 
+use common::{ASSETS, headless_app, load_model, model_of, settle};
+
 fn shipped_app(plugin: BodyModelPlugin) -> (App, Handle<BodyModel>) {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        AssetPlugin {
-            file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").to_string(),
-            ..Default::default()
-        },
-        MeshPlugin,
-        TransformPlugin,
-        bevy::animation::AnimationPlugin,
-        plugin,
-    ));
-    app.finish();
-    app.cleanup();
-    let handle: Handle<BodyModel> = app
-        .world()
-        .resource::<AssetServer>()
-        .load("bodies/makehuman.pcabody");
-    for _ in 0..2000 {
-        app.update();
-        if app
-            .world()
-            .resource::<Assets<BodyModel>>()
-            .contains(&handle)
-        {
-            return (app, handle);
-        }
-        std::thread::sleep(std::time::Duration::from_millis(2));
-    }
-    panic!("the shipped model did not load");
-}
-
-fn settle(app: &mut App) {
-    for _ in 0..3 {
-        app.update();
-    }
-}
-
-fn model_of(app: &App, handle: &Handle<BodyModel>) -> BodyModel {
-    app.world()
-        .resource::<Assets<BodyModel>>()
-        .get(handle)
-        .unwrap()
-        .clone()
+    let mut app = headless_app(ASSETS, plugin);
+    let handle = load_model(&mut app, "bodies/makehuman.pcabody");
+    (app, handle)
 }
 
 fn weights_of(app: &App, entity: Entity) -> Vec<f32> {
@@ -391,19 +352,10 @@ fn a_model_with_more_components_than_morph_targets_falls_back_to_own_meshes() {
     assert_eq!(model.component_count(), 257);
     let dir = tempfile::tempdir().unwrap();
     bevy_pca_body::io::write_model(&dir.path().join("many.pcabody"), &model).unwrap();
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        AssetPlugin {
-            file_path: dir.path().to_str().unwrap().to_string(),
-            ..Default::default()
-        },
-        MeshPlugin,
-        TransformPlugin,
+    let mut app = headless_app(
+        dir.path().to_str().unwrap(),
         BodyModelPlugin::default().with_render(BodyRender::SharedMesh),
-    ));
-    app.finish();
-    app.cleanup();
+    );
     let handle: Handle<BodyModel> = app.world().resource::<AssetServer>().load("many.pcabody");
     let body = app
         .world_mut()

@@ -9,7 +9,9 @@ use thiserror::Error;
 
 use crate::core::MeshTopology;
 
-use super::{NormalSolver, RenderLayout, Surface};
+use super::normals::NormalSolver;
+use super::render_layout::RenderLayout;
+use super::surface::Surface;
 
 /// Weight of the (welded, area-weighted) normal against position in the simplifier's error:
 /// enough to keep the silhouette's creases, small enough to let flat parts go.

@@ -71,6 +71,22 @@ pub struct BodyModelParts {
 ///
 /// A sampled model keeps its directions `u_i` over a subset of vertices and carries the result to
 /// every vertex through its [`UpsamplingMap`]; an unsampled model keeps them over all vertices.
+///
+/// # Methods, by what they do and where they live
+///
+/// Each layer adds the methods of its concern in an `impl BodyModel` block of its own, so
+/// `model/` knows nothing of targets or skeletons:
+///
+/// | what | methods | file |
+/// | --- | --- | --- |
+/// | make and take apart | [`from_parts`](Self::from_parts), [`with_semantics`](Self::with_semantics), [`with_rig`](Self::with_rig), [`parts`](Self::parts), [`into_parts`](Self::into_parts) | `model/body_model.rs` |
+/// | describe | [`vertex_count`](Self::vertex_count), [`component_count`](Self::component_count), [`mean`](Self::mean), [`topology`](Self::topology), [`std_devs`](Self::std_devs), [`explained_variance`](Self::explained_variance), [`upsampling`](Self::upsampling), [`rig`](Self::rig), [`semantics`](Self::semantics), … | `model/body_model.rs` |
+/// | shape a body | [`evaluate`](Self::evaluate), [`evaluate_to_vec`](Self::evaluate_to_vec), [`evaluate_padded`](Self::evaluate_padded), [`check_coefficients`](Self::check_coefficients), [`component`](Self::component), [`to_dense`](Self::to_dense) | `model/body_model.rs` |
+/// | coefficients | [`project`](Self::project), [`sample`](Self::sample), [`samples`](Self::samples), [`interpolate`](Self::interpolate), [`alpha_to_coefficients`](Self::alpha_to_coefficients) | `model/body_model.rs` |
+/// | many meshes, part of the body, the GPU | [`projector`](Self::projector), [`subset`](Self::subset), [`levels_of_detail`](Self::levels_of_detail), [`morph_targets`](Self::morph_targets) | `model/projector.rs`, `model/subset.rs`, `model/morph.rs` |
+/// | shape codes | [`fingerprint`](Self::fingerprint) (and [`ShapeCode`](super::ShapeCode)) | `model/shape_code.rs` |
+/// | measure and target | [`measure`](Self::measure), [`fit_targets`](Self::fit_targets), [`edit_measurement`](Self::edit_measurement), [`rms_distance`](Self::rms_distance), [`sample_variety`](Self::sample_variety) | `semantic/targets.rs`, `semantic/variety.rs` |
+/// | skeleton and pose | [`joints`](Self::joints), [`rest_skeleton`](Self::rest_skeleton), [`pose`](Self::pose) | `rig/skeleton.rs`, `rig/skinning.rs` |
 #[derive(Clone, Debug, PartialEq)]
 #[cfg_attr(feature = "bevy", derive(bevy::asset::Asset, bevy::reflect::TypePath))]
 pub struct BodyModel {

@@ -6,8 +6,7 @@ use glam::Vec3;
 
 use crate::geometry::{NormalScratch, NormalSolver};
 
-use super::BodyModel;
-use super::body_model::BodyModelError;
+use super::body_model::{BodyModel, BodyModelError};
 
 /// Components `0..k` of a model as morph targets on a base body, at the model vertices
 /// (scatter them to a render layout for a mesh). Target i is one σ of component i: a weight is a

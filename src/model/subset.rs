@@ -3,8 +3,7 @@
 
 use crate::geometry::{LodError, LodMesh, NormalScratch, NormalSolver, RenderLayout};
 
-use super::BodyModel;
-use super::body_model::{BodyModelError, accumulate_components, check_coefficients};
+use super::body_model::{BodyModel, BodyModelError, accumulate_components, check_coefficients};
 
 /// The model at a subset of its vertices: mean and components (through the upsampling map when
 /// the model is sampled) baked there, `3 v m` floats. Evaluates to the same positions as

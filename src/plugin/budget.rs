@@ -15,41 +15,14 @@ use bevy::camera::primitives::{Frustum, Sphere};
 use bevy::ecs::prelude::*;
 use bevy::log::error;
 use bevy::platform::time::Instant;
-use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
-use bevy::reflect::std_traits::ReflectDefault;
 use bevy::transform::components::GlobalTransform;
 
 use crate::model::BodyModel;
 
-use super::BodyModelSettings;
 use super::components::{BodyShape, BodyShapeMesh};
 use super::events::BodyModelFailed;
-use super::systems::BodyModelLayouts;
-
-/// How much building and reshaping the plugin does per frame (a setting of
-/// [`BodyModelPlugin`](super::BodyModelPlugin), changeable at run time in
-/// [`BodyModelSettings`]). At least one waiting body is done each frame whatever the budget.
-#[derive(
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    bevy::reflect::Reflect,
-    serde::Serialize,
-    serde::Deserialize,
-)]
-#[reflect(Default, Clone, Serialize, Deserialize)]
-pub enum ReshapeBudget {
-    /// Every waiting body, this frame (the default).
-    #[default]
-    Unlimited,
-    /// At most this many bodies a frame (0 counts as 1).
-    Bodies(usize),
-    /// About this much wall time a frame: as many bodies as the measured cost per body of the
-    /// last frames allows (one in the first frame, before anything was measured).
-    Time(Duration),
-}
+use super::layout::BodyModelLayouts;
+use super::settings::{BodyModelSettings, ReshapeBudget};
 
 /// A body outside every active camera's view waits as if it had asked this many frames later.
 pub const UNSEEN_DELAY_FRAMES: u64 = 30;

@@ -1,15 +1,59 @@
 //! What the plugin derives once per model: the render layout, the normal solver, the skin
 //! attributes and the levels of detail.
 
+use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 
+use bevy::asset::AssetId;
 use bevy::asset::RenderAssetUsages;
+use bevy::ecs::resource::Resource;
 use bevy::log::warn;
 use bevy::math::{Quat, Vec3};
 use bevy::mesh::{Indices, Mesh, PrimitiveTopology, VertexAttributeValues};
 
 use crate::geometry::{LodMesh, NormalSolver, RenderLayout};
 use crate::model::{BodyModel, SubsetModel};
+
+/// Render layouts of the loaded models, refreshed on their asset events.
+#[derive(Resource, Default)]
+pub(super) struct BodyModelLayouts {
+    layouts: HashMap<AssetId<BodyModel>, Arc<ModelLayout>>,
+    /// Models (re)loaded this frame: their entities are reshaped.
+    reloaded: HashSet<AssetId<BodyModel>>,
+}
+
+impl BodyModelLayouts {
+    /// The layout of a loaded model.
+    pub(super) fn get(&self, id: AssetId<BodyModel>) -> Option<&ModelLayout> {
+        self.layouts.get(&id).map(|l| &**l)
+    }
+
+    /// Whether the model was (re)loaded this frame.
+    pub(super) fn reloaded(&self, id: AssetId<BodyModel>) -> bool {
+        self.reloaded.contains(&id)
+    }
+
+    /// Whether any model was (re)loaded this frame.
+    pub(super) fn any_reloaded(&self) -> bool {
+        !self.reloaded.is_empty()
+    }
+
+    /// A new frame: no model (re)loaded yet.
+    pub(super) fn start_frame(&mut self) {
+        self.reloaded.clear();
+    }
+
+    /// A (re)loaded model's layout.
+    pub(super) fn insert(&mut self, id: AssetId<BodyModel>, layout: Arc<ModelLayout>) {
+        self.layouts.insert(id, layout);
+        self.reloaded.insert(id);
+    }
+
+    /// Forgets a removed model.
+    pub(super) fn remove(&mut self, id: AssetId<BodyModel>) {
+        self.layouts.remove(&id);
+    }
+}
 
 /// What the plugin derives once per model.
 #[derive(Debug)]

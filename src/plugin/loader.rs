@@ -20,7 +20,9 @@ use crate::rig::{Motion, SkeletonError};
 
 use super::animation::animation_clip;
 use super::layout::ModelLayout;
-use super::shared::{BodyRender, SharedMeshError, shared_meshes};
+use super::render::BodyRender;
+use super::settings::BodyModelSettings;
+use super::shared::{SharedMeshError, shared_meshes};
 
 /// The labeled sub-assets of a `.pcabody` asset (like bevy_gltf's `GltfAssetLabel`).
 ///
@@ -90,12 +92,10 @@ impl FromWorld for BodyModelLoader {
     /// added first (its levels of detail, clips and the layouts it takes), else the default
     /// levels of detail and no clips.
     fn from_world(world: &mut World) -> Self {
-        let (lod_ratios, render) = world
-            .get_resource::<super::BodyModelSettings>()
-            .map_or_else(
-                || (DEFAULT_LOD_RATIOS.to_vec(), BodyRender::default()),
-                |s| (s.lod_ratios.clone(), s.render),
-            );
+        let (lod_ratios, render) = world.get_resource::<BodyModelSettings>().map_or_else(
+            || (DEFAULT_LOD_RATIOS.to_vec(), BodyRender::default()),
+            |s| (s.lod_ratios.clone(), s.render),
+        );
         Self::new(
             lod_ratios,
             render,

@@ -18,6 +18,7 @@ use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 
 use super::components::BodyShapeMesh;
+use super::sets::{BodySchedule, BodySystems};
 
 /// Opt-in, next to a [`BodyShape`](super::BodyShape): which levels of detail draw the body and at
 /// which camera distances they hand over. Level 0 is the full mesh; levels 1, 2, … are the
@@ -170,16 +171,13 @@ impl<M> Default for BodyLodMaterialPlugin<M> {
 impl<M: bevy::pbr::Material> bevy::app::Plugin for BodyLodMaterialPlugin<M> {
     fn build(&self, app: &mut bevy::app::App) {
         // the main plugin's schedule when it was added first (it adds the StandardMaterial one)
-        let schedule = app
-            .world()
-            .get_resource::<super::BodySchedule>()
-            .map_or_else(
-                || bevy::ecs::schedule::ScheduleLabel::intern(&bevy::app::PostUpdate),
-                |s| s.0,
-            );
+        let schedule = app.world().get_resource::<BodySchedule>().map_or_else(
+            || bevy::ecs::schedule::ScheduleLabel::intern(&bevy::app::PostUpdate),
+            |s| s.0,
+        );
         app.add_systems(
             schedule,
-            copy_lod_materials::<M>.in_set(super::BodySystems::LodMaterials),
+            copy_lod_materials::<M>.in_set(BodySystems::LodMaterials),
         );
     }
 }

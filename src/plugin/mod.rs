@@ -32,10 +32,7 @@ use bevy::app::{AnimationSystems, App, Plugin, PostUpdate};
 use bevy::asset::{AssetApp, AssetEventSystems, RenderAssetUsages};
 use bevy::ecs::prelude::*;
 use bevy::ecs::schedule::{InternedScheduleLabel, ScheduleLabel};
-use bevy::reflect::Reflect;
-use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
 use bevy::transform::TransformSystems;
-use serde::{Deserialize, Serialize};
 
 use crate::geometry::DEFAULT_LOD_RATIOS;
 use crate::model::BodyModel;
@@ -47,13 +44,16 @@ mod events;
 mod layout;
 mod loader;
 mod lod;
+mod render;
+mod sets;
+mod settings;
 mod shared;
 mod skeleton;
 mod solve;
 mod systems;
 
 pub use animation::animation_clip;
-pub use budget::{BodyReshapeBacklog, ReshapeBudget, UNSEEN_DELAY_FRAMES};
+pub use budget::{BodyReshapeBacklog, UNSEEN_DELAY_FRAMES};
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, SavedBodyShape};
 pub use events::{BodyBuilt, BodyModelFailed, BodySkeletonReady};
 pub use loader::{
@@ -62,7 +62,10 @@ pub use loader::{
 #[cfg(feature = "pbr")]
 pub use lod::BodyLodMaterialPlugin;
 pub use lod::{BodyLod, BodyLodMeshes};
-pub use shared::{BodyRender, MAX_MORPH_BYTES, SharedMeshError};
+pub use render::BodyRender;
+pub use sets::{BodySchedule, BodyShapeSystems, BodySystems};
+pub use settings::{BodyModelSettings, ReshapeBudget};
+pub use shared::{MAX_MORPH_BYTES, SharedMeshError};
 pub use skeleton::{BodyRootMotion, BodySkeleton, BodySkeletonJoints};
 pub use solve::{
     BodySolve, BodySolved, BodySolving, BodyVariety, BodyVarietyDrawing, BodyVarietyReady,
@@ -70,13 +73,14 @@ pub use solve::{
 };
 
 use budget::{ReshapeQueue, measure_reshapes, queue_reshapes};
+use layout::BodyModelLayouts;
 use loader::{ClipAssets, LoadedLayouts};
 use lod::reset_changed_lods;
 use shared::{SharedBodyMeshes, reset_changed_render};
 use skeleton::{apply_root_motion, attach_skeletons, update_skeletons};
 use solve::{TaskModels, finish_solves, forget_task_models, start_solves};
 use systems::{
-    BodyModelLayouts, attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
+    attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
     return_mesh_buffers,
 };
 
@@ -177,26 +181,6 @@ impl BodyModelPlugin {
         self.reshape_budget = budget;
         self
     }
-}
-
-/// The plugin's settings as a resource (written by [`BodyModelPlugin`]; reflected and
-/// serialisable, so a game can save and restore them).
-#[derive(Resource, Reflect, Clone, Debug, PartialEq, Serialize, Deserialize)]
-#[reflect(Resource, Clone, Serialize, Deserialize)]
-#[non_exhaustive]
-pub struct BodyModelSettings {
-    /// See [`BodyModelPlugin::normals`].
-    pub normals: bool,
-    /// See [`BodyModelPlugin::mesh_usages`].
-    pub mesh_usages: RenderAssetUsages,
-    /// See [`BodyModelPlugin::reshape_budget`] (may be changed while the app runs).
-    pub reshape_budget: ReshapeBudget,
-    /// See [`BodyModelPlugin::lod_ratios`]. The loader takes them when the app starts; a change
-    /// here applies to models added to `Assets<BodyModel>` by hand afterwards (their layout is
-    /// made in the frame they arrive).
-    pub lod_ratios: Vec<f32>,
-    /// See [`BodyModelPlugin::render`] (a change applies to bodies built afterwards).
-    pub render: BodyRender,
 }
 
 impl Plugin for BodyModelPlugin {
@@ -332,39 +316,3 @@ fn embed_default_model(app: &mut App) {
         include_bytes!(shipped_model!()).as_slice(),
     );
 }
-
-/// All systems that solve, build and reshape bodies and their skeletons ([`BodySystems::Solve`],
-/// [`BodySystems::Reshape`], then [`BodySystems::Skeleton`]), in the plugin's schedule (`PostUpdate` by default), before
-/// [`AssetEventSystems`] (bounds refresh in the same frame) and transform propagation. Order
-/// systems that edit [`BodyShape`] before this set (for example in `Update`) to see the result in
-/// the same frame; read [`BodyShapeMeshRebuilt`] after it.
-#[derive(SystemSet, Clone, Debug, PartialEq, Eq, Hash)]
-pub struct BodyShapeSystems;
-
-/// The plugin's stages, in the order they run in its schedule (see
-/// [`BodyModelPlugin::with_schedule`]).
-#[derive(SystemSet, Clone, Copy, Debug, PartialEq, Eq, Hash)]
-#[non_exhaustive]
-pub enum BodySystems {
-    /// Finished [`BodySolve`]s write their coefficients ([`BodySolved`]) and new ones start on
-    /// the async pool; the same for [`BodyVarietyRequest`]s.
-    Solve,
-    /// Render layouts refreshed on model events, bodies queued within the [`ReshapeBudget`],
-    /// built ([`BodyBuilt`]) and reshaped: their meshes rewritten in place, their
-    /// [`BodyShapeMeshRebuilt`] messages written.
-    Reshape,
-    /// Skeletons bound to their meshes ([`BodySkeletonReady`]); after a reshape, joint rest
-    /// translations and inverse bind poses follow the shape.
-    Skeleton,
-    /// After animation ([`AnimationSystems`]): each root joint placed from the body's ground
-    /// offset and its [`BodyRootMotion`].
-    RootMotion,
-    /// After [`BodyShapeSystems`]: each body's material copied to its level-of-detail entities
-    /// ([`BodyLodMaterialPlugin`]).
-    LodMaterials,
-}
-
-/// The schedule the plugin runs in (written by [`BodyModelPlugin`], read by
-/// [`BodyLodMaterialPlugin`]s added after it).
-#[derive(Resource, Clone, Copy, Debug)]
-pub struct BodySchedule(pub InternedScheduleLabel);

@@ -11,45 +11,15 @@ use bevy::ecs::prelude::*;
 use bevy::math::Vec3;
 use bevy::mesh::Mesh;
 use bevy::mesh::morph::{MAX_MORPH_WEIGHTS, MorphAttributes};
-use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
-use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 use thiserror::Error;
 
 use crate::model::{BodyModel, MorphTargets};
 
-use super::BodyModelSettings;
 use super::components::BodyShapeMesh;
-use super::layout::ModelLayout;
+use super::layout::{BodyModelLayouts, ModelLayout};
 use super::lod::{BodyLodMeshes, detach_body};
-use super::systems::BodyModelLayouts;
-
-/// How a body is drawn (written by users; a body without it is drawn as
-/// [`BodyModelPlugin::render`](super::BodyModelPlugin::render) says). Changing it rebuilds the
-/// body.
-#[derive(
-    Component,
-    Reflect,
-    Clone,
-    Copy,
-    Debug,
-    Default,
-    PartialEq,
-    Eq,
-    serde::Serialize,
-    serde::Deserialize,
-)]
-#[reflect(Component, Default, Serialize, Deserialize)]
-pub enum BodyRender {
-    /// Its own mesh, rewritten on the CPU at each reshape (exact normals; about 1 MB of vertex
-    /// data a body at full detail). Right for a character creator and for hundreds of bodies.
-    #[default]
-    OwnMesh,
-    /// The model's shared mesh, with the components as morph targets and the body's
-    /// coefficients as its morph weights: a reshape costs m floats, and thousands of bodies batch
-    /// into one draw. Normals are linearised (see [`MorphTargets::normal_error`]). A model that
-    /// does not fit ([`SharedMeshError`]) falls back to [`Self::OwnMesh`] with a warning.
-    SharedMesh,
-}
+use super::render::BodyRender;
+use super::settings::BodyModelSettings;
 
 /// Why a model's shared meshes could not be made (its bodies then get their own meshes).
 #[derive(Debug, Error, Clone, PartialEq, Eq)]

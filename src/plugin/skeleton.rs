@@ -23,10 +23,9 @@ use crate::rig::RestSkeleton;
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 use super::events::BodySkeletonReady;
-use super::layout::SkinLayout;
+use super::layout::{BodyModelLayouts, SkinLayout};
 use super::lod::{BodyLodMeshes, detach_body};
 use super::shared::SharedBodyMeshes;
-use super::systems::BodyModelLayouts;
 
 /// Opt-in, next to a [`BodyShape`] whose model has a rig: the entity gets joint entities (its
 /// descendants, one per bone, with `Name` and `AnimationTargetId` from the bone path, animated by

@@ -1,6 +1,5 @@
 //! The systems of [`BodyShapeSystems`](super::BodyShapeSystems), in the order they run.
 
-use std::collections::{HashMap, HashSet};
 use std::sync::Arc;
 
 use bevy::asset::{AssetEvent, AssetId, AssetServer, Assets, Handle};
@@ -19,42 +18,18 @@ use crate::geometry::{NormalScratch, scatter_lanes};
 use crate::model::{BodyModel, BodyModelScratch};
 use crate::rig::lowest_y;
 
-use super::BodyModelSettings;
 use super::budget::ReshapeQueue;
 use super::components::{
     BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, BuiltBefore, ReshapeState,
 };
 use super::events::BodyBuilt;
-use super::layout::ModelLayout;
+use super::layout::{BodyModelLayouts, ModelLayout};
 use super::loader::{LoadedLayouts, LoadedModel};
 use super::lod::{BodyLod, BodyLodMeshes, LevelMesh, detach_body};
-use super::shared::{BodyRender, SharedBodyMeshes, shared_bounds, wants_shared, write_weights};
+use super::render::BodyRender;
+use super::settings::BodyModelSettings;
+use super::shared::{SharedBodyMeshes, shared_bounds, wants_shared, write_weights};
 use super::skeleton::BodySkeleton;
-
-/// Render layouts of the loaded models, refreshed on their asset events.
-#[derive(Resource, Default)]
-pub(super) struct BodyModelLayouts {
-    layouts: HashMap<AssetId<BodyModel>, Arc<ModelLayout>>,
-    /// Models (re)loaded this frame: their entities are reshaped.
-    reloaded: HashSet<AssetId<BodyModel>>,
-}
-
-impl BodyModelLayouts {
-    /// The layout of a loaded model.
-    pub(super) fn get(&self, id: AssetId<BodyModel>) -> Option<&ModelLayout> {
-        self.layouts.get(&id).map(|l| &**l)
-    }
-
-    /// Whether the model was (re)loaded this frame.
-    pub(super) fn reloaded(&self, id: AssetId<BodyModel>) -> bool {
-        self.reloaded.contains(&id)
-    }
-
-    /// Whether any model was (re)loaded this frame.
-    pub(super) fn any_reloaded(&self) -> bool {
-        !self.reloaded.is_empty()
-    }
-}
 
 /// Takes the layouts the loader made for (re)loaded models; a model added by hand (no path, or
 /// no layout from the loader) gets one made here, in this frame.
@@ -67,7 +42,7 @@ pub(super) fn refresh_layouts(
     mut layouts: ResMut<BodyModelLayouts>,
     mut shared: ResMut<SharedBodyMeshes>,
 ) {
-    layouts.reloaded.clear();
+    layouts.start_frame();
     for event in events.read() {
         match *event {
             AssetEvent::Added { id } | AssetEvent::Modified { id } => {
@@ -88,13 +63,12 @@ pub(super) fn refresh_layouts(
                         }
                         None => Arc::new(ModelLayout::new(model, &settings.lod_ratios)),
                     };
-                    layouts.layouts.insert(id, layout);
-                    layouts.reloaded.insert(id);
+                    layouts.insert(id, layout);
                 }
             }
             AssetEvent::Removed { id } => {
                 shared.forget(id);
-                layouts.layouts.remove(&id);
+                layouts.remove(id);
             }
             _ => {}
         }

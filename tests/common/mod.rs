@@ -1,5 +1,6 @@
-//! Synthetic registered bodies for tests: a closed latitude-longitude sphere (quads, triangle
-//! fans at the poles, a UV seam) deformed by a few random shape modes.
+//! What the tests share: synthetic registered bodies (a closed latitude-longitude sphere — quads,
+//! triangle fans at the poles, a UV seam — deformed by a few random shape modes), and the
+//! headless Bevy app the plugin tests run in.
 #![allow(
     dead_code,
     reason = "each binary that includes this module uses a part of it"
@@ -138,4 +139,63 @@ pub fn update_until(
         std::thread::sleep(std::time::Duration::from_millis(2));
     }
     panic!("condition not reached in {frames} frames");
+}
+
+/// The crate's own `assets/` folder.
+pub const ASSETS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets");
+
+/// A headless app (no window, no renderer): assets under `root`, meshes, transforms, animation
+/// and `plugin`, finished and ready to update.
+pub fn headless_app(root: &str, plugin: bevy_pca_body::plugin::BodyModelPlugin) -> bevy::app::App {
+    use bevy::prelude::*;
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: root.to_string(),
+            ..Default::default()
+        },
+        bevy::mesh::MeshPlugin,
+        TransformPlugin,
+        bevy::animation::AnimationPlugin,
+        plugin,
+    ));
+    app.finish();
+    app.cleanup();
+    app
+}
+
+/// Loads the model at `path` (relative to the app's asset root) and updates until it is there.
+pub fn load_model(
+    app: &mut bevy::app::App,
+    path: &str,
+) -> bevy::asset::Handle<bevy_pca_body::model::BodyModel> {
+    use bevy::asset::{AssetServer, Assets};
+    use bevy_pca_body::model::BodyModel;
+    let handle: bevy::asset::Handle<BodyModel> =
+        app.world().resource::<AssetServer>().load(path.to_string());
+    let h = handle.clone();
+    update_until(app, 2000, move |app| {
+        app.world().resource::<Assets<BodyModel>>().contains(&h)
+    });
+    handle
+}
+
+/// A few frames, for work queued by the last change to be done.
+pub fn settle(app: &mut bevy::app::App) {
+    for _ in 0..4 {
+        app.update();
+    }
+}
+
+/// A copy of the loaded model behind `handle`.
+pub fn model_of(
+    app: &bevy::app::App,
+    handle: &bevy::asset::Handle<bevy_pca_body::model::BodyModel>,
+) -> bevy_pca_body::model::BodyModel {
+    app.world()
+        .resource::<bevy::asset::Assets<bevy_pca_body::model::BodyModel>>()
+        .get(handle)
+        .expect("the model is loaded")
+        .clone()
 }

@@ -1,0 +1,79 @@
+//! The command-line options: `[MODEL]`, `--coefficients`, `--height`/`--mass`, `--pose`,
+//! `--skeleton` and `--train-dir` (`--screenshot PATH [--frames N]` is read by `common`).
+
+use bevy::prelude::*;
+use bevy_pca_body::geometry::Measurement;
+use bevy_pca_body::semantic::Target;
+
+use crate::common;
+use crate::pose::POSES;
+
+/// The flags that take a value (so that the model path is the first argument that is neither).
+const FLAGS: [&str; 7] = [
+    "--coefficients",
+    "--height",
+    "--mass",
+    "--train-dir",
+    "--screenshot",
+    "--frames",
+    "--pose",
+];
+
+/// The creator's options, as given on the command line.
+pub struct Options {
+    /// The `.pcabody` file to open (the shipped model when none is given).
+    pub model: Option<String>,
+    /// `--coefficients 2,-1,0.5`: the body to start from.
+    pub coefficients: Vec<f32>,
+    /// `--height 1.80`, `--mass 75`: measured values the start body is solved for.
+    pub targets: Vec<Target>,
+    /// `--pose walk`: the entry of [`POSES`] shown first.
+    pub pose: usize,
+    /// `--skeleton`: the skeleton overlay on.
+    pub skeleton: bool,
+    /// `--train-dir DIR`: the registered bodies the build panel rebuilds the model from.
+    pub train_dir: Option<std::path::PathBuf>,
+}
+
+impl Options {
+    /// Reads the options; an unknown `--pose` logs the choices and exits with status 2.
+    pub fn from_args() -> Self {
+        let mut pose = 0;
+        if let Some(name) = common::flag("--pose") {
+            match POSES.iter().position(|p| *p == name) {
+                Some(i) => pose = i,
+                None => {
+                    error!("--pose {name}: expected one of {}", POSES.join(", "));
+                    std::process::exit(2);
+                }
+            }
+        }
+        let skeleton = std::env::args().any(|a| a == "--skeleton");
+        let model = common::positional(&FLAGS);
+        let coefficients: Vec<f32> = common::flag("--coefficients")
+            .map(|list| {
+                list.split(',')
+                    .filter_map(|c| c.trim().parse().ok())
+                    .collect()
+            })
+            .unwrap_or_default();
+        let mut targets = Vec::new();
+        for (flag, measurement) in [
+            ("--height", Measurement::Stature),
+            ("--mass", Measurement::Mass),
+        ] {
+            if let Some(value) = common::flag(flag).and_then(|v| v.parse().ok()) {
+                targets.push(Target::new(measurement, value));
+            }
+        }
+        let train_dir = common::flag("--train-dir").map(Into::into);
+        Self {
+            model,
+            coefficients,
+            targets,
+            pose,
+            skeleton,
+            train_dir,
+        }
+    }
+}
