@@ -1,0 +1,66 @@
+//! `pcabody code`: a body as a short shape code (encode), or a code back to a body (decode).
+
+use std::path::PathBuf;
+
+use bevy_pca_body::io;
+use bevy_pca_body::io::{GltfExportOptions, read_model, write_obj};
+use bevy_pca_body::model::ShapeCode;
+
+use crate::common::{BodyArgs, CliResult, check_writable_folder, err, join, print_json};
+
+#[derive(clap::Args)]
+pub(crate) struct Args {
+    model: PathBuf,
+    /// Decode this code instead of encoding.
+    #[arg(long, conflicts_with_all = ["coefficients", "alpha", "random"])]
+    decode: Option<String>,
+    /// With --decode: write the body here (OBJ, or GLB when the name ends in .glb).
+    #[arg(short, long, requires = "decode")]
+    output: Option<PathBuf>,
+    #[command(flatten)]
+    body: BodyArgs,
+    /// Print one JSON document (code, coefficients).
+    #[arg(long)]
+    json: bool,
+}
+
+pub(crate) fn run(args: Args) -> CliResult {
+    let Args {
+        model,
+        decode,
+        output,
+        body,
+        json,
+    } = args;
+    let model = read_model(&model).map_err(err)?;
+    let body = match &decode {
+        Some(code) => code
+            .parse::<ShapeCode>()
+            .and_then(|code| code.decode(&model))
+            .map_err(err)?,
+        None => body.coefficients(&model)?,
+    };
+    let code = ShapeCode::encode(&model, &body).map_err(err)?;
+    if let Some(output) = &output {
+        check_writable_folder(output)?;
+        if output
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("glb"))
+        {
+            let options = GltfExportOptions::default().skin(model.rig().is_some());
+            io::write_gltf(output, &model, &body, &options).map_err(err)?;
+        } else {
+            let positions = model.evaluate_to_vec(&body).map_err(err)?;
+            let comment = format!("pcabody code {code}\ncoefficients {}", join(&body));
+            write_obj(output, &positions, model.topology(), &comment).map_err(err)?;
+        }
+    }
+    if json {
+        return print_json(&serde_json::json!({ "code": code.as_str(), "coefficients": body }));
+    }
+    match decode {
+        Some(_) => println!("{}", join(&body)),
+        None => println!("{code}"),
+    }
+    Ok(())
+}

@@ -1,0 +1,52 @@
+//! `pcabody interpolate`: a morph sequence between two registered meshes, through their
+//! coefficients.
+
+use std::path::PathBuf;
+
+use bevy_pca_body::io::{read_model, read_obj};
+
+use crate::common::{CliResult, check_body_count, err, write_bodies};
+
+#[derive(clap::Args)]
+pub(crate) struct Args {
+    model: PathBuf,
+    a: PathBuf,
+    b: PathBuf,
+    /// Number of bodies in the sequence (A first, B last).
+    #[arg(long, default_value_t = 10)]
+    steps: usize,
+    #[arg(short, long)]
+    output: PathBuf,
+}
+
+pub(crate) fn run(args: Args) -> CliResult {
+    let Args {
+        model,
+        a,
+        b,
+        steps,
+        output,
+    } = args;
+    if steps < 2 {
+        return Err("--steps must be at least 2".into());
+    }
+    check_body_count("--steps", steps)?;
+    let model = read_model(&model).map_err(err)?;
+    let ca = model
+        .project(&read_obj(&a).map_err(err)?.positions)
+        .map_err(err)?
+        .coefficients;
+    let cb = model
+        .project(&read_obj(&b).map_err(err)?.positions)
+        .map_err(err)?
+        .coefficients;
+    let bodies = (0..steps).map(|i| {
+        model
+            .interpolate(&cb, &ca, i as f32 / (steps - 1) as f32)
+            .map_err(err)
+    });
+    std::fs::create_dir_all(&output).map_err(|e| format!("{}: {e}", output.display()))?;
+    write_bodies(&model, bodies, steps, &output, None, |i| {
+        format!("step_{i:03}.obj")
+    })
+}
