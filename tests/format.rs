@@ -223,6 +223,8 @@ fn writing_is_atomic() {
     let m = model(None);
     write_model(&path, &m).unwrap();
     assert_eq!(read_model(&path).unwrap(), m);
+    // a write that cannot start is an error and leaves nothing (one that fails half-way keeps the
+    // old file and leaves no temporary: `core::atomic`'s unit test, whose writer fails mid-file)
     let missing = dir.path().join("no/such/dir/model.pcabody");
     assert!(matches!(
         write_model(&missing, &m),
@@ -235,7 +237,7 @@ fn writing_is_atomic() {
     assert_eq!(
         entries,
         vec![std::ffi::OsString::from("model.pcabody")],
-        "no temporary files left behind"
+        "nothing but the model in its folder"
     );
     assert!(matches!(
         read_model(&dir.path().join("absent.pcabody")),

@@ -70,9 +70,29 @@ fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
     let valid = to_bytes(&model);
     assert_eq!(from_bytes(&valid).unwrap(), model);
     let mut rng = NormalRng::new(99);
+    let rejected = fuzz(&valid, 6000, &mut rng);
+    assert!(
+        rejected > 5000,
+        "almost every damaged input is rejected ({rejected})"
+    );
+    // The shipped model (mesh, PCA, upsampling map, semantics and the RIG chunk) damaged the
+    // same ways, in this test (the allocation counter is global: no other test may run beside it).
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bodies/makehuman.pcabody");
+    let valid = std::fs::read(path).unwrap();
+    assert!(from_bytes(&valid).unwrap().rig().is_some());
+    let mut rng = NormalRng::new(7);
+    let rejected = fuzz(&valid, 300, &mut rng);
+    // a flip inside the float data may still read as a model: only most are rejected
+    assert!(rejected > 150, "{rejected} of 300 damaged inputs rejected");
+}
+
+/// Reads `rounds` inputs made from `valid` (noise, flipped bits, truncations, huge length
+/// fields, slices removed and duplicated, in turn), checking the largest allocation of each
+/// read; the number rejected.
+fn fuzz(valid: &[u8], rounds: usize, rng: &mut NormalRng) -> usize {
     let mut below = |n: usize| (rng.next_u64() % n.max(1) as u64) as usize;
     let mut rejected = 0;
-    for round in 0..6000 {
+    for round in 0..rounds {
         let input: Vec<u8> = match round % 6 {
             // pure noise, with and without the magic
             0 => (0..below(300)).map(|_| below(256) as u8).collect(),
@@ -83,7 +103,7 @@ fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
             }
             // flipped bytes
             2 => {
-                let mut v = valid.clone();
+                let mut v = valid.to_vec();
                 for _ in 0..1 + below(8) {
                     let at = below(v.len());
                     v[at] ^= 1 << below(8);
@@ -94,17 +114,17 @@ fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
             3 => valid[..below(valid.len())].to_vec(),
             // a huge value written over a random 8-byte window (length fields, varints)
             4 => {
-                let mut v = valid.clone();
+                let mut v = valid.to_vec();
                 let at = below(v.len() - 8);
                 v[at..at + 8].copy_from_slice(&[0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0xff, 0x7f]);
                 v
             }
             // spliced: a random slice removed or duplicated
             _ => {
-                let mut v = valid.clone();
+                let mut v = valid.to_vec();
                 let (a, b) = (below(v.len()), below(v.len()));
                 let (a, b) = (a.min(b), a.max(b));
-                if round % 2 == 0 {
+                if (round / 6) % 2 == 0 {
                     v.drain(a..b);
                 } else {
                     let copy = v[a..b].to_vec();
@@ -125,8 +145,5 @@ fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
             rejected += 1;
         }
     }
-    assert!(
-        rejected > 5000,
-        "almost every damaged input is rejected ({rejected})"
-    );
+    rejected
 }
