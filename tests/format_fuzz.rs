@@ -77,7 +77,10 @@ fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
     );
     // The shipped model (mesh, PCA, upsampling map, semantics and the RIG chunk) damaged the
     // same ways, in this test (the allocation counter is global: no other test may run beside it).
-    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/bodies/makehuman.pcabody");
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
     let valid = std::fs::read(path).unwrap();
     assert!(from_bytes(&valid).unwrap().rig().is_some());
     let mut rng = NormalRng::new(7);
