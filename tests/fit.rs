@@ -254,3 +254,84 @@ fn scans_the_model_cannot_fit_are_named_not_fitted() {
     let fitted = fit_scan(&model, &case.scan, &case.markers, &options).unwrap();
     assert!(fitted.mean_surface_distance < options.model_max_distance);
 }
+
+/// Raw scans repeat points (a triangle soup, a scanner's duplicates): a kd-tree bucket holds at
+/// most 32 equal points, so the surface keeps each position once. Closest points agree with a
+/// brute-force search at every multiplicity, and fitting such scans never panics.
+#[test]
+fn coincident_points_of_any_multiplicity_never_panic() {
+    use bevy_pca_body::geometry::{Surface, closest_on_triangle};
+    // a 10 × 10 grid of quads in z = 0, as triangles
+    let side = 11u32;
+    let mut positions: Vec<[f32; 3]> = (0..side * side)
+        .map(|i| [(i % side) as f32 * 0.1, (i / side) as f32 * 0.1, 0.0])
+        .collect();
+    let mut grid = Vec::new();
+    for y in 0..side - 1 {
+        for x in 0..side - 1 {
+            let v = y * side + x;
+            grid.push([v, v + 1, v + side + 1]);
+            grid.push([v, v + side + 1, v + side]);
+        }
+    }
+    let brute = |positions: &[[f32; 3]], triangles: &[[u32; 3]], q: [f32; 3]| {
+        triangles
+            .iter()
+            .map(|t| {
+                let [a, b, c] = t.map(|i| positions[i as usize]);
+                let p = closest_on_triangle(&q, &a, &b, &c);
+                (0..3).map(|k| (p[k] - q[k]).powi(2)).sum::<f32>().sqrt()
+            })
+            .fold(f32::INFINITY, f32::min)
+    };
+    let base = positions.len() as u32;
+    for extra in [1usize, 31, 32, 33, 64, 1000] {
+        positions.truncate(base as usize);
+        let mut triangles = grid.clone();
+        // `extra` copies of vertex 60 (the middle), each in a degenerate triangle
+        for k in 0..extra as u32 {
+            positions.push(positions[60]);
+            triangles.push([60, base + k, 61]);
+        }
+        let surface = Surface::new(&positions, &triangles);
+        let mut rng = NormalRng::new(extra as u64);
+        for _ in 0..50 {
+            let q = [
+                0.5 + 0.3 * rng.next_normal() as f32,
+                0.5 + 0.3 * rng.next_normal() as f32,
+                0.2 * rng.next_normal() as f32,
+            ];
+            let found = surface.closest(&q, 8).unwrap().distance;
+            let expected = brute(&positions, &triangles, q);
+            assert!(
+                (found - expected).abs() < 1e-5,
+                "{extra} copies: {found} against {expected}"
+            );
+        }
+    }
+    // scans: one triangle repeated 100,000 times, and a good scan with 40 more vertices at one point
+    let model = shipped();
+    let case = synthetic_scan(&model, 1, Rotation3::identity(), Vector3::zeros());
+    let options = FitOptions::default().refine(false).model_iterations(1);
+    let soup = ObjMesh {
+        positions: case.scan.positions[..3].repeat(100_000),
+        topology: MeshTopology {
+            face_arities: vec![3; 100_000],
+            indices: (0..300_000).collect(),
+            ..MeshTopology::default()
+        },
+    };
+    assert!(fit_scan(&model, &soup, &case.markers, &options).is_err());
+    let mut doubled = case.scan.clone();
+    let at = doubled.positions.len() as u32;
+    for k in 0..40 {
+        doubled.positions.push(doubled.positions[0]);
+        doubled.topology.face_arities.push(3);
+        doubled.topology.indices.extend([0, at + k, 1]);
+        if !doubled.topology.uv_indices.is_empty() {
+            doubled.topology.uv_indices.extend([0, 0, 0]);
+        }
+    }
+    let fitted = fit_scan(&model, &doubled, &case.markers, &options).unwrap();
+    assert!(fitted.mean_surface_distance < options.model_max_distance);
+}

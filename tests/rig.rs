@@ -339,3 +339,86 @@ fn the_rig_chunk_round_trips_and_is_validated() {
         })
     ));
 }
+
+/// Joint data that is finite but not bounded (a joints file with one value of 3e38, a RIG chunk
+/// holding f32::MAX) or not where a body is (joints in millimetres, a 1 km outlier, joint rules
+/// ×1000), and skins that list a bone twice, are refused by name; whatever is accepted poses to
+/// finite bodies at every size of value up to f32::MAX.
+#[test]
+fn unbounded_or_misplaced_joints_and_repeated_bones_are_refused() {
+    let model = model();
+    let rig = model.rig().unwrap();
+    let b = rig.bones.len();
+    let with = |edit: &dyn Fn(&mut bevy_pca_body::model::Rig)| {
+        let mut rig = rig.clone();
+        edit(&mut rig);
+        model.clone().with_rig(Some(rig))
+    };
+    let refused = |r: Result<BodyModel, BodyModelError>| match r {
+        Err(BodyModelError::Rig(e)) => e,
+        Err(other) => panic!("expected a rig error, got {other}"),
+        Ok(_) => panic!("expected a rig error, got a model"),
+    };
+    // every size of one regressor value, in the mean and in the directions
+    let m = model.component_count();
+    for exponent in -3..=38 {
+        let value = 3.0 * 10f32.powi(exponent).min(f32::MAX / 3.0);
+        for target in ["mean", "directions"] {
+            let result = with(&|rig| match target {
+                "mean" => rig.joints.mean[9][1] += value,
+                _ => rig.joints.directions[3 * 9 + 1] += value,
+            });
+            match result {
+                Ok(accepted) => {
+                    let far = vec![1000.0; m];
+                    let pose = Pose::rest(b);
+                    for c in [vec![], far.clone(), far.iter().map(|c| -c).collect()] {
+                        let joints = accepted.joints(&c).unwrap();
+                        assert!(joints.as_flattened().iter().all(|v| v.is_finite()));
+                        let body = accepted.pose(&c, &pose).unwrap();
+                        assert!(body.as_flattened().iter().all(|v| v.is_finite()));
+                    }
+                }
+                Err(BodyModelError::Rig(
+                    RigError::UnboundedJoints { .. } | RigError::JointOutsideBody { .. },
+                )) => {}
+                Err(other) => panic!("{target} + {value:e}: {other:?}"),
+            }
+        }
+    }
+    assert!(matches!(
+        refused(with(&|rig| rig.joints.mean[9][1] = 3e38)),
+        RigError::UnboundedJoints { .. }
+    ));
+    assert!(matches!(
+        refused(with(&|rig| rig.joints.directions[5] = f32::MAX)),
+        RigError::UnboundedJoints { .. }
+    ));
+    // joints in millimetres
+    match refused(with(&|rig| {
+        for p in &mut rig.joints.mean {
+            *p = p.map(|c| c * 1000.0);
+        }
+    })) {
+        RigError::JointOutsideBody {
+            distance, limit, ..
+        } => assert!(distance > limit),
+        other => panic!("{other:?}"),
+    }
+    // one outlier a kilometre up, named
+    let spine = rig.bone_index("spine_03").unwrap();
+    match refused(with(&|rig| rig.joints.mean[2 * spine + 1][1] = 1000.0)) {
+        RigError::JointOutsideBody { bone, end, .. } => {
+            assert_eq!((bone.as_str(), end), ("spine_03", "tail"));
+        }
+        other => panic!("{other:?}"),
+    }
+    // a bone listed twice for a vertex (the weights still sum to one)
+    match refused(with(&|rig| {
+        rig.skin[11].bones = [3, 3, 0, 0];
+        rig.skin[11].weights = [0.5, 0.5, 0.0, 0.0];
+    })) {
+        RigError::BadSkin { vertex: 11, reason } => assert!(reason.contains("twice"), "{reason}"),
+        other => panic!("{other:?}"),
+    }
+}

@@ -1,5 +1,5 @@
-//! Closest points on a triangle mesh: a kiddo kd-tree over the vertices, then the exact
-//! point–triangle distance over the triangles around the nearest vertices.
+//! Closest points on a triangle mesh: a kiddo kd-tree over the vertices' distinct positions, then
+//! the exact point–triangle distance over the triangles around the nearest vertices.
 
 use glam::Vec3;
 use kiddo::{KdTree, SquaredEuclidean};
@@ -15,6 +15,9 @@ pub struct Surface {
     /// Per triangle, which of its edges (a b, b c, c a) border a hole (belong to no other
     /// triangle).
     open_edges: Vec<[bool; 3]>,
+    /// The vertices at each distinct position: the tree holds every position once (a kd-tree
+    /// bucket holds at most 32 equal points; scans repeat points far more often).
+    at_point: Rows<u32>,
     tree: KdTree<f32, 3>,
 }
 
@@ -43,28 +46,49 @@ impl Surface {
             .map(|t| std::array::from_fn(|k| edge_count[&key(t[k], t[(k + 1) % 3])] == 1))
             .collect();
         let mut tree: KdTree<f32, 3> = KdTree::with_capacity(n);
-        for (i, p) in positions.iter().enumerate() {
-            tree.add(p, i as u64);
-        }
+        let mut point_of = std::collections::HashMap::with_capacity(n);
+        let point: Vec<u32> = positions
+            .iter()
+            .map(|p| {
+                // + 0.0 makes -0.0 and 0.0 one position
+                let key = p.map(|c| (c + 0.0).to_bits());
+                let next = point_of.len() as u32;
+                *point_of.entry(key).or_insert_with(|| {
+                    tree.add(p, u64::from(next));
+                    next
+                })
+            })
+            .collect();
+        let at_point = Rows::group(
+            point_of.len(),
+            point
+                .iter()
+                .enumerate()
+                .map(|(v, &at)| (at as usize, v as u32)),
+        );
         Self {
             positions: positions.to_vec(),
             triangles: triangles.to_vec(),
             around,
             open_edges,
+            at_point,
             tree,
         }
     }
 
-    /// The closest point of the surface to `q` among the triangles around its `k` nearest
-    /// vertices (exact when the closest point lies on one of those triangles, which holds for
+    /// The closest point of the surface to `q` among the triangles around the vertices at its `k`
+    /// nearest distinct positions (exact when the closest point lies on one of those triangles, which holds for
     /// any `q` near a mesh of fairly even triangles). `None` when those vertices have no
     /// triangles.
     #[must_use]
     pub fn closest(&self, q: &[f32; 3], k: usize) -> Option<Closest> {
         let mut best: Option<Closest> = None;
-        for hit in self.tree.nearest_n::<SquaredEuclidean>(q, k.max(1)) {
-            let v = hit.item as usize;
-            for &t in self.around.row(v) {
+        let hits = self.tree.nearest_n::<SquaredEuclidean>(q, k.max(1));
+        let vertices = hits
+            .iter()
+            .flat_map(|hit| self.at_point.row(hit.item as usize));
+        for &v in vertices {
+            for &t in self.around.row(v as usize) {
                 let [a, b, c] = self.triangles[t as usize].map(|i| self.positions[i as usize]);
                 let point = closest_on_triangle(q, &a, &b, &c);
                 let distance = Vec3::from(*q).distance(point.into());

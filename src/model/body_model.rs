@@ -352,6 +352,7 @@ impl BodyModel {
         };
         if let Some(rig) = &parts.rig {
             rig.validate(n, m)?;
+            check_rig_reach(rig, &parts.mean)?;
         }
         Ok(Self { parts, measurer })
     }
@@ -829,6 +830,56 @@ impl BodyModel {
 /// An upper bound of |coordinate| over all bodies with |cᵢ| ≤ [`MAX_COEFFICIENT`]:
 /// `max|mean| + MAX_COEFFICIENT · Σᵢ σᵢ · max|uᵢ| · W`, W the largest row sum of |weights| of the
 /// upsampling map (1 without one). Every partial sum of an evaluation stays below it too.
+/// Checks that a rig's joints stay where bodies are: every joint of every body within
+/// ±[`MAX_COEFFICIENT`] σ within ±[`MAX_EXTENT`], and every joint of the mean body within half
+/// the diagonal of `mean`'s bounding box from that box.
+fn check_rig_reach(rig: &Rig, mean: &[[f32; 3]]) -> Result<(), RigError> {
+    let max_abs = |values: &[f32]| values.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
+    let r = &rig.joints;
+    let points = r.mean.len();
+    let mut bound = 0.0f64;
+    for (p, at) in r.mean.iter().enumerate() {
+        let spread: f64 = r
+            .directions
+            .chunks_exact(3 * points.max(1))
+            .map(|dir| max_abs(&dir[3 * p..3 * p + 3]))
+            .sum();
+        bound = bound.max(max_abs(at) + f64::from(MAX_COEFFICIENT) * spread);
+    }
+    if bound.is_nan() || bound > MAX_EXTENT {
+        return Err(RigError::UnboundedJoints {
+            bound,
+            limit: MAX_EXTENT,
+        });
+    }
+    let (lo, hi) = mean.iter().fold(
+        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
+        |(lo, hi), p| {
+            (
+                std::array::from_fn(|k| lo[k].min(p[k])),
+                std::array::from_fn(|k| hi[k].max(p[k])),
+            )
+        },
+    );
+    let limit = 0.5 * (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f32>().sqrt();
+    for (p, point) in r.mean.iter().enumerate() {
+        let outside = (0..3)
+            .map(|k| (lo[k] - point[k]).max(point[k] - hi[k]).max(0.0).powi(2))
+            .sum::<f32>()
+            .sqrt();
+        if outside > limit {
+            return Err(RigError::JointOutsideBody {
+                bone: rig.bones[p / 2].name.clone(),
+                end: if p % 2 == 0 { "head" } else { "tail" },
+                point: *point,
+                distance: outside,
+                limit,
+            });
+        }
+    }
+    Ok(())
+}
+
 fn reach_bound(parts: &BodyModelParts) -> f64 {
     let max_abs = |values: &[f32]| values.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
     let len = 3 * parts.samples.len();

@@ -132,6 +132,35 @@ pub enum RigError {
     /// A regressor value is NaN or infinite.
     #[error("joint regressor {0} has a value that is not finite")]
     NonFiniteRegressor(&'static str),
+    /// Some joint of a body within ±[`MAX_COEFFICIENT`](super::MAX_COEFFICIENT) σ would leave
+    /// ±[`MAX_EXTENT`](super::MAX_EXTENT) model units (a huge regressor value: its poses and
+    /// exports would not be finite).
+    #[error(
+        "joints of this rig reach {bound:e} model units within the coefficients' range, beyond the ±{limit:e} a model may reach"
+    )]
+    UnboundedJoints {
+        /// The largest coordinate a joint can reach.
+        bound: f64,
+        /// The largest allowed.
+        limit: f64,
+    },
+    /// A joint of the mean body lies far outside it (joints in other units than the body, an
+    /// outlier in a joints file, joint rules whose weights do not sum to one).
+    #[error(
+        "bone {bone:?}'s {end} at {point:?} is {distance:.3} model units outside the mean body's bounding box (at most {limit:.3}: half its diagonal)"
+    )]
+    JointOutsideBody {
+        /// The bone's name.
+        bone: String,
+        /// `head` or `tail`.
+        end: &'static str,
+        /// Where it is, model units.
+        point: [f32; 3],
+        /// How far outside the box.
+        distance: f32,
+        /// The accepted distance.
+        limit: f32,
+    },
 }
 
 impl Rig {
@@ -183,6 +212,16 @@ impl Rig {
             }
             if (influences.weights.iter().sum::<f32>() - 1.0).abs() > 1e-3 {
                 return bad("the weights do not sum to 1");
+            }
+            let weighted = || {
+                influences
+                    .bones
+                    .iter()
+                    .zip(&influences.weights)
+                    .filter(|(_, w)| **w > 0.0)
+            };
+            if weighted().any(|(j, _)| weighted().filter(|(k, _)| *k == j).count() > 1) {
+                return bad("a bone is listed twice");
             }
         }
         let r = &self.joints;

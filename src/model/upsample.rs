@@ -488,9 +488,15 @@ pub fn build_map(input: &MapInput<'_>, scheme: WeightScheme, neighbours: usize) 
     for (slot, &v) in input.samples.iter().enumerate() {
         slot_of[v as usize] = slot as u32;
     }
+    // each position once: a kd-tree bucket holds at most 32 equal points, and samples at one
+    // position (a degenerate mean) are one neighbour
     let mut tree: KdTree<f32, 3> = KdTree::with_capacity(input.samples.len());
+    let mut seen = std::collections::HashSet::with_capacity(input.samples.len());
     for (slot, &v) in input.samples.iter().enumerate() {
-        tree.add(&input.mean[v as usize], slot as u64);
+        let p = input.mean[v as usize];
+        if seen.insert(p.map(|c| (c + 0.0).to_bits())) {
+            tree.add(&p, slot as u64);
+        }
     }
     let graph = SurfaceGraph::new(input.mean, input.topology);
     let mut indices = vec![0u32; n * k];
