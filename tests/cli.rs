@@ -376,6 +376,35 @@ fn colliding_or_input_overwriting_outputs_are_refused() {
     assert!(!own.status.success());
     assert!(String::from_utf8_lossy(&own.stderr).contains("would overwrite the input"));
     assert_eq!(std::fs::read(a.join("body.obj")).unwrap(), before);
+    // every command that writes refuses to write over its own input, before any work
+    let copy = dir.path().join("m.pcabody");
+    std::fs::copy(model, &copy).unwrap();
+    let model_bytes = std::fs::read(&copy).unwrap();
+    let linked = dir.path().join("link.glb");
+    std::os::unix::fs::symlink(&copy, &linked).unwrap();
+    let step = a.join("step_003.obj");
+    std::fs::copy(a.join("body.obj"), &step).unwrap();
+    let code = ok(&["code", s(&copy), "--coefficients", "1"]);
+    let a_body = s(&a.join("body.obj")).to_string();
+    for args in [
+        vec!["export", s(&copy), "-o", s(&copy)],
+        vec!["export", s(&copy), "-o", s(&linked)],
+        vec!["generate", s(&copy), "-o", s(&copy)],
+        vec!["code", s(&copy), "--decode", code.trim(), "-o", s(&copy)],
+        vec!["build", &a_body, s(&step), "-o", s(&step)],
+        vec!["interpolate", s(&copy), &a_body, s(&step), "-o", s(&a)],
+    ] {
+        let out = pcabody(&args);
+        let stderr = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} succeeded");
+        assert!(
+            stderr.contains("would overwrite the input"),
+            "{args:?}: {stderr}"
+        );
+    }
+    assert_eq!(std::fs::read(&copy).unwrap(), model_bytes);
+    assert_eq!(std::fs::read(&step).unwrap(), before);
+    assert_eq!(std::fs::read(a.join("body.obj")).unwrap(), before);
 }
 
 #[test]

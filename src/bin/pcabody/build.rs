@@ -12,7 +12,7 @@ use bevy_pca_body::model::{
 use bevy_pca_body::rig::{TrainingJoints, fit_rig};
 use indicatif::{ProgressBar, ProgressStyle};
 
-use crate::common::{CliResult, check_writable_folder, err};
+use crate::common::{CliResult, check_not_an_input, check_writable_folder, err};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -114,6 +114,8 @@ pub(crate) fn run(args: Args) -> CliResult {
         density,
     });
     let rig = rig.map(|rig| RigArgs { rig, joints });
+    let given: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
+    check_not_an_input(&output, &given)?;
     build(
         &inputs,
         limit,

@@ -6,7 +6,9 @@ use bevy_pca_body::io;
 use bevy_pca_body::io::{GltfExportOptions, read_model, write_obj};
 use bevy_pca_body::model::ShapeCode;
 
-use crate::common::{BodyArgs, CliResult, check_writable_folder, err, join, print_json};
+use crate::common::{
+    BodyArgs, CliResult, check_not_an_input, check_writable_folder, err, join, print_json,
+};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -32,6 +34,9 @@ pub(crate) fn run(args: Args) -> CliResult {
         body,
         json,
     } = args;
+    if let Some(output) = &output {
+        check_not_an_input(output, &[&model])?;
+    }
     let model = read_model(&model).map_err(err)?;
     let body = match &decode {
         Some(code) => code

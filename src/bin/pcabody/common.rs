@@ -185,6 +185,34 @@ pub(crate) fn output_paths(
     Ok(outputs)
 }
 
+/// `path` with its links and `..` resolved (its folder's, when the file does not exist yet).
+fn resolved(path: &Path) -> PathBuf {
+    if let Ok(p) = path.canonicalize() {
+        return p;
+    }
+    let dir = match path.parent() {
+        Some(dir) if !dir.as_os_str().is_empty() => dir,
+        _ => Path::new("."),
+    };
+    match (dir.canonicalize(), path.file_name()) {
+        (Ok(dir), Some(name)) => dir.join(name),
+        _ => path.to_path_buf(),
+    }
+}
+
+/// Refuses, before any work, an output file that is one of the inputs (through a link too).
+pub(crate) fn check_not_an_input(output: &Path, inputs: &[&Path]) -> CliResult {
+    let out = resolved(output);
+    match inputs.iter().find(|input| resolved(input) == out) {
+        Some(input) => Err(format!(
+            "{} would overwrite the input {}",
+            output.display(),
+            input.display()
+        )),
+        None => Ok(()),
+    }
+}
+
 /// Fails early, before any work, when `output` cannot be written: its folder is missing or is
 /// not a folder, or `output` itself is a folder.
 pub(crate) fn check_writable_folder(output: &Path) -> CliResult {

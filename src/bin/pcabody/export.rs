@@ -7,7 +7,9 @@ use bevy_pca_body::io::{GltfExportOptions, read_model};
 use bevy_pca_body::rig::Motion;
 use serde::Serialize;
 
-use crate::common::{BodyArgs, CliResult, check_writable_folder, err, print_json};
+use crate::common::{
+    BodyArgs, CliResult, check_not_an_input, check_writable_folder, err, print_json,
+};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -58,6 +60,7 @@ pub(crate) fn run(args: Args) -> CliResult {
         copyright,
         json,
     } = args;
+    check_not_an_input(&output, &[&model])?;
     let model = read_model(&model).map_err(err)?;
     let body = body.coefficients(&model)?;
     let clips = clip

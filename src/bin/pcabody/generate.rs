@@ -8,7 +8,7 @@ use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::rig::{Motion, Pose, StillPose};
 use bevy_pca_body::semantic::TargetOptions;
 
-use crate::common::{BodyArgs, CliResult, describe, err, write_bodies};
+use crate::common::{BodyArgs, CliResult, check_not_an_input, describe, err, write_bodies};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -39,6 +39,7 @@ pub(crate) fn run(args: Args) -> CliResult {
         clip,
         pose,
     } = args;
+    check_not_an_input(&output, &[&model])?;
     let model = read_model(&model).map_err(err)?;
     let pose = pose.map(|p| parse_pose(&model, &p)).transpose()?;
     let targets = body.targets.targets();

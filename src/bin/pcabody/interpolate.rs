@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use bevy_pca_body::io::{read_model, read_obj};
 
-use crate::common::{CliResult, check_body_count, err, write_bodies};
+use crate::common::{CliResult, check_body_count, check_not_an_input, err, write_bodies};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -31,6 +31,9 @@ pub(crate) fn run(args: Args) -> CliResult {
         return Err("--steps must be at least 2".into());
     }
     check_body_count("--steps", steps)?;
+    for i in 0..steps {
+        check_not_an_input(&output.join(step_name(i)), &[&model, &a, &b])?;
+    }
     let model = read_model(&model).map_err(err)?;
     let ca = model
         .project(&read_obj(&a).map_err(err)?.positions)
@@ -46,7 +49,10 @@ pub(crate) fn run(args: Args) -> CliResult {
             .map_err(err)
     });
     std::fs::create_dir_all(&output).map_err(|e| format!("{}: {e}", output.display()))?;
-    write_bodies(&model, bodies, steps, &output, None, |i| {
-        format!("step_{i:03}.obj")
-    })
+    write_bodies(&model, bodies, steps, &output, None, step_name)
+}
+
+/// The file name of step `i` in the output folder.
+fn step_name(i: usize) -> String {
+    format!("step_{i:03}.obj")
 }
