@@ -31,6 +31,34 @@ fn rank(layer: &str) -> Option<usize> {
     LAYERS.iter().position(|l| l.contains(&layer))
 }
 
+/// The identifier at the start of `s`.
+fn ident(s: &str) -> String {
+    s.chars()
+        .take_while(|c| c.is_alphanumeric() || *c == '_')
+        .collect()
+}
+
+/// The first identifier of each top-level segment of a `{a::…, b, c::{…}}` group (`group` is
+/// the text after its `{`), with its offset in `group`.
+fn group_heads(group: &str) -> Vec<(usize, String)> {
+    let mut heads = Vec::new();
+    let (mut depth, mut segment_start) = (0usize, true);
+    for (i, c) in group.char_indices() {
+        match c {
+            '{' => depth += 1,
+            '}' if depth == 0 => break,
+            '}' => depth -= 1,
+            ',' if depth == 0 => segment_start = true,
+            c if segment_start && (c.is_alphanumeric() || c == '_') => {
+                heads.push((i, ident(&group[i..])));
+                segment_start = false;
+            }
+            _ => {}
+        }
+    }
+    heads
+}
+
 /// The layers named by `crate::` paths in `source`, with their line numbers (1-based); comments
 /// are skipped, `crate::{a::…, b::…}` groups give each top-level name.
 fn crate_paths(source: &str) -> Vec<(usize, String)> {
@@ -43,11 +71,6 @@ fn crate_paths(source: &str) -> Vec<(usize, String)> {
         .collect();
     let text: String = code.iter().map(|(_, l)| format!("{l}\n")).collect();
     let line_of = |offset: usize| text[..offset].matches('\n').count() + 1;
-    let ident = |s: &str| -> String {
-        s.chars()
-            .take_while(|c| c.is_alphanumeric() || *c == '_')
-            .collect()
-    };
     for (start, _) in text.match_indices("crate::") {
         let preceded = text[..start]
             .chars()
@@ -58,21 +81,8 @@ fn crate_paths(source: &str) -> Vec<(usize, String)> {
         }
         let rest = &text[start + "crate::".len()..];
         if let Some(group) = rest.strip_prefix('{') {
-            let (mut depth, mut segment_start) = (0usize, true);
-            for (i, c) in group.char_indices() {
-                match c {
-                    '{' => depth += 1,
-                    '}' if depth == 0 => break,
-                    '}' => depth -= 1,
-                    ',' if depth == 0 => segment_start = true,
-                    c if segment_start && (c.is_alphanumeric() || c == '_') => {
-                        let name = ident(&group[i..]);
-                        let offset = start + "crate::{".len() + i;
-                        found.push((line_of(offset), name));
-                        segment_start = false;
-                    }
-                    _ => {}
-                }
+            for (i, name) in group_heads(group) {
+                found.push((line_of(start + "crate::{".len() + i), name));
             }
         } else {
             found.push((line_of(start), ident(rest)));
@@ -145,11 +155,6 @@ fn code_of(source: &str) -> String {
 /// The files of a folder that `code` (a file of that folder) imports through `super::`:
 /// `super::name::…` is the file `name`, any other `super::Item` is the folder's `mod`.
 fn super_imports(code: &str, files: &BTreeSet<String>) -> BTreeSet<String> {
-    let ident = |s: &str| -> String {
-        s.chars()
-            .take_while(|c| c.is_alphanumeric() || *c == '_')
-            .collect()
-    };
     let target = |name: &str, rest: &str| match rest.starts_with("::") && files.contains(name) {
         true => name.to_string(),
         false => "mod".to_string(),
@@ -158,20 +163,8 @@ fn super_imports(code: &str, files: &BTreeSet<String>) -> BTreeSet<String> {
     for (start, _) in code.match_indices("super::") {
         let rest = &code[start + "super::".len()..];
         if let Some(group) = rest.strip_prefix('{') {
-            let (mut depth, mut segment_start) = (0usize, true);
-            for (i, c) in group.char_indices() {
-                match c {
-                    '{' => depth += 1,
-                    '}' if depth == 0 => break,
-                    '}' => depth -= 1,
-                    ',' if depth == 0 => segment_start = true,
-                    c if segment_start && (c.is_alphanumeric() || c == '_') => {
-                        let name = ident(&group[i..]);
-                        found.insert(target(&name, &group[i + name.len()..]));
-                        segment_start = false;
-                    }
-                    _ => {}
-                }
+            for (i, name) in group_heads(group) {
+                found.insert(target(&name, &group[i + name.len()..]));
             }
         } else {
             let name = ident(rest);
