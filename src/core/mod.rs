@@ -20,6 +20,7 @@ pub(crate) use lanes::Lanes;
 pub use names::UnknownName;
 pub(crate) use names::parse_name;
 pub use parallel::parallel_map;
+pub(crate) use points::position_key;
 pub use points::{first_non_finite, vertex_errors};
 pub use random::{InvalidClip, NormalRng, check_clip};
 pub(crate) use setters::setters;

@@ -20,3 +20,8 @@ pub fn vertex_errors(a: &[[f32; 3]], b: &[[f32; 3]]) -> (f32, f32, f32) {
     let n = a.len().max(1) as f64;
     ((sum / n) as f32, max as f32, (sum_sq / n).sqrt() as f32)
 }
+
+/// A point's exact position as a hash key: its coordinates' bits, with -0.0 and 0.0 as one.
+pub(crate) fn position_key(p: &[f32; 3]) -> [u32; 3] {
+    p.map(|c| (c + 0.0).to_bits())
+}

@@ -4,7 +4,7 @@
 use glam::Vec3;
 use kiddo::{KdTree, SquaredEuclidean};
 
-use crate::core::Rows;
+use crate::core::{Rows, position_key};
 
 /// A triangle mesh prepared for closest-point queries.
 pub struct Surface {
@@ -50,8 +50,7 @@ impl Surface {
         let point: Vec<u32> = positions
             .iter()
             .map(|p| {
-                // + 0.0 makes -0.0 and 0.0 one position
-                let key = p.map(|c| (c + 0.0).to_bits());
+                let key = position_key(p);
                 let next = point_of.len() as u32;
                 *point_of.entry(key).or_insert_with(|| {
                     tree.add(p, u64::from(next));

@@ -834,7 +834,6 @@ impl BodyModel {
 /// ±[`MAX_COEFFICIENT`] σ within ±[`MAX_EXTENT`], and every joint of the mean body within half
 /// the diagonal of `mean`'s bounding box from that box.
 fn check_rig_reach(rig: &Rig, mean: &[[f32; 3]]) -> Result<(), RigError> {
-    let max_abs = |values: &[f32]| values.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
     let r = &rig.joints;
     let points = r.mean.len();
     let mut bound = 0.0f64;
@@ -880,8 +879,12 @@ fn check_rig_reach(rig: &Rig, mean: &[[f32; 3]]) -> Result<(), RigError> {
     Ok(())
 }
 
+/// The largest |value| of `values`, in f64 (0 for none).
+fn max_abs(values: &[f32]) -> f64 {
+    values.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())))
+}
+
 fn reach_bound(parts: &BodyModelParts) -> f64 {
-    let max_abs = |values: &[f32]| values.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())));
     let len = 3 * parts.samples.len();
     let spread: f64 = parts
         .std_devs

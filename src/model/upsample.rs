@@ -13,7 +13,9 @@ use thiserror::Error;
 
 use glam::{Vec3A, Vec4};
 
-use crate::core::{LanePair, Lanes, MeshTopology, Rows, UnknownName, parse_name, vex};
+use crate::core::{
+    LanePair, Lanes, MeshTopology, Rows, UnknownName, parse_name, position_key, vex,
+};
 
 /// For every model vertex, `neighbours` sample slots and their weights. Row `v` is
 /// `indices[v*K..(v+1)*K]` (indices into the model's sample list) and the matching `weights`.
@@ -494,7 +496,7 @@ pub fn build_map(input: &MapInput<'_>, scheme: WeightScheme, neighbours: usize) 
     let mut seen = std::collections::HashSet::with_capacity(input.samples.len());
     for (slot, &v) in input.samples.iter().enumerate() {
         let p = input.mean[v as usize];
-        if seen.insert(p.map(|c| (c + 0.0).to_bits())) {
+        if seen.insert(position_key(&p)) {
             tree.add(&p, slot as u64);
         }
     }

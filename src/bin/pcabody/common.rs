@@ -155,7 +155,6 @@ pub(crate) fn output_paths(
     fallback: &str,
 ) -> Result<Vec<PathBuf>, String> {
     // each path resolved once (not once per input × output pair)
-    let resolved = |p: &Path| p.canonicalize().unwrap_or_else(|_| p.to_path_buf());
     let resolved_inputs: Vec<PathBuf> = inputs.iter().map(|p| resolved(p)).collect();
     let outputs: Vec<PathBuf> = inputs
         .iter()
