@@ -20,7 +20,7 @@
 //! # Layout
 //!
 //! One folder per concern, imports pointing one way (a test keeps it so):
-//! [`core`] → [`geometry`] → [`model`] → [`semantic`] / [`rig`] → [`io`] → [`fit`] → `plugin`
+//! [`core`] → [`geometry`] → [`model`] → [`semantic`] / [`rig`] / [`proxy`] → [`io`] → [`fit`] → `plugin`
 //! (feature `bevy`). Every item has one public path, in its folder's module; [`prelude`] gathers
 //! what a game uses daily. The guide (`docs/guide.md` in the repository) walks through each
 //! feature; `docs/results.md` has the figures.
@@ -103,6 +103,7 @@ pub mod fit;
 pub mod geometry;
 pub mod io;
 pub mod model;
+pub mod proxy;
 pub mod rig;
 pub mod semantic;
 

@@ -7,12 +7,12 @@ use std::collections::{BTreeMap, BTreeSet};
 use std::path::{Path, PathBuf};
 
 /// The layers, lowest first; a folder may use its own layer and those before it. Folders that
-/// share a layer (`semantic` and `rig`) may not use each other.
+/// share a layer (`semantic`, `rig` and `proxy`) may not use each other.
 const LAYERS: [&[&str]; 7] = [
     &["core"],
     &["geometry"],
     &["model"],
-    &["semantic", "rig"],
+    &["semantic", "rig", "proxy"],
     &["io"],
     &["fit"],
     &["plugin"],

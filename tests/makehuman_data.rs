@@ -317,3 +317,155 @@ fn joint_regressor_accuracy_on_unseen_bodies() {
         }
     }
 }
+
+/// The exact helper points of every training body (`helpers/body_XXX.obj`), in set order.
+fn exact_helpers(set: &RegisteredSet) -> Vec<Vec<[f32; 3]>> {
+    set.paths
+        .iter()
+        .map(|p| {
+            bevy_pca_body::io::read_obj_points(&data_dir().join("helpers").join(p.file_name().unwrap()))
+                .unwrap()
+        })
+        .collect()
+}
+
+/// Every item of `../shared/data/makehuman-assets` (clothes, hair, eyebrows, eyelashes, eyes,
+/// teeth, tongue, proxy meshes).
+fn shared_items() -> Vec<(String, bevy_pca_body::proxy::Proxy)> {
+    let root = data_dir().join("../makehuman-assets");
+    let mut found = Vec::new();
+    let mut stack = vec![root.clone()];
+    while let Some(dir) = stack.pop() {
+        for entry in std::fs::read_dir(dir).unwrap() {
+            let path = entry.unwrap().path();
+            if path.is_dir() {
+                stack.push(path);
+            } else if path
+                .extension()
+                .is_some_and(|e| e == "mhclo" || e == "proxy")
+            {
+                found.push(path);
+            }
+        }
+    }
+    found.sort();
+    found
+        .into_iter()
+        .map(|p| {
+            let name = p.strip_prefix(&root).unwrap().display().to_string();
+            let item = bevy_pca_body::io::read_proxy(&p).unwrap_or_else(|e| panic!("{e}"));
+            (name, item)
+        })
+        .collect()
+}
+
+/// MakeHuman's formula written out plainly in f64 (`p = Σ wₖ V[iₖ] + S d`, `S = |ΔV| / s`).
+fn reference_item(item: &bevy_pca_body::proxy::Proxy, base: &[[f32; 3]]) -> Vec<[f64; 3]> {
+    let p = item.parts();
+    let scale: [f64; 3] = std::array::from_fn(|axis| match &p.scale[axis] {
+        Some(s) => {
+            (f64::from(base[s.a as usize][axis]) - f64::from(base[s.b as usize][axis])).abs()
+                / f64::from(s.reference)
+        }
+        None => 0.1,
+    });
+    p.refs
+        .iter()
+        .map(|r| {
+            std::array::from_fn(|axis| {
+                (0..3)
+                    .map(|k| f64::from(r.weights[k]) * f64::from(base[r.vertices[k] as usize][axis]))
+                    .sum::<f64>()
+                    + scale[axis] * f64::from(r.offset[axis])
+            })
+        })
+        .collect()
+}
+
+/// On the training bodies with their true helpers, every shared item evaluates to MakeHuman's
+/// formula (≤ 1e-5 m). Then helper points fitted on bodies 008–119 and applied to the
+/// projections of bodies 000–007 (never seen): the helper error, and each item's vertex error
+/// against its fit on the true body and helpers. Prints the tables in docs/results.md.
+#[test]
+#[ignore = "needs ../shared/data/makehuman-bodies and makehuman-assets"]
+fn items_on_true_and_regressed_helpers() {
+    use bevy_pca_body::model::{TrainingPoints, fit_points};
+    let set = data();
+    let helpers = exact_helpers(&set);
+    let items = shared_items();
+    assert_eq!(items.len(), 20);
+    let true_base = |i: usize| -> Vec<[f32; 3]> {
+        set.bodies[i].iter().chain(&helpers[i]).copied().collect()
+    };
+    for i in [0, 37, 119] {
+        let base = true_base(i);
+        for (name, item) in &items {
+            let ours = item.evaluate_to_vec(&base).unwrap();
+            let worst = ours
+                .iter()
+                .zip(reference_item(item, &base))
+                .map(|(a, b)| (0..3).map(|k| (f64::from(a[k]) - b[k]).powi(2)).sum::<f64>().sqrt())
+                .fold(0.0, f64::max);
+            assert!(worst <= 1e-5, "{name} on body {i}: {worst} m");
+        }
+    }
+    let (test, train): (Vec<usize>, Vec<usize>) = (0..set.bodies.len()).partition(|&i| i < 8);
+    let train_set = RegisteredSet {
+        paths: train.iter().map(|&i| set.paths[i].clone()).collect(),
+        topology: set.topology.clone(),
+        bodies: train.iter().map(|&i| set.bodies[i].clone()).collect(),
+    };
+    let options = BuildOptions::default()
+        .components(ComponentSelection::Count(20))
+        .samples(Some(1500));
+    let model = build_model(&train_set, &options, &mut |_| {}).unwrap();
+    let training: Vec<TrainingPoints> = train
+        .iter()
+        .map(|&i| TrainingPoints {
+            body: &set.bodies[i],
+            points: &helpers[i],
+        })
+        .collect();
+    let points = fit_points(&model, helpers[0].len(), &training, "exact helpers").unwrap();
+    let model = model
+        .with_helpers(Some(bevy_pca_body::model::HelperPoints { points, skin: None }))
+        .unwrap();
+    let (mut total, mut count, mut worst) = (0.0f64, 0usize, 0.0f32);
+    let mut per_item = vec![(0.0f64, 0usize, 0.0f32); items.len()];
+    for &i in &test {
+        let c = model.project(&set.bodies[i]).unwrap().coefficients;
+        let base = model.evaluate_base(&c).unwrap();
+        for (a, b) in base[model.vertex_count()..].iter().zip(&helpers[i]) {
+            let e = glam::Vec3::from(*a).distance(glam::Vec3::from(*b));
+            total += f64::from(e);
+            count += 1;
+            worst = worst.max(e);
+        }
+        let truth = true_base(i);
+        for ((_, item), stats) in items.iter().zip(&mut per_item) {
+            let ours = item.evaluate_to_vec(&base).unwrap();
+            let exact = item.evaluate_to_vec(&truth).unwrap();
+            for (a, b) in ours.iter().zip(&exact) {
+                let e = glam::Vec3::from(*a).distance(glam::Vec3::from(*b));
+                stats.0 += f64::from(e);
+                stats.1 += 1;
+                stats.2 = stats.2.max(e);
+            }
+        }
+    }
+    let mean = (total / count as f64) as f32;
+    println!(
+        "helpers on unseen bodies (20 components): mean {:.2} mm, worst {:.2} mm",
+        1e3 * mean,
+        1e3 * worst
+    );
+    println!("| item | mean (mm) | worst (mm) |\n| --- | ---: | ---: |");
+    for ((name, _), (total, count, worst)) in items.iter().zip(&per_item) {
+        println!(
+            "| `{name}` | {:.2} | {:.2} |",
+            1e3 * total / *count as f64,
+            1e3 * worst
+        );
+    }
+    assert!(mean < 5e-3, "helper mean error {mean} m on unseen bodies");
+}

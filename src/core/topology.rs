@@ -180,6 +180,31 @@ impl MeshTopology {
         })
     }
 
+    /// The same mesh with only the faces whose `keep` entry is true (`keep`: `[faces]`), UVs
+    /// kept as they are.
+    ///
+    /// # Panics
+    /// If `keep` is shorter than the face count.
+    #[must_use]
+    pub fn retain_faces(&self, keep: &[bool]) -> MeshTopology {
+        let mut out = MeshTopology {
+            uvs: self.uvs.clone(),
+            ..MeshTopology::default()
+        };
+        for (face, (first, arity)) in self.faces().enumerate() {
+            if keep[face] {
+                out.face_arities.push(arity as u32);
+                out.indices
+                    .extend_from_slice(&self.indices[first..first + arity]);
+                if self.has_uvs() {
+                    out.uv_indices
+                        .extend_from_slice(&self.uv_indices[first..first + arity]);
+                }
+            }
+        }
+        out
+    }
+
     /// Fan triangulation in corner space: each triangle as three corner positions (indices into
     /// `indices` and `uv_indices`), `a b c`, `a c d`, … for every face.
     #[must_use]

@@ -113,6 +113,16 @@ impl Surface {
         best
     }
 
+    /// The vertex nearest to `q` (the lowest-numbered of those at the nearest position).
+    ///
+    /// # Panics
+    /// If the surface has no vertices.
+    #[must_use]
+    pub fn nearest_vertex(&self, q: &[f32; 3]) -> usize {
+        let hit = self.tree.nearest_one::<SquaredEuclidean>(q);
+        self.at_point.row(hit.item as usize)[0] as usize
+    }
+
     /// Unit normal of triangle `t` (counter-clockwise = outward); zero for a degenerate one.
     #[must_use]
     pub fn triangle_normal(&self, t: usize) -> [f32; 3] {

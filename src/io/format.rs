@@ -12,8 +12,10 @@
 //! indices, unit basis over the samples), `UPSM` (upsampling map and its build figures; only in
 //! sampled models), `SEMA` (measurement landmarks, density and the feature regression; only in
 //! models built with semantics; added without a version change, see below), `RIG ` (bones, skin
-//! weights and the joint regressor; only in models built with a rig; added the same way). `MESH`
-//! and `PCA ` are required.
+//! weights and the joint regressor; only in models built with a rig; added the same way), `HELP`
+//! (helper points that follow the shape, e.g. MakeHuman's helper geometry, with their skin
+//! weights; only in models built with helpers; added the same way). `MESH` and `PCA ` are
+//! required.
 //!
 //! **Version rule.** New data is added as new chunks without changing the version: readers skip
 //! chunks they do not know, so older readers open newer files and every file written since
@@ -30,7 +32,7 @@ use thiserror::Error;
 
 use crate::core::{MeshTopology, write_atomically};
 use crate::model::{
-    BodyModel, BodyModelError, BodyModelParts, Rig, Semantics, UpsamplingInfo, UpsamplingMap,
+    BodyModel, BodyModelError, BodyModelParts, HelperPoints, Rig, Semantics, UpsamplingInfo, UpsamplingMap,
 };
 
 /// First bytes of every `.pcabody` file.
@@ -43,6 +45,7 @@ const TAG_PCA: [u8; 4] = *b"PCA ";
 const TAG_UPSAMPLING: [u8; 4] = *b"UPSM";
 const TAG_SEMANTICS: [u8; 4] = *b"SEMA";
 const TAG_RIG: [u8; 4] = *b"RIG ";
+const TAG_HELPERS: [u8; 4] = *b"HELP";
 /// More chunks than this is a corrupt count.
 const MAX_CHUNKS: u32 = 1024;
 
@@ -168,6 +171,9 @@ pub fn to_bytes(model: &BodyModel) -> Vec<u8> {
     if let Some(rig) = &p.rig {
         chunks.push((TAG_RIG, encode(rig)));
     }
+    if let Some(helpers) = &p.helpers {
+        chunks.push((TAG_HELPERS, encode(helpers)));
+    }
     write_container(FORMAT_VERSION, &chunks)
 }
 
@@ -234,8 +240,8 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
     if count > MAX_CHUNKS {
         return Err(FormatError::ChunkCount(count));
     }
-    let (mut mesh, mut pca, mut upsampling, mut semantics, mut rig) =
-        (None, None, None, None, None);
+    let (mut mesh, mut pca, mut upsampling, mut semantics, mut rig, mut helpers) =
+        (None, None, None, None, None, None);
     for index in 0..count {
         let header = input.take(12, || format!("the header of chunk {index}"))?;
         let tag = [header[0], header[1], header[2], header[3]];
@@ -254,6 +260,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
             )?,
             TAG_SEMANTICS => set_once(&mut semantics, decode::<Semantics>(tag, payload)?, tag)?,
             TAG_RIG => set_once(&mut rig, decode::<Rig>(tag, payload)?, tag)?,
+            TAG_HELPERS => set_once(&mut helpers, decode::<HelperPoints>(tag, payload)?, tag)?,
             _ => {} // a chunk added by a later version: skipped (see the version rule)
         }
     }
@@ -273,6 +280,7 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
         upsampling: upsampling.map(|u| (u.map, u.info)),
         semantics,
         rig,
+        helpers,
     };
     Ok(BodyModel::from_parts(parts)?)
 }

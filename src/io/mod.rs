@@ -1,11 +1,13 @@
 //! Files: the `.pcabody` model format, OBJ meshes (registered sets in, bodies out) and rig
-//! descriptions in MakeHuman's JSON in; glTF 2.0 (GLB) bodies with skeleton, skin and live shape keys
+//! descriptions in MakeHuman's JSON in; MakeHuman's items (`.mhclo`, `.mhmat`) in and out; glTF 2.0 (GLB) bodies with skeleton, skin and live shape keys
 //! out; everything written atomically. Builds on [`crate::model`]. OBJ needs the feature `obj`
 //! (tobj), glTF the feature `gltf` (gltf-json); both are on by default.
 
 mod format;
 #[cfg(feature = "gltf")]
 mod gltf;
+#[cfg(feature = "obj")]
+mod mhclo;
 #[cfg(feature = "obj")]
 mod obj;
 mod rig_json;
@@ -19,7 +21,12 @@ pub use gltf::{
 };
 #[cfg(feature = "obj")]
 pub use obj::{
-    ObjError, ObjMesh, collect_obj_paths, read_obj, read_obj_bytes, read_registered_set, write_obj,
-    write_obj_to,
+    ObjError, ObjMesh, collect_obj_paths, read_obj, read_obj_bytes, read_obj_points, read_registered_set,
+    write_obj, write_obj_to,
 };
-pub use rig_json::{RigFileError, read_exact_joints, read_rig_source};
+#[cfg(feature = "obj")]
+pub use mhclo::{
+    MhcloFile, ProxyFileError, beside, mhclo_text, parse_mhclo, parse_mhmat, proxy_from_parts,
+    read_proxy, write_proxy,
+};
+pub use rig_json::{RigFileError, read_bone_weights, read_exact_joints, read_rig_source};

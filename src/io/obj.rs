@@ -57,6 +57,16 @@ pub enum ObjError {
         /// Objects and groups in the file.
         count: usize,
     },
+    /// A line of a points file is malformed.
+    #[error("{path}:{line}: {reason}")]
+    BadLine {
+        /// The file.
+        path: PathBuf,
+        /// 1-based line number.
+        line: usize,
+        /// What is wrong.
+        reason: String,
+    },
     /// A coordinate is NaN or infinite.
     #[error("{path}: vertex {vertex} has a non-finite coordinate")]
     NonFinite {
@@ -114,6 +124,41 @@ pub enum ObjError {
         /// This file's value.
         found: Vec<u32>,
     },
+}
+
+/// Reads the `v` lines of an OBJ file that may have no faces (e.g. the per-body helper files of
+/// the shared data), in file order; other lines are skipped.
+pub fn read_obj_points(path: &Path) -> Result<Vec<[f32; 3]>, ObjError> {
+    let text = std::fs::read_to_string(path).map_err(|source| ObjError::Io {
+        path: path.into(),
+        source,
+    })?;
+    let mut points = Vec::new();
+    for (at, line) in text.lines().enumerate() {
+        let mut words = line.split_whitespace();
+        if words.next() != Some("v") {
+            continue;
+        }
+        let coordinates: Vec<&str> = words.collect();
+        let bad = |reason: String| ObjError::BadLine {
+            path: path.into(),
+            line: at + 1,
+            reason,
+        };
+        if !(3..=4).contains(&coordinates.len()) {
+            return Err(bad(format!("a `v` line has {} values", coordinates.len())));
+        }
+        let mut p = [0.0f32; 3];
+        for (slot, word) in p.iter_mut().zip(&coordinates) {
+            *slot = word
+                .parse::<f32>()
+                .ok()
+                .filter(|x| x.is_finite())
+                .ok_or_else(|| bad(format!("{word:?} is not a finite number")))?;
+        }
+        points.push(p);
+    }
+    Ok(points)
 }
 
 /// Reads one OBJ file, keeping the file's vertex order.

@@ -195,3 +195,50 @@ pub fn read_exact_joints(
         })
         .collect()
 }
+
+#[derive(Deserialize)]
+struct WeightsFile {
+    weights: HashMap<String, Vec<(usize, f32)>>,
+}
+
+/// Skin weights in MPFB2's layout (`{"weights": {bone: [[vertex, weight], …]}}`, e.g.
+/// `weights.game_engine.json` over all 19158 hm08 vertices, helpers included), per vertex as
+/// `(bone index in bones, weight)`, `[1 + largest vertex]`. A bone the file names with weights
+/// must be one of `bones`.
+pub fn read_bone_weights(
+    path: &Path,
+    bones: &[&str],
+) -> Result<Vec<Vec<(usize, f32)>>, RigFileError> {
+    let file: WeightsFile = read_json(path)?;
+    let invalid = |reason: String| RigFileError::Invalid {
+        path: path.into(),
+        reason,
+    };
+    let count = file
+        .weights
+        .values()
+        .flatten()
+        .map(|(v, _)| v + 1)
+        .max()
+        .unwrap_or(0);
+    if count > 1 << 24 {
+        return Err(invalid(format!("vertex {} is implausibly large", count - 1)));
+    }
+    let mut out = vec![Vec::new(); count];
+    let mut names: Vec<&String> = file.weights.keys().collect();
+    names.sort(); // a stable order for the influences of each vertex
+    for name in names {
+        let entries = &file.weights[name];
+        if entries.is_empty() {
+            continue;
+        }
+        let bone = bones
+            .iter()
+            .position(|b| b == name)
+            .ok_or_else(|| invalid(format!("bone {name:?} is not one of the rig's")))?;
+        for &(vertex, weight) in entries {
+            out[vertex].push((bone, weight));
+        }
+    }
+    Ok(out)
+}

@@ -11,6 +11,7 @@ use crate::core::{
 };
 use crate::geometry::{DEFAULT_DENSITY, Landmarks, MeasureError, Measurer};
 
+use super::points::{HelperError, HelperPoints, max_abs};
 use super::rig::{Rig, RigError};
 use super::semantics::{RegressionError, Semantics};
 use super::upsample::{UpsamplingMap, UpsamplingMapError};
@@ -64,6 +65,9 @@ pub struct BodyModelParts {
     pub semantics: Option<Semantics>,
     /// Bones, skin weights and the joint regressor; `None` for a model built without a rig.
     pub rig: Option<Rig>,
+    /// Points that follow the shape without being drawn (MakeHuman's helper geometry, which
+    /// clothes and hair are tied to); `None` for a model built without them.
+    pub helpers: Option<HelperPoints>,
 }
 
 /// A PCA body-shape space: `x = mean + Σ_i c_i σ_i u_i`, with coefficients `c` in standard
@@ -227,6 +231,9 @@ pub enum BodyModelError {
     /// The stored rig does not fit the model.
     #[error("rig: {0}")]
     Rig(#[from] RigError),
+    /// The stored helper points do not fit the model.
+    #[error("helper points: {0}")]
+    Helpers(#[from] HelperError),
     /// The stored landmarks or density do not fit the model.
     #[error("semantic landmarks: {0}")]
     Landmarks(#[source] MeasureError),
@@ -352,7 +359,11 @@ impl BodyModel {
         };
         if let Some(rig) = &parts.rig {
             rig.validate(n, m)?;
-            check_rig_reach(rig, &parts.mean)?;
+            rig.check_reach(&parts.mean, m)?;
+        }
+        if let Some(helpers) = &parts.helpers {
+            let bones = parts.rig.as_ref().map(|rig| rig.bones.len());
+            helpers.validate(&parts.mean, m, bones)?;
         }
         Ok(Self { parts, measurer })
     }
@@ -368,6 +379,59 @@ impl BodyModel {
     /// The same model with `rig` (validated), replacing any it had.
     pub fn with_rig(self, rig: Option<Rig>) -> Result<Self, BodyModelError> {
         Self::from_parts(BodyModelParts { rig, ..self.parts })
+    }
+
+    /// The same model with `helpers` (validated), replacing any it had.
+    pub fn with_helpers(self, helpers: Option<HelperPoints>) -> Result<Self, BodyModelError> {
+        Self::from_parts(BodyModelParts {
+            helpers,
+            ..self.parts
+        })
+    }
+
+    /// The helper points, when the model has them.
+    #[must_use]
+    pub fn helpers(&self) -> Option<&HelperPoints> {
+        self.parts.helpers.as_ref()
+    }
+
+    /// Vertices of the base mesh that proxies (`.mhclo`) index: the model's `n` vertices, then
+    /// its `h` helper points (`n` without helpers).
+    #[must_use]
+    pub fn base_vertex_count(&self) -> usize {
+        self.vertex_count() + self.helpers().map_or(0, HelperPoints::len)
+    }
+
+    /// The helper points of the body with `coefficients` (`[≤ m]`, missing ones 0), written to
+    /// `out` `[h]` (nothing for a model without helpers, whose `out` must be empty).
+    /// Allocation-free.
+    pub fn evaluate_helpers(
+        &self,
+        coefficients: &[f32],
+        out: &mut [[f32; 3]],
+    ) -> Result<(), BodyModelError> {
+        self.check_coefficients(coefficients)?;
+        let h = self.helpers().map_or(0, HelperPoints::len);
+        if out.len() != h {
+            return Err(BodyModelError::VertexCount {
+                found: out.len(),
+                expected: h,
+            });
+        }
+        if let Some(helpers) = self.helpers() {
+            helpers.points.evaluate_into(coefficients, out);
+        }
+        Ok(())
+    }
+
+    /// The whole base mesh of the body with `coefficients`: its vertices followed by its helper
+    /// points, `[n + h]` (what a proxy's indices refer to).
+    pub fn evaluate_base(&self, coefficients: &[f32]) -> Result<Vec<[f32; 3]>, BodyModelError> {
+        let n = self.vertex_count();
+        let mut base = self.evaluate_to_vec(coefficients)?;
+        base.resize(self.base_vertex_count(), [0.0; 3]);
+        self.evaluate_helpers(coefficients, &mut base[n..])?;
+        Ok(base)
     }
 
     /// Bones, skin weights and joint regressor, when the model has them.
@@ -830,60 +894,6 @@ impl BodyModel {
 /// An upper bound of |coordinate| over all bodies with |cᵢ| ≤ [`MAX_COEFFICIENT`]:
 /// `max|mean| + MAX_COEFFICIENT · Σᵢ σᵢ · max|uᵢ| · W`, W the largest row sum of |weights| of the
 /// upsampling map (1 without one). Every partial sum of an evaluation stays below it too.
-/// Checks that a rig's joints stay where bodies are: every joint of every body within
-/// ±[`MAX_COEFFICIENT`] σ within ±[`MAX_EXTENT`], and every joint of the mean body within half
-/// the diagonal of `mean`'s bounding box from that box.
-fn check_rig_reach(rig: &Rig, mean: &[[f32; 3]]) -> Result<(), RigError> {
-    let r = &rig.joints;
-    let points = r.mean.len();
-    let mut bound = 0.0f64;
-    for (p, at) in r.mean.iter().enumerate() {
-        let spread: f64 = r
-            .directions
-            .chunks_exact(3 * points.max(1))
-            .map(|dir| max_abs(&dir[3 * p..3 * p + 3]))
-            .sum();
-        bound = bound.max(max_abs(at) + f64::from(MAX_COEFFICIENT) * spread);
-    }
-    if bound.is_nan() || bound > MAX_EXTENT {
-        return Err(RigError::UnboundedJoints {
-            bound,
-            limit: MAX_EXTENT,
-        });
-    }
-    let (lo, hi) = mean.iter().fold(
-        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
-        |(lo, hi), p| {
-            (
-                std::array::from_fn(|k| lo[k].min(p[k])),
-                std::array::from_fn(|k| hi[k].max(p[k])),
-            )
-        },
-    );
-    let limit = 0.5 * (0..3).map(|k| (hi[k] - lo[k]).powi(2)).sum::<f32>().sqrt();
-    for (p, point) in r.mean.iter().enumerate() {
-        let outside = (0..3)
-            .map(|k| (lo[k] - point[k]).max(point[k] - hi[k]).max(0.0).powi(2))
-            .sum::<f32>()
-            .sqrt();
-        if outside > limit {
-            return Err(RigError::JointOutsideBody {
-                bone: rig.bones[p / 2].name.clone(),
-                end: if p % 2 == 0 { "head" } else { "tail" },
-                point: *point,
-                distance: outside,
-                limit,
-            });
-        }
-    }
-    Ok(())
-}
-
-/// The largest |value| of `values`, in f64 (0 for none).
-fn max_abs(values: &[f32]) -> f64 {
-    values.iter().fold(0.0f64, |m, v| m.max(f64::from(v.abs())))
-}
-
 fn reach_bound(parts: &BodyModelParts) -> f64 {
     let len = 3 * parts.samples.len();
     let spread: f64 = parts

@@ -279,6 +279,7 @@ pub fn build_model(
         upsampling,
         semantics: None,
         rig: None,
+        helpers: None,
     };
     Ok(BodyModel::from_parts(parts)?)
 }

@@ -6,6 +6,7 @@ mod body_model;
 mod build;
 mod morph;
 mod pca;
+mod points;
 mod projector;
 mod rig;
 mod sampling;
@@ -23,6 +24,10 @@ pub use build::{
     build_model,
 };
 pub use morph::{MorphTargets, NormalError};
+pub use points::{
+    HelperError, HelperPoints, PointFitError, PointRegressor, PointsError, TrainingPoints,
+    fit_points,
+};
 pub use projector::Projector;
 pub use rig::{Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, Rig, RigError, SkinInfluences};
 pub use sampling::{SamplingMethod, farthest_point_samples};

@@ -5,6 +5,8 @@
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
+use super::points::{PointRegressor, PointsError};
+
 /// Most bones a rig may have (Bevy binds at most 256 joints per skin on its uniform path).
 pub const MAX_BONES: usize = 256;
 /// Influences per vertex (Bevy's `JOINT_INDEX` / `JOINT_WEIGHT` hold four).
@@ -52,21 +54,39 @@ pub struct SkinInfluences {
 /// Bone heads and tails linear in the coefficients: `J(c) = mean + Σᵢ cᵢ σᵢ Jᵢ`.
 ///
 /// Points are laid out per bone as head then tail: point `2b` is bone `b`'s head, `2b + 1` its
-/// tail (`[2b]` points, model units).
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
-pub struct JointRegressor {
-    /// Points at `c = 0`, `[2b]`.
-    pub mean: Vec<[f32; 3]>,
-    /// Point displacement per σ of each component, component-major: `[m × 2b × 3]`.
-    pub directions: Vec<f32>,
-    /// How it was made: `"exact joints"` (least squares on the training bodies' exact joints)
-    /// or `"vertex rules"` (the rig's sparse vertex rules on the mean and the components).
-    pub source: String,
-    /// Mean distance from the training bodies' exact joints, model units (`None` for vertex
-    /// rules without exact joints to compare with).
-    pub training_mean_error: Option<f32>,
-    /// Worst distance from the training bodies' exact joints, model units.
-    pub training_max_error: Option<f32>,
+/// tail (`[2b]` points, model units). Its `source` is `"exact joints"` (least squares on the
+/// training bodies' exact joints) or `"vertex rules"` (the rig's sparse vertex rules on the mean
+/// and the components).
+pub type JointRegressor = PointRegressor;
+
+impl SkinInfluences {
+    /// Checks the influences against a rig of `bones` bones: indices in range, weights in
+    /// [0, 1] summing to 1, no bone listed twice with a weight.
+    pub fn check(&self, bones: usize) -> Result<(), &'static str> {
+        if self.bones.iter().any(|&j| usize::from(j) >= bones) {
+            return Err("a bone index is out of range");
+        }
+        if self
+            .weights
+            .iter()
+            .any(|w| !(w.is_finite() && (0.0..=1.0).contains(w)))
+        {
+            return Err("a weight is outside [0, 1]");
+        }
+        if (self.weights.iter().sum::<f32>() - 1.0).abs() > 1e-3 {
+            return Err("the weights do not sum to 1");
+        }
+        let weighted = || {
+            self.bones
+                .iter()
+                .zip(&self.weights)
+                .filter(|(_, w)| **w > 0.0)
+        };
+        if weighted().any(|(j, _)| weighted().filter(|(k, _)| *k == j).count() > 1) {
+            return Err("a bone is listed twice");
+        }
+        Ok(())
+    }
 }
 
 /// Why a stored [`Rig`] does not fit its model.
@@ -199,54 +219,52 @@ impl Rig {
             });
         }
         for (vertex, influences) in self.skin.iter().enumerate() {
-            let bad = |reason| Err(RigError::BadSkin { vertex, reason });
-            if influences.bones.iter().any(|&j| usize::from(j) >= b) {
-                return bad("a bone index is out of range");
-            }
-            if influences
-                .weights
-                .iter()
-                .any(|w| !(w.is_finite() && (0.0..=1.0).contains(w)))
-            {
-                return bad("a weight is outside [0, 1]");
-            }
-            if (influences.weights.iter().sum::<f32>() - 1.0).abs() > 1e-3 {
-                return bad("the weights do not sum to 1");
-            }
-            let weighted = || {
-                influences
-                    .bones
-                    .iter()
-                    .zip(&influences.weights)
-                    .filter(|(_, w)| **w > 0.0)
-            };
-            if weighted().any(|(j, _)| weighted().filter(|(k, _)| *k == j).count() > 1) {
-                return bad("a bone is listed twice");
-            }
+            influences
+                .check(b)
+                .map_err(|reason| RigError::BadSkin { vertex, reason })?;
         }
-        let r = &self.joints;
-        let length = |array, found, expected| {
-            if found == expected {
-                Ok(())
-            } else {
-                Err(RigError::RegressorLength {
-                    array,
-                    found,
-                    expected,
-                    bones: b,
-                    components,
-                })
-            }
-        };
-        length("mean", r.mean.len(), 2 * b)?;
-        length("directions", r.directions.len(), components * 2 * b * 3)?;
-        if r.mean.as_flattened().iter().any(|v| !v.is_finite()) {
-            return Err(RigError::NonFiniteRegressor("mean"));
+        self.joints
+            .check(2 * b, components)
+            .map_err(|e| self.joint_error(e, components))
+    }
+
+    /// Checks that the joints stay where bodies are (see [`PointRegressor::check_reach`]), with
+    /// `body` the mean body.
+    pub fn check_reach(&self, body: &[[f32; 3]], components: usize) -> Result<(), RigError> {
+        self.joints
+            .check_reach(body)
+            .map_err(|e| self.joint_error(e, components))
+    }
+
+    /// A regressor's error in the rig's terms (bones, heads and tails).
+    fn joint_error(&self, e: PointsError, components: usize) -> RigError {
+        match e {
+            PointsError::Length {
+                array,
+                found,
+                expected,
+            } => RigError::RegressorLength {
+                array,
+                found,
+                expected,
+                bones: self.bones.len(),
+                components,
+            },
+            PointsError::NonFinite(array) => RigError::NonFiniteRegressor(array),
+            PointsError::Unbounded { bound, limit } => RigError::UnboundedJoints { bound, limit },
+            PointsError::OutsideBody {
+                point,
+                at,
+                distance,
+                limit,
+            } => RigError::JointOutsideBody {
+                bone: self.bones[point / 2].name.clone(),
+                end: if point % 2 == 0 { "head" } else { "tail" },
+                point: at,
+                distance,
+                limit,
+            },
         }
-        if r.directions.iter().any(|v| !v.is_finite()) {
-            return Err(RigError::NonFiniteRegressor("directions"));
-        }
-        Ok(())
     }
 
     /// The index of the bone called `name`.

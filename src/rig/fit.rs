@@ -2,12 +2,11 @@
 //! joint regressor fitted to exact joints (least squares in coefficient space) or derived from
 //! the rig's vertex rules.
 
-use nalgebra::DMatrix;
 use thiserror::Error;
 
 use crate::model::{
-    BodyModel, BodyModelError, Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, Rig, RigError,
-    SkinInfluences,
+    BodyModel, BodyModelError, Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, PointFitError,
+    Rig, RigError, SkinInfluences, TrainingPoints, fit_points,
 };
 
 /// A rig as a file describes it (e.g. MakeHuman's `game_engine.json`, read by
@@ -211,8 +210,18 @@ fn skin(source: &RigSource, n: usize, b: usize) -> Result<Vec<SkinInfluences>, R
             expected: n,
         });
     }
-    source
-        .skin
+    skin_influences(&source.skin, b)
+}
+
+/// Per vertex, its four largest `(bone, weight)` influences normalised to sum 1, for a rig of
+/// `bones` bones (weights read by [`crate::io::read_rig_source`] or
+/// [`crate::io::read_bone_weights`]).
+pub fn skin_influences(
+    weights: &[Vec<(usize, f32)>],
+    bones: usize,
+) -> Result<Vec<SkinInfluences>, RigFitError> {
+    let b = bones;
+    weights
         .iter()
         .enumerate()
         .map(|(vertex, influences)| {
@@ -291,74 +300,21 @@ fn fit_to_exact(
     b: usize,
     training: &[TrainingJoints<'_>],
 ) -> Result<JointRegressor, RigFitError> {
-    let m = model.component_count();
-    let k = training.len();
-    if k < m + 1 {
-        return Err(RigFitError::TooFewBodies {
-            found: k,
-            needed: m + 1,
-        });
-    }
-    let p = 2 * b * 3;
-    let mut design = DMatrix::<f64>::zeros(k, m + 1);
-    let mut targets = DMatrix::<f64>::zeros(k, p);
-    let projector = model
-        .projector()
-        .map_err(|source| RigFitError::Projection { body: 0, source })?;
-    for (body, t) in training.iter().enumerate() {
-        let bad = |reason: String| Err(RigFitError::BadTrainingJoints { body, reason });
-        if t.joints.len() != 2 * b {
-            return bad(format!(
-                "{} joints, expected {} (head and tail of {b} bones)",
-                t.joints.len(),
-                2 * b
-            ));
-        }
-        if t.joints.as_flattened().iter().any(|x| !x.is_finite()) {
-            return bad("a joint is not finite".into());
-        }
-        let projection = projector
-            .project(t.body)
-            .map_err(|source| RigFitError::Projection { body, source })?;
-        design[(body, 0)] = 1.0;
-        for (i, &c) in projection.coefficients.iter().enumerate() {
-            design[(body, 1 + i)] = f64::from(c);
-        }
-        for (j, &x) in t.joints.as_flattened().iter().enumerate() {
-            targets[(body, j)] = f64::from(x);
-        }
-    }
-    // Least squares through the SVD (the design is well conditioned: PCA coefficients of the
-    // training bodies are uncorrelated with unit variance).
-    let solution = design
-        .clone()
-        .svd(true, true)
-        .solve(&targets, 1e-12)
-        .expect("the SVD was computed with both U and V");
-    let residual = &design * &solution - &targets;
-    let (mut total, mut worst) = (0.0f64, 0.0f64);
-    for body in 0..k {
-        for point in 0..2 * b {
-            let e = (0..3)
-                .map(|a| residual[(body, point * 3 + a)].powi(2))
-                .sum::<f64>()
-                .sqrt();
-            total += e;
-            worst = worst.max(e);
-        }
-    }
-    let mean = (0..2 * b)
-        .map(|point| std::array::from_fn(|a| solution[(0, point * 3 + a)] as f32))
+    let points: Vec<TrainingPoints> = training
+        .iter()
+        .map(|t| TrainingPoints {
+            body: t.body,
+            points: t.joints,
+        })
         .collect();
-    let directions = (0..m)
-        .flat_map(|i| (0..p).map(move |j| (i, j)))
-        .map(|(i, j)| solution[(1 + i, j)] as f32)
-        .collect();
-    Ok(JointRegressor {
-        mean,
-        directions,
-        source: "exact joints".into(),
-        training_mean_error: Some((total / (k * 2 * b) as f64) as f32),
-        training_max_error: Some(worst as f32),
+    fit_points(model, 2 * b, &points, "exact joints").map_err(|e| match e {
+        PointFitError::BadPoints { body, reason } => RigFitError::BadTrainingJoints {
+            body,
+            reason: format!("{reason} (head and tail of {b} bones)"),
+        },
+        PointFitError::TooFewBodies { found, needed } => {
+            RigFitError::TooFewBodies { found, needed }
+        }
+        PointFitError::Projection { body, source } => RigFitError::Projection { body, source },
     })
 }

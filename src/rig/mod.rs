@@ -9,7 +9,9 @@ mod pose;
 mod skeleton;
 mod skinning;
 
-pub use fit::{BoneSource, JointRule, RigFitError, RigSource, TrainingJoints, fit_rig};
+pub use fit::{
+    BoneSource, JointRule, RigFitError, RigSource, TrainingJoints, fit_rig, skin_influences,
+};
 pub use motion::{Clip, Motion, StillPose};
 pub use pose::Pose;
 pub use skeleton::{RestSkeleton, SkeletonError, bone_rest_rotation, lowest_y};

@@ -98,18 +98,7 @@ impl Rig {
     /// # Panics
     /// If `out` is not `[2b]` or `coefficients` is longer than the model's components.
     pub fn joints_into(&self, coefficients: &[f32], out: &mut [[f32; 3]]) {
-        let r = &self.joints;
-        out.copy_from_slice(&r.mean);
-        let stride = out.len() * 3;
-        for (i, &c) in coefficients.iter().enumerate() {
-            if c == 0.0 {
-                continue;
-            }
-            let direction = &r.directions[i * stride..(i + 1) * stride];
-            for (o, d) in out.as_flattened_mut().iter_mut().zip(direction) {
-                *o += c * d;
-            }
-        }
+        self.joints.evaluate_into(coefficients, out);
     }
 
     /// The rest skeleton of a body with joints `[2b]` (from [`BodyModel::joints`]), rest rotations

@@ -37,16 +37,30 @@ pub fn skin_vertices(
 }
 
 impl BodyModel {
+    /// The skinning matrices of the body with `coefficients` and rest vertices `rest` (`[n]`,
+    /// from [`BodyModel::evaluate`]) in `pose`, `[b]`: what [`skin_vertices`] takes, for the
+    /// body and for anything skinned to its bones (items, attachments).
+    pub fn skinning_matrices(
+        &self,
+        coefficients: &[f32],
+        rest: &[[f32; 3]],
+        pose: &Pose,
+    ) -> Result<Vec<Affine3A>, SkeletonError> {
+        let rig = self.rig().ok_or(SkeletonError::NoRig)?;
+        pose.check(rig.bones.len())?;
+        let joints = self.joints(coefficients)?;
+        let skeleton = rig.rest_skeleton(&joints, &rig.rest_rotations(), lowest_y(rest));
+        let mut matrices = vec![Affine3A::IDENTITY; rig.bones.len()];
+        skeleton.skinning_matrices(rig, pose, &mut matrices);
+        Ok(matrices)
+    }
+
     /// The body with `coefficients` in `pose`, skinned on the CPU, `[n]`, standing on y = 0 in
     /// its rest pose (see [`super::RestSkeleton::ground_offset`]).
     pub fn pose(&self, coefficients: &[f32], pose: &Pose) -> Result<Vec<[f32; 3]>, SkeletonError> {
         let rig = self.rig().ok_or(SkeletonError::NoRig)?;
-        pose.check(rig.bones.len())?;
         let rest = self.evaluate_to_vec(coefficients)?;
-        let joints = self.joints(coefficients)?;
-        let skeleton = rig.rest_skeleton(&joints, &rig.rest_rotations(), lowest_y(&rest));
-        let mut matrices = vec![Affine3A::IDENTITY; rig.bones.len()];
-        skeleton.skinning_matrices(rig, pose, &mut matrices);
+        let matrices = self.skinning_matrices(coefficients, &rest, pose)?;
         let mut out = vec![[0.0; 3]; rest.len()];
         skin_vertices(&rest, &rig.skin, &matrices, &mut out);
         Ok(out)

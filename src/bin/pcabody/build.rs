@@ -1,4 +1,5 @@
-//! `pcabody build`: a model from registered OBJ meshes, with its semantic controls and rig.
+//! `pcabody build`: a model from registered OBJ meshes, with its semantic controls, rig and helper
+//! points.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -6,10 +7,11 @@ use std::time::Instant;
 use bevy_pca_body::io;
 use bevy_pca_body::io::{read_registered_set, write_model};
 use bevy_pca_body::model::{
-    BodyModel, BuildError, BuildOptions, BuildStage, ComponentSelection, RegisteredSet, Rig,
-    SamplingMethod, Semantics, WeightScheme, build_model,
+    BodyModel, BuildError, BuildOptions, BuildStage, ComponentSelection, HelperPoints,
+    RegisteredSet, Rig, SamplingMethod, Semantics, TrainingPoints, WeightScheme, build_model,
+    fit_points,
 };
-use bevy_pca_body::rig::{TrainingJoints, fit_rig};
+use bevy_pca_body::rig::{TrainingJoints, fit_rig, skin_influences};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::common::{CliResult, check_not_an_input, check_writable_folder, err};
@@ -70,6 +72,15 @@ pub(crate) struct Args {
     /// without, it comes from the rig's vertex rules.
     #[arg(long, requires = "rig")]
     joints: Option<PathBuf>,
+    /// A folder with the exact helper points of each input mesh (an OBJ of `v` lines of the same
+    /// file name, e.g. the shared data's `helpers/`): stored as points linear in the
+    /// coefficients, fitted by least squares, which MakeHuman's clothes and hair are tied to.
+    #[arg(long)]
+    helpers: Option<PathBuf>,
+    /// Skin weights over the base mesh with its helpers (MPFB2's `{"weights": {bone: …}}`
+    /// layout, e.g. weights.game_engine.json): the helpers' weights are stored with them.
+    #[arg(long, requires_all = ["helpers", "rig"])]
+    helper_skin: Option<PathBuf>,
 }
 
 pub(crate) fn run(args: Args) -> CliResult {
@@ -89,6 +100,8 @@ pub(crate) fn run(args: Args) -> CliResult {
         density,
         rig,
         joints,
+        helpers,
+        helper_skin,
     } = args;
     let samples = match samples.as_str() {
         "all" => None,
@@ -114,6 +127,10 @@ pub(crate) fn run(args: Args) -> CliResult {
         density,
     });
     let rig = rig.map(|rig| RigArgs { rig, joints });
+    let helpers = helpers.map(|folder| HelperArgs {
+        folder,
+        skin: helper_skin,
+    });
     let given: Vec<&Path> = inputs.iter().map(PathBuf::as_path).collect();
     check_not_an_input(&output, &given)?;
     build(
@@ -123,6 +140,7 @@ pub(crate) fn run(args: Args) -> CliResult {
         &options,
         semantics.as_ref(),
         rig.as_ref(),
+        helpers.as_ref(),
     )
 }
 
@@ -158,6 +176,7 @@ fn build(
     options: &BuildOptions,
     semantics: Option<&SemanticArgs>,
     rig: Option<&RigArgs>,
+    helpers: Option<&HelperArgs>,
 ) -> CliResult {
     if let Some(args) = semantics
         && !(args.density.is_finite() && args.density > 0.0)
@@ -246,6 +265,16 @@ fn build(
     if rig.is_some() {
         time_stage("rig", &mut stages);
     }
+    let model = match helpers {
+        None => model,
+        Some(args) => {
+            let helpers = build_helpers(&model, &set, args)?;
+            model.with_helpers(Some(helpers)).map_err(err)?
+        }
+    };
+    if helpers.is_some() {
+        time_stage("helpers", &mut stages);
+    }
     write_model(output, &model).map_err(err)?;
     time_stage("write", &mut stages);
     let cumulative = model.cumulative_variance();
@@ -289,7 +318,71 @@ fn build(
             r.source
         );
     }
+    if let Some(helpers) = model.helpers() {
+        let p = &helpers.points;
+        eprintln!(
+            "helpers: {} points{}: training error mean {:.3} mm, max {:.3} mm",
+            helpers.len(),
+            if helpers.skin.is_some() { " with skin weights" } else { "" },
+            1e3 * p.training_mean_error.unwrap_or(0.0),
+            1e3 * p.training_max_error.unwrap_or(0.0)
+        );
+    }
     Ok(())
+}
+
+/// What `build` needs for the helper points.
+struct HelperArgs {
+    folder: PathBuf,
+    skin: Option<PathBuf>,
+}
+
+/// The helper points of a freshly built model: fitted to each input's exact helpers (the file of
+/// the same name in the folder), with their skin weights when a weights file is given.
+fn build_helpers(
+    model: &BodyModel,
+    set: &RegisteredSet,
+    args: &HelperArgs,
+) -> Result<HelperPoints, String> {
+    let points: Vec<Vec<[f32; 3]>> = set
+        .paths
+        .iter()
+        .map(|path| {
+            let name = path.file_name().ok_or_else(|| format!("{} has no file name", path.display()))?;
+            io::read_obj_points(&args.folder.join(name)).map_err(err)
+        })
+        .collect::<Result<_, _>>()?;
+    let count = points[0].len();
+    let training: Vec<TrainingPoints> = set
+        .bodies
+        .iter()
+        .zip(&points)
+        .map(|(body, points)| TrainingPoints { body, points })
+        .collect();
+    let regressor = fit_points(model, count, &training, "exact helpers")
+        .map_err(|e| format!("{}: {e}", args.folder.display()))?;
+    let skin = match (&args.skin, model.rig()) {
+        (Some(path), Some(rig)) => {
+            let names: Vec<&str> = rig.bones.iter().map(|b| b.name.as_str()).collect();
+            let weights = io::read_bone_weights(path, &names).map_err(err)?;
+            let n = model.vertex_count();
+            if weights.len() != n + count {
+                return Err(format!(
+                    "{}: weights for {} vertices, the model has {n} and {count} helpers",
+                    path.display(),
+                    weights.len()
+                ));
+            }
+            let skin = skin_influences(&weights[n..], rig.bones.len())
+                .map_err(|e| format!("{}: helper {e}", path.display()))?;
+            Some(skin)
+        }
+        _ => None,
+    };
+    Ok(HelperPoints {
+        points: regressor,
+        skin,
+    })
 }
 
 /// What `build` needs for the rig.

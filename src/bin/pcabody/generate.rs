@@ -1,14 +1,17 @@
 //! `pcabody generate`: bodies of the model (chosen, random or on measurement targets) as OBJ
 //! files, posed on request.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use bevy_pca_body::io::read_model;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::rig::{Motion, Pose, StillPose};
 use bevy_pca_body::semantic::TargetOptions;
 
-use crate::common::{BodyArgs, CliResult, check_not_an_input, describe, err, write_bodies};
+use crate::common::{
+    BodyArgs, CliResult, check_not_an_input, describe, err, print_json, write_bodies,
+};
+use crate::wear::Wardrobe;
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -28,6 +31,15 @@ pub(crate) struct Args {
     /// `a-pose`, or a clip at a phase in [0, 1): `walk@0.25`, `idle@0.5`, `wave@0.1`.
     #[arg(long)]
     pose: Option<String>,
+    /// Items to wear (MakeHuman `.mhclo` files, comma-separated; the model needs helper points
+    /// for items tied to them): each is written beside its body as `<body stem>.<item name>.obj`,
+    /// and the body faces they hide are left out of the body's file.
+    #[arg(long, value_delimiter = ',')]
+    wear: Vec<PathBuf>,
+    /// With --wear: print per body and item its vertex count, the body faces it hides and the
+    /// share of its vertices inside the body (all faces, and drawn faces only), as JSON.
+    #[arg(long, requires = "wear")]
+    json: bool,
 }
 
 pub(crate) fn run(args: Args) -> CliResult {
@@ -38,10 +50,25 @@ pub(crate) fn run(args: Args) -> CliResult {
         count,
         clip,
         pose,
+        wear,
+        json,
     } = args;
-    check_not_an_input(&output, &[&model])?;
+    let mut inputs: Vec<&Path> = vec![&model];
+    inputs.extend(wear.iter().map(PathBuf::as_path));
+    check_not_an_input(&output, &inputs)?;
     let model = read_model(&model).map_err(err)?;
     let pose = pose.map(|p| parse_pose(&model, &p)).transpose()?;
+    let wardrobe = if wear.is_empty() {
+        None
+    } else {
+        let wardrobe = Wardrobe::load(&model, &wear, pose.is_some())?;
+        if !output.is_dir() {
+            for item_output in wardrobe.outputs(&output) {
+                check_not_an_input(&item_output, &inputs)?;
+            }
+        }
+        Some(wardrobe)
+    };
     let targets = body.targets.targets();
     // one body at a time: any count runs in the memory of one body
     let (chosen, total) = body.bodies(&model, count, clip)?;
@@ -57,9 +84,19 @@ pub(crate) fn run(args: Args) -> CliResult {
         eprintln!("body {i}: {}", describe(&measured));
         Ok(body)
     });
-    write_bodies(&model, bodies, total, &output, pose.as_ref(), |i| {
-        format!("body_{i:03}.obj")
-    })
+    let reports = write_bodies(
+        &model,
+        bodies,
+        total,
+        &output,
+        pose.as_ref(),
+        wardrobe.as_ref(),
+        |i| format!("body_{i:03}.obj"),
+    )?;
+    if json {
+        print_json(&reports)?;
+    }
+    Ok(())
 }
 
 /// `--pose NAME` or `--pose CLIP@PHASE`.

@@ -1,5 +1,5 @@
 //! `pcabody info`: describe a model (size, components and their variance, upsampling,
-//! semantics, rig).
+//! semantics, rig, helper points).
 
 use std::path::{Path, PathBuf};
 
@@ -41,6 +41,19 @@ struct InfoReport<'a> {
     upsampling: Option<UpsamplingReport<'a>>,
     semantics: Option<SemanticsReport<'a>>,
     rig: Option<RigReport<'a>>,
+    helpers: Option<HelperReport<'a>>,
+}
+
+/// The helper points in `info --json`.
+#[derive(Serialize)]
+struct HelperReport<'a> {
+    points: usize,
+    /// Base-mesh index of the first (items index the body's vertices, then these).
+    first_index: usize,
+    source: &'a str,
+    skin_weights: bool,
+    training_mean_error: Option<f32>,
+    training_max_error: Option<f32>,
 }
 
 /// The rig in `info --json`.
@@ -117,6 +130,14 @@ fn info(path: &Path, as_json: bool) -> CliResult {
                 training_mean_error: r.joints.training_mean_error,
                 training_max_error: r.joints.training_max_error,
             }),
+            helpers: model.helpers().map(|h| HelperReport {
+                points: h.len(),
+                first_index: model.vertex_count(),
+                source: &h.points.source,
+                skin_weights: h.skin.is_some(),
+                training_mean_error: h.points.training_mean_error,
+                training_max_error: h.points.training_max_error,
+            }),
         };
         return print_json(&report);
     }
@@ -149,6 +170,20 @@ fn info(path: &Path, as_json: bool) -> CliResult {
             "  rig: {} bones, joint regressor from {}",
             rig.bones.len(),
             rig.joints.source
+        );
+    }
+    if let Some(helpers) = model.helpers() {
+        println!(
+            "  {} helper points (base vertices {}…{}) from {}{}",
+            helpers.len(),
+            model.vertex_count(),
+            model.base_vertex_count() - 1,
+            helpers.points.source,
+            if helpers.skin.is_some() {
+                ", with skin weights"
+            } else {
+                ""
+            }
         );
     }
     println!(

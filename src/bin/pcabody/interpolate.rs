@@ -49,7 +49,7 @@ pub(crate) fn run(args: Args) -> CliResult {
             .map_err(err)
     });
     std::fs::create_dir_all(&output).map_err(|e| format!("{}: {e}", output.display()))?;
-    write_bodies(&model, bodies, steps, &output, None, step_name)
+    write_bodies(&model, bodies, steps, &output, None, None, step_name).map(drop)
 }
 
 /// The file name of step `i` in the output folder.

@@ -1,5 +1,6 @@
 //! `pcabody`: build, inspect and use PCA body-shape models from the command line.
 
+mod bind;
 mod build;
 mod code;
 mod common;
@@ -11,6 +12,7 @@ mod interpolate;
 mod joints;
 mod measure;
 mod project;
+mod wear;
 
 use std::process::ExitCode;
 
@@ -53,6 +55,9 @@ enum Command {
     Fit(fit::Args),
     /// Write a morph sequence between two registered meshes (through their coefficients).
     Interpolate(interpolate::Args),
+    /// Bind any mesh modelled around the mean body to the model: a `.mhclo` that makes it follow
+    /// every body, as `generate --wear` and the plugin wear it.
+    Bind(bind::Args),
 }
 
 fn main() -> ExitCode {
@@ -84,5 +89,6 @@ fn run(cli: Cli) -> CliResult {
         Command::Project(args) => project::run(args),
         Command::Fit(args) => fit::run(args),
         Command::Interpolate(args) => interpolate::run(args),
+        Command::Bind(args) => bind::run(args),
     }
 }
