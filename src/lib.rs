@@ -117,8 +117,8 @@ pub mod prelude {
     pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch, ShapeCode};
     #[cfg(feature = "bevy")]
     pub use crate::plugin::{
-        BodyBuilt, BodyLod, BodyModelAssetLabel, BodyModelFailed, BodyModelPlugin,
-        BodyModelSettings, BodyRender, BodyReshapeBacklog, BodyShape, BodyShapeMesh,
+        BodyBuilt, BodyDressed, BodyItem, BodyLod, BodyModelAssetLabel, BodyModelFailed, BodyModelPlugin,
+        BodyModelSettings, BodyOutfit, BodyRender, BodyReshapeBacklog, BodyShape, BodyShapeMesh,
         BodyShapeSystems, BodySkeleton, BodySkeletonJoints, BodySkeletonReady, BodySolve,
         BodySolved, BodySystems, DEFAULT_MODEL, ReshapeBudget, animation_clip,
     };

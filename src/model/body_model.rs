@@ -11,20 +11,11 @@ use crate::core::{
 };
 use crate::geometry::{DEFAULT_DENSITY, Landmarks, MeasureError, Measurer};
 
-use super::points::{HelperError, HelperPoints, max_abs};
+use super::limits::{MAX_COEFFICIENT, MAX_EXTENT, max_abs};
+use super::helpers::{HelperError, HelperPoints};
 use super::rig::{Rig, RigError};
 use super::semantics::{RegressionError, Semantics};
 use super::upsample::{UpsamplingMap, UpsamplingMapError};
-
-/// The largest |coefficient| a model evaluates, in standard deviations (bodies beyond ±6 σ are
-/// already far outside any training population; the bound exists so that every accepted input
-/// has a finite body).
-pub const MAX_COEFFICIENT: f32 = 1000.0;
-
-/// The largest coordinate, in model units, that any body within ±[`MAX_COEFFICIENT`] σ may
-/// reach; [`BodyModel::from_parts`] refuses models whose bound is larger, so every evaluation
-/// is finite with a wide margin (f32 reaches 3.4e38).
-pub const MAX_EXTENT: f64 = 1e9;
 
 /// How the upsampling map of a sampled model was made and how well it reproduced the training set.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]

@@ -4,9 +4,12 @@
 
 mod body_model;
 mod build;
+mod helpers;
 mod morph;
+mod limits;
 mod pca;
 mod points;
+mod points_fit;
 mod projector;
 mod rig;
 mod sampling;
@@ -16,18 +19,18 @@ mod subset;
 mod upsample;
 
 pub use body_model::{
-    BodyModel, BodyModelError, BodyModelParts, BodyModelScratch, MAX_COEFFICIENT, MAX_EXTENT,
-    Projection, UpsamplingInfo, interpolate_coefficients,
+    BodyModel, BodyModelError, BodyModelParts, BodyModelScratch, Projection, UpsamplingInfo,
+    interpolate_coefficients,
 };
+pub use limits::{MAX_COEFFICIENT, MAX_EXTENT};
 pub use build::{
     BuildError, BuildOption, BuildOptions, BuildStage, ComponentSelection, RegisteredSet,
     build_model,
 };
 pub use morph::{MorphTargets, NormalError};
-pub use points::{
-    HelperError, HelperPoints, PointFitError, PointRegressor, PointsError, TrainingPoints,
-    fit_points,
-};
+pub use helpers::{HelperError, HelperPoints};
+pub use points::{PointRegressor, PointsError};
+pub use points_fit::{PointFitError, TrainingPoints, fit_points};
 pub use projector::Projector;
 pub use rig::{Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, Rig, RigError, SkinInfluences};
 pub use sampling::{SamplingMethod, farthest_point_samples};

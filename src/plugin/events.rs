@@ -1,5 +1,5 @@
 //! A body's lifecycle as entity events (Bevy observers): [`BodyBuilt`] when its meshes hold its
-//! shape, [`BodySkeletonReady`] when its joints are bound, [`BodyModelFailed`] when its model
+//! shape, [`BodySkeletonReady`] when its joints are bound, [`BodyDressed`] when its items are on, [`BodyModelFailed`] when its model
 //! could not be loaded. Each is triggered on the body entity, so both a global observer
 //! (`app.add_observer`) and one watching that body (`commands.entity(body).observe(..)`) see it.
 //!
@@ -51,6 +51,21 @@ pub struct BodySkeletonReady {
     /// ones, or those of another rig, to which the old joints' other children were moved by
     /// bone name.
     pub kept_joints: bool,
+}
+
+/// Triggered on a body entity with a [`BodyOutfit`](super::BodyOutfit) each time it is dressed:
+/// when its outfit changes, when an item of it loads, and after a rebuild of the body. The item
+/// entities ([`BodyItemOf`](super::BodyItemOf)) exist by then, so an observer can give them
+/// materials of its own.
+#[derive(EntityEvent, Clone, Debug, PartialEq, Eq)]
+#[non_exhaustive]
+pub struct BodyDressed {
+    /// The body.
+    pub entity: Entity,
+    /// Its item entities, in the order of the loaded items of its outfit.
+    pub items: Vec<Entity>,
+    /// Items of the outfit not worn yet (still loading, failed, or not fitting the model).
+    pub missing: usize,
 }
 
 /// Triggered on a body entity whose model failed to load (once per entity and model); the body

@@ -59,6 +59,8 @@ impl BodyModelLayouts {
 #[derive(Debug)]
 pub(super) struct ModelLayout {
     pub(super) render: RenderLayout,
+    /// Triangle `t` of `render` belongs to face `face_of_triangle[t]` of the model.
+    pub(super) face_of_triangle: Vec<u32>,
     pub(super) normals: NormalSolver,
     /// For a model with a rig.
     pub(super) skin: Option<SkinLayout>,
@@ -139,9 +141,16 @@ impl ModelLayout {
         let sole_vertices: Vec<u32> = (0..model.vertex_count() as u32)
             .filter(|&v| model.mean()[v as usize][1] <= min.y + 0.01 * (max.y - min.y))
             .collect();
+        let face_of_triangle = model
+            .topology()
+            .faces()
+            .enumerate()
+            .flat_map(|(face, (_, arity))| std::iter::repeat_n(face as u32, arity - 2))
+            .collect();
         Self {
             normals,
             render,
+            face_of_triangle,
             skin,
             levels,
             sole: model.subset(&sole_vertices).ok(),

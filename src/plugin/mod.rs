@@ -40,10 +40,13 @@ use crate::model::BodyModel;
 mod animation;
 mod budget;
 mod components;
+mod dress;
 mod events;
+mod items;
 mod layout;
 mod loader;
 mod lod;
+mod outfit;
 mod render;
 mod sets;
 mod settings;
@@ -55,7 +58,9 @@ mod systems;
 pub use animation::animation_clip;
 pub use budget::{BodyReshapeBacklog, UNSEEN_DELAY_FRAMES};
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, SavedBodyShape};
-pub use events::{BodyBuilt, BodyModelFailed, BodySkeletonReady};
+pub use events::{BodyBuilt, BodyDressed, BodyModelFailed, BodySkeletonReady};
+pub use items::{BodyItem, BodyItemLoader, BodyItemLoaderError};
+pub use outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes};
 pub use loader::{
     BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError, BodyModelLoaderSettings,
 };
@@ -73,6 +78,7 @@ pub use solve::{
 };
 
 use budget::{ReshapeQueue, measure_reshapes, queue_reshapes};
+use dress::{dress_bodies, shape_outfits, skin_outfits};
 use layout::BodyModelLayouts;
 use loader::{ClipAssets, LoadedLayouts};
 use lod::reset_changed_lods;
@@ -193,6 +199,8 @@ impl Plugin for BodyModelPlugin {
         clips.set(clip_assets_exist(app));
         let layouts = LoadedLayouts::default();
         app.init_asset::<BodyModel>()
+            .init_asset::<BodyItem>()
+            .init_asset_loader::<BodyItemLoader>()
             .register_asset_loader(BodyModelLoader::new(
                 self.lod_ratios.clone(),
                 self.render,
@@ -209,6 +217,7 @@ impl Plugin for BodyModelPlugin {
             .register_type::<ReshapeBudget>()
             .register_type::<BodyModelSettings>()
             .register_type::<SavedBodyShape>()
+            .register_type::<BodyOutfit>()
             .add_message::<BodyShapeMeshRebuilt>()
             .insert_resource(BodyModelSettings {
                 normals: self.normals,
@@ -259,6 +268,8 @@ impl Plugin for BodyModelPlugin {
                 lend_mesh_buffers,
                 compute_body_shapes,
                 return_mesh_buffers,
+                dress_bodies,
+                shape_outfits,
             )
                 .chain()
                 .in_set(BodySystems::Reshape),
@@ -271,13 +282,22 @@ impl Plugin for BodyModelPlugin {
         )
         .add_systems(
             schedule,
-            (attach_skeletons, update_skeletons, measure_reshapes)
+            (
+                attach_skeletons,
+                update_skeletons,
+                skin_outfits,
+                measure_reshapes,
+            )
                 .chain()
                 .in_set(BodySystems::Skeleton),
         )
         .add_systems(schedule, apply_root_motion.in_set(BodySystems::RootMotion));
         #[cfg(feature = "pbr")]
-        app.add_plugins(BodyLodMaterialPlugin::<bevy::pbr::StandardMaterial>::default());
+        app.add_plugins(BodyLodMaterialPlugin::<bevy::pbr::StandardMaterial>::default())
+            .add_systems(
+                schedule,
+                dress::dress_item_materials.after(BodyShapeSystems),
+            );
     }
 
     fn finish(&self, app: &mut App) {

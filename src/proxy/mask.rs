@@ -8,6 +8,8 @@ use super::item::Proxy;
 /// The faces left to draw when a body wears some items.
 #[derive(Clone, Debug, PartialEq, Eq)]
 pub struct OutfitMask {
+    /// Per base vertex (the body's, then its helper points), whether an item hides it.
+    pub hidden: Vec<bool>,
     /// Per body face (in the body topology's face order), whether it is drawn.
     pub body_faces: Vec<bool>,
     /// Per worn item (in the order given), per item face, whether it is drawn.
@@ -67,6 +69,7 @@ pub fn outfit_mask(body: &MeshTopology, base: usize, items: &[&Proxy]) -> Outfit
     OutfitMask {
         body_faces: faces_drawn(body, &hidden),
         item_faces,
+        hidden,
     }
 }
 

@@ -1,0 +1,401 @@
+//! The systems that dress bodies: item entities made when a [`BodyOutfit`] changes, shaped
+//! whenever the body is, the covered body faces hidden, and bound to the body's joints.
+
+use std::collections::HashSet;
+
+use bevy::asset::{AssetEvent, AssetId, Assets, RenderAssetUsages};
+use bevy::ecs::name::Name;
+use bevy::ecs::prelude::*;
+use bevy::log::warn;
+use bevy::mesh::skinning::SkinnedMesh;
+use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
+
+use crate::model::BodyModel;
+use crate::proxy::{OutfitMask, base_skin, outfit_mask};
+
+use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
+use super::events::BodyDressed;
+use super::items::BodyItem;
+use super::layout::{BodyModelLayouts, ModelLayout};
+use super::lod::BodyLodMeshes;
+use super::outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes, WornItem};
+use super::settings::BodyModelSettings;
+
+/// Dresses bodies whose outfit changed, whose items have (re)loaded, or whose mesh was rebuilt:
+/// item entities kept for items still worn, made for new ones and despawned for the others;
+/// the faces hidden under the items left out of the body's meshes (own meshes only: a shared
+/// mesh is every body's) and of the lower items'.
+#[expect(
+    clippy::too_many_arguments,
+    clippy::type_complexity,
+    reason = "a system's parameters are its data access"
+)]
+pub(super) fn dress_bodies(
+    mut commands: Commands,
+    mut bodies: Query<(
+        Entity,
+        &BodyShapeMesh,
+        Ref<BodyOutfit>,
+        Option<&BodyLodMeshes>,
+        Option<&mut BodyOutfitMeshes>,
+    )>,
+    mut undressed: RemovedComponents<BodyOutfit>,
+    mut states: Query<&mut BodyOutfitMeshes, Without<BodyOutfit>>,
+    mut events: MessageReader<AssetEvent<BodyItem>>,
+    items: Res<Assets<BodyItem>>,
+    models: Res<Assets<BodyModel>>,
+    layouts: Res<BodyModelLayouts>,
+    settings: Res<BodyModelSettings>,
+    mut meshes: ResMut<Assets<Mesh>>,
+) {
+    for body in undressed.read() {
+        if let Ok(state) = states.get_mut(body) {
+            for worn in &state.worn {
+                commands.entity(worn.entity).try_despawn();
+            }
+            commands.entity(body).remove::<BodyOutfitMeshes>();
+        }
+    }
+    let changed: HashSet<AssetId<BodyItem>> = events
+        .read()
+        .filter_map(|event| match *event {
+            AssetEvent::Added { id }
+            | AssetEvent::Modified { id }
+            | AssetEvent::Removed { id } => Some(id),
+            _ => None,
+        })
+        .collect();
+    for (entity, body, outfit, levels, state) in &mut bodies {
+        let id = body.model();
+        let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
+            continue;
+        };
+        let wanted: Vec<AssetId<BodyItem>> = outfit.items.iter().map(|h| h.id()).collect();
+        let redo = match &state {
+            None => true,
+            Some(state) => {
+                outfit.is_changed()
+                    || state.dressed_from != wanted
+                    || wanted.iter().any(|i| changed.contains(i))
+                    || (!body.is_shared() && state.masked != Some(body.mesh().id()))
+            }
+        };
+        if !redo {
+            continue;
+        }
+        let mut state = match state {
+            Some(state) => std::mem::take(state.into_inner()),
+            None => BodyOutfitMeshes::default(),
+        };
+        let base = model.base_vertex_count();
+        let mut loaded = Vec::new();
+        for handle in &outfit.items {
+            let Some(item) = items.get(handle) else {
+                continue;
+            };
+            if let Err(err) = item.proxy().check_base(base) {
+                warn!("{entity}: item {:?} not worn: {err}", item.proxy().name());
+                continue;
+            }
+            if !loaded.iter().any(|(i, _): &(AssetId<BodyItem>, _)| *i == handle.id()) {
+                loaded.push((handle.id(), item));
+            }
+        }
+        state.pending = loaded.len() < outfit.items.len();
+        state.dressed_from = wanted;
+        let proxies: Vec<_> = loaded.iter().map(|(_, item)| item.proxy()).collect();
+        let mask = outfit_mask(model.topology(), base, &proxies);
+        if !body.is_shared() {
+            hide_body_faces(&mut meshes, body, levels, layout, &mask);
+            state.masked = Some(body.mesh().id());
+        }
+        let skin = base_skin(model);
+        let mut old = std::mem::take(&mut state.worn);
+        for (k, (item_id, item)) in loaded.iter().enumerate() {
+            let proxy = item.proxy();
+            let drawn = mask.item_faces[k].clone();
+            let indices = item_indices(item, &drawn);
+            let kept = old.iter().position(|w| w.item == *item_id);
+            let worn = match kept {
+                Some(at) => {
+                    let mut worn = old.swap_remove(at);
+                    if worn.drawn != drawn {
+                        if let Some(mesh) = meshes.get_mut(&worn.mesh) {
+                            mesh.into_inner().insert_indices(indices);
+                        }
+                        worn.drawn = drawn;
+                    }
+                    worn
+                }
+                None => {
+                    let mesh = meshes.add(item_mesh(item, indices, settings.mesh_usages));
+                    let entity = commands
+                        .spawn((
+                            Name::new(format!("item {}", proxy.name())),
+                            Mesh3d(mesh.clone()),
+                            BodyItemOf {
+                                body: entity,
+                                item: *item_id,
+                            },
+                            ChildOf(entity),
+                        ))
+                        .id();
+                    WornItem {
+                        item: *item_id,
+                        entity,
+                        mesh,
+                        drawn,
+                        positions: vec![[0.0; 3]; proxy.vertex_count()],
+                        normals: vec![[0.0; 3]; proxy.vertex_count()],
+                        skin: None,
+                        skinned: false,
+                    }
+                }
+            };
+            state.worn.push(worn);
+        }
+        for gone in old {
+            commands.entity(gone.entity).try_despawn();
+        }
+        for (worn, (_, item)) in state.worn.iter_mut().zip(&loaded) {
+            // the model may have changed: weights again, bound again
+            worn.skin = skin.as_ref().and_then(|s| item.proxy().skin(s).ok());
+            worn.skinned = false;
+        }
+        state.needs_shape = true;
+        commands.trigger(BodyDressed {
+            entity,
+            items: state.entities().collect(),
+            missing: outfit.items.len() - loaded.len(),
+        });
+        commands.entity(entity).insert(state);
+    }
+}
+
+/// The body's meshes (its own and its levels') without the faces `mask` hides: at the full
+/// level a face is hidden when all its vertices are (MakeHuman's rule), at a coarse level a
+/// triangle when all three of its corners are.
+fn hide_body_faces(
+    meshes: &mut Assets<Mesh>,
+    body: &BodyShapeMesh,
+    levels: Option<&BodyLodMeshes>,
+    layout: &ModelLayout,
+    mask: &OutfitMask,
+) {
+    let indices = |level: usize| -> Vec<u32> {
+        if level == 0 {
+            let faces = layout.face_of_triangle.iter();
+            layout
+                .render
+                .triangles
+                .iter()
+                .zip(faces)
+                .filter(|(_, f)| mask.body_faces[**f as usize])
+                .flat_map(|(t, _)| *t)
+                .collect()
+        } else {
+            let lod = &layout.levels[level - 1].mesh;
+            let model_vertex = |r: u32| lod.model_vertices[lod.render.render_to_model[r as usize] as usize];
+            lod.render
+                .triangles
+                .iter()
+                .filter(|t| t.iter().any(|&r| !mask.hidden[model_vertex(r) as usize]))
+                .flatten()
+                .copied()
+                .collect()
+        }
+    };
+    let mut apply = |mesh: &bevy::asset::Handle<Mesh>, level: usize| {
+        if let Some(mesh) = meshes.get_mut(mesh) {
+            mesh.into_inner().insert_indices(Indices::U32(indices(level)));
+        }
+    };
+    apply(body.mesh(), body.level());
+    for level in levels.iter().flat_map(|l| &l.levels) {
+        apply(&level.mesh, level.level);
+    }
+}
+
+/// The item mesh's triangles whose face is drawn.
+fn item_indices(item: &BodyItem, drawn: &[bool]) -> Indices {
+    Indices::U32(
+        item.render
+            .triangles
+            .iter()
+            .zip(&item.face_of_triangle)
+            .filter(|(_, f)| drawn[**f as usize])
+            .flat_map(|(t, _)| *t)
+            .collect(),
+    )
+}
+
+/// An item's render mesh, its positions written by [`shape_outfits`].
+fn item_mesh(item: &BodyItem, indices: Indices, usages: RenderAssetUsages) -> Mesh {
+    let r = item.render.vertex_count();
+    let mut mesh = Mesh::new(PrimitiveTopology::TriangleList, usages)
+        .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, vec![[0.0f32; 3]; r])
+        .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, vec![[0.0f32, 1.0, 0.0]; r]);
+    if !item.render.uvs.is_empty() {
+        mesh.insert_attribute(Mesh::ATTRIBUTE_UV_0, item.render.uvs.clone());
+    }
+    mesh.insert_indices(indices);
+    mesh
+}
+
+/// Shapes the items of bodies reshaped this frame (and of bodies just dressed): the body's base
+/// mesh (its vertices and helper points) evaluated again, each item by MakeHuman's rule on it,
+/// welded normals, written into the item meshes in place. Runs right after the body's reshape,
+/// so body and items change in the same frame.
+pub(super) fn shape_outfits(
+    mut bodies: Query<(Entity, &BodyShape, &BodyShapeMesh, &mut BodyOutfitMeshes)>,
+    mut rebuilt: MessageReader<BodyShapeMeshRebuilt>,
+    items: Res<Assets<BodyItem>>,
+    models: Res<Assets<BodyModel>>,
+    mut meshes: ResMut<Assets<Mesh>>,
+) {
+    let reshaped: HashSet<Entity> = rebuilt.read().map(|r| r.entity).collect();
+    for (entity, shape, body, mut state) in &mut bodies {
+        if !(state.needs_shape || reshaped.contains(&entity)) {
+            continue;
+        }
+        let Some(model) = models.get(body.model()) else {
+            continue;
+        };
+        let state = &mut *state;
+        state.needs_shape = false;
+        let n = model.vertex_count();
+        state.base.resize(model.base_vertex_count(), [0.0; 3]);
+        let (vertices, helpers) = state.base.split_at_mut(n);
+        let evaluated = model
+            .evaluate(&shape.coefficients, &mut state.scratch, vertices)
+            .and_then(|()| model.evaluate_helpers(&shape.coefficients, helpers));
+        if let Err(err) = evaluated {
+            warn!("{entity}: items not reshaped, {err}");
+            continue;
+        }
+        for worn in &mut state.worn {
+            let Some(item) = items.get(worn.item) else {
+                continue;
+            };
+            if item
+                .proxy()
+                .evaluate(&state.base, &mut worn.positions)
+                .is_err()
+            {
+                continue; // (checked when dressed)
+            }
+            item.normals
+                .compute(&worn.positions, &mut state.normal, &mut worn.normals);
+            let Some(mesh) = meshes.get_mut(&worn.mesh) else {
+                continue;
+            };
+            let mesh = mesh.into_inner();
+            for (attribute, values) in [
+                (Mesh::ATTRIBUTE_POSITION, &worn.positions),
+                (Mesh::ATTRIBUTE_NORMAL, &worn.normals),
+            ] {
+                if let Some(VertexAttributeValues::Float32x3(data)) =
+                    mesh.attribute_mut(attribute)
+                    && data.len() == item.render.vertex_count()
+                {
+                    item.render.scatter(values, data);
+                }
+            }
+        }
+    }
+}
+
+/// Binds the item entities of skinned bodies to the body's joints: the items' skin attributes
+/// (weights derived from the body's) and the body's `SkinnedMesh`, again whenever the body's
+/// changes (a rebuild, a new rig).
+pub(super) fn skin_outfits(
+    mut commands: Commands,
+    mut bodies: Query<(Ref<SkinnedMesh>, &mut BodyOutfitMeshes)>,
+    items: Res<Assets<BodyItem>>,
+    mut meshes: ResMut<Assets<Mesh>>,
+) {
+    for (skinned, mut state) in &mut bodies {
+        let rebind = skinned.is_changed();
+        for worn in &mut state.worn {
+            if worn.skinned && !rebind {
+                continue;
+            }
+            let (Some(item), Some(skin)) = (items.get(worn.item), &worn.skin) else {
+                continue;
+            };
+            if let Some(mesh) = meshes.get_mut(&worn.mesh) {
+                let at = &item.render.render_to_model;
+                let mesh = mesh.into_inner();
+                mesh.insert_attribute(
+                    Mesh::ATTRIBUTE_JOINT_INDEX,
+                    VertexAttributeValues::Uint16x4(
+                        at.iter().map(|&v| skin[v as usize].bones).collect(),
+                    ),
+                );
+                mesh.insert_attribute(
+                    Mesh::ATTRIBUTE_JOINT_WEIGHT,
+                    at.iter()
+                        .map(|&v| skin[v as usize].weights)
+                        .collect::<Vec<_>>(),
+                );
+            }
+            commands.entity(worn.entity).insert(SkinnedMesh::clone(&skinned));
+            worn.skinned = true;
+        }
+    }
+}
+
+/// Gives item entities without a material one made from their item's `.mhmat` (its diffuse
+/// colour, its texture when the file exists, its opacity and culling), one per item shared by
+/// every body wearing it. A game that wants another material inserts its own on the item entity
+/// (e.g. in an observer of [`BodyDressed`](super::BodyDressed)); this leaves it alone.
+#[cfg(feature = "pbr")]
+pub(super) fn dress_item_materials(
+    mut commands: Commands,
+    undressed: Query<
+        (Entity, &BodyItemOf),
+        Without<bevy::pbr::MeshMaterial3d<bevy::pbr::StandardMaterial>>,
+    >,
+    items: Res<Assets<BodyItem>>,
+    server: Res<bevy::asset::AssetServer>,
+    materials: Option<ResMut<Assets<bevy::pbr::StandardMaterial>>>,
+    mut made: Local<
+        std::collections::HashMap<
+            AssetId<BodyItem>,
+            bevy::asset::Handle<bevy::pbr::StandardMaterial>,
+        >,
+    >,
+) {
+    use bevy::color::Color;
+    use bevy::pbr::{MeshMaterial3d, StandardMaterial};
+    let Some(mut materials) = materials else {
+        return; // an app without PBR (a headless one) draws nothing anyway
+    };
+    for (entity, of) in &undressed {
+        let Some(item) = items.get(of.item) else {
+            continue;
+        };
+        let material = made.entry(of.item).or_insert_with(|| {
+            let m = item.proxy().material().cloned().unwrap_or_default();
+            let [r, g, b] = m.diffuse_color;
+            let blend = m.transparent || m.opacity < 1.0;
+            materials.add(StandardMaterial {
+                base_color: Color::srgba(r, g, b, m.opacity),
+                base_color_texture: item.texture().map(|t| server.load(t.clone())),
+                perceptual_roughness: (1.0 - m.shininess).clamp(0.089, 1.0),
+                reflectance: m.specular_color.iter().sum::<f32>() / 3.0 * 0.5,
+                alpha_mode: if blend {
+                    bevy::material::AlphaMode::Blend
+                } else {
+                    bevy::material::AlphaMode::Opaque
+                },
+                double_sided: !m.backface_cull,
+                cull_mode: m.backface_cull.then_some(bevy::render::render_resource::Face::Back),
+                ..Default::default()
+            })
+        });
+        commands
+            .entity(entity)
+            .insert(MeshMaterial3d(material.clone()));
+    }
+}

@@ -1,0 +1,104 @@
+//! What a body wears: [`BodyOutfit`] (user-written) and its plugin-written state, the items'
+//! child entities ([`BodyItemOf`]) with their own meshes.
+
+use bevy::asset::{AssetId, Handle};
+use bevy::ecs::prelude::*;
+use bevy::mesh::Mesh;
+use bevy::prelude::ReflectDefault;
+use bevy::reflect::Reflect;
+
+use crate::geometry::NormalScratch;
+use crate::model::{BodyModelScratch, SkinInfluences};
+
+use super::items::BodyItem;
+
+/// The items a body wears (clothes, hair, eyebrows, eyes, teeth: [`BodyItem`] assets loaded
+/// from `.mhclo` files). Each becomes a child entity ([`BodyItemOf`]) with its own mesh, shaped
+/// in the same frame as the body, skinned by the body's joints when it has a
+/// [`BodySkeleton`](super::BodySkeleton); the body faces the items cover are not drawn
+/// (MakeHuman's `delete_verts` and `z_depth` layers). Items that are still loading join when they
+/// have loaded.
+///
+/// ```
+/// # #[cfg(feature = "bevy")] {
+/// use bevy::prelude::*;
+/// use bevy_pca_body::plugin::{BodyOutfit, BodyShape, DEFAULT_MODEL};
+///
+/// fn spawn(mut commands: Commands, assets: Res<AssetServer>) {
+///     commands.spawn((
+///         BodyShape::mean(assets.load(DEFAULT_MODEL)),
+///         BodyOutfit::new([
+///             assets.load("items/clothes/male_worksuit01/male_worksuit01.mhclo"),
+///             assets.load("items/hair/short02/short02.mhclo"),
+///         ]),
+///     ));
+/// }
+/// # }
+/// ```
+#[derive(Component, Reflect, Clone, Debug, Default, PartialEq)]
+#[reflect(Component, Default)]
+pub struct BodyOutfit {
+    /// The items, in any order (their layers come from each item's `z_depth`).
+    pub items: Vec<Handle<BodyItem>>,
+}
+
+impl BodyOutfit {
+    /// An outfit of `items`.
+    #[must_use]
+    pub fn new(items: impl IntoIterator<Item = Handle<BodyItem>>) -> Self {
+        Self {
+            items: items.into_iter().collect(),
+        }
+    }
+}
+
+/// On each item entity of a dressed body (plugin-written): whose item it is.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BodyItemOf {
+    /// The body wearing it.
+    pub body: Entity,
+    /// The item.
+    pub item: AssetId<BodyItem>,
+}
+
+/// Plugin-written: a dressed body's item entities and the buffers their shapes are made in.
+#[derive(Component, Debug, Default)]
+pub struct BodyOutfitMeshes {
+    pub(super) worn: Vec<WornItem>,
+    /// The items of the [`BodyOutfit`] when it was last dressed, loaded or not.
+    pub(super) dressed_from: Vec<AssetId<BodyItem>>,
+    /// Some of them had not loaded then.
+    pub(super) pending: bool,
+    /// The body mesh whose faces were hidden (a rebuilt body has a new one).
+    pub(super) masked: Option<AssetId<Mesh>>,
+    /// The items need their shape written (just dressed).
+    pub(super) needs_shape: bool,
+    /// The body's base mesh (vertices, then helper points), `[n + h]`.
+    pub(super) base: Vec<[f32; 3]>,
+    pub(super) scratch: BodyModelScratch,
+    pub(super) normal: NormalScratch,
+}
+
+impl BodyOutfitMeshes {
+    /// The item entities, in the order of the loaded items of the [`BodyOutfit`].
+    pub fn entities(&self) -> impl Iterator<Item = Entity> + '_ {
+        self.worn.iter().map(|w| w.entity)
+    }
+}
+
+/// One item entity of a dressed body.
+#[derive(Debug)]
+pub(super) struct WornItem {
+    pub(super) item: AssetId<BodyItem>,
+    pub(super) entity: Entity,
+    pub(super) mesh: Handle<Mesh>,
+    /// Per item face, whether it is drawn (not hidden under an outer item).
+    pub(super) drawn: Vec<bool>,
+    /// Item vertex positions and normals, `[v]`.
+    pub(super) positions: Vec<[f32; 3]>,
+    pub(super) normals: Vec<[f32; 3]>,
+    /// Skin weights per item vertex, for a model with a rig.
+    pub(super) skin: Option<Vec<SkinInfluences>>,
+    /// Whether the entity is bound to the body's current joints.
+    pub(super) skinned: bool,
+}

@@ -1,0 +1,192 @@
+//! Dressed bodies in a headless app: items shaped with their body in the same frame, the body's
+//! covered faces hidden, items kept through rebuilds, bound to the body's joints.
+
+mod common;
+
+use bevy::asset::{AssetServer, Assets, Handle};
+use bevy::mesh::skinning::SkinnedMesh;
+use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
+use bevy::prelude::*;
+use bevy_pca_body::model::BodyModel;
+use bevy_pca_body::proxy::outfit_mask;
+use bevy_pca_body::plugin::{
+    BodyItem, BodyItemOf, BodyLod, BodyModelPlugin, BodyOutfit, BodyOutfitMeshes, BodyShape,
+    BodyShapeMesh, BodySkeleton,
+};
+
+use common::{ASSETS, headless_app, load_model, model_of, settle, update_until};
+
+const SUIT: &str = "items/clothes/male_worksuit01/male_worksuit01.mhclo";
+const HAIR: &str = "items/hair/long01/long01.mhclo";
+
+fn load_item(app: &mut App, path: &str) -> Handle<BodyItem> {
+    let handle: Handle<BodyItem> = app.world().resource::<AssetServer>().load(path.to_string());
+    let h = handle.clone();
+    update_until(app, 2000, move |app| {
+        app.world().resource::<Assets<BodyItem>>().contains(&h)
+    });
+    handle
+}
+
+fn positions(app: &App, mesh: &Handle<Mesh>) -> Vec<[f32; 3]> {
+    let mesh = app.world().resource::<Assets<Mesh>>().get(mesh).unwrap();
+    match mesh.attribute(Mesh::ATTRIBUTE_POSITION) {
+        Some(VertexAttributeValues::Float32x3(p)) => p.clone(),
+        _ => panic!("no positions"),
+    }
+}
+
+fn index_count(app: &App, mesh: &Handle<Mesh>) -> usize {
+    let mesh = app.world().resource::<Assets<Mesh>>().get(mesh).unwrap();
+    mesh.indices().map_or(0, |i| i.len())
+}
+
+/// The item entities of `body` with their items, in outfit order.
+fn worn(app: &App, body: Entity) -> Vec<(Entity, Handle<Mesh>, Handle<BodyItem>)> {
+    let state = app.world().get::<BodyOutfitMeshes>(body).unwrap();
+    let outfit = app.world().get::<BodyOutfit>(body).unwrap();
+    state
+        .entities()
+        .map(|e| {
+            let of = app.world().get::<BodyItemOf>(e).unwrap();
+            assert_eq!(of.body, body);
+            let handle = outfit
+                .items
+                .iter()
+                .find(|h| h.id() == of.item)
+                .unwrap()
+                .clone();
+            (e, app.world().get::<Mesh3d>(e).unwrap().0.clone(), handle)
+        })
+        .collect()
+}
+
+/// Every item mesh of `body` holds MakeHuman's fit of its item on the body with `coefficients`
+/// (to 1e-5 m).
+fn check_items_fit(app: &App, body: Entity, model: &BodyModel, coefficients: &[f32]) {
+    let base = model.evaluate_base(coefficients).unwrap();
+    for (entity, mesh, handle) in worn(app, body) {
+        let items = app.world().resource::<Assets<BodyItem>>();
+        let item = items.get(&handle).unwrap();
+        let expected = item.proxy().evaluate_to_vec(&base).unwrap();
+        let drawn = positions(app, &mesh);
+        assert_eq!(drawn.len(), item.render_vertices().len());
+        for (p, &v) in drawn.iter().zip(item.render_vertices()) {
+            let e = expected[v as usize];
+            let d = (0..3).map(|k| (p[k] - e[k]).powi(2)).sum::<f32>().sqrt();
+            assert!(d <= 1e-5, "{entity} ({}): {d} m off", item.proxy().name());
+        }
+    }
+}
+
+#[test]
+fn items_follow_every_reshape_in_the_same_frame_and_hide_the_body_under_them() {
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let model = load_model(&mut app, "bodies/makehuman.pcabody");
+    let (suit, hair) = (load_item(&mut app, SUIT), load_item(&mut app, HAIR));
+    let naked = app
+        .world_mut()
+        .spawn(BodyShape::new(model.clone(), vec![1.0, -0.5]))
+        .id();
+    let dressed = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(model.clone(), vec![1.0, -0.5]),
+            BodyOutfit::new([suit.clone(), hair.clone()]),
+        ))
+        .id();
+    settle(&mut app);
+    let m = model_of(&app, &model);
+    assert_eq!(worn(&app, dressed).len(), 2);
+    check_items_fit(&app, dressed, &m, &[1.0, -0.5]);
+    let mesh_of = |app: &App, e: Entity| app.world().get::<BodyShapeMesh>(e).unwrap().mesh().clone();
+    let (naked_mesh, dressed_mesh) = (mesh_of(&app, naked), mesh_of(&app, dressed));
+    // the faces MakeHuman's rule hides are left out, the others drawn
+    let items = app.world().resource::<Assets<BodyItem>>();
+    let proxies = [items.get(&suit).unwrap().proxy(), items.get(&hair).unwrap().proxy()];
+    let mask = outfit_mask(m.topology(), m.base_vertex_count(), &proxies);
+    let drawn_triangles: usize = m
+        .topology()
+        .faces()
+        .zip(&mask.body_faces)
+        .filter(|(_, drawn)| **drawn)
+        .map(|((_, arity), _)| arity - 2)
+        .sum();
+    assert!(mask.hidden_body_faces() > 2000, "{}", mask.hidden_body_faces());
+    assert_eq!(index_count(&app, &dressed_mesh), 3 * drawn_triangles);
+    assert_eq!(
+        index_count(&app, &naked_mesh),
+        3 * m.topology().triangles().len()
+    );
+    // one update: the body and its items change together
+    let coefficients = vec![-2.0, 1.5, 0.5];
+    app.world_mut().get_mut::<BodyShape>(dressed).unwrap().coefficients = coefficients.clone();
+    app.update();
+    let body_now = positions(&app, &dressed_mesh);
+    let expected_body = m.evaluate_to_vec(&coefficients).unwrap();
+    let lowest = |p: &[[f32; 3]]| p.iter().map(|v| v[1]).fold(f32::MAX, f32::min);
+    assert!((lowest(&body_now) - lowest(&expected_body)).abs() < 1e-5);
+    check_items_fit(&app, dressed, &m, &coefficients);
+    // taking the hair off despawns its entity, keeps the suit's
+    let before = worn(&app, dressed);
+    app.world_mut().get_mut::<BodyOutfit>(dressed).unwrap().items = vec![suit.clone()];
+    settle(&mut app);
+    let after = worn(&app, dressed);
+    assert_eq!(after.len(), 1);
+    assert_eq!(after[0].0, before[0].0, "the suit's entity is kept");
+    assert!(app.world().get_entity(before[1].0).is_err(), "the hair's is gone");
+    // undressing brings the whole body back
+    app.world_mut().entity_mut(dressed).remove::<BodyOutfit>();
+    settle(&mut app);
+    assert!(app.world().get_entity(after[0].0).is_err());
+    assert!(app.world().get::<BodyOutfitMeshes>(dressed).is_none());
+    app.world_mut()
+        .entity_mut(dressed)
+        .insert(BodyOutfit::new([suit.clone()]));
+    settle(&mut app);
+    assert_eq!(worn(&app, dressed).len(), 1);
+}
+
+#[test]
+fn items_live_through_rebuilds_and_are_skinned_by_the_body_joints() {
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let model = load_model(&mut app, "bodies/makehuman.pcabody");
+    let suit = load_item(&mut app, SUIT);
+    let body = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(model.clone(), vec![0.5]),
+            BodySkeleton,
+            BodyOutfit::new([suit]),
+        ))
+        .id();
+    settle(&mut app);
+    let item = worn(&app, body)[0].0;
+    let skin_of = |app: &App, e: Entity| app.world().get::<SkinnedMesh>(e).cloned();
+    let body_skin = skin_of(&app, body).expect("the body is skinned");
+    let item_skin = skin_of(&app, item).expect("the item is skinned");
+    assert_eq!(item_skin.joints, body_skin.joints);
+    assert_eq!(item_skin.inverse_bindposes, body_skin.inverse_bindposes);
+    let mesh = worn(&app, body)[0].1.clone();
+    {
+        let meshes = app.world().resource::<Assets<Mesh>>();
+        let m = meshes.get(&mesh).unwrap();
+        assert!(m.attribute(Mesh::ATTRIBUTE_JOINT_INDEX).is_some());
+        assert!(m.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT).is_some());
+    }
+    // a change of level of detail rebuilds the body: the item entity stays, fitted again
+    let old_mesh = app.world().get::<BodyShapeMesh>(body).unwrap().mesh().clone();
+    app.world_mut().entity_mut(body).insert(BodyLod::default());
+    settle(&mut app);
+    let new_mesh = app.world().get::<BodyShapeMesh>(body).unwrap().mesh().clone();
+    assert_ne!(old_mesh, new_mesh, "the body was rebuilt");
+    assert_eq!(worn(&app, body)[0].0, item, "the item entity lived through it");
+    let m = model_of(&app, &model);
+    check_items_fit(&app, body, &m, &[0.5]);
+    let body_skin = skin_of(&app, body).unwrap();
+    assert_eq!(skin_of(&app, item).unwrap().joints, body_skin.joints);
+    assert_eq!(
+        skin_of(&app, item).unwrap().inverse_bindposes,
+        body_skin.inverse_bindposes
+    );
+}
