@@ -323,8 +323,10 @@ fn exact_helpers(set: &RegisteredSet) -> Vec<Vec<[f32; 3]>> {
     set.paths
         .iter()
         .map(|p| {
-            bevy_pca_body::io::read_obj_points(&data_dir().join("helpers").join(p.file_name().unwrap()))
-                .unwrap()
+            bevy_pca_body::io::read_obj_points(
+                &data_dir().join("helpers").join(p.file_name().unwrap()),
+            )
+            .unwrap()
         })
         .collect()
 }
@@ -374,7 +376,9 @@ fn reference_item(item: &bevy_pca_body::proxy::Proxy, base: &[[f32; 3]]) -> Vec<
         .map(|r| {
             std::array::from_fn(|axis| {
                 (0..3)
-                    .map(|k| f64::from(r.weights[k]) * f64::from(base[r.vertices[k] as usize][axis]))
+                    .map(|k| {
+                        f64::from(r.weights[k]) * f64::from(base[r.vertices[k] as usize][axis])
+                    })
                     .sum::<f64>()
                     + scale[axis] * f64::from(r.offset[axis])
             })
@@ -394,9 +398,8 @@ fn items_on_true_and_regressed_helpers() {
     let helpers = exact_helpers(&set);
     let items = shared_items();
     assert_eq!(items.len(), 20);
-    let true_base = |i: usize| -> Vec<[f32; 3]> {
-        set.bodies[i].iter().chain(&helpers[i]).copied().collect()
-    };
+    let true_base =
+        |i: usize| -> Vec<[f32; 3]> { set.bodies[i].iter().chain(&helpers[i]).copied().collect() };
     for i in [0, 37, 119] {
         let base = true_base(i);
         for (name, item) in &items {
@@ -404,7 +407,12 @@ fn items_on_true_and_regressed_helpers() {
             let worst = ours
                 .iter()
                 .zip(reference_item(item, &base))
-                .map(|(a, b)| (0..3).map(|k| (f64::from(a[k]) - b[k]).powi(2)).sum::<f64>().sqrt())
+                .map(|(a, b)| {
+                    (0..3)
+                        .map(|k| (f64::from(a[k]) - b[k]).powi(2))
+                        .sum::<f64>()
+                        .sqrt()
+                })
                 .fold(0.0, f64::max);
             assert!(worst <= 1e-5, "{name} on body {i}: {worst} m");
         }
@@ -428,7 +436,10 @@ fn items_on_true_and_regressed_helpers() {
         .collect();
     let points = fit_points(&model, helpers[0].len(), &training, "exact helpers").unwrap();
     let model = model
-        .with_helpers(Some(bevy_pca_body::model::HelperPoints { points, skin: None }))
+        .with_helpers(Some(bevy_pca_body::model::HelperPoints {
+            points,
+            skin: None,
+        }))
         .unwrap();
     let (mut total, mut count, mut worst) = (0.0f64, 0usize, 0.0f32);
     let mut per_item = vec![(0.0f64, 0usize, 0.0f32); items.len()];

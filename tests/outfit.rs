@@ -8,11 +8,11 @@ use bevy::mesh::skinning::SkinnedMesh;
 use bevy::mesh::{Mesh, Mesh3d, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_pca_body::model::BodyModel;
-use bevy_pca_body::proxy::outfit_mask;
 use bevy_pca_body::plugin::{
     BodyItem, BodyItemOf, BodyLod, BodyModelPlugin, BodyOutfit, BodyOutfitMeshes, BodyShape,
     BodyShapeMesh, BodySkeleton,
 };
+use bevy_pca_body::proxy::outfit_mask;
 
 use common::{ASSETS, headless_app, load_model, model_of, settle, update_until};
 
@@ -99,11 +99,15 @@ fn items_follow_every_reshape_in_the_same_frame_and_hide_the_body_under_them() {
     let m = model_of(&app, &model);
     assert_eq!(worn(&app, dressed).len(), 2);
     check_items_fit(&app, dressed, &m, &[1.0, -0.5]);
-    let mesh_of = |app: &App, e: Entity| app.world().get::<BodyShapeMesh>(e).unwrap().mesh().clone();
+    let mesh_of =
+        |app: &App, e: Entity| app.world().get::<BodyShapeMesh>(e).unwrap().mesh().clone();
     let (naked_mesh, dressed_mesh) = (mesh_of(&app, naked), mesh_of(&app, dressed));
     // the faces MakeHuman's rule hides are left out, the others drawn
     let items = app.world().resource::<Assets<BodyItem>>();
-    let proxies = [items.get(&suit).unwrap().proxy(), items.get(&hair).unwrap().proxy()];
+    let proxies = [
+        items.get(&suit).unwrap().proxy(),
+        items.get(&hair).unwrap().proxy(),
+    ];
     let mask = outfit_mask(m.topology(), m.base_vertex_count(), &proxies);
     let drawn_triangles: usize = m
         .topology()
@@ -112,7 +116,11 @@ fn items_follow_every_reshape_in_the_same_frame_and_hide_the_body_under_them() {
         .filter(|(_, drawn)| **drawn)
         .map(|((_, arity), _)| arity - 2)
         .sum();
-    assert!(mask.hidden_body_faces() > 2000, "{}", mask.hidden_body_faces());
+    assert!(
+        mask.hidden_body_faces() > 2000,
+        "{}",
+        mask.hidden_body_faces()
+    );
     assert_eq!(index_count(&app, &dressed_mesh), 3 * drawn_triangles);
     assert_eq!(
         index_count(&app, &naked_mesh),
@@ -120,7 +128,10 @@ fn items_follow_every_reshape_in_the_same_frame_and_hide_the_body_under_them() {
     );
     // one update: the body and its items change together
     let coefficients = vec![-2.0, 1.5, 0.5];
-    app.world_mut().get_mut::<BodyShape>(dressed).unwrap().coefficients = coefficients.clone();
+    app.world_mut()
+        .get_mut::<BodyShape>(dressed)
+        .unwrap()
+        .coefficients = coefficients.clone();
     app.update();
     let body_now = positions(&app, &dressed_mesh);
     let expected_body = m.evaluate_to_vec(&coefficients).unwrap();
@@ -129,12 +140,18 @@ fn items_follow_every_reshape_in_the_same_frame_and_hide_the_body_under_them() {
     check_items_fit(&app, dressed, &m, &coefficients);
     // taking the hair off despawns its entity, keeps the suit's
     let before = worn(&app, dressed);
-    app.world_mut().get_mut::<BodyOutfit>(dressed).unwrap().items = vec![suit.clone()];
+    app.world_mut()
+        .get_mut::<BodyOutfit>(dressed)
+        .unwrap()
+        .items = vec![suit.clone()];
     settle(&mut app);
     let after = worn(&app, dressed);
     assert_eq!(after.len(), 1);
     assert_eq!(after[0].0, before[0].0, "the suit's entity is kept");
-    assert!(app.world().get_entity(before[1].0).is_err(), "the hair's is gone");
+    assert!(
+        app.world().get_entity(before[1].0).is_err(),
+        "the hair's is gone"
+    );
     // undressing brings the whole body back
     app.world_mut().entity_mut(dressed).remove::<BodyOutfit>();
     settle(&mut app);
@@ -175,12 +192,26 @@ fn items_live_through_rebuilds_and_are_skinned_by_the_body_joints() {
         assert!(m.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT).is_some());
     }
     // a change of level of detail rebuilds the body: the item entity stays, fitted again
-    let old_mesh = app.world().get::<BodyShapeMesh>(body).unwrap().mesh().clone();
+    let old_mesh = app
+        .world()
+        .get::<BodyShapeMesh>(body)
+        .unwrap()
+        .mesh()
+        .clone();
     app.world_mut().entity_mut(body).insert(BodyLod::default());
     settle(&mut app);
-    let new_mesh = app.world().get::<BodyShapeMesh>(body).unwrap().mesh().clone();
+    let new_mesh = app
+        .world()
+        .get::<BodyShapeMesh>(body)
+        .unwrap()
+        .mesh()
+        .clone();
     assert_ne!(old_mesh, new_mesh, "the body was rebuilt");
-    assert_eq!(worn(&app, body)[0].0, item, "the item entity lived through it");
+    assert_eq!(
+        worn(&app, body)[0].0,
+        item,
+        "the item entity lived through it"
+    );
     let m = model_of(&app, &model);
     check_items_fit(&app, body, &m, &[0.5]);
     let body_skin = skin_of(&app, body).unwrap();
@@ -189,4 +220,49 @@ fn items_live_through_rebuilds_and_are_skinned_by_the_body_joints() {
         skin_of(&app, item).unwrap().inverse_bindposes,
         body_skin.inverse_bindposes
     );
+}
+
+#[test]
+fn shared_mesh_bodies_wear_shared_item_meshes_weighted_by_the_body() {
+    use bevy::mesh::morph::MeshMorphWeights;
+    use bevy_pca_body::plugin::BodyRender;
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let model = load_model(&mut app, "bodies/makehuman.pcabody");
+    let suit = load_item(&mut app, SUIT);
+    let bodies: Vec<Entity> = (0..2)
+        .map(|i| {
+            app.world_mut()
+                .spawn((
+                    BodyShape::new(model.clone(), vec![i as f32, 1.0]),
+                    BodyRender::SharedMesh,
+                    BodyOutfit::new([suit.clone()]),
+                ))
+                .id()
+        })
+        .collect();
+    settle(&mut app);
+    let items: Vec<_> = bodies.iter().map(|&b| worn(&app, b)[0].clone()).collect();
+    assert_eq!(items[0].1, items[1].1, "one item mesh for every body");
+    for (&body, (entity, mesh, _)) in bodies.iter().zip(&items) {
+        match app.world().get::<MeshMorphWeights>(*entity) {
+            Some(MeshMorphWeights::Reference(of)) => assert_eq!(*of, body),
+            other => panic!("the item draws the body's weights, got {other:?}"),
+        }
+        let meshes = app.world().resource::<Assets<Mesh>>();
+        assert!(meshes.get(mesh).unwrap().has_morph_targets());
+    }
+    // switched to its own mesh, the same entity gets a mesh of its own, fitted on the CPU
+    app.world_mut()
+        .entity_mut(bodies[0])
+        .insert(BodyRender::OwnMesh);
+    settle(&mut app);
+    let own = worn(&app, bodies[0]);
+    assert_eq!(
+        own[0].0, items[0].0,
+        "the item entity lived through the change of path"
+    );
+    assert_ne!(own[0].1, items[0].1);
+    assert!(app.world().get::<MeshMorphWeights>(own[0].0).is_none());
+    let m = model_of(&app, &model);
+    check_items_fit(&app, bodies[0], &m, &[0.0, 1.0]);
 }

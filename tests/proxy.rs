@@ -78,7 +78,10 @@ fn worst_distance(a: &[[f32; 3]], b: &[[f64; 3]]) -> f64 {
 #[test]
 fn every_shipped_item_evaluates_to_makehumans_formula_on_random_bodies() {
     let model = model();
-    assert!(model.helpers().is_some(), "the shipped model carries hm08's helper points");
+    assert!(
+        model.helpers().is_some(),
+        "the shipped model carries hm08's helper points"
+    );
     assert_eq!(model.base_vertex_count(), 19158);
     let items = shipped_items();
     assert!(items.len() >= 9, "{items:?}");
@@ -95,7 +98,11 @@ fn every_shipped_item_evaluates_to_makehumans_formula_on_random_bodies() {
             let base = model.evaluate_base(c).unwrap();
             let fitted = item.evaluate_to_vec(&base).unwrap();
             let worst = worst_distance(&fitted, &reference_fit(&item, &base));
-            assert!(worst <= 1e-5, "{}: {worst} m from the formula", path.display());
+            assert!(
+                worst <= 1e-5,
+                "{}: {worst} m from the formula",
+                path.display()
+            );
         }
     }
 }
@@ -160,7 +167,10 @@ fn a_suit_hides_the_body_under_it_and_the_shoes_under_its_legs() {
     let alone = outfit_mask(topology, base, &[&shoes]);
     assert_eq!(alone.hidden_item_faces(0), 0, "nothing covers the shoes");
     let both = outfit_mask(topology, base, &[&shoes, &suit]);
-    assert!(both.hidden_item_faces(0) > 0, "the trouser legs cover the shoes' tops");
+    assert!(
+        both.hidden_item_faces(0) > 0,
+        "the trouser legs cover the shoes' tops"
+    );
     assert_eq!(both.hidden_item_faces(1), 0, "the suit is the outer layer");
     // MakeHuman's rule: a body face is hidden exactly when all its vertices are deleted
     let mut deleted = vec![false; base];
@@ -191,7 +201,13 @@ fn a_garment_bound_automatically_reproduces_itself_on_the_mean_and_follows_the_b
     let suit = read_proxy(&item_path("clothes/male_worksuit01/male_worksuit01.mhclo")).unwrap();
     let garment = suit.evaluate_to_vec(&mean).unwrap();
     let obj = dir.path().join("garment.obj");
-    write_obj(&obj, &garment, suit.topology(), "the work suit on the mean body").unwrap();
+    write_obj(
+        &obj,
+        &garment,
+        suit.topology(),
+        "the work suit on the mean body",
+    )
+    .unwrap();
     let mesh = read_obj(&obj).unwrap();
     let bound = bind(
         &model,
@@ -203,13 +219,13 @@ fn a_garment_bound_automatically_reproduces_itself_on_the_mean_and_follows_the_b
     let mhclo = dir.path().join("garment.mhclo");
     write_proxy(&mhclo, &bound, "garment.obj").unwrap();
     let read_back = read_proxy(&mhclo).unwrap();
-    assert_eq!(read_back.refs(), bound.refs(), "the .mhclo reads back exactly");
+    assert_eq!(
+        read_back.refs(),
+        bound.refs(),
+        "the .mhclo reads back exactly"
+    );
     let on_mean = read_back.evaluate_to_vec(&mean).unwrap();
-    let back: Vec<[f64; 3]> = mesh
-        .positions
-        .iter()
-        .map(|p| p.map(f64::from))
-        .collect();
+    let back: Vec<[f64; 3]> = mesh.positions.iter().map(|p| p.map(f64::from)).collect();
     let worst = worst_distance(&on_mean, &back);
     assert!(worst <= 1e-5, "{worst} m from its input on the mean body");
     // on other bodies it stays near MakeHuman's own fit of the same suit
@@ -233,7 +249,11 @@ fn a_garment_bound_automatically_reproduces_itself_on_the_mean_and_follows_the_b
 
 /// `text` with `from` replaced by `to`, written next to a copy of the fedora's mesh and
 /// material, then read.
-fn read_mutated(dir: &Path, from: &str, to: &str) -> Result<Proxy, bevy_pca_body::io::ProxyFileError> {
+fn read_mutated(
+    dir: &Path,
+    from: &str,
+    to: &str,
+) -> Result<Proxy, bevy_pca_body::io::ProxyFileError> {
     let source = item_path("clothes/fedora01/fedora.mhclo");
     let text = std::fs::read_to_string(&source).unwrap();
     assert!(text.contains(from), "{from:?}");
@@ -246,7 +266,11 @@ fn read_mutated(dir: &Path, from: &str, to: &str) -> Result<Proxy, bevy_pca_body
 fn malformed_item_files_are_refused_naming_the_file_and_line() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    std::fs::copy(item_path("clothes/fedora01/fedora.obj"), d.join("fedora.obj")).unwrap();
+    std::fs::copy(
+        item_path("clothes/fedora01/fedora.obj"),
+        d.join("fedora.obj"),
+    )
+    .unwrap();
     std::fs::create_dir(d.join("materials")).unwrap();
     std::fs::copy(
         item_path("clothes/fedora01/materials/fedora.mhmat"),
@@ -256,11 +280,31 @@ fn malformed_item_files_are_refused_naming_the_file_and_line() {
     assert!(read_mutated(d, "z_depth 50", "z_depth 50").is_ok());
     let first = "  251  5243  5244 0.60391 0.28706 0.10903 -0.00245 0.01323 0.03373";
     let cases: &[(&str, &str, &str)] = &[
-        (first, "  251  5243  5244 0.60391 0.28706", "1, 6 or 9 values"),
-        (first, "  251  5243  5244 NaN 0.28706 0.10903 0 0 0", "not a finite number"),
-        (first, "  251  -3  5244 0.6 0.28706 0.10903 0 0 0", "not a vertex index"),
-        ("x_scale 5399 11998 1.4800", "x_scale 5399 11998 0", "not a positive number"),
-        ("x_scale 5399 11998 1.4800", "x_scale 5399", "two vertices and a distance"),
+        (
+            first,
+            "  251  5243  5244 0.60391 0.28706",
+            "1, 6 or 9 values",
+        ),
+        (
+            first,
+            "  251  5243  5244 NaN 0.28706 0.10903 0 0 0",
+            "not a finite number",
+        ),
+        (
+            first,
+            "  251  -3  5244 0.6 0.28706 0.10903 0 0 0",
+            "not a vertex index",
+        ),
+        (
+            "x_scale 5399 11998 1.4800",
+            "x_scale 5399 11998 0",
+            "not a positive number",
+        ),
+        (
+            "x_scale 5399 11998 1.4800",
+            "x_scale 5399",
+            "two vertices and a distance",
+        ),
         ("z_depth 50", "z_depth deep", "not a valid number"),
         ("z_depth 50", "shear_x 1 2 3", "not supported"),
         ("z_depth 50", "wobble 3", "unknown statement"),
@@ -273,14 +317,21 @@ fn malformed_item_files_are_refused_naming_the_file_and_line() {
         assert!(e.contains(expected), "{e}: expected {expected:?}");
     }
     // a vertex line removed: the count no longer matches the mesh
-    let e = read_mutated(d, &format!("{first}\n"), "").unwrap_err().to_string();
-    assert!(e.contains("633 vertex references but the item mesh has 634"), "{e}");
+    let e = read_mutated(d, &format!("{first}\n"), "")
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("633 vertex references but the item mesh has 634"),
+        "{e}"
+    );
     // the mesh missing
     let e = read_mutated(d, "obj_file fedora.obj", "obj_file gone.obj")
         .unwrap_err()
         .to_string();
     assert!(e.contains("gone.obj"), "{e}");
-    let e = read_mutated(d, "obj_file fedora.obj", "").unwrap_err().to_string();
+    let e = read_mutated(d, "obj_file fedora.obj", "")
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("no obj_file"), "{e}");
     // an index past the base mesh is refused when evaluated, not by panicking
     let hat = read_mutated(d, first, "  251  5243  99999 0.6 0.3 0.1 0 0 0").unwrap();
@@ -293,4 +344,38 @@ fn malformed_item_files_are_refused_naming_the_file_and_line() {
         }
     );
     assert!(hat.skin(&base_skin(&model()).unwrap()).is_err());
+}
+
+#[test]
+fn items_as_morph_targets_of_the_components_give_the_same_item_on_every_body() {
+    // the shared-mesh path: an item's targets follow from the body's components
+    let model = model();
+    for relative in [
+        "clothes/male_worksuit01/male_worksuit01.mhclo",
+        "clothes/shoes01/shoes01.mhclo",
+        "hair/long01/long01.mhclo",
+        "eyes/low-poly/low-poly.mhclo",
+    ] {
+        let item = read_proxy(&item_path(relative)).unwrap();
+        let targets = item.morph_targets(&model).unwrap();
+        assert_eq!(targets.position_deltas.len(), model.component_count());
+        for c in model.sample(5, 6, Some(3.0)).unwrap() {
+            let fitted = item
+                .evaluate_to_vec(&model.evaluate_base(&c).unwrap())
+                .unwrap();
+            let morphed: Vec<[f64; 3]> = (0..item.vertex_count())
+                .map(|k| {
+                    std::array::from_fn(|a| {
+                        f64::from(targets.base_positions[k][a])
+                            + c.iter()
+                                .zip(&targets.position_deltas)
+                                .map(|(w, d)| f64::from(*w) * f64::from(d[k][a]))
+                                .sum::<f64>()
+                    })
+                })
+                .collect();
+            let worst = worst_distance(&fitted, &morphed);
+            assert!(worst <= 1e-5, "{relative}: {worst} m between the paths");
+        }
+    }
 }

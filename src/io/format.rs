@@ -32,7 +32,8 @@ use thiserror::Error;
 
 use crate::core::{MeshTopology, write_atomically};
 use crate::model::{
-    BodyModel, BodyModelError, BodyModelParts, HelperPoints, Rig, Semantics, UpsamplingInfo, UpsamplingMap,
+    BodyModel, BodyModelError, BodyModelParts, HelperPoints, Rig, Semantics, UpsamplingInfo,
+    UpsamplingMap,
 };
 
 /// First bytes of every `.pcabody` file.

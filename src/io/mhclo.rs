@@ -397,7 +397,11 @@ pub fn read_proxy(path: &Path) -> Result<Proxy, ProxyFileError> {
 pub fn mhclo_text(proxy: &Proxy, obj_file: &str) -> String {
     let p = proxy.parts();
     let mut out = String::new();
-    let _ = writeln!(out, "# written by bevy_pca_body {}", env!("CARGO_PKG_VERSION"));
+    let _ = writeln!(
+        out,
+        "# written by bevy_pca_body {}",
+        env!("CARGO_PKG_VERSION")
+    );
     out.push_str("basemesh hm08\n");
     let _ = writeln!(out, "name {}", p.name);
     if let Some(uuid) = &p.uuid {
@@ -452,10 +456,8 @@ pub fn mhclo_text(proxy: &Proxy, obj_file: &str) -> String {
 /// Writes `proxy` as a `.mhclo` at `path` (atomically), naming `obj_file` as its mesh.
 pub fn write_proxy(path: &Path, proxy: &Proxy, obj_file: &str) -> Result<(), ProxyFileError> {
     let text = mhclo_text(proxy, obj_file);
-    write_atomically(path, |w| w.write_all(text.as_bytes())).map_err(|source| {
-        ProxyFileError::Io {
-            path: path.into(),
-            source,
-        }
+    write_atomically(path, |w| w.write_all(text.as_bytes())).map_err(|source| ProxyFileError::Io {
+        path: path.into(),
+        source,
     })
 }

@@ -20,13 +20,13 @@ pub use gltf::{
     GltfExportError, GltfExportOptions, SHIPPED_MODEL_COPYRIGHT, export_gltf, write_gltf,
 };
 #[cfg(feature = "obj")]
-pub use obj::{
-    ObjError, ObjMesh, collect_obj_paths, read_obj, read_obj_bytes, read_obj_points, read_registered_set,
-    write_obj, write_obj_to,
-};
-#[cfg(feature = "obj")]
 pub use mhclo::{
     MhcloFile, ProxyFileError, beside, mhclo_text, parse_mhclo, parse_mhmat, proxy_from_parts,
     read_proxy, write_proxy,
+};
+#[cfg(feature = "obj")]
+pub use obj::{
+    ObjError, ObjMesh, collect_obj_paths, read_obj, read_obj_bytes, read_obj_points,
+    read_registered_set, write_obj, write_obj_to,
 };
 pub use rig_json::{RigFileError, read_bone_weights, read_exact_joints, read_rig_source};

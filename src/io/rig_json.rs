@@ -222,7 +222,10 @@ pub fn read_bone_weights(
         .max()
         .unwrap_or(0);
     if count > 1 << 24 {
-        return Err(invalid(format!("vertex {} is implausibly large", count - 1)));
+        return Err(invalid(format!(
+            "vertex {} is implausibly large",
+            count - 1
+        )));
     }
     let mut out = vec![Vec::new(); count];
     let mut names: Vec<&String> = file.weights.keys().collect();

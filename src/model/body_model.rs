@@ -11,8 +11,8 @@ use crate::core::{
 };
 use crate::geometry::{DEFAULT_DENSITY, Landmarks, MeasureError, Measurer};
 
-use super::limits::{MAX_COEFFICIENT, MAX_EXTENT, max_abs};
 use super::helpers::{HelperError, HelperPoints};
+use super::limits::{MAX_COEFFICIENT, MAX_EXTENT, max_abs};
 use super::rig::{Rig, RigError};
 use super::semantics::{RegressionError, Semantics};
 use super::upsample::{UpsamplingMap, UpsamplingMapError};

@@ -5,8 +5,8 @@
 mod body_model;
 mod build;
 mod helpers;
-mod morph;
 mod limits;
+mod morph;
 mod pca;
 mod points;
 mod points_fit;
@@ -22,13 +22,13 @@ pub use body_model::{
     BodyModel, BodyModelError, BodyModelParts, BodyModelScratch, Projection, UpsamplingInfo,
     interpolate_coefficients,
 };
-pub use limits::{MAX_COEFFICIENT, MAX_EXTENT};
 pub use build::{
     BuildError, BuildOption, BuildOptions, BuildStage, ComponentSelection, RegisteredSet,
     build_model,
 };
-pub use morph::{MorphTargets, NormalError};
 pub use helpers::{HelperError, HelperPoints};
+pub use limits::{MAX_COEFFICIENT, MAX_EXTENT};
+pub use morph::{MorphTargets, NormalError};
 pub use points::{PointRegressor, PointsError};
 pub use points_fit::{PointFitError, TrainingPoints, fit_points};
 pub use projector::Projector;

@@ -43,7 +43,9 @@ pub enum PointsError {
     #[error("{0} has a value that is not finite")]
     NonFinite(&'static str),
     /// Some point of a body within ±[`MAX_COEFFICIENT`] σ would leave ±[`MAX_EXTENT`].
-    #[error("points reach {bound:e} model units within the coefficients' range, beyond the ±{limit:e} a model may reach")]
+    #[error(
+        "points reach {bound:e} model units within the coefficients' range, beyond the ±{limit:e} a model may reach"
+    )]
     Unbounded {
         /// The largest coordinate a point can reach.
         bound: f64,
@@ -51,7 +53,9 @@ pub enum PointsError {
         limit: f64,
     },
     /// A point of the mean body lies far outside it (other units, an outlier).
-    #[error("point {point} at {at:?} is {distance:.3} model units outside the mean body's bounding box (at most {limit:.3}: half its diagonal)")]
+    #[error(
+        "point {point} at {at:?} is {distance:.3} model units outside the mean body's bounding box (at most {limit:.3}: half its diagonal)"
+    )]
     OutsideBody {
         /// The point.
         point: usize,

@@ -4,13 +4,16 @@
 use std::collections::HashSet;
 
 use bevy::asset::{AssetEvent, AssetId, Assets, RenderAssetUsages};
+use bevy::camera::primitives::Aabb;
+use bevy::camera::visibility::NoAutoAabb;
 use bevy::ecs::name::Name;
 use bevy::ecs::prelude::*;
 use bevy::log::warn;
+use bevy::mesh::morph::MeshMorphWeights;
 use bevy::mesh::skinning::SkinnedMesh;
 use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 
-use crate::model::BodyModel;
+use crate::model::{BodyModel, SkinInfluences};
 use crate::proxy::{OutfitMask, base_skin, outfit_mask};
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
@@ -18,8 +21,10 @@ use super::events::BodyDressed;
 use super::items::BodyItem;
 use super::layout::{BodyModelLayouts, ModelLayout};
 use super::lod::BodyLodMeshes;
-use super::outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes, WornItem};
+use super::outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes, SharedItemMeshes, WornItem};
 use super::settings::BodyModelSettings;
+use super::shared::{morph_attributes, shared_bounds};
+use super::skeleton::BodySkeleton;
 
 /// Dresses bodies whose outfit changed, whose items have (re)loaded, or whose mesh was rebuilt:
 /// item entities kept for items still worn, made for new ones and despawned for the others;
@@ -38,10 +43,13 @@ pub(super) fn dress_bodies(
         Ref<BodyOutfit>,
         Option<&BodyLodMeshes>,
         Option<&mut BodyOutfitMeshes>,
+        Has<BodySkeleton>,
     )>,
     mut undressed: RemovedComponents<BodyOutfit>,
     mut states: Query<&mut BodyOutfitMeshes, Without<BodyOutfit>>,
     mut events: MessageReader<AssetEvent<BodyItem>>,
+    mut model_events: MessageReader<AssetEvent<BodyModel>>,
+    mut shared_items: ResMut<SharedItemMeshes>,
     items: Res<Assets<BodyItem>>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
@@ -59,13 +67,22 @@ pub(super) fn dress_bodies(
     let changed: HashSet<AssetId<BodyItem>> = events
         .read()
         .filter_map(|event| match *event {
-            AssetEvent::Added { id }
-            | AssetEvent::Modified { id }
-            | AssetEvent::Removed { id } => Some(id),
+            AssetEvent::Added { id } | AssetEvent::Modified { id } | AssetEvent::Removed { id } => {
+                Some(id)
+            }
             _ => None,
         })
         .collect();
-    for (entity, body, outfit, levels, state) in &mut bodies {
+    for &item in &changed {
+        shared_items.forget_item(item);
+    }
+    for event in model_events.read() {
+        if let AssetEvent::Modified { id } | AssetEvent::Removed { id } = *event {
+            shared_items.forget_model(id);
+        }
+    }
+    for (entity, body, outfit, levels, state, skeleton) in &mut bodies {
+        let body_entity = entity;
         let id = body.model();
         let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
             continue;
@@ -77,6 +94,7 @@ pub(super) fn dress_bodies(
                 outfit.is_changed()
                     || state.dressed_from != wanted
                     || wanted.iter().any(|i| changed.contains(i))
+                    || state.shared != body.is_shared()
                     || (!body.is_shared() && state.masked != Some(body.mesh().id()))
             }
         };
@@ -97,7 +115,10 @@ pub(super) fn dress_bodies(
                 warn!("{entity}: item {:?} not worn: {err}", item.proxy().name());
                 continue;
             }
-            if !loaded.iter().any(|(i, _): &(AssetId<BodyItem>, _)| *i == handle.id()) {
+            if !loaded
+                .iter()
+                .any(|(i, _): &(AssetId<BodyItem>, _)| *i == handle.id())
+            {
                 loaded.push((handle.id(), item));
             }
         }
@@ -105,19 +126,40 @@ pub(super) fn dress_bodies(
         state.dressed_from = wanted;
         let proxies: Vec<_> = loaded.iter().map(|(_, item)| item.proxy()).collect();
         let mask = outfit_mask(model.topology(), base, &proxies);
-        if !body.is_shared() {
+        let shared = body.is_shared();
+        if !shared {
             hide_body_faces(&mut meshes, body, levels, layout, &mask);
             state.masked = Some(body.mesh().id());
         }
+        state.shared = shared;
         let skin = base_skin(model);
         let mut old = std::mem::take(&mut state.worn);
         for (k, (item_id, item)) in loaded.iter().enumerate() {
             let proxy = item.proxy();
             let drawn = mask.item_faces[k].clone();
             let indices = item_indices(item, &drawn);
+            let item_skin = skin.as_ref().and_then(|s| proxy.skin(s).ok());
+            // the shared path draws the item's shared mesh (all its faces: its index buffer is
+            // every body's), the own path a mesh of the body's own
+            let shared_mesh = shared
+                .then(|| {
+                    let key = (*item_id, id, skeleton);
+                    if let Some(mesh) = shared_items.meshes.get(&key) {
+                        return Some(mesh.clone());
+                    }
+                    let mesh = shared_item_mesh(
+                        item,
+                        model,
+                        skeleton.then_some(item_skin.as_deref()).flatten(),
+                    )?;
+                    let mesh = meshes.add(mesh);
+                    shared_items.meshes.insert(key, mesh.clone());
+                    Some(mesh)
+                })
+                .flatten();
             let kept = old.iter().position(|w| w.item == *item_id);
             let worn = match kept {
-                Some(at) => {
+                Some(at) if old[at].shared == shared_mesh.is_some() && !shared => {
                     let mut worn = old.swap_remove(at);
                     if worn.drawn != drawn {
                         if let Some(mesh) = meshes.get_mut(&worn.mesh) {
@@ -127,19 +169,40 @@ pub(super) fn dress_bodies(
                     }
                     worn
                 }
-                None => {
-                    let mesh = meshes.add(item_mesh(item, indices, settings.mesh_usages));
-                    let entity = commands
-                        .spawn((
-                            Name::new(format!("item {}", proxy.name())),
-                            Mesh3d(mesh.clone()),
-                            BodyItemOf {
-                                body: entity,
-                                item: *item_id,
-                            },
-                            ChildOf(entity),
-                        ))
-                        .id();
+                kept => {
+                    let mesh = match &shared_mesh {
+                        Some(mesh) => mesh.clone(),
+                        None => meshes.add(item_mesh(item, indices, settings.mesh_usages)),
+                    };
+                    // an entity kept across a change of path gets the other path's mesh
+                    let entity = match kept {
+                        Some(at) => {
+                            let entity = old.swap_remove(at).entity;
+                            commands.entity(entity).insert(Mesh3d(mesh.clone()));
+                            entity
+                        }
+                        None => commands
+                            .spawn((
+                                Name::new(format!("item {}", proxy.name())),
+                                Mesh3d(mesh.clone()),
+                                BodyItemOf {
+                                    body: entity,
+                                    item: *item_id,
+                                },
+                                ChildOf(entity),
+                            ))
+                            .id(),
+                    };
+                    let mut commands = commands.entity(entity);
+                    if shared_mesh.is_some() {
+                        commands.insert((
+                            MeshMorphWeights::Reference(body_entity),
+                            shared_bounds(layout),
+                            NoAutoAabb,
+                        ));
+                    } else {
+                        commands.remove::<(MeshMorphWeights, Aabb, NoAutoAabb)>();
+                    }
                     WornItem {
                         item: *item_id,
                         entity,
@@ -149,18 +212,17 @@ pub(super) fn dress_bodies(
                         normals: vec![[0.0; 3]; proxy.vertex_count()],
                         skin: None,
                         skinned: false,
+                        shared: shared_mesh.is_some(),
                     }
                 }
             };
+            let mut worn = worn;
+            worn.skin = item_skin;
+            worn.skinned = false;
             state.worn.push(worn);
         }
         for gone in old {
             commands.entity(gone.entity).try_despawn();
-        }
-        for (worn, (_, item)) in state.worn.iter_mut().zip(&loaded) {
-            // the model may have changed: weights again, bound again
-            worn.skin = skin.as_ref().and_then(|s| item.proxy().skin(s).ok());
-            worn.skinned = false;
         }
         state.needs_shape = true;
         commands.trigger(BodyDressed {
@@ -195,7 +257,8 @@ fn hide_body_faces(
                 .collect()
         } else {
             let lod = &layout.levels[level - 1].mesh;
-            let model_vertex = |r: u32| lod.model_vertices[lod.render.render_to_model[r as usize] as usize];
+            let model_vertex =
+                |r: u32| lod.model_vertices[lod.render.render_to_model[r as usize] as usize];
             lod.render
                 .triangles
                 .iter()
@@ -207,7 +270,8 @@ fn hide_body_faces(
     };
     let mut apply = |mesh: &bevy::asset::Handle<Mesh>, level: usize| {
         if let Some(mesh) = meshes.get_mut(mesh) {
-            mesh.into_inner().insert_indices(Indices::U32(indices(level)));
+            mesh.into_inner()
+                .insert_indices(Indices::U32(indices(level)));
         }
     };
     apply(body.mesh(), body.level());
@@ -242,6 +306,54 @@ fn item_mesh(item: &BodyItem, indices: Indices, usages: RenderAssetUsages) -> Me
     mesh
 }
 
+/// An item's shared mesh for `model`: the item on the mean body with the model's components as
+/// morph targets, and the skin attributes when `skin` is given. `None` (with a warning) when the
+/// item does not fit the model.
+fn shared_item_mesh(
+    item: &BodyItem,
+    model: &BodyModel,
+    skin: Option<&[SkinInfluences]>,
+) -> Option<Mesh> {
+    let targets = match item.proxy().morph_targets(model) {
+        Ok(targets) => targets,
+        Err(err) => {
+            warn!("item {:?}: no shared mesh, {err}", item.proxy().name());
+            return None;
+        }
+    };
+    let render = &item.render;
+    let all = vec![true; item.proxy().topology().face_count()];
+    let mut mesh = item_mesh(item, item_indices(item, &all), RenderAssetUsages::default());
+    let mut positions = vec![[0.0; 3]; render.vertex_count()];
+    let mut normals = vec![[0.0; 3]; render.vertex_count()];
+    render.scatter(&targets.base_positions, &mut positions);
+    render.scatter(&targets.base_normals, &mut normals);
+    mesh.insert_attribute(Mesh::ATTRIBUTE_POSITION, positions);
+    mesh.insert_attribute(Mesh::ATTRIBUTE_NORMAL, normals);
+    mesh.set_morph_targets(morph_attributes(&targets, &render.render_to_model));
+    let names = (1..=targets.position_deltas.len()).map(|i| format!("PC{i}"));
+    mesh.set_morph_target_names(names.collect());
+    if let Some(skin) = skin {
+        insert_skin(&mut mesh, item, skin);
+    }
+    Some(mesh)
+}
+
+/// The item's skin attributes at its render vertices.
+fn insert_skin(mesh: &mut Mesh, item: &BodyItem, skin: &[SkinInfluences]) {
+    let at = &item.render.render_to_model;
+    mesh.insert_attribute(
+        Mesh::ATTRIBUTE_JOINT_INDEX,
+        VertexAttributeValues::Uint16x4(at.iter().map(|&v| skin[v as usize].bones).collect()),
+    );
+    mesh.insert_attribute(
+        Mesh::ATTRIBUTE_JOINT_WEIGHT,
+        at.iter()
+            .map(|&v| skin[v as usize].weights)
+            .collect::<Vec<_>>(),
+    );
+}
+
 /// Shapes the items of bodies reshaped this frame (and of bodies just dressed): the body's base
 /// mesh (its vertices and helper points) evaluated again, each item by MakeHuman's rule on it,
 /// welded normals, written into the item meshes in place. Runs right after the body's reshape,
@@ -273,7 +385,7 @@ pub(super) fn shape_outfits(
             warn!("{entity}: items not reshaped, {err}");
             continue;
         }
-        for worn in &mut state.worn {
+        for worn in state.worn.iter_mut().filter(|w| !w.shared) {
             let Some(item) = items.get(worn.item) else {
                 continue;
             };
@@ -294,8 +406,7 @@ pub(super) fn shape_outfits(
                 (Mesh::ATTRIBUTE_POSITION, &worn.positions),
                 (Mesh::ATTRIBUTE_NORMAL, &worn.normals),
             ] {
-                if let Some(VertexAttributeValues::Float32x3(data)) =
-                    mesh.attribute_mut(attribute)
+                if let Some(VertexAttributeValues::Float32x3(data)) = mesh.attribute_mut(attribute)
                     && data.len() == item.render.vertex_count()
                 {
                     item.render.scatter(values, data);
@@ -323,23 +434,15 @@ pub(super) fn skin_outfits(
             let (Some(item), Some(skin)) = (items.get(worn.item), &worn.skin) else {
                 continue;
             };
-            if let Some(mesh) = meshes.get_mut(&worn.mesh) {
-                let at = &item.render.render_to_model;
-                let mesh = mesh.into_inner();
-                mesh.insert_attribute(
-                    Mesh::ATTRIBUTE_JOINT_INDEX,
-                    VertexAttributeValues::Uint16x4(
-                        at.iter().map(|&v| skin[v as usize].bones).collect(),
-                    ),
-                );
-                mesh.insert_attribute(
-                    Mesh::ATTRIBUTE_JOINT_WEIGHT,
-                    at.iter()
-                        .map(|&v| skin[v as usize].weights)
-                        .collect::<Vec<_>>(),
-                );
+            // (a shared item mesh is made with its skin)
+            if !worn.shared
+                && let Some(mesh) = meshes.get_mut(&worn.mesh)
+            {
+                insert_skin(mesh.into_inner(), item, skin);
             }
-            commands.entity(worn.entity).insert(SkinnedMesh::clone(&skinned));
+            commands
+                .entity(worn.entity)
+                .insert(SkinnedMesh::clone(&skinned));
             worn.skinned = true;
         }
     }
@@ -390,7 +493,9 @@ pub(super) fn dress_item_materials(
                     bevy::material::AlphaMode::Opaque
                 },
                 double_sided: !m.backface_cull,
-                cull_mode: m.backface_cull.then_some(bevy::render::render_resource::Face::Back),
+                cull_mode: m
+                    .backface_cull
+                    .then_some(bevy::render::render_resource::Face::Back),
                 ..Default::default()
             })
         });

@@ -60,13 +60,13 @@ pub use budget::{BodyReshapeBacklog, UNSEEN_DELAY_FRAMES};
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, SavedBodyShape};
 pub use events::{BodyBuilt, BodyDressed, BodyModelFailed, BodySkeletonReady};
 pub use items::{BodyItem, BodyItemLoader, BodyItemLoaderError};
-pub use outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes};
 pub use loader::{
     BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError, BodyModelLoaderSettings,
 };
 #[cfg(feature = "pbr")]
 pub use lod::BodyLodMaterialPlugin;
 pub use lod::{BodyLod, BodyLodMeshes};
+pub use outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes};
 pub use render::BodyRender;
 pub use sets::{BodySchedule, BodyShapeSystems, BodySystems};
 pub use settings::{BodyModelSettings, ReshapeBudget};
@@ -227,6 +227,7 @@ impl Plugin for BodyModelPlugin {
                 render: self.render,
             })
             .init_resource::<SharedBodyMeshes>()
+            .init_resource::<outfit::SharedItemMeshes>()
             .init_resource::<BodyModelLayouts>()
             .init_resource::<ReshapeQueue>()
             .init_resource::<BodyReshapeBacklog>()

@@ -7,8 +7,10 @@ use bevy::mesh::Mesh;
 use bevy::prelude::ReflectDefault;
 use bevy::reflect::Reflect;
 
+use std::collections::HashMap;
+
 use crate::geometry::NormalScratch;
-use crate::model::{BodyModelScratch, SkinInfluences};
+use crate::model::{BodyModel, BodyModelScratch, SkinInfluences};
 
 use super::items::BodyItem;
 
@@ -73,6 +75,8 @@ pub struct BodyOutfitMeshes {
     pub(super) masked: Option<AssetId<Mesh>>,
     /// The items need their shape written (just dressed).
     pub(super) needs_shape: bool,
+    /// Dressed for a body on the shared-mesh path.
+    pub(super) shared: bool,
     /// The body's base mesh (vertices, then helper points), `[n + h]`.
     pub(super) base: Vec<[f32; 3]>,
     pub(super) scratch: BodyModelScratch,
@@ -101,4 +105,25 @@ pub(super) struct WornItem {
     pub(super) skin: Option<Vec<SkinInfluences>>,
     /// Whether the entity is bound to the body's current joints.
     pub(super) skinned: bool,
+    /// Drawn through the item's shared mesh (morph targets weighted by the body's weights).
+    pub(super) shared: bool,
+}
+
+/// One shared mesh per item, model and skinning: the item on the mean body with the model's
+/// components as morph targets ([`Proxy::morph_targets`](crate::proxy::Proxy::morph_targets)).
+#[derive(Resource, Default)]
+pub(super) struct SharedItemMeshes {
+    pub(super) meshes: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>, bool), Handle<Mesh>>,
+}
+
+impl SharedItemMeshes {
+    /// Forgets the meshes of a changed item or model.
+    pub(super) fn forget_item(&mut self, item: AssetId<BodyItem>) {
+        self.meshes.retain(|(i, _, _), _| *i != item);
+    }
+
+    /// Forgets the meshes of a changed model.
+    pub(super) fn forget_model(&mut self, model: AssetId<BodyModel>) {
+        self.meshes.retain(|(_, m, _), _| *m != model);
+    }
 }

@@ -206,7 +206,10 @@ pub(super) fn shared_meshes(
 }
 
 /// Target-major morph attributes (`[t * r + v]`) at the render vertices.
-fn morph_attributes(targets: &MorphTargets, render_to_model: &[u32]) -> Vec<MorphAttributes> {
+pub(super) fn morph_attributes(
+    targets: &MorphTargets,
+    render_to_model: &[u32],
+) -> Vec<MorphAttributes> {
     targets
         .position_deltas
         .iter()

@@ -167,7 +167,11 @@ fn covered(
     distance: f32,
 ) -> Vec<u32> {
     let triangles = topology.triangles();
-    if triangles.iter().flatten().any(|&v| v as usize >= positions.len()) {
+    if triangles
+        .iter()
+        .flatten()
+        .any(|&v| v as usize >= positions.len())
+    {
         return Vec::new(); // the item's own validation reports it
     }
     let item = Surface::new(positions, &triangles);
@@ -176,8 +180,7 @@ fn covered(
             let p = mean[v as usize];
             item.closest(&p, 8).is_some_and(|hit| {
                 let normal = Vec3::from(item.triangle_normal(hit.triangle));
-                hit.distance <= distance
-                    && normal.dot(Vec3::from(p) - Vec3::from(hit.point)) <= 0.0
+                hit.distance <= distance && normal.dot(Vec3::from(p) - Vec3::from(hit.point)) <= 0.0
             })
         })
         .collect()

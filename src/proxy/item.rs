@@ -198,9 +198,11 @@ impl Proxy {
         if v == 0 {
             return Err(ProxyError::Empty);
         }
-        if let Some(k) = parts.refs.iter().position(|r| {
-            r.weights.iter().chain(&r.offset).any(|x| !x.is_finite())
-        }) {
+        if let Some(k) = parts
+            .refs
+            .iter()
+            .position(|r| r.weights.iter().chain(&r.offset).any(|x| !x.is_finite()))
+        {
             return Err(ProxyError::NonFinite(k));
         }
         for (axis, scale) in ['x', 'y', 'z'].into_iter().zip(&parts.scale) {
@@ -320,9 +322,7 @@ impl Proxy {
         for (o, r) in out.iter_mut().zip(&self.parts.refs) {
             let [i, j, k] = r.vertices.map(|i| base[i as usize]);
             let [wi, wj, wk] = r.weights;
-            *o = std::array::from_fn(|a| {
-                wi * i[a] + wj * j[a] + wk * k[a] + s[a] * r.offset[a]
-            });
+            *o = std::array::from_fn(|a| wi * i[a] + wj * j[a] + wk * k[a] + s[a] * r.offset[a]);
         }
         Ok(())
     }

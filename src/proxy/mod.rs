@@ -8,6 +8,7 @@
 mod bind;
 mod item;
 mod mask;
+mod morph;
 mod penetration;
 mod skin;
 

@@ -5,8 +5,8 @@
 use thiserror::Error;
 
 use crate::model::{
-    BodyModel, BodyModelError, Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, PointFitError,
-    Rig, RigError, SkinInfluences, TrainingPoints, fit_points,
+    BodyModel, BodyModelError, Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, PointFitError, Rig,
+    RigError, SkinInfluences, TrainingPoints, fit_points,
 };
 
 /// A rig as a file describes it (e.g. MakeHuman's `game_engine.json`, read by

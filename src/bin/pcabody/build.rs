@@ -323,7 +323,11 @@ fn build(
         eprintln!(
             "helpers: {} points{}: training error mean {:.3} mm, max {:.3} mm",
             helpers.len(),
-            if helpers.skin.is_some() { " with skin weights" } else { "" },
+            if helpers.skin.is_some() {
+                " with skin weights"
+            } else {
+                ""
+            },
             1e3 * p.training_mean_error.unwrap_or(0.0),
             1e3 * p.training_max_error.unwrap_or(0.0)
         );
@@ -348,7 +352,9 @@ fn build_helpers(
         .paths
         .iter()
         .map(|path| {
-            let name = path.file_name().ok_or_else(|| format!("{} has no file name", path.display()))?;
+            let name = path
+                .file_name()
+                .ok_or_else(|| format!("{} has no file name", path.display()))?;
             io::read_obj_points(&args.folder.join(name)).map_err(err)
         })
         .collect::<Result<_, _>>()?;

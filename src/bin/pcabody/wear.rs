@@ -49,7 +49,10 @@ impl Wardrobe {
             let item = read_proxy(path).map_err(err)?;
             item.check_base(base)
                 .map_err(|e| format!("{}: {e}", path.display()))?;
-            if items.iter().any(|other: &Proxy| other.name() == item.name()) {
+            if items
+                .iter()
+                .any(|other: &Proxy| other.name() == item.name())
+            {
                 return Err(format!(
                     "{}: a second item called {:?} (the output files are named after the items)",
                     path.display(),
