@@ -266,3 +266,73 @@ fn shared_mesh_bodies_wear_shared_item_meshes_weighted_by_the_body() {
     let m = model_of(&app, &model);
     check_items_fit(&app, bodies[0], &m, &[0.0, 1.0]);
 }
+
+#[test]
+fn the_loader_reads_an_items_mesh_material_and_texture_through_the_asset_system() {
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let eyes = load_item(&mut app, "items/eyes/low-poly/low-poly.mhclo");
+    let suit = load_item(&mut app, SUIT);
+    let items = app.world().resource::<Assets<BodyItem>>();
+    let eyes = items.get(&eyes).unwrap();
+    assert_eq!(
+        eyes.texture().map(|t| t.to_string()).as_deref(),
+        Some("items/eyes/materials/brown_eye.png"),
+        "the eye texture is shipped"
+    );
+    let suit = items.get(&suit).unwrap();
+    assert_eq!(suit.texture(), None, "the suit's texture is not shipped");
+    let material = suit.proxy().material().unwrap();
+    assert_eq!(material.diffuse_color, [1.0, 1.0, 1.0]);
+    assert_eq!(suit.proxy().vertex_count(), 3763);
+    assert_eq!(suit.proxy().delete_verts().len(), 2868);
+}
+
+#[test]
+fn mesh_uvs_follow_bevys_convention_top_down() {
+    // OBJ (and the model) count v up from the image's bottom, Bevy down from its top: a texture
+    // drawn without the flip lands upside down (the eyes' irises missed the eyes)
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let model = load_model(&mut app, "bodies/makehuman.pcabody");
+    let eyes = load_item(&mut app, "items/eyes/low-poly/low-poly.mhclo");
+    let body = app
+        .world_mut()
+        .spawn((
+            BodyShape::mean(model.clone()),
+            BodyOutfit::new([eyes.clone()]),
+        ))
+        .id();
+    settle(&mut app);
+    let m = model_of(&app, &model);
+    let sorted_set = |uvs: &mut Vec<[f32; 2]>| {
+        uvs.sort_by(|a, b| a.partial_cmp(b).unwrap());
+        uvs.dedup();
+    };
+    let uvs_of = |app: &App, mesh: &Handle<Mesh>| -> Vec<[f32; 2]> {
+        let meshes = app.world().resource::<Assets<Mesh>>();
+        match meshes.get(mesh).unwrap().attribute(Mesh::ATTRIBUTE_UV_0) {
+            Some(VertexAttributeValues::Float32x2(uv)) => uv.clone(),
+            _ => panic!("no UVs"),
+        }
+    };
+    let flipped =
+        |uvs: &[[f32; 2]]| -> Vec<[f32; 2]> { uvs.iter().map(|&[u, v]| [u, 1.0 - v]).collect() };
+    let body_mesh = app
+        .world()
+        .get::<BodyShapeMesh>(body)
+        .unwrap()
+        .mesh()
+        .clone();
+    let (mut drawn, mut expected) = (uvs_of(&app, &body_mesh), flipped(&m.topology().uvs));
+    sorted_set(&mut drawn);
+    sorted_set(&mut expected);
+    assert_eq!(drawn, expected);
+    let item_mesh = worn(&app, body)[0].1.clone();
+    let items = app.world().resource::<Assets<BodyItem>>();
+    let (mut drawn, mut expected) = (
+        uvs_of(&app, &item_mesh),
+        flipped(&items.get(&eyes).unwrap().proxy().topology().uvs),
+    );
+    sorted_set(&mut drawn);
+    sorted_set(&mut expected);
+    assert_eq!(drawn, expected);
+}

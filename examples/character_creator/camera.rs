@@ -26,13 +26,18 @@ pub fn spawn_panel_camera(commands: &mut Commands, egui_settings: &mut EguiGloba
     ));
 }
 
-/// The 3D camera, orbiting the body's middle, its viewport beside the panel.
-pub fn spawn_orbit_camera(commands: &mut Commands) {
+/// The 3D camera, orbiting the body's middle (its head for a `closeup`), its viewport beside
+/// the panel.
+pub fn spawn_orbit_camera(commands: &mut Commands, closeup: bool) {
+    let (focus, distance) = match closeup {
+        true => (Vec3::new(0.0, 1.52, 0.0), 0.75),
+        false => (Vec3::new(0.0, 0.88, 0.0), 3.6),
+    };
     let orbit = OrbitCamera {
-        focus: Vec3::new(0.0, 0.88, 0.0),
+        focus,
         yaw: 0.35,
         pitch: 0.08,
-        distance: 3.6,
+        distance,
         panel_width: PANEL_WIDTH,
     };
     commands.spawn((Camera3d::default(), orbit.transform(), orbit));

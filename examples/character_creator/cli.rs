@@ -1,5 +1,5 @@
 //! The command-line options: `[MODEL]`, `--coefficients`, `--height`/`--mass`, `--pose`,
-//! `--skeleton` and `--train-dir` (`--screenshot PATH [--frames N]` is read by `common`).
+//! `--skeleton`, `--wear`, `--closeup` and `--train-dir` (`--screenshot PATH [--frames N]` is read by `common`).
 
 use bevy::prelude::*;
 use bevy_pca_body::geometry::Measurement;
@@ -9,7 +9,8 @@ use crate::common;
 use crate::pose::POSES;
 
 /// The flags that take a value (so that the model path is the first argument that is neither).
-const FLAGS: [&str; 7] = [
+const FLAGS: [&str; 8] = [
+    "--wear",
     "--coefficients",
     "--height",
     "--mass",
@@ -33,6 +34,10 @@ pub struct Options {
     pub skeleton: bool,
     /// `--train-dir DIR`: the registered bodies the build panel rebuilds the model from.
     pub train_dir: Option<std::path::PathBuf>,
+    /// `--wear male_worksuit01,short02`: the shipped items worn from the start (file stems).
+    pub wear: Vec<String>,
+    /// `--closeup`: the camera on the head.
+    pub closeup: bool,
 }
 
 impl Options {
@@ -67,7 +72,12 @@ impl Options {
             }
         }
         let train_dir = common::flag("--train-dir").map(Into::into);
+        let wear = common::flag("--wear")
+            .map(|list| list.split(',').map(|s| s.trim().to_string()).collect())
+            .unwrap_or_default();
         Self {
+            wear,
+            closeup: std::env::args().any(|a| a == "--closeup"),
             model,
             coefficients,
             targets,

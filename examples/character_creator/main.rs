@@ -2,11 +2,13 @@
 //! (stature and girths in cm, mass in kg, solved exactly on the measured mesh), random bodies, a morph
 //! between two stored bodies, presets, OBJ export, and (with `--train-dir`) the source report's
 //! build panel that rebuilds the model in the background and swaps it in live; a pose and
-//! animation picker (rest, T-pose, A-pose, idle, walk, wave) and a skeleton overlay.
+//! animation picker (rest, T-pose, A-pose, idle, walk, wave), a skeleton overlay, and a wardrobe
+//! of the shipped items (clothes, shoes, a hat, hair, eyebrows, eyelashes, eyes).
 //!
 //! ```sh
 //! cargo run --release --example character_creator [MODEL.pcabody] [--coefficients 2,-1,0.5]
-//!     [--height 1.80] [--mass 75] [--pose walk] [--skeleton] [--train-dir DIR]
+//!     [--height 1.80] [--mass 75] [--pose walk] [--skeleton] [--wear male_worksuit01,short02] [--closeup]
+//!     [--train-dir DIR]
 //!     [--screenshot PATH [--frames N]]
 //! ```
 //! Drag in the view to orbit, scroll to zoom.
@@ -21,6 +23,7 @@ mod export;
 mod panels;
 mod pose;
 mod state;
+mod wardrobe;
 
 use bevy::prelude::*;
 use bevy_egui::{EguiGlobalSettings, EguiPlugin, EguiPrimaryContextPass};
@@ -31,6 +34,8 @@ use common::ScreenshotRequest;
 
 use crate::build_panel::TrainPanel;
 use crate::state::Creator;
+use crate::wardrobe::Wardrobe;
+use common::wardrobe::ItemColours;
 
 fn main() -> AppExit {
     let screenshot = ScreenshotRequest::from_args();
@@ -92,12 +97,16 @@ fn setup(
         }
     };
     creator.train = options.train_dir.map(TrainPanel::new);
+    creator.wardrobe = Wardrobe::load(&asset_server, &options.wear);
     common::spawn_stage(&mut commands, &mut meshes, &mut materials, 60.0);
     let mut body = commands.spawn((
         BodyShape::new(creator.model.clone(), options.coefficients),
         BodySkeleton,
         MeshMaterial3d(materials.add(common::skin_material(0.25))),
+        creator.wardrobe.outfit(),
+        ItemColours { hair: 1, cloth: 0 },
     ));
+    body.observe(common::wardrobe::colour_items);
     if !options.targets.is_empty() {
         // solved on the async pool once the model has loaded; the status line tells how it went
         body.insert(BodySolve::targets(options.targets)).observe(
@@ -110,5 +119,5 @@ fn setup(
     }
     let body = body.id();
     creator.body = Some(body);
-    camera::spawn_orbit_camera(&mut commands);
+    camera::spawn_orbit_camera(&mut commands, options.closeup);
 }

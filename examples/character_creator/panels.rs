@@ -1,5 +1,5 @@
 //! The egui panel: the PCA and α sliders, Random/Reset/Undo, the Body section (measurements in
-//! real units), the pose picker, the morph, the Files section (presets; the exports are in
+//! real units), the pose picker, the wardrobe, the morph, the Files section (presets; the exports are in
 //! `export`), the status line and, with `--train-dir`, the build panel.
 
 use bevy::prelude::*;
@@ -7,7 +7,7 @@ use bevy_egui::EguiContexts;
 use bevy_egui::egui::{self, LayerId, UiBuilder};
 use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::model::BodyModel;
-use bevy_pca_body::plugin::{BodyShape, BodyShapeMesh};
+use bevy_pca_body::plugin::{BodyOutfit, BodyShape, BodyShapeMesh};
 use bevy_pca_body::semantic::TargetOptions;
 
 use crate::build_panel::build_panel;
@@ -25,6 +25,7 @@ pub fn panel(
     mut creator: ResMut<Creator>,
     mut shapes: Query<&mut BodyShape>,
     bodies: Query<&BodyShapeMesh>,
+    mut outfits: Query<&mut BodyOutfit>,
     models: Res<Assets<BodyModel>>,
     timing: Res<common::UpdateTiming>,
 ) -> Result {
@@ -161,6 +162,12 @@ pub fn panel(
                     ui.checkbox(&mut creator.skeleton_overlay, "skeleton overlay");
                 } else {
                     ui.label("this model has no rig (pcabody build --rig)");
+                }
+                ui.separator();
+                if let Some(outfit) = creator.wardrobe.section(ui)
+                    && let Ok(mut worn) = outfits.get_mut(entity)
+                {
+                    *worn = outfit;
                 }
                 ui.separator();
                 ui.heading("Morph");

@@ -5,6 +5,7 @@ use bevy_pca_body::geometry::Measurements;
 use bevy_pca_body::model::BodyModel;
 
 use crate::build_panel::TrainPanel;
+use crate::wardrobe::Wardrobe;
 
 /// The creator's state (the body itself lives in the entity's [`BodyShape`]).
 ///
@@ -45,6 +46,8 @@ pub struct Creator {
     pub shown_pose: Option<usize>,
     /// Draw the bones over the body.
     pub skeleton_overlay: bool,
+    /// The shipped items and which are worn.
+    pub wardrobe: Wardrobe,
 }
 
 impl Default for Creator {
@@ -75,6 +78,7 @@ impl Default for Creator {
             pose: 0,
             shown_pose: None,
             skeleton_overlay: false,
+            wardrobe: Wardrobe::default(),
         }
     }
 }

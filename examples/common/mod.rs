@@ -5,6 +5,8 @@
     reason = "each binary that includes this module uses a part of it"
 )]
 
+pub mod wardrobe;
+
 use std::path::PathBuf;
 use std::time::{Duration, Instant};
 

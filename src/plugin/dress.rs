@@ -19,7 +19,7 @@ use crate::proxy::{OutfitMask, base_skin, outfit_mask};
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 use super::events::BodyDressed;
 use super::items::BodyItem;
-use super::layout::{BodyModelLayouts, ModelLayout};
+use super::layout::{BodyModelLayouts, ModelLayout, bevy_uvs};
 use super::lod::BodyLodMeshes;
 use super::outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes, SharedItemMeshes, WornItem};
 use super::settings::BodyModelSettings;
@@ -300,7 +300,7 @@ fn item_mesh(item: &BodyItem, indices: Indices, usages: RenderAssetUsages) -> Me
         .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, vec![[0.0f32; 3]; r])
         .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, vec![[0.0f32, 1.0, 0.0]; r]);
     if !item.render.uvs.is_empty() {
-        mesh.insert_attribute(Mesh::ATTRIBUTE_UV_0, item.render.uvs.clone());
+        mesh.insert_attribute(Mesh::ATTRIBUTE_UV_0, bevy_uvs(&item.render.uvs));
     }
     mesh.insert_indices(indices);
     mesh

@@ -255,10 +255,16 @@ fn render_mesh(
         .with_inserted_attribute(Mesh::ATTRIBUTE_POSITION, render_positions)
         .with_inserted_attribute(Mesh::ATTRIBUTE_NORMAL, render_normals);
     if !render.uvs.is_empty() {
-        mesh.insert_attribute(Mesh::ATTRIBUTE_UV_0, render.uvs.clone());
+        mesh.insert_attribute(Mesh::ATTRIBUTE_UV_0, bevy_uvs(&render.uvs));
     }
     mesh.insert_indices(Indices::U32(
         render.triangles.iter().flatten().copied().collect(),
     ));
     mesh
+}
+
+/// OBJ texture coordinates (v up from the image's bottom, as the model stores them) in Bevy's
+/// convention (v down from the top, as glTF's).
+pub(super) fn bevy_uvs(uvs: &[[f32; 2]]) -> Vec<[f32; 2]> {
+    uvs.iter().map(|&[u, v]| [u, 1.0 - v]).collect()
 }
