@@ -12,6 +12,10 @@
 //! `--animate`: every body gets a skeleton and walks or idles in place with its own phase and
 //! speed (the same rotation-only clips on every body's own bone lengths).
 //!
+//! `--dress`: every body wears a seeded outfit of the shipped items (a suit and shoes, or the sport
+//! suit; short or long hair, sometimes a hat; brows, lashes and eyes), in colours of its own. On
+//! the `--gpu` path the items are shared meshes too, weighted by their body's coefficients.
+//!
 //! `--gpu`: every body is drawn through the model's shared mesh (`BodyRender::SharedMesh`): the
 //! components are its morph targets and each body's coefficients its morph weights, so the
 //! bodies batch into one draw and a reshape costs 20 floats instead of a mesh. `--no-status`
@@ -33,12 +37,13 @@ use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use bevy_pca_body::core::NormalRng;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BodyLod, BodyLodMeshes, BodyModelPlugin, BodyRender, BodyReshapeBacklog, BodyShape,
-    BodyShapeMesh, BodySkeleton, BodyVariety, BodyVarietyReady, BodyVarietyRequest, ReshapeBudget,
-    animation_clip,
+    BodyItem, BodyLod, BodyLodMeshes, BodyModelPlugin, BodyOutfit, BodyRender, BodyReshapeBacklog,
+    BodyShape, BodyShapeMesh, BodySkeleton, BodyVariety, BodyVarietyReady, BodyVarietyRequest,
+    ReshapeBudget, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::VarietyOptions;
+use common::wardrobe::ItemColours;
 use common::{OrbitCamera, ScreenshotRequest};
 
 fn main() -> AppExit {
@@ -47,6 +52,7 @@ fn main() -> AppExit {
         .and_then(|c| c.parse().ok())
         .unwrap_or(500);
     let animate = std::env::args().any(|a| a == "--animate");
+    let dress = std::env::args().any(|a| a == "--dress");
     let range = |flag: &str| {
         common::flag(flag).and_then(|r| {
             let (lo, hi) = r.split_once("..")?;
@@ -86,9 +92,12 @@ fn main() -> AppExit {
             .with_reshape_budget(ReshapeBudget::Bodies(budget))
             .with_render(render),
     ))
+    .add_observer(common::wardrobe::colour_items)
     .insert_resource(Crowd {
         count,
         animate,
+        dress,
+        items: Vec::new(),
         lod,
         screenshot: None,
         variety,
@@ -126,6 +135,10 @@ struct Crowd {
     count: usize,
     /// Skeletons and clips (`--animate`).
     animate: bool,
+    /// Outfits (`--dress`).
+    dress: bool,
+    /// The shipped items, in [`common::wardrobe::ITEMS`] order.
+    items: Vec<Handle<BodyItem>>,
     /// Levels of detail (unless `--no-lod`).
     lod: bool,
     /// The screenshot asked for, held back until every body is built.
@@ -174,6 +187,12 @@ fn setup(
     mut materials: ResMut<Assets<StandardMaterial>>,
 ) {
     crowd.model = asset_server.load("bodies/makehuman.pcabody");
+    if crowd.dress {
+        crowd.items = common::wardrobe::ITEMS
+            .iter()
+            .map(|(_, path, _)| asset_server.load(*path))
+            .collect();
+    }
     if let Some(options) = crowd.variety.clone() {
         // drawn on the async pool, not in a frame; the bodies are spawned when it is done
         let model = crowd.model.clone();
@@ -278,7 +297,33 @@ fn spawn_variety(
         if crowd.animate {
             body.insert(BodySkeleton);
         }
+        if crowd.dress {
+            let draws = std::array::from_fn(|_| crowd.rng.next_u64());
+            let (outfit, colours) = outfit(&crowd.items, draws);
+            body.insert((outfit, colours));
+        }
     }
+}
+
+/// A seeded outfit of the shipped items (indices into [`common::wardrobe::ITEMS`]: 0 work suit,
+/// 1 sport suit, 2 shoes, 3 fedora, 4 short hair, 5 long hair, 6 brows, 7 lashes, 8 eyes) and
+/// its colours.
+fn outfit(items: &[Handle<BodyItem>], draws: [u64; 4]) -> (BodyOutfit, ItemColours) {
+    let mut worn = vec![2, 6, 7, 8];
+    worn.push(if draws[0] % 2 == 0 { 0 } else { 1 });
+    match draws[1] % 5 {
+        0 | 1 => worn.push(4),
+        2 | 3 => worn.push(5),
+        _ => worn.extend([4, 3]),
+    }
+    let colours = ItemColours {
+        hair: (draws[2] % common::wardrobe::HAIR.len() as u64) as usize,
+        cloth: (draws[3] % common::wardrobe::CLOTH.len() as u64) as usize,
+    };
+    (
+        BodyOutfit::new(worn.into_iter().map(|i| items[i].clone())),
+        colours,
+    )
 }
 
 /// The crowd's animation graph and its (node, clip duration) per motion.

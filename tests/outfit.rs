@@ -157,6 +157,11 @@ fn items_follow_every_reshape_in_the_same_frame_and_hide_the_body_under_them() {
     settle(&mut app);
     assert!(app.world().get_entity(after[0].0).is_err());
     assert!(app.world().get::<BodyOutfitMeshes>(dressed).is_none());
+    assert_eq!(
+        index_count(&app, &dressed_mesh),
+        index_count(&app, &naked_mesh),
+        "every face drawn again"
+    );
     app.world_mut()
         .entity_mut(dressed)
         .insert(BodyOutfit::new([suit.clone()]));
@@ -243,6 +248,45 @@ fn shared_mesh_bodies_wear_shared_item_meshes_weighted_by_the_body() {
     settle(&mut app);
     let items: Vec<_> = bodies.iter().map(|&b| worn(&app, b)[0].clone()).collect();
     assert_eq!(items[0].1, items[1].1, "one item mesh for every body");
+    // the shared body mesh is every body's: a dressed body draws one copy of it without the
+    // faces the suit hides, shared by the bodies that wear the suit
+    let drawn: Vec<Handle<Mesh>> = bodies
+        .iter()
+        .map(|&b| app.world().get::<Mesh3d>(b).unwrap().0.clone())
+        .collect();
+    let shared = app
+        .world()
+        .get::<BodyShapeMesh>(bodies[0])
+        .unwrap()
+        .mesh()
+        .clone();
+    assert_eq!(drawn[0], drawn[1]);
+    assert_ne!(drawn[0], shared);
+    {
+        let meshes = app.world().resource::<Assets<Mesh>>();
+        assert!(meshes.get(&drawn[0]).unwrap().has_morph_targets());
+    }
+    let m = model_of(&app, &model);
+    let suit_item = app
+        .world()
+        .resource::<Assets<BodyItem>>()
+        .get(&suit)
+        .unwrap()
+        .proxy()
+        .clone();
+    let mask = outfit_mask(m.topology(), m.base_vertex_count(), &[&suit_item]);
+    let drawn_triangles: usize = m
+        .topology()
+        .faces()
+        .zip(&mask.body_faces)
+        .filter(|(_, d)| **d)
+        .map(|((_, arity), _)| arity - 2)
+        .sum();
+    assert_eq!(index_count(&app, &drawn[0]), 3 * drawn_triangles);
+    assert_eq!(
+        index_count(&app, &shared),
+        3 * m.topology().triangles().len()
+    );
     for (&body, (entity, mesh, _)) in bodies.iter().zip(&items) {
         match app.world().get::<MeshMorphWeights>(*entity) {
             Some(MeshMorphWeights::Reference(of)) => assert_eq!(*of, body),
@@ -263,8 +307,11 @@ fn shared_mesh_bodies_wear_shared_item_meshes_weighted_by_the_body() {
     );
     assert_ne!(own[0].1, items[0].1);
     assert!(app.world().get::<MeshMorphWeights>(own[0].0).is_none());
-    let m = model_of(&app, &model);
     check_items_fit(&app, bodies[0], &m, &[0.0, 1.0]);
+    // undressed, the shared body draws the shared mesh again
+    app.world_mut().entity_mut(bodies[1]).remove::<BodyOutfit>();
+    settle(&mut app);
+    assert_eq!(app.world().get::<Mesh3d>(bodies[1]).unwrap().0, shared);
 }
 
 #[test]

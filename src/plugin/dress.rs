@@ -46,7 +46,14 @@ pub(super) fn dress_bodies(
         Has<BodySkeleton>,
     )>,
     mut undressed: RemovedComponents<BodyOutfit>,
-    mut states: Query<&mut BodyOutfitMeshes, Without<BodyOutfit>>,
+    mut states: Query<
+        (
+            &mut BodyOutfitMeshes,
+            Option<&BodyShapeMesh>,
+            Option<&BodyLodMeshes>,
+        ),
+        Without<BodyOutfit>,
+    >,
     mut events: MessageReader<AssetEvent<BodyItem>>,
     mut model_events: MessageReader<AssetEvent<BodyModel>>,
     mut shared_items: ResMut<SharedItemMeshes>,
@@ -56,12 +63,28 @@ pub(super) fn dress_bodies(
     settings: Res<BodyModelSettings>,
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
-    for body in undressed.read() {
-        if let Ok(state) = states.get_mut(body) {
+    for entity in undressed.read() {
+        if let Ok((state, body, levels)) = states.get_mut(entity) {
             for worn in &state.worn {
                 commands.entity(worn.entity).try_despawn();
             }
-            commands.entity(body).remove::<BodyOutfitMeshes>();
+            commands.entity(entity).remove::<BodyOutfitMeshes>();
+            // the whole body again
+            if let Some(body) = body
+                && let Some(layout) = layouts.get(body.model())
+            {
+                mask_body(
+                    &mut commands,
+                    &mut meshes,
+                    &mut shared_items,
+                    entity,
+                    body,
+                    levels,
+                    layout,
+                    None,
+                    Vec::new(),
+                );
+            }
         }
     }
     let changed: HashSet<AssetId<BodyItem>> = events
@@ -95,7 +118,7 @@ pub(super) fn dress_bodies(
                     || state.dressed_from != wanted
                     || wanted.iter().any(|i| changed.contains(i))
                     || state.shared != body.is_shared()
-                    || (!body.is_shared() && state.masked != Some(body.mesh().id()))
+                    || state.masked != Some(body.mesh().id())
             }
         };
         if !redo {
@@ -127,10 +150,24 @@ pub(super) fn dress_bodies(
         let proxies: Vec<_> = loaded.iter().map(|(_, item)| item.proxy()).collect();
         let mask = outfit_mask(model.topology(), base, &proxies);
         let shared = body.is_shared();
-        if !shared {
-            hide_body_faces(&mut meshes, body, levels, layout, &mask);
-            state.masked = Some(body.mesh().id());
-        }
+        let mut hiders: Vec<AssetId<BodyItem>> = loaded
+            .iter()
+            .filter(|(_, item)| !item.proxy().delete_verts().is_empty())
+            .map(|(id, _)| *id)
+            .collect();
+        hiders.sort();
+        mask_body(
+            &mut commands,
+            &mut meshes,
+            &mut shared_items,
+            entity,
+            body,
+            levels,
+            layout,
+            Some(&mask),
+            hiders,
+        );
+        state.masked = Some(body.mesh().id());
         state.shared = shared;
         let skin = base_skin(model);
         let mut old = std::mem::take(&mut state.worn);
@@ -234,49 +271,86 @@ pub(super) fn dress_bodies(
     }
 }
 
-/// The body's meshes (its own and its levels') without the faces `mask` hides: at the full
-/// level a face is hidden when all its vertices are (MakeHuman's rule), at a coarse level a
-/// triangle when all three of its corners are.
-fn hide_body_faces(
+/// Level `level`'s triangles (render vertex indices, flattened) without those `mask` hides (all
+/// of them without a mask): at the full level a face is hidden when all its vertices are
+/// (MakeHuman's rule), at a coarse level a triangle when all three of its corners are.
+fn body_indices(layout: &ModelLayout, level: usize, mask: Option<&OutfitMask>) -> Vec<u32> {
+    if level == 0 {
+        let faces = layout.face_of_triangle.iter();
+        layout
+            .render
+            .triangles
+            .iter()
+            .zip(faces)
+            .filter(|(_, f)| mask.is_none_or(|m| m.body_faces[**f as usize]))
+            .flat_map(|(t, _)| *t)
+            .collect()
+    } else {
+        let lod = &layout.levels[level - 1].mesh;
+        let model_vertex =
+            |r: u32| lod.model_vertices[lod.render.render_to_model[r as usize] as usize];
+        lod.render
+            .triangles
+            .iter()
+            .filter(|t| mask.is_none_or(|m| t.iter().any(|&r| !m.hidden[model_vertex(r) as usize])))
+            .flatten()
+            .copied()
+            .collect()
+    }
+}
+
+/// Draws the body (its mesh and its levels') without the faces `mask` hides (all of them
+/// without a mask). An own mesh gets new indices; a shared one cannot (it is every body's), so
+/// the body draws a copy of it with those indices, one per shared mesh and set of `hiders` (the
+/// worn items that hide faces), shared by every body that wears them.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "the body, its meshes and where copies are kept"
+)]
+fn mask_body(
+    commands: &mut Commands,
     meshes: &mut Assets<Mesh>,
+    shared_items: &mut SharedItemMeshes,
+    entity: Entity,
     body: &BodyShapeMesh,
     levels: Option<&BodyLodMeshes>,
     layout: &ModelLayout,
-    mask: &OutfitMask,
+    mask: Option<&OutfitMask>,
+    hiders: Vec<AssetId<BodyItem>>,
 ) {
-    let indices = |level: usize| -> Vec<u32> {
-        if level == 0 {
-            let faces = layout.face_of_triangle.iter();
-            layout
-                .render
-                .triangles
-                .iter()
-                .zip(faces)
-                .filter(|(_, f)| mask.body_faces[**f as usize])
-                .flat_map(|(t, _)| *t)
-                .collect()
-        } else {
-            let lod = &layout.levels[level - 1].mesh;
-            let model_vertex =
-                |r: u32| lod.model_vertices[lod.render.render_to_model[r as usize] as usize];
-            lod.render
-                .triangles
-                .iter()
-                .filter(|t| t.iter().any(|&r| !mask.hidden[model_vertex(r) as usize]))
-                .flatten()
-                .copied()
-                .collect()
+    let drawn = [(entity, body.mesh(), body.level())].into_iter().chain(
+        levels
+            .iter()
+            .flat_map(|l| &l.levels)
+            .map(|l| (l.entity, &l.mesh, l.level)),
+    );
+    for (on, mesh, level) in drawn {
+        if !body.is_shared() {
+            if let Some(mesh) = meshes.get_mut(mesh) {
+                let indices = Indices::U32(body_indices(layout, level, mask));
+                mesh.into_inner().insert_indices(indices);
+            }
+            continue;
         }
-    };
-    let mut apply = |mesh: &bevy::asset::Handle<Mesh>, level: usize| {
-        if let Some(mesh) = meshes.get_mut(mesh) {
-            mesh.into_inner()
-                .insert_indices(Indices::U32(indices(level)));
+        if mask.is_none() || hiders.is_empty() {
+            commands.entity(on).insert(Mesh3d(mesh.clone()));
+            continue;
         }
-    };
-    apply(body.mesh(), body.level());
-    for level in levels.iter().flat_map(|l| &l.levels) {
-        apply(&level.mesh, level.level);
+        let key = (mesh.id(), hiders.clone());
+        let copy = match shared_items.masked_bodies.get(&key) {
+            Some(copy) => copy.clone(),
+            None => {
+                let Some(original) = meshes.get(mesh) else {
+                    continue;
+                };
+                let mut copy = original.clone();
+                copy.insert_indices(Indices::U32(body_indices(layout, level, mask)));
+                let copy = meshes.add(copy);
+                shared_items.masked_bodies.insert(key, copy.clone());
+                copy
+            }
+        };
+        commands.entity(on).insert(Mesh3d(copy));
     }
 }
 

@@ -114,16 +114,22 @@ pub(super) struct WornItem {
 #[derive(Resource, Default)]
 pub(super) struct SharedItemMeshes {
     pub(super) meshes: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>, bool), Handle<Mesh>>,
+    /// Copies of shared body meshes without the faces a set of items hides, per shared mesh and
+    /// (sorted) hiding items.
+    pub(super) masked_bodies: HashMap<(AssetId<Mesh>, Vec<AssetId<BodyItem>>), Handle<Mesh>>,
 }
 
 impl SharedItemMeshes {
-    /// Forgets the meshes of a changed item or model.
+    /// Forgets the meshes made with a changed item.
     pub(super) fn forget_item(&mut self, item: AssetId<BodyItem>) {
         self.meshes.retain(|(i, _, _), _| *i != item);
+        self.masked_bodies
+            .retain(|(_, hiders), _| !hiders.contains(&item));
     }
 
-    /// Forgets the meshes of a changed model.
+    /// Forgets the item meshes of a changed model (its bodies' shared meshes are new ones).
     pub(super) fn forget_model(&mut self, model: AssetId<BodyModel>) {
         self.meshes.retain(|(_, m, _), _| *m != model);
+        self.masked_bodies.clear(); // (copies of meshes that may be gone; remade on demand)
     }
 }
