@@ -739,3 +739,94 @@ fn code_encodes_bodies_and_decodes_codes_to_meshes() {
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("damaged"));
 }
+
+#[test]
+fn generate_wears_items_and_bind_makes_a_binding_for_any_mesh() {
+    use bevy_pca_body::io::{read_model, read_obj, read_proxy};
+    use bevy_pca_body::proxy::outfit_mask;
+    let dir = tempfile::tempdir().unwrap();
+    let assets = Path::new(env!("CARGO_MANIFEST_DIR")).join("assets");
+    let model = assets.join("bodies/makehuman.pcabody");
+    let suit = assets.join("items/clothes/male_worksuit01/male_worksuit01.mhclo");
+    let hair = assets.join("items/hair/short02/short02.mhclo");
+    let body = dir.path().join("body.obj");
+    let wear = format!("{},{}", s(&suit), s(&hair));
+    let report: serde_json::Value = serde_json::from_str(&ok(&[
+        "generate",
+        s(&model),
+        "-o",
+        s(&body),
+        "--coefficients",
+        "1,-0.5",
+        "--pose",
+        "walk@0.3",
+        "--wear",
+        &wear,
+        "--json",
+    ]))
+    .unwrap();
+    let items = report[0].as_array().unwrap();
+    assert_eq!(items.len(), 2);
+    assert_eq!(items[0]["item"], "male_worksuit01");
+    assert_eq!(items[0]["vertices"], 3763);
+    let share = items[0]["inside_drawn_share"].as_f64().unwrap();
+    assert!((0.0..0.05).contains(&share), "{share}");
+    // the body without the faces the items hide, each item beside it in its own vertex order
+    let m = read_model(&model).unwrap();
+    let (suit_item, hair_item) = (read_proxy(&suit).unwrap(), read_proxy(&hair).unwrap());
+    let mask = outfit_mask(m.topology(), m.base_vertex_count(), &[&suit_item, &hair_item]);
+    let text = std::fs::read_to_string(&body).unwrap();
+    let v_lines = text.lines().filter(|l| l.starts_with("v ")).count();
+    assert_eq!(v_lines, m.vertex_count(), "every vertex is written");
+    let written = read_obj(&body).unwrap();
+    assert_eq!(
+        written.topology.face_count(),
+        m.topology().face_count() - mask.hidden_body_faces()
+    );
+    assert_eq!(items[0]["hidden_body_faces"], mask.hidden_body_faces());
+    let worn = read_obj(&dir.path().join("body.male_worksuit01.obj")).unwrap();
+    assert_eq!(worn.positions.len(), 3763);
+    assert_eq!(&worn.topology.uvs, &suit_item.topology().uvs);
+    assert!(dir.path().join("body.short02.obj").exists());
+
+    // any mesh modelled on the mean body: bound, then worn like MakeHuman's
+    let mean = m.evaluate_base(&[]).unwrap();
+    let garment = dir.path().join("garment.obj");
+    bevy_pca_body::io::write_obj(
+        &garment,
+        &suit_item.evaluate_to_vec(&mean).unwrap(),
+        suit_item.topology(),
+        "a garment",
+    )
+    .unwrap();
+    let binding = dir.path().join("garment.mhclo");
+    ok(&["bind", s(&model), s(&garment), "-o", s(&binding), "--z-depth", "40"]);
+    let bound = read_proxy(&binding).unwrap();
+    assert_eq!(bound.name(), "garment");
+    assert_eq!(bound.z_depth(), 40);
+    assert_eq!(bound.vertex_count(), 3763);
+    ok(&[
+        "generate",
+        s(&model),
+        "-o",
+        s(&dir.path().join("mean.obj")),
+        "--wear",
+        s(&binding),
+    ]);
+    let on_mean = read_obj(&dir.path().join("mean.garment.obj")).unwrap();
+    let input = read_obj(&garment).unwrap();
+    let worst = on_mean
+        .positions
+        .iter()
+        .zip(&input.positions)
+        .map(|(a, b)| (0..3).map(|k| (a[k] - b[k]).powi(2)).sum::<f32>().sqrt())
+        .fold(0.0, f32::max);
+    assert!(worst < 2e-5, "{worst} m from the input on the mean body");
+    // an item that is not there, or an output over an input, is one line and nothing written
+    let out = pcabody(&["generate", s(&model), "-o", s(&dir.path().join("x.obj")), "--wear", "nope.mhclo"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("nope.mhclo"));
+    assert!(!dir.path().join("x.obj").exists());
+    let out = pcabody(&["bind", s(&model), s(&garment), "-o", s(&garment)]);
+    assert!(!out.status.success());
+}
