@@ -774,7 +774,11 @@ fn generate_wears_items_and_bind_makes_a_binding_for_any_mesh() {
     // the body without the faces the items hide, each item beside it in its own vertex order
     let m = read_model(&model).unwrap();
     let (suit_item, hair_item) = (read_proxy(&suit).unwrap(), read_proxy(&hair).unwrap());
-    let mask = outfit_mask(m.topology(), m.base_vertex_count(), &[&suit_item, &hair_item]);
+    let mask = outfit_mask(
+        m.topology(),
+        m.base_vertex_count(),
+        &[&suit_item, &hair_item],
+    );
     let text = std::fs::read_to_string(&body).unwrap();
     let v_lines = text.lines().filter(|l| l.starts_with("v ")).count();
     assert_eq!(v_lines, m.vertex_count(), "every vertex is written");
@@ -800,7 +804,15 @@ fn generate_wears_items_and_bind_makes_a_binding_for_any_mesh() {
     )
     .unwrap();
     let binding = dir.path().join("garment.mhclo");
-    ok(&["bind", s(&model), s(&garment), "-o", s(&binding), "--z-depth", "40"]);
+    ok(&[
+        "bind",
+        s(&model),
+        s(&garment),
+        "-o",
+        s(&binding),
+        "--z-depth",
+        "40",
+    ]);
     let bound = read_proxy(&binding).unwrap();
     assert_eq!(bound.name(), "garment");
     assert_eq!(bound.z_depth(), 40);
@@ -823,7 +835,14 @@ fn generate_wears_items_and_bind_makes_a_binding_for_any_mesh() {
         .fold(0.0, f32::max);
     assert!(worst < 2e-5, "{worst} m from the input on the mean body");
     // an item that is not there, or an output over an input, is one line and nothing written
-    let out = pcabody(&["generate", s(&model), "-o", s(&dir.path().join("x.obj")), "--wear", "nope.mhclo"]);
+    let out = pcabody(&[
+        "generate",
+        s(&model),
+        "-o",
+        s(&dir.path().join("x.obj")),
+        "--wear",
+        "nope.mhclo",
+    ]);
     assert!(!out.status.success());
     assert!(String::from_utf8_lossy(&out.stderr).contains("nope.mhclo"));
     assert!(!dir.path().join("x.obj").exists());

@@ -92,7 +92,8 @@ fn items_follow_every_reshape_in_the_same_frame_and_hide_the_body_under_them() {
         .world_mut()
         .spawn((
             BodyShape::new(model.clone(), vec![1.0, -0.5]),
-            BodyOutfit::new([suit.clone(), hair.clone()]),
+            // MakeHuman's fit exactly (no push-out), to compare with the plain formula
+            BodyOutfit::new([suit.clone(), hair.clone()]).with_push_out(None),
         ))
         .id();
     settle(&mut app);
@@ -179,7 +180,7 @@ fn items_live_through_rebuilds_and_are_skinned_by_the_body_joints() {
         .spawn((
             BodyShape::new(model.clone(), vec![0.5]),
             BodySkeleton,
-            BodyOutfit::new([suit]),
+            BodyOutfit::new([suit]).with_push_out(None),
         ))
         .id();
     settle(&mut app);
@@ -240,7 +241,7 @@ fn shared_mesh_bodies_wear_shared_item_meshes_weighted_by_the_body() {
                 .spawn((
                     BodyShape::new(model.clone(), vec![i as f32, 1.0]),
                     BodyRender::SharedMesh,
-                    BodyOutfit::new([suit.clone()]),
+                    BodyOutfit::new([suit.clone()]).with_push_out(None),
                 ))
                 .id()
         })
@@ -382,4 +383,67 @@ fn mesh_uvs_follow_bevys_convention_top_down() {
     sorted_set(&mut drawn);
     sorted_set(&mut expected);
     assert_eq!(drawn, expected);
+}
+
+#[test]
+fn garments_are_pushed_out_of_the_drawn_skin_and_nothing_else_moves() {
+    use bevy_pca_body::proxy::BodySurface;
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let model = load_model(&mut app, "bodies/makehuman.pcabody");
+    let suit = load_item(
+        &mut app,
+        "items/clothes/female_sportsuit01/female_sportsuit01.mhclo",
+    );
+    let hair = load_item(&mut app, HAIR);
+    let coefficients = vec![2.0, -1.0, 1.0];
+    let body = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(model.clone(), coefficients.clone()),
+            BodyOutfit::new([suit.clone(), hair.clone()]),
+        ))
+        .id();
+    settle(&mut app);
+    let m = model_of(&app, &model);
+    let base = m.evaluate_base(&coefficients).unwrap();
+    let items = app.world().resource::<Assets<BodyItem>>();
+    let (suit_item, hair_item) = (items.get(&suit).unwrap(), items.get(&hair).unwrap());
+    let mask = outfit_mask(
+        m.topology(),
+        m.base_vertex_count(),
+        &[suit_item.proxy(), hair_item.proxy()],
+    );
+    let surface = BodySurface::new(&base[..m.vertex_count()], m.topology(), &mask.body_faces);
+    let fit = suit_item.proxy().evaluate_to_vec(&base).unwrap();
+    let before = surface.penetration(&fit, 1e-4);
+    assert!(
+        before.inside_drawn > 10,
+        "MakeHuman's fit dips into the skin: {before:?}"
+    );
+    let worn = worn(&app, body);
+    let (suit_mesh, hair_mesh) = (&worn[0].1, &worn[1].1);
+    let drawn = positions(&app, suit_mesh);
+    let at_items: Vec<[f32; 3]> = {
+        let mut p = fit.clone();
+        for (r, &v) in drawn.iter().zip(suit_item.render_vertices()) {
+            p[v as usize] = *r;
+        }
+        p
+    };
+    let after = surface.penetration(&at_items, 1e-4);
+    assert_eq!(after.inside_drawn, 0, "no skin through the suit: {after:?}");
+    // only the vertices behind the skin moved, to just in front of it
+    let moved = at_items.iter().zip(&fit).filter(|(a, b)| a != b).count();
+    assert!(
+        moved >= before.inside_drawn && moved <= 2 * before.inside_drawn,
+        "{moved}"
+    );
+    // hair hides no skin: drawn as MakeHuman fits it
+    let hair_fit = hair_item.proxy().evaluate_to_vec(&base).unwrap();
+    for (p, &v) in positions(&app, hair_mesh)
+        .iter()
+        .zip(hair_item.render_vertices())
+    {
+        assert_eq!(*p, hair_fit[v as usize]);
+    }
 }

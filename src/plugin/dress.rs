@@ -14,7 +14,7 @@ use bevy::mesh::skinning::SkinnedMesh;
 use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 
 use crate::model::{BodyModel, SkinInfluences};
-use crate::proxy::{OutfitMask, base_skin, outfit_mask};
+use crate::proxy::{BodySurface, OutfitMask, base_skin, outfit_mask};
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 use super::events::BodyDressed;
@@ -169,6 +169,7 @@ pub(super) fn dress_bodies(
         );
         state.masked = Some(body.mesh().id());
         state.shared = shared;
+        state.drawn_body = mask.body_faces.clone();
         let skin = base_skin(model);
         let mut old = std::mem::take(&mut state.worn);
         for (k, (item_id, item)) in loaded.iter().enumerate() {
@@ -247,6 +248,7 @@ pub(super) fn dress_bodies(
                         drawn,
                         positions: vec![[0.0; 3]; proxy.vertex_count()],
                         normals: vec![[0.0; 3]; proxy.vertex_count()],
+                        garment: !proxy.delete_verts().is_empty(),
                         skin: None,
                         skinned: false,
                         shared: shared_mesh.is_some(),
@@ -433,14 +435,20 @@ fn insert_skin(mesh: &mut Mesh, item: &BodyItem, skin: &[SkinInfluences]) {
 /// welded normals, written into the item meshes in place. Runs right after the body's reshape,
 /// so body and items change in the same frame.
 pub(super) fn shape_outfits(
-    mut bodies: Query<(Entity, &BodyShape, &BodyShapeMesh, &mut BodyOutfitMeshes)>,
+    mut bodies: Query<(
+        Entity,
+        &BodyShape,
+        &BodyShapeMesh,
+        &BodyOutfit,
+        &mut BodyOutfitMeshes,
+    )>,
     mut rebuilt: MessageReader<BodyShapeMeshRebuilt>,
     items: Res<Assets<BodyItem>>,
     models: Res<Assets<BodyModel>>,
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
     let reshaped: HashSet<Entity> = rebuilt.read().map(|r| r.entity).collect();
-    for (entity, shape, body, mut state) in &mut bodies {
+    for (entity, shape, body, outfit, mut state) in &mut bodies {
         if !(state.needs_shape || reshaped.contains(&entity)) {
             continue;
         }
@@ -459,6 +467,12 @@ pub(super) fn shape_outfits(
             warn!("{entity}: items not reshaped, {err}");
             continue;
         }
+        // the skin still drawn, for pushing garments out of it (built only when one needs it)
+        let push_out = outfit
+            .push_out
+            .filter(|_| state.worn.iter().any(|w| w.garment && !w.shared));
+        let surface = push_out
+            .map(|_| BodySurface::new(&state.base[..n], model.topology(), &state.drawn_body));
         for worn in state.worn.iter_mut().filter(|w| !w.shared) {
             let Some(item) = items.get(worn.item) else {
                 continue;
@@ -469,6 +483,11 @@ pub(super) fn shape_outfits(
                 .is_err()
             {
                 continue; // (checked when dressed)
+            }
+            if let (Some(margin), Some(surface)) = (push_out, &surface)
+                && worn.garment
+            {
+                surface.push_out(&mut worn.positions, margin);
             }
             item.normals
                 .compute(&worn.positions, &mut state.normal, &mut worn.normals);

@@ -66,7 +66,7 @@ pub use loader::{
 #[cfg(feature = "pbr")]
 pub use lod::BodyLodMaterialPlugin;
 pub use lod::{BodyLod, BodyLodMeshes};
-pub use outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes};
+pub use outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes, DEFAULT_PUSH_OUT};
 pub use render::BodyRender;
 pub use sets::{BodySchedule, BodyShapeSystems, BodySystems};
 pub use settings::{BodyModelSettings, ReshapeBudget};

@@ -37,20 +37,46 @@ use super::items::BodyItem;
 /// }
 /// # }
 /// ```
-#[derive(Component, Reflect, Clone, Debug, Default, PartialEq)]
+#[derive(Component, Reflect, Clone, Debug, PartialEq)]
 #[reflect(Component, Default)]
 pub struct BodyOutfit {
     /// The items, in any order (their layers come from each item's `z_depth`).
     pub items: Vec<Handle<BodyItem>>,
+    /// On a body with its own mesh, the garments (items that hide skin: a `delete_verts` list)
+    /// are pushed this far (metres) in front of the skin that is still drawn wherever their fit
+    /// dips behind it, so no skin shows through them at rest (MakeHuman's fit leaves up to a few
+    /// percent of a suit's vertices inside). `None`: MakeHuman's fit exactly, as the shared-mesh
+    /// path always draws it. Default 2 mm.
+    pub push_out: Option<f32>,
+}
+
+/// [`BodyOutfit::push_out`]'s default, metres.
+pub const DEFAULT_PUSH_OUT: f32 = 0.002;
+
+impl Default for BodyOutfit {
+    fn default() -> Self {
+        Self {
+            items: Vec::new(),
+            push_out: Some(DEFAULT_PUSH_OUT),
+        }
+    }
 }
 
 impl BodyOutfit {
-    /// An outfit of `items`.
+    /// An outfit of `items`, garments pushed out of the skin by [`DEFAULT_PUSH_OUT`].
     #[must_use]
     pub fn new(items: impl IntoIterator<Item = Handle<BodyItem>>) -> Self {
         Self {
             items: items.into_iter().collect(),
+            ..Self::default()
         }
+    }
+
+    /// The same outfit with `push_out` (see the field).
+    #[must_use]
+    pub fn with_push_out(mut self, push_out: Option<f32>) -> Self {
+        self.push_out = push_out;
+        self
     }
 }
 
@@ -77,6 +103,8 @@ pub struct BodyOutfitMeshes {
     pub(super) needs_shape: bool,
     /// Dressed for a body on the shared-mesh path.
     pub(super) shared: bool,
+    /// Per body face, whether it is drawn under the outfit.
+    pub(super) drawn_body: Vec<bool>,
     /// The body's base mesh (vertices, then helper points), `[n + h]`.
     pub(super) base: Vec<[f32; 3]>,
     pub(super) scratch: BodyModelScratch,
@@ -101,6 +129,8 @@ pub(super) struct WornItem {
     /// Item vertex positions and normals, `[v]`.
     pub(super) positions: Vec<[f32; 3]>,
     pub(super) normals: Vec<[f32; 3]>,
+    /// Whether the item hides skin (a garment: pushed out of what is drawn).
+    pub(super) garment: bool,
     /// Skin weights per item vertex, for a model with a rig.
     pub(super) skin: Option<Vec<SkinInfluences>>,
     /// Whether the entity is bound to the body's current joints.

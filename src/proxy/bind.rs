@@ -127,7 +127,7 @@ pub fn bind(
 
 /// Barycentric weights of `p` (on the triangle's plane) in `abc`; `[1, 0, 0]` for a degenerate
 /// triangle.
-fn barycentric(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> [f32; 3] {
+pub(super) fn barycentric(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> [f32; 3] {
     let (ab, ac, ap) = (b - a, c - a, p - a);
     let (d00, d01, d11) = (ab.dot(ab), ab.dot(ac), ac.dot(ac));
     let (d20, d21) = (ap.dot(ab), ap.dot(ac));
