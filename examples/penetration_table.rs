@@ -8,7 +8,7 @@
 
 use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::io::{read_model, read_proxy};
-use bevy_pca_body::proxy::{BodySurface, Proxy, base_skin, outfit_mask, surface_skin};
+use bevy_pca_body::proxy::{BodySurface, Proxy, PushOut, base_skin, outfit_mask, surface_skin};
 use bevy_pca_body::rig::{Motion, skin_vertices};
 use bevy_pca_body::semantic::{Target, TargetOptions};
 
@@ -97,6 +97,17 @@ fn main() {
             outfit_mask(model.topology(), model.base_vertex_count(), &worn).body_faces
         })
         .collect();
+    // the plugin's push-out: each garment vertex bound to its body triangle on the mean body
+    let mean = model.evaluate_base(&[]).expect("the mean body");
+    let pushes: Vec<Option<PushOut>> = outfits
+        .iter()
+        .map(|(item, _)| {
+            (!item.delete_verts().is_empty()).then(|| {
+                let fit = item.evaluate_to_vec(&mean).expect("fits");
+                PushOut::new(model.mean(), model.topology(), &fit)
+            })
+        })
+        .collect();
     println!("At rest, {bodies} random bodies within ±3 σ (seed 1):\n");
     println!(
         "| item | inside the body | inside a drawn face | deepest there (mm) | bodies with skin through |"
@@ -112,8 +123,8 @@ fn main() {
             let surface = BodySurface::new(body, model.topology(), &masks[k]);
             let mut fitted = item.evaluate_to_vec(&base).expect("fits");
             tallies[k].add(&surface, &fitted);
-            if !item.delete_verts().is_empty() {
-                surface.push_out(&mut fitted, MARGIN);
+            if let Some(push) = &pushes[k] {
+                push.apply(body, &masks[k], &mut fitted, MARGIN);
             }
             pushed[k].add(&surface, &fitted);
         }
@@ -150,11 +161,11 @@ fn main() {
         let pushed_items: Vec<Vec<[f32; 3]>> = items
             .iter()
             .zip(&masks)
-            .zip(&outfits)
-            .map(|((item, drawn), (proxy, _))| {
+            .zip(&pushes)
+            .map(|((item, drawn), push)| {
                 let mut item = item.clone();
-                if !proxy.delete_verts().is_empty() {
-                    BodySurface::new(rest, model.topology(), drawn).push_out(&mut item, MARGIN);
+                if let Some(push) = push {
+                    push.apply(rest, drawn, &mut item, MARGIN);
                 }
                 item
             })

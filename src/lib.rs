@@ -31,7 +31,7 @@
 //! | --- | --- | --- |
 //! | `bevy` | yes | the plugin (`plugin`): asset loader, `BodyShape`, the reshape systems |
 //! | `pbr` | yes | Bevy's PBR materials on a body's levels of detail |
-//! | `embedded-model` | yes | the shipped model in the binary (1.6 MB), `plugin::DEFAULT_MODEL` |
+//! | `embedded-model` | yes | the shipped model in the binary (3.2 MB), `plugin::DEFAULT_MODEL` |
 //! | `obj` | yes | OBJ reading and writing (`io::read_obj`, `io::write_obj`; tobj) |
 //! | `gltf` | yes | glTF 2.0 export (`io::export_gltf`; gltf-json) |
 //! | `fit` | yes | range-scan fitting ([`fit`]; faer), needs `obj` |

@@ -20,6 +20,16 @@ const FLAGS: [&str; 8] = [
     "--pose",
 ];
 
+/// What the body wears without `--wear`.
+pub const DEFAULT_OUTFIT: [&str; 6] = [
+    "male_worksuit01",
+    "shoes01",
+    "short02",
+    "eyebrow001",
+    "eyelashes01",
+    "low-poly",
+];
+
 /// The creator's options, as given on the command line.
 pub struct Options {
     /// The `.pcabody` file to open (the shipped model when none is given).
@@ -34,7 +44,8 @@ pub struct Options {
     pub skeleton: bool,
     /// `--train-dir DIR`: the registered bodies the build panel rebuilds the model from.
     pub train_dir: Option<std::path::PathBuf>,
-    /// `--wear male_worksuit01,short02`: the shipped items worn from the start (file stems).
+    /// `--wear male_worksuit01,short02`: the shipped items worn from the start (file stems;
+    /// `none` for none). Without it: [`DEFAULT_OUTFIT`].
     pub wear: Vec<String>,
     /// `--closeup`: the camera on the head.
     pub closeup: bool,
@@ -74,7 +85,7 @@ impl Options {
         let train_dir = common::flag("--train-dir").map(Into::into);
         let wear = common::flag("--wear")
             .map(|list| list.split(',').map(|s| s.trim().to_string()).collect())
-            .unwrap_or_default();
+            .unwrap_or_else(|| DEFAULT_OUTFIT.map(String::from).to_vec());
         Self {
             wear,
             closeup: std::env::args().any(|a| a == "--closeup"),

@@ -2,6 +2,7 @@
 //! whenever the body is, the covered body faces hidden, and bound to the body's joints.
 
 use std::collections::HashSet;
+use std::sync::Arc;
 
 use bevy::asset::{AssetEvent, AssetId, Assets, RenderAssetUsages};
 use bevy::camera::primitives::Aabb;
@@ -14,7 +15,7 @@ use bevy::mesh::skinning::SkinnedMesh;
 use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 
 use crate::model::{BodyModel, SkinInfluences};
-use crate::proxy::{BodySurface, OutfitMask, base_skin, outfit_mask};
+use crate::proxy::{OutfitMask, PushOut, base_skin, outfit_mask};
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 use super::events::BodyDressed;
@@ -249,6 +250,7 @@ pub(super) fn dress_bodies(
                         positions: vec![[0.0; 3]; proxy.vertex_count()],
                         normals: vec![[0.0; 3]; proxy.vertex_count()],
                         garment: !proxy.delete_verts().is_empty(),
+                        push: None,
                         skin: None,
                         skinned: false,
                         shared: shared_mesh.is_some(),
@@ -258,6 +260,22 @@ pub(super) fn dress_bodies(
             let mut worn = worn;
             worn.skin = item_skin;
             worn.skinned = false;
+            worn.push = (worn.garment && !worn.shared).then(|| {
+                let key = (*item_id, id);
+                shared_items
+                    .push_outs
+                    .entry(key)
+                    .or_insert_with(|| {
+                        let base = model
+                            .evaluate_base(&[])
+                            .expect("a validated model evaluates its mean body");
+                        let fit = proxy
+                            .evaluate_to_vec(&base)
+                            .expect("checked against the base");
+                        Arc::new(PushOut::new(model.mean(), model.topology(), &fit))
+                    })
+                    .clone()
+            });
             state.worn.push(worn);
         }
         for gone in old {
@@ -449,7 +467,9 @@ pub(super) fn shape_outfits(
 ) {
     let reshaped: HashSet<Entity> = rebuilt.read().map(|r| r.entity).collect();
     for (entity, shape, body, outfit, mut state) in &mut bodies {
-        if !(state.needs_shape || reshaped.contains(&entity)) {
+        let own = state.worn.iter().any(|w| !w.shared);
+        if !(own && (state.needs_shape || reshaped.contains(&entity))) {
+            state.needs_shape = false; // (shared items follow their body's weights)
             continue;
         }
         let Some(model) = models.get(body.model()) else {
@@ -467,12 +487,6 @@ pub(super) fn shape_outfits(
             warn!("{entity}: items not reshaped, {err}");
             continue;
         }
-        // the skin still drawn, for pushing garments out of it (built only when one needs it)
-        let push_out = outfit
-            .push_out
-            .filter(|_| state.worn.iter().any(|w| w.garment && !w.shared));
-        let surface = push_out
-            .map(|_| BodySurface::new(&state.base[..n], model.topology(), &state.drawn_body));
         for worn in state.worn.iter_mut().filter(|w| !w.shared) {
             let Some(item) = items.get(worn.item) else {
                 continue;
@@ -484,10 +498,13 @@ pub(super) fn shape_outfits(
             {
                 continue; // (checked when dressed)
             }
-            if let (Some(margin), Some(surface)) = (push_out, &surface)
-                && worn.garment
-            {
-                surface.push_out(&mut worn.positions, margin);
+            if let (Some(margin), Some(push)) = (outfit.push_out, &worn.push) {
+                push.apply(
+                    &state.base[..n],
+                    &state.drawn_body,
+                    &mut worn.positions,
+                    margin,
+                );
             }
             item.normals
                 .compute(&worn.positions, &mut state.normal, &mut worn.normals);

@@ -8,9 +8,11 @@ use bevy::prelude::ReflectDefault;
 use bevy::reflect::Reflect;
 
 use std::collections::HashMap;
+use std::sync::Arc;
 
 use crate::geometry::NormalScratch;
 use crate::model::{BodyModel, BodyModelScratch, SkinInfluences};
+use crate::proxy::PushOut;
 
 use super::items::BodyItem;
 
@@ -131,6 +133,8 @@ pub(super) struct WornItem {
     pub(super) normals: Vec<[f32; 3]>,
     /// Whether the item hides skin (a garment: pushed out of what is drawn).
     pub(super) garment: bool,
+    /// For a garment on its own mesh: its push-out binding on this model.
+    pub(super) push: Option<Arc<PushOut>>,
     /// Skin weights per item vertex, for a model with a rig.
     pub(super) skin: Option<Vec<SkinInfluences>>,
     /// Whether the entity is bound to the body's current joints.
@@ -139,14 +143,18 @@ pub(super) struct WornItem {
     pub(super) shared: bool,
 }
 
-/// One shared mesh per item, model and skinning: the item on the mean body with the model's
-/// components as morph targets ([`Proxy::morph_targets`](crate::proxy::Proxy::morph_targets)).
+/// What is made once per item and model: one shared mesh per skinning (the item on the mean body
+/// with the model's components as morph targets,
+/// [`Proxy::morph_targets`](crate::proxy::Proxy::morph_targets)), the garments' push-out
+/// bindings, and the shared body meshes without what a set of items hides.
 #[derive(Resource, Default)]
 pub(super) struct SharedItemMeshes {
     pub(super) meshes: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>, bool), Handle<Mesh>>,
     /// Copies of shared body meshes without the faces a set of items hides, per shared mesh and
     /// (sorted) hiding items.
     pub(super) masked_bodies: HashMap<(AssetId<Mesh>, Vec<AssetId<BodyItem>>), Handle<Mesh>>,
+    /// The push-out binding of each garment on each model.
+    pub(super) push_outs: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<PushOut>>,
 }
 
 impl SharedItemMeshes {
@@ -160,6 +168,7 @@ impl SharedItemMeshes {
     /// Forgets the item meshes of a changed model (its bodies' shared meshes are new ones).
     pub(super) fn forget_model(&mut self, model: AssetId<BodyModel>) {
         self.meshes.retain(|(_, m, _), _| *m != model);
+        self.push_outs.retain(|(_, m), _| *m != model);
         self.masked_bodies.clear(); // (copies of meshes that may be gone; remade on demand)
     }
 }

@@ -17,5 +17,5 @@ pub use item::{
     DECIMETRE, DEFAULT_Z_DEPTH, Proxy, ProxyError, ProxyMaterial, ProxyParts, ProxyRef, ScaleRef,
 };
 pub use mask::{OutfitMask, outfit_mask};
-pub use penetration::{BodySurface, Penetration, penetration};
+pub use penetration::{BodySurface, Penetration, PushOut, penetration};
 pub use skin::{base_skin, surface_skin};

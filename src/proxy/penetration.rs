@@ -1,5 +1,5 @@
 //! How much of an item lies inside the body — the figure that shows as skin poking through —
-//! and pushing it out.
+//! and pushing it out ([`PushOut`]).
 
 use glam::Vec3;
 
@@ -46,9 +46,6 @@ pub struct BodySurface<'a> {
 struct Depth {
     /// How far behind the closest triangle's plane (negative: in front).
     depth: f32,
-    /// The closest point and that triangle's outward normal.
-    point: Vec3,
-    normal: Vec3,
     /// Whether the triangle's face is drawn.
     drawn: bool,
 }
@@ -74,11 +71,8 @@ impl<'a> BodySurface<'a> {
     fn depth(&self, p: &[f32; 3]) -> Option<Depth> {
         let hit = self.surface.closest(p, 8)?;
         let normal = Vec3::from(self.surface.triangle_normal(hit.triangle));
-        let point = Vec3::from(hit.point);
         Some(Depth {
-            depth: -normal.dot(Vec3::from(*p) - point),
-            point,
-            normal,
+            depth: -normal.dot(Vec3::from(*p) - Vec3::from(hit.point)),
             drawn: self
                 .drawn
                 .get(self.face_of[hit.triangle])
@@ -106,18 +100,69 @@ impl<'a> BodySurface<'a> {
         }
         out
     }
+}
 
-    /// Moves every vertex of `item` that lies behind a drawn body face to `margin` in front of
-    /// it, along that face's normal (what is under a hidden face stays: no skin shows there).
-    /// Returns how many moved.
-    pub fn push_out(&self, item: &mut [[f32; 3]], margin: f32) -> usize {
+/// Pushing an item out of the skin, prepared once per item and model: each item vertex keeps the
+/// body triangle it lies closest to on the mean body, so that on any body a push costs one plane
+/// test per vertex (no search).
+#[derive(Clone, Debug, PartialEq)]
+pub struct PushOut {
+    /// Per item vertex, the corners of its body triangle.
+    corners: Vec<[u32; 3]>,
+    /// Per item vertex, the body face that triangle belongs to.
+    faces: Vec<u32>,
+}
+
+impl PushOut {
+    /// The binding of `item` `[v]` (the item on the mean body `mean` `[n]`, with `topology`).
+    #[must_use]
+    pub fn new(mean: &[[f32; 3]], topology: &MeshTopology, item: &[[f32; 3]]) -> Self {
+        let triangles = topology.triangles();
+        let face_of: Vec<u32> = topology
+            .faces()
+            .enumerate()
+            .flat_map(|(face, (_, arity))| std::iter::repeat_n(face as u32, arity - 2))
+            .collect();
+        let surface = Surface::new(mean, &triangles);
+        let (corners, faces) = item
+            .iter()
+            .map(|p| match surface.closest(p, 8) {
+                Some(hit) => (triangles[hit.triangle], face_of[hit.triangle]),
+                None => ([0, 0, 0], u32::MAX), // (no triangle: never pushed)
+            })
+            .unzip();
+        Self { corners, faces }
+    }
+
+    /// Moves every vertex of `item` (`[v]`, on the body `body` `[n]`) that lies behind the plane
+    /// of its body triangle, where that triangle's face is drawn (`drawn`, `[faces]`; what is
+    /// under a hidden face stays: no skin shows there), to `margin` in front of it along the
+    /// triangle's normal. Returns how many moved. Allocation-free.
+    ///
+    /// # Panics
+    /// If `item` is not the length this was made for, or `body` is not the model's.
+    pub fn apply(
+        &self,
+        body: &[[f32; 3]],
+        drawn: &[bool],
+        item: &mut [[f32; 3]],
+        margin: f32,
+    ) -> usize {
+        assert_eq!(
+            item.len(),
+            self.corners.len(),
+            "one binding per item vertex"
+        );
         let mut moved = 0;
-        for p in item.iter_mut() {
-            if let Some(d) = self.depth(p)
-                && d.drawn
-                && d.depth > 0.0
-            {
-                *p = (d.point + margin * d.normal).to_array();
+        for ((p, corners), &face) in item.iter_mut().zip(&self.corners).zip(&self.faces) {
+            if !drawn.get(face as usize).copied().unwrap_or(false) {
+                continue;
+            }
+            let [a, b, c] = corners.map(|v| Vec3::from(body[v as usize]));
+            let normal = (b - a).cross(c - a).normalize_or_zero();
+            let depth = -normal.dot(Vec3::from(*p) - a);
+            if depth > 0.0 {
+                *p = (Vec3::from(*p) + (depth + margin) * normal).to_array();
                 moved += 1;
             }
         }
