@@ -7,14 +7,15 @@
     reason = "criterion_group! defines an undocumented public function"
 )]
 
-use bevy::asset::{AssetPlugin, AssetServer, Assets, Handle};
-use bevy::mesh::MeshPlugin;
+use bevy::asset::{AssetServer, Assets, Handle};
 use bevy::prelude::*;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BodyItem, BodyModelPlugin, BodyOutfit, BodyOutfitMeshes, BodyRender, BodyShape, BodyShapeMesh,
+    BodyItem, BodyOutfit, BodyOutfitMeshes, BodyRender, BodyShape, BodyShapeMesh,
 };
 use criterion::{Criterion, criterion_group, criterion_main};
+
+mod common;
 
 const BODIES: usize = 50;
 
@@ -26,25 +27,7 @@ const OUTFIT: [&str; 3] = [
 
 /// `BODIES` bodies drawn as `render` says, dressed with `OUTFIT` (pushed out or not) or naked.
 fn app(render: BodyRender, dressed: Option<Option<f32>>) -> (App, Vec<Entity>) {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins.set(bevy::app::TaskPoolPlugin {
-            task_pool_options: {
-                let mut options = bevy::app::TaskPoolOptions::default();
-                options.compute.min_threads = 2;
-                options
-            },
-        }),
-        AssetPlugin {
-            file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").into(),
-            ..Default::default()
-        },
-        MeshPlugin,
-        TransformPlugin,
-        BodyModelPlugin::default().with_render(render),
-    ));
-    app.finish();
-    app.cleanup();
+    let mut app = common::two_core_app(render);
     let server = app.world().resource::<AssetServer>().clone();
     let model: Handle<BodyModel> = server.load("bodies/makehuman.pcabody");
     let items: Vec<Handle<BodyItem>> = OUTFIT.iter().map(|p| server.load(*p)).collect();

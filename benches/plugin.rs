@@ -31,6 +31,8 @@ use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use criterion::{Criterion, criterion_group, criterion_main};
 
+mod common;
+
 const ENTITIES: usize = 1000;
 
 fn crowd_app() -> (App, Vec<Entity>) {
@@ -49,28 +51,7 @@ fn crowd_app_of(
     walking: bool,
     level: Option<usize>,
 ) -> (App, Vec<Entity>) {
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins.set(bevy::app::TaskPoolPlugin {
-            // Bevy's default leaves one compute thread on a 2-core machine (one each for I/O and
-            // async compute); the body system is compute work, so let it use both cores.
-            task_pool_options: {
-                let mut options = bevy::app::TaskPoolOptions::default();
-                options.compute.min_threads = 2;
-                options
-            },
-        }),
-        AssetPlugin {
-            file_path: concat!(env!("CARGO_MANIFEST_DIR"), "/assets").into(),
-            ..Default::default()
-        },
-        MeshPlugin,
-        TransformPlugin,
-        bevy::animation::AnimationPlugin,
-        BodyModelPlugin::default().with_render(render),
-    ));
-    app.finish();
-    app.cleanup();
+    let mut app = common::two_core_app(render);
     let handle: Handle<BodyModel> = app
         .world()
         .resource::<AssetServer>()

@@ -310,7 +310,7 @@ fn spawn_variety(
 /// its colours.
 fn outfit(items: &[Handle<BodyItem>], draws: [u64; 4]) -> (BodyOutfit, ItemColours) {
     let mut worn = vec![2, 6, 7, 8];
-    worn.push(if draws[0] % 2 == 0 { 0 } else { 1 });
+    worn.push(if draws[0].is_multiple_of(2) { 0 } else { 1 });
     match draws[1] % 5 {
         0 | 1 => worn.push(4),
         2 | 3 => worn.push(5),

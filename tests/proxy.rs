@@ -88,9 +88,8 @@ fn every_shipped_item_evaluates_to_makehumans_formula_on_random_bodies() {
     let bodies = model.sample(11, 5, Some(3.0)).unwrap();
     for path in &items {
         let item = read_proxy(path).unwrap();
-        assert_eq!(
+        assert!(
             item.topology().face_count() > 0,
-            true,
             "{}: an item has faces",
             path.display()
         );

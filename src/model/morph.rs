@@ -91,6 +91,7 @@ impl MorphTargets {
     /// Targets of these positions (`base_positions` `[v]`, one delta `[v]` per target), with the
     /// base's normals and the normal deltas (central differences over ±1 σ) computed over
     /// `solver`'s faces.
+    #[must_use]
     pub fn with_normals(
         base_positions: Vec<[f32; 3]>,
         position_deltas: Vec<Vec<[f32; 3]>>,

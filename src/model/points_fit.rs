@@ -49,6 +49,9 @@ pub enum PointFitError {
 /// Fits `P(c)` for `count` points to their exact positions in `training`: the least-squares fit
 /// of `[1, c]` → points over the bodies' projected coefficients `c` (in f64, through the SVD).
 /// `source` names the result (see [`PointRegressor::source`]).
+///
+/// # Panics
+/// Never: the SVD is computed with both of its factors, which its solve needs.
 pub fn fit_points(
     model: &BodyModel,
     count: usize,

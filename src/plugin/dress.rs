@@ -466,49 +466,34 @@ pub(super) fn shape_outfits(
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
     let reshaped: HashSet<Entity> = rebuilt.read().map(|r| r.entity).collect();
-    for (entity, shape, body, outfit, mut state) in &mut bodies {
-        let own = state.worn.iter().any(|w| !w.shared);
-        if !(own && (state.needs_shape || reshaped.contains(&entity))) {
-            state.needs_shape = false; // (shared items follow their body's weights)
-            continue;
-        }
-        let Some(model) = models.get(body.model()) else {
-            continue;
-        };
-        let state = &mut *state;
-        state.needs_shape = false;
-        let n = model.vertex_count();
-        state.base.resize(model.base_vertex_count(), [0.0; 3]);
-        let (vertices, helpers) = state.base.split_at_mut(n);
-        let evaluated = model
-            .evaluate(&shape.coefficients, &mut state.scratch, vertices)
-            .and_then(|()| model.evaluate_helpers(&shape.coefficients, helpers));
-        if let Err(err) = evaluated {
-            warn!("{entity}: items not reshaped, {err}");
-            continue;
-        }
-        for worn in state.worn.iter_mut().filter(|w| !w.shared) {
-            let Some(item) = items.get(worn.item) else {
-                continue;
-            };
-            if item
-                .proxy()
-                .evaluate(&state.base, &mut worn.positions)
-                .is_err()
+    // the items' shapes, body by body in parallel (each body's buffers are its own) …
+    bodies
+        .par_iter_mut()
+        .for_each(|(entity, shape, body, outfit, mut state)| {
+            let own = state.worn.iter().any(|w| !w.shared);
+            let due = std::mem::take(&mut state.needs_shape) || reshaped.contains(&entity);
+            if own
+                && due
+                && let Some(model) = models.get(body.model())
             {
-                continue; // (checked when dressed)
-            }
-            if let (Some(margin), Some(push)) = (outfit.push_out, &worn.push) {
-                push.apply(
-                    &state.base[..n],
-                    &state.drawn_body,
-                    &mut worn.positions,
-                    margin,
+                state.fresh = fit_items(
+                    entity,
+                    &shape.coefficients,
+                    model,
+                    outfit,
+                    &mut state,
+                    &items,
                 );
             }
-            item.normals
-                .compute(&worn.positions, &mut state.normal, &mut worn.normals);
-            let Some(mesh) = meshes.get_mut(&worn.mesh) else {
+        });
+    // … then written into their meshes
+    for (.., mut state) in &mut bodies {
+        if !std::mem::take(&mut state.fresh) {
+            continue;
+        }
+        for worn in state.worn.iter().filter(|w| !w.shared) {
+            let (Some(item), Some(mesh)) = (items.get(worn.item), meshes.get_mut(&worn.mesh))
+            else {
                 continue;
             };
             let mesh = mesh.into_inner();
@@ -524,6 +509,52 @@ pub(super) fn shape_outfits(
             }
         }
     }
+}
+
+/// The body's base mesh for `coefficients`, then each own-mesh item on it (pushed out of the
+/// drawn skin when the outfit says so) with its normals, into the state's buffers. False (with a
+/// warning) when the coefficients are refused.
+fn fit_items(
+    entity: Entity,
+    coefficients: &[f32],
+    model: &BodyModel,
+    outfit: &BodyOutfit,
+    state: &mut BodyOutfitMeshes,
+    items: &Assets<BodyItem>,
+) -> bool {
+    let n = model.vertex_count();
+    state.base.resize(model.base_vertex_count(), [0.0; 3]);
+    let (vertices, helpers) = state.base.split_at_mut(n);
+    let evaluated = model
+        .evaluate(coefficients, &mut state.scratch, vertices)
+        .and_then(|()| model.evaluate_helpers(coefficients, helpers));
+    if let Err(err) = evaluated {
+        warn!("{entity}: items not reshaped, {err}");
+        return false;
+    }
+    for worn in state.worn.iter_mut().filter(|w| !w.shared) {
+        let Some(item) = items.get(worn.item) else {
+            continue;
+        };
+        if item
+            .proxy()
+            .evaluate(&state.base, &mut worn.positions)
+            .is_err()
+        {
+            continue; // (checked when dressed)
+        }
+        if let (Some(margin), Some(push)) = (outfit.push_out, &worn.push) {
+            push.apply(
+                &state.base[..n],
+                &state.drawn_body,
+                &mut worn.positions,
+                margin,
+            );
+        }
+        item.normals
+            .compute(&worn.positions, &mut state.normal, &mut worn.normals);
+    }
+    true
 }
 
 /// Binds the item entities of skinned bodies to the body's joints: the items' skin attributes

@@ -103,6 +103,8 @@ pub struct BodyOutfitMeshes {
     pub(super) masked: Option<AssetId<Mesh>>,
     /// The items need their shape written (just dressed).
     pub(super) needs_shape: bool,
+    /// The buffers hold a shape not yet written into the meshes.
+    pub(super) fresh: bool,
     /// Dressed for a body on the shared-mesh path.
     pub(super) shared: bool,
     /// Per body face, whether it is drawn under the outfit.
@@ -152,10 +154,13 @@ pub(super) struct SharedItemMeshes {
     pub(super) meshes: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>, bool), Handle<Mesh>>,
     /// Copies of shared body meshes without the faces a set of items hides, per shared mesh and
     /// (sorted) hiding items.
-    pub(super) masked_bodies: HashMap<(AssetId<Mesh>, Vec<AssetId<BodyItem>>), Handle<Mesh>>,
+    pub(super) masked_bodies: HashMap<MaskedBody, Handle<Mesh>>,
     /// The push-out binding of each garment on each model.
     pub(super) push_outs: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<PushOut>>,
 }
+
+/// A shared body mesh and the (sorted) items whose hidden faces a copy of it leaves out.
+pub(super) type MaskedBody = (AssetId<Mesh>, Vec<AssetId<BodyItem>>);
 
 impl SharedItemMeshes {
     /// Forgets the meshes made with a changed item.

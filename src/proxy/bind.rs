@@ -132,7 +132,10 @@ pub(super) fn barycentric(p: Vec3, a: Vec3, b: Vec3, c: Vec3) -> [f32; 3] {
     let (d00, d01, d11) = (ab.dot(ab), ab.dot(ac), ac.dot(ac));
     let (d20, d21) = (ap.dot(ab), ap.dot(ac));
     let denominator = d00 * d11 - d01 * d01;
-    if !(denominator.abs() > f32::EPSILON * d00 * d11) {
+    // (NaN from a degenerate triangle fails the comparison too)
+    if denominator.abs().partial_cmp(&(f32::EPSILON * d00 * d11))
+        != Some(std::cmp::Ordering::Greater)
+    {
         return [1.0, 0.0, 0.0];
     }
     let v = (d11 * d20 - d01 * d21) / denominator;

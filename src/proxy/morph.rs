@@ -13,6 +13,9 @@ impl Proxy {
     /// `|V[a] − V[b]| / s` is linear while the pair keeps its order along its axis, as it does
     /// for any plausible body, so these targets give the item exactly as
     /// [`Self::evaluate`] does for every such body (to f32 rounding). Normals are linearised.
+    ///
+    /// # Panics
+    /// Never for a validated model (its mean body always evaluates).
     pub fn morph_targets(&self, model: &BodyModel) -> Result<MorphTargets, ProxyError> {
         let base = model
             .evaluate_base(&[])

@@ -4,7 +4,7 @@
 use glam::Vec3;
 
 use crate::core::MeshTopology;
-use crate::geometry::Surface;
+use crate::geometry::{Surface, closest_on_triangle};
 
 /// Item vertices inside a body, against the whole body and against its drawn faces only.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -103,15 +103,25 @@ impl<'a> BodySurface<'a> {
 }
 
 /// Pushing an item out of the skin, prepared once per item and model: each item vertex keeps the
-/// body triangle it lies closest to on the mean body, so that on any body a push costs one plane
-/// test per vertex (no search).
+/// body triangles around the one it lies closest to on the mean body, so that on any body a push
+/// costs a few point–triangle distances per vertex (no search).
 #[derive(Clone, Debug, PartialEq)]
 pub struct PushOut {
-    /// Per item vertex, the corners of its body triangle.
-    corners: Vec<[u32; 3]>,
-    /// Per item vertex, the body face that triangle belongs to.
-    faces: Vec<u32>,
+    /// The body's triangles (fan triangulation of its faces).
+    triangles: Vec<[u32; 3]>,
+    /// The face of each triangle.
+    face_of: Vec<u32>,
+    /// Per item vertex, its candidate triangles (the closest on the mean body first; repeated
+    /// to fill the slots).
+    candidates: Vec<[u32; CANDIDATES]>,
 }
+
+/// Triangles a push-out considers per item vertex.
+const CANDIDATES: usize = 12;
+
+/// An item vertex this far in front of the plane of the triangle it was closest to on the mean
+/// body is left as it is without looking further (model units: 1 cm).
+const CLEAR: f32 = 0.01;
 
 impl PushOut {
     /// The binding of `item` `[v]` (the item on the mean body `mean` `[n]`, with `topology`).
@@ -123,20 +133,43 @@ impl PushOut {
             .enumerate()
             .flat_map(|(face, (_, arity))| std::iter::repeat_n(face as u32, arity - 2))
             .collect();
+        let around = crate::core::Rows::group(
+            mean.len(),
+            triangles
+                .iter()
+                .enumerate()
+                .flat_map(|(t, corners)| corners.map(|v| (v as usize, t as u32))),
+        );
         let surface = Surface::new(mean, &triangles);
-        let (corners, faces) = item
+        let candidates = item
             .iter()
-            .map(|p| match surface.closest(p, 8) {
-                Some(hit) => (triangles[hit.triangle], face_of[hit.triangle]),
-                None => ([0, 0, 0], u32::MAX), // (no triangle: never pushed)
+            .map(|p| {
+                let Some(hit) = surface.closest(p, 8) else {
+                    return [u32::MAX; CANDIDATES]; // (no triangle: never pushed)
+                };
+                let mut out = [hit.triangle as u32; CANDIDATES];
+                let mut used = 1;
+                for &v in &triangles[hit.triangle] {
+                    for &t in around.row(v as usize) {
+                        if used < CANDIDATES && !out[..used].contains(&t) {
+                            out[used] = t;
+                            used += 1;
+                        }
+                    }
+                }
+                out
             })
-            .unzip();
-        Self { corners, faces }
+            .collect();
+        Self {
+            triangles,
+            face_of,
+            candidates,
+        }
     }
 
-    /// Moves every vertex of `item` (`[v]`, on the body `body` `[n]`) that lies behind the plane
-    /// of its body triangle, where that triangle's face is drawn (`drawn`, `[faces]`; what is
-    /// under a hidden face stays: no skin shows there), to `margin` in front of it along the
+    /// Moves every vertex of `item` (`[v]`, on the body `body` `[n]`) that lies behind its
+    /// closest candidate triangle, where that triangle's face is drawn (`drawn`, `[faces]`; what
+    /// is under a hidden face stays: no skin shows there), to `margin` in front of it along the
     /// triangle's normal. Returns how many moved. Allocation-free.
     ///
     /// # Panics
@@ -150,19 +183,41 @@ impl PushOut {
     ) -> usize {
         assert_eq!(
             item.len(),
-            self.corners.len(),
+            self.candidates.len(),
             "one binding per item vertex"
         );
         let mut moved = 0;
-        for ((p, corners), &face) in item.iter_mut().zip(&self.corners).zip(&self.faces) {
-            if !drawn.get(face as usize).copied().unwrap_or(false) {
+        for (p, candidates) in item.iter_mut().zip(&self.candidates) {
+            if candidates[0] == u32::MAX {
                 continue;
             }
-            let [a, b, c] = corners.map(|v| Vec3::from(body[v as usize]));
+            let at = Vec3::from(*p);
+            // well in front of the triangle it was closest to: nothing to do (most vertices)
+            let [a, b, c] =
+                self.triangles[candidates[0] as usize].map(|v| Vec3::from(body[v as usize]));
+            if (b - a).cross(c - a).normalize_or_zero().dot(at - a) > CLEAR {
+                continue;
+            }
+            let (mut best, mut nearest) = (candidates[0], f32::INFINITY);
+            for &t in candidates {
+                let [a, b, c] = self.triangles[t as usize].map(|v| body[v as usize]);
+                let d = Vec3::from(closest_on_triangle(p, &a, &b, &c)).distance_squared(at);
+                if d < nearest {
+                    (best, nearest) = (t, d);
+                }
+            }
+            if !drawn
+                .get(self.face_of[best as usize] as usize)
+                .copied()
+                .unwrap_or(false)
+            {
+                continue;
+            }
+            let [a, b, c] = self.triangles[best as usize].map(|v| Vec3::from(body[v as usize]));
             let normal = (b - a).cross(c - a).normalize_or_zero();
-            let depth = -normal.dot(Vec3::from(*p) - a);
+            let depth = -normal.dot(at - a);
             if depth > 0.0 {
-                *p = (Vec3::from(*p) + (depth + margin) * normal).to_array();
+                *p = (at + (depth + margin) * normal).to_array();
                 moved += 1;
             }
         }

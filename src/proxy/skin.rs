@@ -112,7 +112,7 @@ fn blend(skins: [&SkinInfluences; 3], weights: [f32; 3]) -> SkinInfluences {
         out.weights[slot] = weight;
     }
     let total: f32 = out.weights.iter().sum();
-    if !(total > 0.0) {
+    if total.partial_cmp(&0.0) != Some(std::cmp::Ordering::Greater) {
         return *skins[0];
     }
     for w in &mut out.weights {
