@@ -136,6 +136,11 @@ fn item_skin_weights_have_at_most_four_influences_summing_to_one() {
     let model = model();
     let skin = base_skin(&model).unwrap();
     assert_eq!(skin.len(), model.base_vertex_count());
+    // without its rig the model keeps its helper points, not their weights for the rig's bones
+    let rigless = model.clone().with_rig(None).unwrap();
+    assert_eq!(rigless.base_vertex_count(), model.base_vertex_count());
+    assert!(rigless.helpers().unwrap().skin.is_none());
+    assert!(base_skin(&rigless).is_none());
     let bones = model.rig().unwrap().bones.len();
     for path in shipped_items() {
         let item = read_proxy(&path).unwrap();

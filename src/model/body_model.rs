@@ -367,9 +367,16 @@ impl BodyModel {
         })
     }
 
-    /// The same model with `rig` (validated), replacing any it had.
+    /// The same model with `rig` (validated), replacing any it had. Without a rig, the helper
+    /// points lose their skin weights too (they are weights for the rig's bones).
     pub fn with_rig(self, rig: Option<Rig>) -> Result<Self, BodyModelError> {
-        Self::from_parts(BodyModelParts { rig, ..self.parts })
+        let mut parts = self.parts;
+        if rig.is_none()
+            && let Some(helpers) = &mut parts.helpers
+        {
+            helpers.skin = None;
+        }
+        Self::from_parts(BodyModelParts { rig, ..parts })
     }
 
     /// The same model with `helpers` (validated), replacing any it had.
