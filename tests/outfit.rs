@@ -309,10 +309,16 @@ fn shared_mesh_bodies_wear_shared_item_meshes_weighted_by_the_body() {
     assert_ne!(own[0].1, items[0].1);
     assert!(app.world().get::<MeshMorphWeights>(own[0].0).is_none());
     check_items_fit(&app, bodies[0], &m, &[0.0, 1.0]);
-    // undressed, the shared body draws the shared mesh again
+    // undressed, the shared body draws the shared mesh again, and the copy nobody draws goes
+    let copy = drawn[0].id();
+    drop(drawn);
     app.world_mut().entity_mut(bodies[1]).remove::<BodyOutfit>();
     settle(&mut app);
     assert_eq!(app.world().get::<Mesh3d>(bodies[1]).unwrap().0, shared);
+    assert!(
+        app.world().resource::<Assets<Mesh>>().get(copy).is_none(),
+        "an unused copy of the shared mesh (and its morph targets) is dropped"
+    );
 }
 
 #[test]

@@ -88,18 +88,23 @@ pub(super) fn dress_bodies(
             }
         }
     }
-    let changed: HashSet<AssetId<BodyItem>> = events
-        .read()
-        .filter_map(|event| match *event {
-            AssetEvent::Added { id } | AssetEvent::Modified { id } | AssetEvent::Removed { id } => {
-                Some(id)
+    // (what was made from an item that changed is made again; a new item has nothing made yet)
+    let mut changed: HashSet<AssetId<BodyItem>> = HashSet::new();
+    for event in events.read() {
+        match *event {
+            AssetEvent::Added { id } => {
+                changed.insert(id);
             }
-            _ => None,
-        })
-        .collect();
-    for &item in &changed {
-        shared_items.forget_item(item);
+            AssetEvent::Modified { id } | AssetEvent::Removed { id } => {
+                changed.insert(id);
+                shared_items.forget_item(id);
+            }
+            _ => {}
+        }
     }
+    // copies of shared body meshes no body draws any more (an outfit changed, or was dressed
+    // while its items were still loading) are dropped: each holds a copy of the morph targets
+    shared_items.forget_unused_copies();
     for event in model_events.read() {
         if let AssetEvent::Modified { id } | AssetEvent::Removed { id } = *event {
             shared_items.forget_model(id);
@@ -146,7 +151,6 @@ pub(super) fn dress_bodies(
                 loaded.push((handle.id(), item));
             }
         }
-        state.pending = loaded.len() < outfit.items.len();
         state.dressed_from = wanted;
         let proxies: Vec<_> = loaded.iter().map(|(_, item)| item.proxy()).collect();
         let mask = outfit_mask(model.topology(), base, &proxies);

@@ -304,7 +304,32 @@ impl Plugin for BodyModelPlugin {
     fn finish(&self, app: &mut App) {
         let exist = clip_assets_exist(app);
         app.world().resource::<ClipAssets>().set(exist);
+        #[cfg(feature = "pbr")]
+        bind_morph_slabs_whole(app);
     }
+}
+
+/// Caps the render world's mesh slabs at [`MAX_MORPH_BYTES`] (Bevy's default is 512 MiB): Bevy
+/// binds a whole slab of morph targets at once, and many GPUs (WebGPU's default limit, Mesa's
+/// lavapipe) bind at most 128 MiB, so the shared meshes of a few models and their dressed copies
+/// in one larger slab would fail to draw. A smaller cap set by the app is kept.
+#[cfg(feature = "pbr")]
+fn bind_morph_slabs_whole(app: &mut App) {
+    use bevy::render::RenderApp;
+    use bevy::render::mesh::allocator::MeshAllocatorSettings;
+    let Some(render) = app.get_sub_app_mut(RenderApp) else {
+        return; // headless: nothing is drawn
+    };
+    let Some(mut settings) = render
+        .world_mut()
+        .get_resource_mut::<MeshAllocatorSettings>()
+    else {
+        return;
+    };
+    let slabs = &mut settings.slab_allocator_settings;
+    let cap = MAX_MORPH_BYTES as u64;
+    slabs.max_slab_size = slabs.max_slab_size.min(cap);
+    slabs.large_threshold = slabs.large_threshold.min(cap);
 }
 
 /// Whether `AnimationClip` is an asset type of the app (Bevy's `AnimationPlugin` is in).

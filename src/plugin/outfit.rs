@@ -97,8 +97,6 @@ pub struct BodyOutfitMeshes {
     pub(super) worn: Vec<WornItem>,
     /// The items of the [`BodyOutfit`] when it was last dressed, loaded or not.
     pub(super) dressed_from: Vec<AssetId<BodyItem>>,
-    /// Some of them had not loaded then.
-    pub(super) pending: bool,
     /// The body mesh whose faces were hidden (a rebuilt body has a new one).
     pub(super) masked: Option<AssetId<Mesh>>,
     /// The items need their shape written (just dressed).
@@ -168,6 +166,14 @@ impl SharedItemMeshes {
         self.meshes.retain(|(i, _, _), _| *i != item);
         self.masked_bodies
             .retain(|(_, hiders), _| !hiders.contains(&item));
+    }
+
+    /// Forgets the copies of shared body meshes that only this cache holds.
+    pub(super) fn forget_unused_copies(&mut self) {
+        self.masked_bodies.retain(|_, copy| match copy {
+            Handle::Strong(strong) => Arc::strong_count(strong) > 1,
+            Handle::Uuid(..) => true,
+        });
     }
 
     /// Forgets the item meshes of a changed model (its bodies' shared meshes are new ones).
