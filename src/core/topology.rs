@@ -218,6 +218,16 @@ impl MeshTopology {
         triangles
     }
 
+    /// The face each triangle of the fan triangulation belongs to, `[triangles]` (the order of
+    /// [`Self::triangle_corners`] and [`Self::triangles`]).
+    #[must_use]
+    pub fn triangle_faces(&self) -> Vec<u32> {
+        self.faces()
+            .enumerate()
+            .flat_map(|(face, (_, arity))| std::iter::repeat_n(face as u32, arity - 2))
+            .collect()
+    }
+
     /// Fan triangulation in model vertex indices, `[triangles]`.
     #[must_use]
     pub fn triangles(&self) -> Vec<[u32; 3]> {

@@ -15,7 +15,7 @@ use bevy::mesh::skinning::SkinnedMesh;
 use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 
 use crate::model::{BodyModel, SkinInfluences};
-use crate::proxy::{OutfitMask, PushOut, base_skin, outfit_mask};
+use crate::proxy::{OutfitMask, PushOut, outfit_mask};
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 use super::events::BodyDressed;
@@ -175,13 +175,12 @@ pub(super) fn dress_bodies(
         state.masked = Some(body.mesh().id());
         state.shared = shared;
         state.drawn_body = mask.body_faces.clone();
-        let skin = base_skin(model);
         let mut old = std::mem::take(&mut state.worn);
         for (k, (item_id, item)) in loaded.iter().enumerate() {
             let proxy = item.proxy();
             let drawn = mask.item_faces[k].clone();
             let indices = item_indices(item, &drawn);
-            let item_skin = skin.as_ref().and_then(|s| proxy.skin(s).ok());
+            let item_skin = shared_items.item_skin(*item_id, proxy, id, model);
             // the shared path draws the item's shared mesh (all its faces: its index buffer is
             // every body's), the own path a mesh of the body's own
             let shared_mesh = shared
@@ -193,7 +192,9 @@ pub(super) fn dress_bodies(
                     let mesh = shared_item_mesh(
                         item,
                         model,
-                        skeleton.then_some(item_skin.as_deref()).flatten(),
+                        skeleton
+                            .then_some(item_skin.as_deref().map(Vec::as_slice))
+                            .flatten(),
                     )?;
                     let mesh = meshes.add(mesh);
                     shared_items.meshes.insert(key, mesh.clone());

@@ -30,11 +30,7 @@ impl BodyItem {
     #[must_use]
     pub fn new(proxy: Proxy, texture: Option<AssetPath<'static>>) -> Self {
         let topology = proxy.topology();
-        let face_of_triangle = topology
-            .faces()
-            .enumerate()
-            .flat_map(|(face, (_, arity))| std::iter::repeat_n(face as u32, arity - 2))
-            .collect();
+        let face_of_triangle = topology.triangle_faces();
         Self {
             render: RenderLayout::new(topology),
             normals: NormalSolver::new(topology),

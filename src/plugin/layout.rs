@@ -141,12 +141,7 @@ impl ModelLayout {
         let sole_vertices: Vec<u32> = (0..model.vertex_count() as u32)
             .filter(|&v| model.mean()[v as usize][1] <= min.y + 0.01 * (max.y - min.y))
             .collect();
-        let face_of_triangle = model
-            .topology()
-            .faces()
-            .enumerate()
-            .flat_map(|(face, (_, arity))| std::iter::repeat_n(face as u32, arity - 2))
-            .collect();
+        let face_of_triangle = model.topology().triangle_faces();
         Self {
             normals,
             render,

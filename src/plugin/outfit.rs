@@ -12,7 +12,7 @@ use std::sync::Arc;
 
 use crate::geometry::NormalScratch;
 use crate::model::{BodyModel, BodyModelScratch, SkinInfluences};
-use crate::proxy::PushOut;
+use crate::proxy::{Proxy, PushOut, base_skin};
 
 use super::items::BodyItem;
 
@@ -136,7 +136,7 @@ pub(super) struct WornItem {
     /// For a garment on its own mesh: its push-out binding on this model.
     pub(super) push: Option<Arc<PushOut>>,
     /// Skin weights per item vertex, for a model with a rig.
-    pub(super) skin: Option<Vec<SkinInfluences>>,
+    pub(super) skin: Option<Arc<Vec<SkinInfluences>>>,
     /// Whether the entity is bound to the body's current joints.
     pub(super) skinned: bool,
     /// Drawn through the item's shared mesh (morph targets weighted by the body's weights).
@@ -155,6 +155,11 @@ pub(super) struct SharedItemMeshes {
     pub(super) masked_bodies: HashMap<MaskedBody, Handle<Mesh>>,
     /// The push-out binding of each garment on each model.
     pub(super) push_outs: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<PushOut>>,
+    /// Each item's skin weights on each model (`None`: the model has no rig, or the item does
+    /// not fit it).
+    skins: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Option<Arc<Vec<SkinInfluences>>>>,
+    /// Each model's base skin weights ([`base_skin`]), while items are weighted from them.
+    base_skins: HashMap<AssetId<BodyModel>, Option<Arc<Vec<SkinInfluences>>>>,
 }
 
 /// A shared body mesh and the (sorted) items whose hidden faces a copy of it leaves out.
@@ -166,6 +171,31 @@ impl SharedItemMeshes {
         self.meshes.retain(|(i, _, _), _| *i != item);
         self.masked_bodies
             .retain(|(_, hiders), _| !hiders.contains(&item));
+        self.push_outs.retain(|(i, _), _| *i != item);
+        self.skins.retain(|(i, _), _| *i != item);
+    }
+
+    /// The skin weights of `item` (asset `item_id`) on `model` (asset `model_id`), made once:
+    /// the body's through the item's references (MakeHuman's rule).
+    pub(super) fn item_skin(
+        &mut self,
+        item_id: AssetId<BodyItem>,
+        item: &Proxy,
+        model_id: AssetId<BodyModel>,
+        model: &BodyModel,
+    ) -> Option<Arc<Vec<SkinInfluences>>> {
+        let base_skins = &mut self.base_skins;
+        self.skins
+            .entry((item_id, model_id))
+            .or_insert_with(|| {
+                let base = base_skins
+                    .entry(model_id)
+                    .or_insert_with(|| base_skin(model).map(Arc::new));
+                base.as_ref()
+                    .and_then(|skin| item.skin(skin).ok())
+                    .map(Arc::new)
+            })
+            .clone()
     }
 
     /// Forgets the copies of shared body meshes that only this cache holds.
@@ -180,6 +210,8 @@ impl SharedItemMeshes {
     pub(super) fn forget_model(&mut self, model: AssetId<BodyModel>) {
         self.meshes.retain(|(_, m, _), _| *m != model);
         self.push_outs.retain(|(_, m), _| *m != model);
+        self.skins.retain(|(_, m), _| *m != model);
+        self.base_skins.remove(&model);
         self.masked_bodies.clear(); // (copies of meshes that may be gone; remade on demand)
     }
 }

@@ -37,7 +37,7 @@ impl Penetration {
 /// which faces are drawn. Build it once per body shape, query it for every item.
 pub struct BodySurface<'a> {
     surface: Surface,
-    face_of: Vec<usize>,
+    face_of: Vec<u32>,
     drawn: &'a [bool],
 }
 
@@ -56,11 +56,7 @@ impl<'a> BodySurface<'a> {
     /// drawn (all of them when it is shorter).
     #[must_use]
     pub fn new(body: &[[f32; 3]], topology: &MeshTopology, drawn: &'a [bool]) -> Self {
-        let face_of = topology
-            .faces()
-            .enumerate()
-            .flat_map(|(face, (_, arity))| std::iter::repeat_n(face, arity - 2))
-            .collect();
+        let face_of = topology.triangle_faces();
         Self {
             surface: Surface::new(body, &topology.triangles()),
             face_of,
@@ -75,7 +71,7 @@ impl<'a> BodySurface<'a> {
             depth: -normal.dot(Vec3::from(*p) - Vec3::from(hit.point)),
             drawn: self
                 .drawn
-                .get(self.face_of[hit.triangle])
+                .get(self.face_of[hit.triangle] as usize)
                 .copied()
                 .unwrap_or(true),
         })
@@ -128,11 +124,7 @@ impl PushOut {
     #[must_use]
     pub fn new(mean: &[[f32; 3]], topology: &MeshTopology, item: &[[f32; 3]]) -> Self {
         let triangles = topology.triangles();
-        let face_of: Vec<u32> = topology
-            .faces()
-            .enumerate()
-            .flat_map(|(face, (_, arity))| std::iter::repeat_n(face as u32, arity - 2))
-            .collect();
+        let face_of: Vec<u32> = topology.triangle_faces();
         let around = crate::core::Rows::group(
             mean.len(),
             triangles
