@@ -157,10 +157,13 @@ pub(super) struct SharedItemMeshes {
     pub(super) push_outs: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<PushOut>>,
     /// Each item's skin weights on each model (`None`: the model has no rig, or the item does
     /// not fit it).
-    skins: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Option<Arc<Vec<SkinInfluences>>>>,
+    skins: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Option<SharedSkin>>,
     /// Each model's base skin weights ([`base_skin`]), while items are weighted from them.
-    base_skins: HashMap<AssetId<BodyModel>, Option<Arc<Vec<SkinInfluences>>>>,
+    base_skins: HashMap<AssetId<BodyModel>, Option<SharedSkin>>,
 }
+
+/// Skin weights made once and shared by every body that uses them.
+pub(super) type SharedSkin = Arc<Vec<SkinInfluences>>;
 
 /// A shared body mesh and the (sorted) items whose hidden faces a copy of it leaves out.
 pub(super) type MaskedBody = (AssetId<Mesh>, Vec<AssetId<BodyItem>>);
