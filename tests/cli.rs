@@ -701,6 +701,37 @@ fn export_writes_a_glb_or_a_one_line_error_and_nothing() {
         assert_eq!(err.lines().count(), 1, "{err}");
     }
     assert!(!bad.exists(), "nothing written on failure");
+
+    // dressed: one more mesh per item, its texture embedded where the file is there
+    let items = concat!(env!("CARGO_MANIFEST_DIR"), "/assets/items");
+    let suit = format!("{items}/clothes/male_worksuit01/male_worksuit01.mhclo");
+    let eyes = format!("{items}/eyes/low-poly/low-poly.mhclo");
+    let dressed = dir.path().join("dressed.glb");
+    let wear = format!("{suit},{eyes}");
+    let report: serde_json::Value = serde_json::from_str(&ok(&[
+        "export",
+        model,
+        "-o",
+        s(&dressed),
+        "--wear",
+        &wear,
+        "--json",
+    ]))
+    .unwrap();
+    assert_eq!(
+        report["items"],
+        serde_json::json!(["male_worksuit01", "Low-Poly"])
+    );
+    let bytes = std::fs::read(&dressed).unwrap();
+    let text = String::from_utf8_lossy(&bytes);
+    assert!(
+        text.contains("\"image/png\""),
+        "the eyes' texture is embedded"
+    );
+    let out = pcabody(&["export", model, "-o", s(&bad), "--wear", "no/such.mhclo"]);
+    assert!(!out.status.success());
+    assert!(String::from_utf8_lossy(&out.stderr).contains("no/such.mhclo"));
+    assert!(!bad.exists(), "nothing written on failure");
 }
 
 #[test]

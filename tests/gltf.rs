@@ -10,8 +10,12 @@ use bevy::mesh::{Mesh, MeshPlugin, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_pca_body::core::vertex_errors;
 use bevy_pca_body::geometry::RenderLayout;
-use bevy_pca_body::io::{GltfExportError, GltfExportOptions, export_gltf, read_model, write_gltf};
+use bevy_pca_body::io::{
+    GltfExportError, GltfExportOptions, GltfItem, export_dressed_gltf, export_gltf, read_model,
+    read_proxy, write_dressed_gltf, write_gltf,
+};
 use bevy_pca_body::model::{BodyModel, BodyModelError};
+use bevy_pca_body::proxy::{ProxyError, base_skin, outfit_mask};
 use bevy_pca_body::rig::Motion;
 use gltf_json as json;
 
@@ -211,6 +215,8 @@ fn load_with_bevy(dir: &Path, file: &str) -> (App, Handle<Gltf>) {
             ..Default::default()
         },
         bevy::world_serialization::WorldSerializationPlugin,
+        // (the dressed export's embedded texture is an image asset)
+        bevy::image::ImagePlugin::default(),
         MeshPlugin,
         bevy::animation::AnimationPlugin,
         GltfPlugin::default(),
@@ -325,4 +331,237 @@ fn bevys_gltf_loader_reads_the_mesh_skin_shape_keys_and_clip() {
             "bone {b}: {product}"
         );
     }
+}
+
+/// A mesh primitive's attribute as rows of `N` floats.
+fn rows<const N: usize>(
+    root: &json::Root,
+    bin: &[u8],
+    primitive: &json::mesh::Primitive,
+    semantic: json::mesh::Semantic,
+) -> Vec<[f32; N]> {
+    let accessor = primitive.attributes[&json::validation::Checked::Valid(semantic)];
+    floats(root, bin, accessor)
+        .chunks_exact(N)
+        .map(|r| std::array::from_fn(|a| r[a]))
+        .collect()
+}
+
+/// The bytes of an accessor's view.
+fn view_bytes<'a>(
+    root: &json::Root,
+    bin: &'a [u8],
+    view: json::Index<json::buffer::View>,
+) -> &'a [u8] {
+    let view = &root.buffer_views[view.value()];
+    let start = view.byte_offset.map_or(0, |o| o.0 as usize);
+    &bin[start..start + view.byte_length.0 as usize]
+}
+
+fn items_dir() -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/items")
+}
+
+#[test]
+fn a_dressed_export_has_each_item_on_the_skin_with_the_bodys_shape_keys() {
+    let model = model();
+    let dir = items_dir();
+    let suit = read_proxy(&dir.join("clothes/male_worksuit01/male_worksuit01.mhclo")).unwrap();
+    let hair = read_proxy(&dir.join("hair/short02/short02.mhclo")).unwrap();
+    let eyes = read_proxy(&dir.join("eyes/low-poly/low-poly.mhclo")).unwrap();
+    let eye_png = std::fs::read(dir.join("eyes/materials/brown_eye.png")).unwrap();
+    let proxies = [&suit, &hair, &eyes];
+    let items = [
+        GltfItem::new(&suit),
+        GltfItem::new(&hair),
+        GltfItem::new(&eyes).with_texture(&eye_png),
+    ];
+    let c = model.sample(21, 1, Some(2.5)).unwrap().remove(0);
+    let k = 6;
+    let options = GltfExportOptions::default()
+        .shape_keys(k)
+        .clips(vec![Motion::Walk]);
+    let (root, bin) = parse_glb(&export_dressed_gltf(&model, &c, &items, &options).unwrap());
+
+    // one mesh and node per item after the body's, all on the one skin
+    let names: Vec<&str> = root
+        .meshes
+        .iter()
+        .map(|m| m.name.as_deref().unwrap())
+        .collect();
+    assert_eq!(names, ["body", suit.name(), hair.name(), eyes.name()]);
+    assert_eq!(root.skins.len(), 1);
+    for (node, name) in root.nodes.iter().zip(&names) {
+        assert_eq!(node.name.as_deref(), Some(*name));
+        assert_eq!(
+            node.skin.map(|s| s.value()),
+            Some(0),
+            "{name} is on the skin"
+        );
+    }
+
+    // the body: the faces the suit hides are left out
+    let base_count = model.base_vertex_count();
+    let mask = outfit_mask(model.topology(), base_count, &proxies);
+    assert!(
+        mask.hidden_body_faces() > 1000,
+        "the suit hides the skin under it"
+    );
+    let body_layout = RenderLayout::new(&model.topology().retain_faces(&mask.body_faces));
+    let body_indices = &root.accessors[root.meshes[0].primitives[0].indices.unwrap().value()];
+    assert_eq!(
+        body_indices.count.0 as usize,
+        3 * body_layout.triangles.len()
+    );
+    assert!(body_layout.triangles.len() < RenderLayout::new(model.topology()).triangles.len());
+
+    // each item: base + Σ weights × targets is the item on the body, for the file's weights and
+    // for others (lifted with the body onto the ground)
+    let ground = -lowest(&model.evaluate_to_vec(&c).unwrap());
+    let other = model.sample(22, 1, Some(3.0)).unwrap().remove(0);
+    let mut mixed = c.clone();
+    mixed[..k].copy_from_slice(&other[..k]);
+    let skin = base_skin(&model).unwrap();
+    for (i, item) in proxies.iter().enumerate() {
+        let mesh = &root.meshes[i + 1];
+        let primitive = &mesh.primitives[0];
+        let layout = RenderLayout::new(&item.topology().retain_faces(&mask.item_faces[i]));
+        let base = rows::<3>(&root, &bin, primitive, json::mesh::Semantic::Positions);
+        assert_eq!(base.len(), layout.vertex_count(), "{}", item.name());
+        let targets: Vec<Vec<f32>> = primitive
+            .targets
+            .as_ref()
+            .unwrap()
+            .iter()
+            .map(|t| floats(&root, &bin, t.positions.unwrap()))
+            .collect();
+        assert_eq!(targets.len(), k);
+        let weights = mesh.weights.as_ref().unwrap();
+        assert_eq!(weights.as_slice(), &c[..k]);
+        for (w, coefficients) in [(&c[..k], &c), (&other[..k], &mixed)] {
+            let shaped: Vec<[f32; 3]> = base
+                .iter()
+                .enumerate()
+                .map(|(v, p)| {
+                    std::array::from_fn(|a| {
+                        p[a] + (0..k).map(|t| w[t] * targets[t][3 * v + a]).sum::<f32>()
+                    })
+                })
+                .collect();
+            let on_body = item
+                .evaluate_to_vec(&model.evaluate_base(coefficients).unwrap())
+                .unwrap();
+            let mut expected = vec![[0.0; 3]; layout.vertex_count()];
+            layout.scatter(&lifted(&on_body, ground), &mut expected);
+            let error = max_distance(&shaped, &expected);
+            assert!(error <= 1e-5, "{}: {error} m", item.name());
+        }
+        // the skin: the item's own weights (≤ 4, summing to 1), joints of the one skeleton
+        let joints = {
+            let accessor = primitive.attributes
+                [&json::validation::Checked::Valid(json::mesh::Semantic::Joints(0))];
+            view_bytes(
+                &root,
+                &bin,
+                root.accessors[accessor.value()].buffer_view.unwrap(),
+            )
+            .to_vec()
+        };
+        let weights = rows::<4>(&root, &bin, primitive, json::mesh::Semantic::Weights(0));
+        let own = item.skin(&skin).unwrap();
+        for (r, &v) in layout.render_to_model.iter().enumerate() {
+            assert!((weights[r].iter().sum::<f32>() - 1.0).abs() < 1e-5);
+            assert_eq!(
+                &joints[4 * r..4 * r + 4],
+                own[v as usize].bones.map(|b| b as u8)
+            );
+        }
+    }
+
+    // the eyes wear their texture, embedded as PNG; the others their material colour
+    let eye_material = &root.materials[root.meshes[3].primitives[0].material.unwrap().value()];
+    let info = eye_material
+        .pbr_metallic_roughness
+        .base_color_texture
+        .as_ref()
+        .expect("the eyes' texture");
+    let image = &root.images[root.textures[info.index.value()].source.value()];
+    assert_eq!(image.mime_type.as_ref().unwrap().0, "image/png");
+    assert_eq!(
+        view_bytes(&root, &bin, image.buffer_view.unwrap()),
+        eye_png.as_slice()
+    );
+    let suit_material = &root.materials[root.meshes[1].primitives[0].material.unwrap().value()];
+    assert!(
+        suit_material
+            .pbr_metallic_roughness
+            .base_color_texture
+            .is_none()
+    );
+    assert_eq!(root.images.len(), 1);
+
+    // Bevy's own loader reads it: four meshes, each skinned
+    let dir = tempfile::tempdir().unwrap();
+    write_dressed_gltf(
+        &dir.path().join("dressed.glb"),
+        &model,
+        &c,
+        &items,
+        &options,
+    )
+    .unwrap();
+    let (app, handle) = load_with_bevy(dir.path(), "dressed.glb");
+    let world = app.world();
+    let gltf = world.resource::<Assets<Gltf>>().get(&handle).unwrap();
+    assert_eq!(gltf.meshes.len(), 4);
+    let images = world.resource::<Assets<Image>>();
+    assert!(
+        images.iter().any(|(_, image)| image.width() == 1024),
+        "the eyes' 1024² texture"
+    );
+    for name in names {
+        assert!(gltf.named_meshes.contains_key(name), "{name}");
+    }
+    let meshes = world.resource::<Assets<GltfMesh>>();
+    for handle in &gltf.meshes {
+        let mesh = world
+            .resource::<Assets<Mesh>>()
+            .get(&meshes.get(handle).unwrap().primitives[0].mesh)
+            .unwrap();
+        assert!(mesh.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT).is_some());
+        assert_eq!(mesh.morph_targets().unwrap().len() % k, 0);
+    }
+}
+
+#[test]
+fn dressed_export_errors_name_the_item() {
+    let model = model();
+    let dir = items_dir();
+    let suit = read_proxy(&dir.join("clothes/male_worksuit01/male_worksuit01.mhclo")).unwrap();
+    let options = GltfExportOptions::default();
+    // the sport suit hangs on the tights helper: a model without helper points cannot wear it
+    let sport =
+        read_proxy(&dir.join("clothes/female_sportsuit01/female_sportsuit01.mhclo")).unwrap();
+    let bare = model.clone().with_helpers(None).unwrap();
+    match export_dressed_gltf(&bare, &[], &[GltfItem::new(&sport)], &options).unwrap_err() {
+        GltfExportError::Item {
+            name,
+            source: ProxyError::OutOfRange { .. },
+        } => {
+            assert_eq!(name, sport.name());
+        }
+        other => panic!("{other}"),
+    }
+    let not_an_image = b"GIF89a....";
+    assert!(matches!(
+        export_dressed_gltf(&model, &[], &[GltfItem::new(&suit).with_texture(not_an_image)], &options)
+            .unwrap_err(),
+        GltfExportError::TextureFormat(name) if name == suit.name()
+    ));
+    // and nothing is written
+    let out = tempfile::tempdir().unwrap();
+    let path = out.path().join("dressed.glb");
+    let items = [GltfItem::new(&sport)];
+    assert!(write_dressed_gltf(&path, &bare, &[], &items, &options).is_err());
+    assert!(!path.exists());
 }

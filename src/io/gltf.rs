@@ -1,7 +1,8 @@
 //! glTF 2.0 binary (GLB) export of a body: the mesh in the render layout (UV seams split), its
 //! skeleton, skin weights and inverse bind matrices, the leading components as live morph
-//! targets, and the built-in clips as animations. Written with `gltf-json`, the document model
-//! Bevy's own glTF loader reads.
+//! targets, the built-in clips as animations, and the items it wears (clothes, hair, eyes), each
+//! a mesh of its own on the same skin with the same shape keys. Written with `gltf-json`, the
+//! document model Bevy's own glTF loader reads.
 
 use crate::core::setters;
 use std::path::{Path, PathBuf};
@@ -12,8 +13,9 @@ use json::validation::{Checked::Valid, USize64};
 use thiserror::Error;
 
 use crate::core::write_atomically;
-use crate::geometry::RenderLayout;
-use crate::model::{BodyModel, BodyModelError, MorphTargets};
+use crate::geometry::{NormalSolver, RenderLayout};
+use crate::model::{BodyModel, BodyModelError, MorphTargets, SkinInfluences};
+use crate::proxy::{Proxy, ProxyError, base_skin, outfit_mask};
 use crate::rig::{Motion, RestSkeleton, SkeletonError, lowest_y};
 
 /// What [`export_gltf`] puts in the file.
@@ -79,6 +81,17 @@ pub enum GltfExportError {
     /// The coefficients do not fit the model.
     #[error(transparent)]
     Model(#[from] BodyModelError),
+    /// An item does not fit the model (an index past its base mesh).
+    #[error("item {name:?}: {source}")]
+    Item {
+        /// The item's name.
+        name: String,
+        /// Why.
+        source: ProxyError,
+    },
+    /// An item's texture is neither PNG nor JPEG.
+    #[error("item {0:?}: its texture is neither PNG nor JPEG")]
+    TextureFormat(String),
     /// The skeleton could not be made.
     #[error(transparent)]
     Skeleton(#[from] SkeletonError),
@@ -90,6 +103,76 @@ pub enum GltfExportError {
         /// Why.
         source: std::io::Error,
     },
+}
+
+/// An item worn by the exported body: the proxy, and its base colour texture where it has one.
+#[derive(Clone, Copy, Debug)]
+pub struct GltfItem<'a> {
+    /// The item (its mesh, references, material).
+    pub proxy: &'a Proxy,
+    /// The diffuse texture, the bytes of a PNG or JPEG file, embedded in the GLB.
+    pub texture: Option<&'a [u8]>,
+}
+
+impl<'a> GltfItem<'a> {
+    /// The item drawn in its material colour.
+    #[must_use]
+    pub fn new(proxy: &'a Proxy) -> Self {
+        Self {
+            proxy,
+            texture: None,
+        }
+    }
+
+    /// The item with its diffuse texture (PNG or JPEG bytes).
+    #[must_use]
+    pub fn with_texture(self, texture: &'a [u8]) -> Self {
+        Self {
+            texture: Some(texture),
+            ..self
+        }
+    }
+}
+
+/// One mesh of the file, in model vertices: positions and normals of its base shape (already on
+/// the ground), its morph targets, and per vertex its skin.
+struct MeshParts<'a> {
+    name: &'a str,
+    layout: &'a RenderLayout,
+    targets: &'a MorphTargets,
+    skin: Option<&'a [SkinInfluences]>,
+    material: json::Index<json::Material>,
+    weights: &'a [f32],
+}
+
+/// A material's looks, linear RGBA.
+struct Looks<'a> {
+    name: &'a str,
+    base_color: [f32; 4],
+    roughness: f32,
+    blend: bool,
+    double_sided: bool,
+    texture: Option<(&'a [u8], &'static str)>,
+}
+
+/// The linear value of an sRGB channel.
+fn linear(srgb: f32) -> f32 {
+    if srgb <= 0.04045 {
+        srgb / 12.92
+    } else {
+        ((srgb + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// The MIME type of PNG or JPEG bytes, from their signature.
+fn image_mime(bytes: &[u8]) -> Option<&'static str> {
+    if bytes.starts_with(b"\x89PNG\r\n\x1a\n") {
+        Some("image/png")
+    } else if bytes.starts_with(&[0xFF, 0xD8, 0xFF]) {
+        Some("image/jpeg")
+    } else {
+        None
+    }
 }
 
 /// Accumulates the binary chunk and the document.
@@ -169,6 +252,183 @@ impl Builder {
         })
     }
 
+    fn material(&mut self, looks: &Looks<'_>) -> json::Index<json::Material> {
+        let base_color_texture = looks.texture.map(|(bytes, mime)| {
+            let view = self.view(bytes, None);
+            let image = self.root.push(json::Image {
+                buffer_view: Some(view),
+                mime_type: Some(json::image::MimeType(mime.into())),
+                name: Some(format!("{} texture", looks.name)),
+                uri: None,
+                extensions: None,
+                extras: None,
+            });
+            let texture = self.root.push(json::Texture {
+                name: Some(format!("{} texture", looks.name)),
+                sampler: None,
+                source: image,
+                extensions: None,
+                extras: None,
+            });
+            json::texture::Info {
+                index: texture,
+                tex_coord: 0,
+                extensions: None,
+                extras: None,
+            }
+        });
+        self.root.push(json::Material {
+            alpha_cutoff: None,
+            alpha_mode: Valid(if looks.blend {
+                json::material::AlphaMode::Blend
+            } else {
+                json::material::AlphaMode::Opaque
+            }),
+            double_sided: looks.double_sided,
+            name: Some(looks.name.into()),
+            pbr_metallic_roughness: json::material::PbrMetallicRoughness {
+                base_color_factor: json::material::PbrBaseColorFactor(looks.base_color),
+                base_color_texture,
+                metallic_factor: json::material::StrengthFactor(0.0),
+                roughness_factor: json::material::StrengthFactor(looks.roughness),
+                ..Default::default()
+            },
+            ..Default::default()
+        })
+    }
+
+    /// A mesh of one primitive: positions, normals, UVs, skin, indices and morph targets.
+    fn mesh(&mut self, parts: &MeshParts<'_>) -> json::Index<json::Mesh> {
+        let MeshParts {
+            name,
+            layout,
+            targets,
+            skin,
+            material,
+            weights,
+        } = *parts;
+        let render = |values: &[[f32; 3]]| {
+            let mut out = vec![[0.0; 3]; layout.vertex_count()];
+            layout.scatter(values, &mut out);
+            out
+        };
+        let mut attributes = std::collections::BTreeMap::new();
+        let position = self.vec3s(
+            &render(&targets.base_positions),
+            true,
+            Some("POSITION".into()),
+        );
+        attributes.insert(Valid(json::mesh::Semantic::Positions), position);
+        let normal = self.vec3s(&render(&targets.base_normals), false, Some("NORMAL".into()));
+        attributes.insert(Valid(json::mesh::Semantic::Normals), normal);
+        if !layout.uvs.is_empty() {
+            let uv = self.accessor(
+                &f32_bytes(layout.uvs.iter().flat_map(|[u, v]| [*u, 1.0 - v])),
+                Some(json::buffer::Target::ArrayBuffer),
+                layout.uvs.len(),
+                json::accessor::ComponentType::F32,
+                json::accessor::Type::Vec2,
+                None,
+                Some("TEXCOORD_0".into()),
+            );
+            attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), uv);
+        }
+        if let Some(skin) = skin {
+            let mut joint_bytes = Vec::with_capacity(layout.vertex_count() * 4);
+            let mut weights = Vec::with_capacity(layout.vertex_count() * 4);
+            for &v in &layout.render_to_model {
+                let influences = &skin[v as usize];
+                joint_bytes.extend(influences.bones.iter().map(|&j| j as u8)); // ≤ 256 bones
+                let total: f32 = influences.weights.iter().sum();
+                weights.extend(influences.weights.iter().map(|w| w / total));
+            }
+            let joints_0 = self.accessor(
+                &joint_bytes,
+                Some(json::buffer::Target::ArrayBuffer),
+                layout.vertex_count(),
+                json::accessor::ComponentType::U8,
+                json::accessor::Type::Vec4,
+                None,
+                Some("JOINTS_0".into()),
+            );
+            let weights_0 = self.accessor(
+                &f32_bytes(weights),
+                Some(json::buffer::Target::ArrayBuffer),
+                layout.vertex_count(),
+                json::accessor::ComponentType::F32,
+                json::accessor::Type::Vec4,
+                None,
+                Some("WEIGHTS_0".into()),
+            );
+            attributes.insert(Valid(json::mesh::Semantic::Joints(0)), joints_0);
+            attributes.insert(Valid(json::mesh::Semantic::Weights(0)), weights_0);
+        }
+        let triangles: Vec<u32> = layout.triangles.iter().flatten().copied().collect();
+        // u16 indices when every render vertex fits, u32 otherwise
+        let (index_bytes, index_type): (Vec<u8>, _) =
+            if layout.vertex_count() <= usize::from(u16::MAX) {
+                let bytes = triangles
+                    .iter()
+                    .flat_map(|&i| (i as u16).to_le_bytes())
+                    .collect();
+                (bytes, json::accessor::ComponentType::U16)
+            } else {
+                let bytes = triangles.iter().flat_map(|i| i.to_le_bytes()).collect();
+                (bytes, json::accessor::ComponentType::U32)
+            };
+        let indices = self.accessor(
+            &index_bytes,
+            Some(json::buffer::Target::ElementArrayBuffer),
+            triangles.len(),
+            index_type,
+            json::accessor::Type::Scalar,
+            None,
+            Some(format!("{name} indices")),
+        );
+        let k = weights.len();
+        let mut morph = Vec::with_capacity(k);
+        for (i, (delta, normal_delta)) in targets
+            .position_deltas
+            .iter()
+            .zip(&targets.normal_deltas)
+            .enumerate()
+        {
+            // one σ of component i, and the normals' change it makes around the base (linearised)
+            let positions = self.vec3s(&render(delta), true, Some(format!("PC{} position", i + 1)));
+            let normals = self.vec3s(
+                &render(normal_delta),
+                false,
+                Some(format!("PC{} normal", i + 1)),
+            );
+            morph.push(json::mesh::MorphTarget {
+                positions: Some(positions),
+                normals: Some(normals),
+                tangents: None,
+            });
+        }
+        let target_names: Vec<String> = (1..=k).map(|i| format!("PC{i}")).collect();
+        self.root.push(json::Mesh {
+            extensions: None,
+            extras: (k > 0).then(|| {
+                json::extras::RawValue::from_string(
+                    serde_json::json!({ "targetNames": target_names }).to_string(),
+                )
+                .expect("serde_json writes valid JSON")
+            }),
+            name: Some(name.into()),
+            primitives: vec![json::mesh::Primitive {
+                attributes,
+                extensions: None,
+                extras: None,
+                indices: Some(indices),
+                material: Some(material),
+                mode: Valid(json::mesh::Mode::Triangles),
+                targets: (k > 0).then_some(morph),
+            }],
+            weights: (k > 0).then(|| weights.to_vec()),
+        })
+    }
+
     fn vec3s(
         &mut self,
         values: &[[f32; 3]],
@@ -190,17 +450,42 @@ impl Builder {
 /// The body with `coefficients` (`[≤ m]`) of `model` as a GLB file's bytes.
 ///
 /// The mesh is the render layout the plugin draws (UVs as glTF wants them, v = 1 − v of the
-/// OBJ's), lifted with its skeleton so that its lowest vertex is on y = 0. With `shape_keys = K`, components 1…K are morph targets (one σ each, `PCk`, with
-/// linearised normal deltas) on a base body without them, and the default weights are the body's
-/// first K coefficients: a viewer shows this body, and its sliders span the space around it.
-/// With the skin, the skeleton is this body's (its own joint positions; bone names as in the
-/// rig), standing on y = 0 like the plugin's.
+/// OBJ's), lifted with its skeleton so that its lowest vertex is on y = 0. With `shape_keys = K`,
+/// components 1…K are morph targets (one σ each, `PCk`, with linearised normal deltas) on a base
+/// body without them, and the default weights are the body's first K coefficients: a viewer
+/// shows this body, and its sliders span the space around it. With the skin, the skeleton is this
+/// body's (its own joint positions; bone names as in the rig), standing on y = 0 like the
+/// plugin's.
 ///
 /// # Panics
 /// Never: the `expect`s state that plain data serialises to JSON.
 pub fn export_gltf(
     model: &BodyModel,
     coefficients: &[f32],
+    options: &GltfExportOptions,
+) -> Result<Vec<u8>, GltfExportError> {
+    export_dressed_gltf(model, coefficients, &[], options)
+}
+
+/// [`export_gltf`] of the body wearing `items`: each item a mesh and node of its own, named
+/// after it, on the same skin (its vertices weighted from the body's like the plugin's,
+/// [`Proxy::skin`]) with the same shape keys `PC1`…`PCK` (the item's change for one σ of each
+/// component, [`Proxy::morph_targets`]) and default weights, in its material's colour (sRGB
+/// `.mhmat` colours made linear) with its texture embedded where one is given. The faces the
+/// items hide are left out — the body's under its clothes, an inner item's under an outer one
+/// ([`outfit_mask`]) — and an item left with no face is not written.
+///
+/// # Errors
+/// As [`export_gltf`], and [`GltfExportError::Item`] for an item the model's base mesh (its
+/// vertices and helper points) does not hold, [`GltfExportError::TextureFormat`] for a texture
+/// that is neither PNG nor JPEG.
+///
+/// # Panics
+/// Never: the `expect`s state that plain data serialises to JSON.
+pub fn export_dressed_gltf(
+    model: &BodyModel,
+    coefficients: &[f32],
+    items: &[GltfItem<'_>],
     options: &GltfExportOptions,
 ) -> Result<Vec<u8>, GltfExportError> {
     model.check_coefficients(coefficients)?;
@@ -219,205 +504,175 @@ pub fn export_gltf(
         true => Some(model.rig().ok_or(GltfExportError::NoRig)?),
         false => None,
     };
-    let topology = model.topology();
-    let layout = RenderLayout::new(topology);
-    let render = |values: &[[f32; 3]]| {
-        let mut out = vec![[0.0; 3]; layout.vertex_count()];
-        layout.scatter(values, &mut out);
-        out
+    let item_error = |item: &GltfItem<'_>| {
+        let name = item.proxy.name().to_string();
+        move |source| GltfExportError::Item { name, source }
     };
+    let base_count = model.base_vertex_count();
+    let mut textures = Vec::with_capacity(items.len());
+    for item in items {
+        item.proxy
+            .check_base(base_count)
+            .map_err(item_error(item))?;
+        textures.push(match item.texture {
+            Some(bytes) => Some((
+                bytes,
+                image_mime(bytes)
+                    .ok_or_else(|| GltfExportError::TextureFormat(item.proxy.name().into()))?,
+            )),
+            None => None,
+        });
+    }
     let body = model.evaluate_to_vec(coefficients)?;
     let mut rest_coefficients = coefficients.to_vec();
     for c in rest_coefficients.iter_mut().take(k) {
         *c = 0.0;
     }
-    // the file's body stands on y = 0, like the plugin's (mesh and skeleton lifted together)
+    // the file's body stands on y = 0, like the plugin's (mesh, items and skeleton lifted together)
     let lowest = lowest_y(&body);
     let ground = if lowest.is_finite() { -lowest } else { 0.0 };
-    let MorphTargets {
-        base_positions: mut base,
-        base_normals,
-        position_deltas,
-        normal_deltas,
-    } = model.morph_targets(&rest_coefficients, k)?;
-    for p in &mut base {
-        p[1] += ground;
-    }
+    let lift = |targets: &mut MorphTargets| {
+        for p in &mut targets.base_positions {
+            p[1] += ground;
+        }
+    };
+    let mut body_targets = model.morph_targets(&rest_coefficients, k)?;
+    lift(&mut body_targets);
+    let weights: Vec<f32> = (0..k)
+        .map(|i| coefficients.get(i).copied().unwrap_or(0.0))
+        .collect();
+    let proxies: Vec<&Proxy> = items.iter().map(|item| item.proxy).collect();
+    let mask = outfit_mask(model.topology(), base_count, &proxies);
+    let body_layout = if items.is_empty() {
+        RenderLayout::new(model.topology())
+    } else {
+        RenderLayout::new(&model.topology().retain_faces(&mask.body_faces))
+    };
+    let base_skin = match rig {
+        Some(_) if !items.is_empty() => base_skin(model),
+        _ => None,
+    };
 
     let mut b = Builder {
         root: json::Root::default(),
         bin: Vec::new(),
     };
-    let mut attributes = std::collections::BTreeMap::new();
-    let position = b.vec3s(&render(&base), true, Some("POSITION".into()));
-    attributes.insert(Valid(json::mesh::Semantic::Positions), position);
-    let normal = b.vec3s(&render(&base_normals), false, Some("NORMAL".into()));
-    attributes.insert(Valid(json::mesh::Semantic::Normals), normal);
-    if !layout.uvs.is_empty() {
-        let uv = b.accessor(
-            &f32_bytes(layout.uvs.iter().flat_map(|[u, v]| [*u, 1.0 - v])),
-            Some(json::buffer::Target::ArrayBuffer),
-            layout.uvs.len(),
-            json::accessor::ComponentType::F32,
-            json::accessor::Type::Vec2,
-            None,
-            Some("TEXCOORD_0".into()),
-        );
-        attributes.insert(Valid(json::mesh::Semantic::TexCoords(0)), uv);
+    let skin_material = b.material(&Looks {
+        name: "skin",
+        base_color: options.base_color,
+        roughness: 0.6,
+        blend: false,
+        double_sided: false,
+        texture: None,
+    });
+    let mut meshes = vec![(
+        "body".to_string(),
+        b.mesh(&MeshParts {
+            name: "body",
+            layout: &body_layout,
+            targets: &body_targets,
+            skin: rig.map(|rig| rig.skin.as_slice()),
+            material: skin_material,
+            weights: &weights,
+        }),
+    )];
+    if !items.is_empty() {
+        let rest_base = model.evaluate_base(&rest_coefficients)?;
+        for (i, item) in items.iter().enumerate() {
+            let proxy = item.proxy;
+            let layout = RenderLayout::new(&proxy.topology().retain_faces(&mask.item_faces[i]));
+            if layout.triangles.is_empty() {
+                continue; // all of it under outer items
+            }
+            let positions = proxy
+                .evaluate_to_vec(&rest_base)
+                .map_err(item_error(item))?;
+            let mut deltas = proxy
+                .morph_targets(model)
+                .map_err(item_error(item))?
+                .position_deltas;
+            deltas.truncate(k);
+            let mut targets =
+                MorphTargets::with_normals(positions, deltas, &NormalSolver::new(proxy.topology()));
+            lift(&mut targets);
+            let skin = match &base_skin {
+                Some(base) => Some(proxy.skin(base).map_err(item_error(item))?),
+                None => None,
+            };
+            let look = proxy.material().cloned().unwrap_or_default();
+            let [r, g, bl] = look.diffuse_color.map(linear);
+            let material = b.material(&Looks {
+                name: look.name.as_deref().unwrap_or(proxy.name()),
+                base_color: [r, g, bl, look.opacity],
+                roughness: (1.0 - look.shininess).clamp(0.089, 1.0),
+                blend: look.transparent || look.opacity < 1.0,
+                double_sided: !look.backface_cull,
+                texture: textures[i],
+            });
+            let mesh = b.mesh(&MeshParts {
+                name: proxy.name(),
+                layout: &layout,
+                targets: &targets,
+                skin: skin.as_deref(),
+                material,
+                weights: &weights,
+            });
+            meshes.push((proxy.name().to_string(), mesh));
+        }
     }
-    let skeleton = match rig {
+    // the mesh nodes first, then the bones
+    let first = meshes.len() as u32;
+    let node = |bone: usize| json::Index::<json::Node>::new(first + bone as u32);
+    let skin = match rig {
         Some(rig) => {
             let joints = model.joints(coefficients)?;
             let rest = rig.rest_skeleton(&joints, &rig.rest_rotations(), lowest);
-            let mut joint_bytes = Vec::with_capacity(layout.vertex_count() * 4);
-            let mut weights = Vec::with_capacity(layout.vertex_count() * 4);
-            for &v in &layout.render_to_model {
-                let influences = &rig.skin[v as usize];
-                joint_bytes.extend(influences.bones.iter().map(|&j| j as u8)); // ≤ 256 bones
-                let total: f32 = influences.weights.iter().sum();
-                weights.extend(influences.weights.iter().map(|w| w / total));
-            }
-            let joints_0 = b.accessor(
-                &joint_bytes,
-                Some(json::buffer::Target::ArrayBuffer),
-                layout.vertex_count(),
-                json::accessor::ComponentType::U8,
-                json::accessor::Type::Vec4,
+            let inverse: Vec<f32> = rest
+                .world
+                .iter()
+                .flat_map(|w| {
+                    let lifted =
+                        glam::Affine3A::from_translation(Vec3::Y * rest.ground_offset) * *w;
+                    Mat4::from(lifted.inverse()).to_cols_array()
+                })
+                .collect();
+            let inverse = b.accessor(
+                &f32_bytes(inverse),
                 None,
-                Some("JOINTS_0".into()),
-            );
-            let weights_0 = b.accessor(
-                &f32_bytes(weights),
-                Some(json::buffer::Target::ArrayBuffer),
-                layout.vertex_count(),
+                rig.bones.len(),
                 json::accessor::ComponentType::F32,
-                json::accessor::Type::Vec4,
+                json::accessor::Type::Mat4,
                 None,
-                Some("WEIGHTS_0".into()),
+                Some("inverse bind matrices".into()),
             );
-            attributes.insert(Valid(json::mesh::Semantic::Joints(0)), joints_0);
-            attributes.insert(Valid(json::mesh::Semantic::Weights(0)), weights_0);
-            Some((rig, rest))
+            let skin = b.root.push(json::Skin {
+                extensions: None,
+                extras: None,
+                inverse_bind_matrices: Some(inverse),
+                joints: (0..rig.bones.len()).map(node).collect(),
+                name: Some("body skeleton".into()),
+                skeleton: Some(node(0)),
+            });
+            Some((rig, rest, skin))
         }
         None => None,
     };
-    let triangles: Vec<u32> = layout.triangles.iter().flatten().copied().collect();
-    // u16 indices when every render vertex fits, u32 otherwise
-    let (index_bytes, index_type): (Vec<u8>, _) = if layout.vertex_count() <= usize::from(u16::MAX)
-    {
-        let bytes = triangles
-            .iter()
-            .flat_map(|&i| (i as u16).to_le_bytes())
-            .collect();
-        (bytes, json::accessor::ComponentType::U16)
-    } else {
-        let bytes = triangles.iter().flat_map(|i| i.to_le_bytes()).collect();
-        (bytes, json::accessor::ComponentType::U32)
-    };
-    let indices = b.accessor(
-        &index_bytes,
-        Some(json::buffer::Target::ElementArrayBuffer),
-        triangles.len(),
-        index_type,
-        json::accessor::Type::Scalar,
-        None,
-        Some("indices".into()),
-    );
-    let mut targets = Vec::with_capacity(k);
-    for (i, (delta, normal_delta)) in position_deltas.iter().zip(&normal_deltas).enumerate() {
-        // one σ of component i, and the normals' change it makes around the base (linearised)
-        let positions = b.vec3s(&render(delta), true, Some(format!("PC{} position", i + 1)));
-        let normals = b.vec3s(
-            &render(normal_delta),
-            false,
-            Some(format!("PC{} normal", i + 1)),
-        );
-        targets.push(json::mesh::MorphTarget {
-            positions: Some(positions),
-            normals: Some(normals),
-            tangents: None,
-        });
-    }
-    let weights: Vec<f32> = (0..k)
-        .map(|i| coefficients.get(i).copied().unwrap_or(0.0))
-        .collect();
-    let material = b.root.push(json::Material {
-        alpha_cutoff: None,
-        alpha_mode: Valid(json::material::AlphaMode::Opaque),
-        double_sided: false,
-        name: Some("skin".into()),
-        pbr_metallic_roughness: json::material::PbrMetallicRoughness {
-            base_color_factor: json::material::PbrBaseColorFactor(options.base_color),
-            metallic_factor: json::material::StrengthFactor(0.0),
-            roughness_factor: json::material::StrengthFactor(0.6),
-            ..Default::default()
-        },
-        ..Default::default()
-    });
-    let target_names: Vec<String> = (1..=k).map(|i| format!("PC{i}")).collect();
-    let mesh = b.root.push(json::Mesh {
-        extensions: None,
-        extras: (k > 0).then(|| {
-            json::extras::RawValue::from_string(
-                serde_json::json!({ "targetNames": target_names }).to_string(),
-            )
-            .expect("serde_json writes valid JSON")
-        }),
-        name: Some("body".into()),
-        primitives: vec![json::mesh::Primitive {
-            attributes,
-            extensions: None,
-            extras: None,
-            indices: Some(indices),
-            material: Some(material),
-            mode: Valid(json::mesh::Mode::Triangles),
-            targets: (k > 0).then_some(targets),
-        }],
-        weights: (k > 0).then_some(weights),
-    });
     let mut scene_nodes = Vec::new();
-    let mut mesh_node = json::Node {
-        mesh: Some(mesh),
-        name: Some("body".into()),
-        ..Default::default()
-    };
-    if let Some((rig, rest)) = &skeleton {
-        let first = b.root.nodes.len() as u32 + 1; // after the mesh node
-        let node = |bone: usize| json::Index::<json::Node>::new(first + bone as u32);
+    for (name, mesh) in meshes {
+        scene_nodes.push(b.root.push(json::Node {
+            mesh: Some(mesh),
+            name: Some(name),
+            skin: skin.as_ref().map(|(_, _, skin)| *skin),
+            ..Default::default()
+        }));
+    }
+    if let Some((rig, rest, _)) = &skin {
         let mut children: Vec<Vec<json::Index<json::Node>>> = vec![Vec::new(); rig.bones.len()];
         for (bone, info) in rig.bones.iter().enumerate() {
             if let Some(p) = info.parent {
                 children[usize::from(p)].push(node(bone));
             }
         }
-        let inverse: Vec<f32> = rest
-            .world
-            .iter()
-            .flat_map(|w| {
-                let lifted = glam::Affine3A::from_translation(Vec3::Y * rest.ground_offset) * *w;
-                Mat4::from(lifted.inverse()).to_cols_array()
-            })
-            .collect();
-        let inverse = b.accessor(
-            &f32_bytes(inverse),
-            None,
-            rig.bones.len(),
-            json::accessor::ComponentType::F32,
-            json::accessor::Type::Mat4,
-            None,
-            Some("inverse bind matrices".into()),
-        );
-        let skin = b.root.push(json::Skin {
-            extensions: None,
-            extras: None,
-            inverse_bind_matrices: Some(inverse),
-            joints: (0..rig.bones.len()).map(node).collect(),
-            name: Some("body skeleton".into()),
-            skeleton: Some(node(0)),
-        });
-        mesh_node.skin = Some(skin);
-        let mesh_index = b.root.push(mesh_node.clone());
-        scene_nodes.push(mesh_index);
         let rest_pose = crate::rig::Pose::rest(rig.bones.len());
         for (bone, info) in rig.bones.iter().enumerate() {
             // the root's rest transform also carries the ground offset
@@ -435,8 +690,6 @@ pub fn export_gltf(
         for &motion in &options.clips {
             add_clip(&mut b, model, rig, rest, motion, &node)?;
         }
-    } else {
-        scene_nodes.push(b.root.push(mesh_node));
     }
     let scene = b.root.push(json::Scene {
         extensions: None,
@@ -587,7 +840,18 @@ pub fn write_gltf(
     coefficients: &[f32],
     options: &GltfExportOptions,
 ) -> Result<u64, GltfExportError> {
-    let bytes = export_gltf(model, coefficients, options)?;
+    write_dressed_gltf(path, model, coefficients, &[], options)
+}
+
+/// [`export_dressed_gltf`], written atomically to `path` (on error the file is untouched).
+pub fn write_dressed_gltf(
+    path: &Path,
+    model: &BodyModel,
+    coefficients: &[f32],
+    items: &[GltfItem<'_>],
+    options: &GltfExportOptions,
+) -> Result<u64, GltfExportError> {
+    let bytes = export_dressed_gltf(model, coefficients, items, options)?;
     write_atomically(path, |w| w.write_all(&bytes)).map_err(|source| GltfExportError::Io {
         path: path.into(),
         source,

@@ -17,7 +17,8 @@ pub use format::{
 };
 #[cfg(feature = "gltf")]
 pub use gltf::{
-    GltfExportError, GltfExportOptions, SHIPPED_MODEL_COPYRIGHT, export_gltf, write_gltf,
+    GltfExportError, GltfExportOptions, GltfItem, SHIPPED_MODEL_COPYRIGHT, export_dressed_gltf,
+    export_gltf, write_dressed_gltf, write_gltf,
 };
 #[cfg(feature = "obj")]
 pub use mhclo::{

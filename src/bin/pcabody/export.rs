@@ -1,9 +1,10 @@
-//! `pcabody export`: a body as glTF 2.0 binary (GLB) with skin, morph targets and clips.
+//! `pcabody export`: a body as glTF 2.0 binary (GLB) with skin, morph targets, clips and the
+//! items it wears.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
 use bevy_pca_body::io;
-use bevy_pca_body::io::{GltfExportOptions, read_model};
+use bevy_pca_body::io::{GltfExportOptions, GltfItem, beside, read_model, read_proxy};
 use bevy_pca_body::rig::Motion;
 use serde::Serialize;
 
@@ -32,7 +33,12 @@ pub(crate) struct Args {
     /// shipped model's CC0 notice.
     #[arg(long)]
     copyright: Option<String>,
-    /// Print a JSON summary (vertices, joints, targets, animations, bytes).
+    /// Items to wear (MakeHuman `.mhclo` files, comma-separated; the model needs helper points
+    /// for items tied to them): each a mesh of its own on the body's skin, with the same shape
+    /// keys and its texture where the file is there; the faces they hide are left out.
+    #[arg(long, value_delimiter = ',')]
+    wear: Vec<PathBuf>,
+    /// Print a JSON summary (vertices, joints, targets, animations, items, bytes).
     #[arg(long)]
     json: bool,
 }
@@ -45,6 +51,8 @@ struct ExportReport {
     joints: usize,
     targets: usize,
     animations: Vec<&'static str>,
+    /// The items worn, by name.
+    items: Vec<String>,
     bytes: u64,
     coefficients: Vec<f32>,
 }
@@ -58,10 +66,30 @@ pub(crate) fn run(args: Args) -> CliResult {
         no_skin,
         clip,
         copyright,
+        wear,
         json,
     } = args;
-    check_not_an_input(&output, &[&model])?;
+    let mut inputs: Vec<&Path> = vec![&model];
+    inputs.extend(wear.iter().map(PathBuf::as_path));
+    check_not_an_input(&output, &inputs)?;
     let model = read_model(&model).map_err(err)?;
+    let mut proxies = Vec::with_capacity(wear.len());
+    for path in &wear {
+        let proxy = read_proxy(path).map_err(err)?;
+        // the diffuse texture, where its file is there (most of MakeHuman's are not shipped)
+        let texture = proxy
+            .material()
+            .and_then(|m| m.diffuse_texture.as_deref())
+            .and_then(|t| std::fs::read(beside(path, t)).ok());
+        proxies.push((proxy, texture));
+    }
+    let items: Vec<GltfItem<'_>> = proxies
+        .iter()
+        .map(|(proxy, texture)| match texture {
+            Some(bytes) => GltfItem::new(proxy).with_texture(bytes),
+            None => GltfItem::new(proxy),
+        })
+        .collect();
     let body = body.coefficients(&model)?;
     let clips = clip
         .iter()
@@ -76,7 +104,7 @@ pub(crate) fn run(args: Args) -> CliResult {
             _ => c,
         }));
     check_writable_folder(&output)?;
-    let bytes = io::write_gltf(&output, &model, &body, &options).map_err(err)?;
+    let bytes = io::write_dressed_gltf(&output, &model, &body, &items, &options).map_err(err)?;
     let summary = ExportReport {
         file: output.display().to_string(),
         vertices: bevy_pca_body::geometry::RenderLayout::new(model.topology()).vertex_count(),
@@ -87,6 +115,7 @@ pub(crate) fn run(args: Args) -> CliResult {
         },
         targets: shape_keys,
         animations: options.clips.iter().map(|m| m.name()).collect(),
+        items: items.iter().map(|i| i.proxy.name().to_string()).collect(),
         bytes,
         coefficients: body,
     };
@@ -94,12 +123,13 @@ pub(crate) fn run(args: Args) -> CliResult {
         return print_json(&summary);
     }
     eprintln!(
-        "{}: {} vertices, {} joints, {} morph targets, animations [{}], {} bytes",
+        "{}: {} vertices, {} joints, {} morph targets, animations [{}], items [{}], {} bytes",
         summary.file,
         summary.vertices,
         summary.joints,
         summary.targets,
         summary.animations.join(", "),
+        summary.items.join(", "),
         summary.bytes
     );
     Ok(())
