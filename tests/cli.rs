@@ -311,6 +311,39 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
     let stderr = String::from_utf8(failed.stderr).unwrap();
     assert!(stderr.contains("999999"), "{stderr}");
     assert!(!out2.join("scan_000.obj").exists());
+    // markers whose file says they are another scan's: refused, naming both
+    let markers: Vec<serde_json::Value> = (0..30)
+        .map(|k| {
+            let v = (k * 443) % moved.len();
+            serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": moved[v]})
+        })
+        .collect();
+    for (named, fits) in [("scan_005.obj", false), ("elsewhere/scan_000.obj", true)] {
+        std::fs::write(
+            dir.path().join("markers_000.json"),
+            serde_json::json!({ "scan": named, "markers": markers }).to_string(),
+        )
+        .unwrap();
+        let out3 = dir.path().join("fits3");
+        let run = pcabody(&[
+            "fit",
+            model_path,
+            s(&scan),
+            "--markers",
+            s(dir.path()),
+            "-o",
+            s(&out3),
+        ]);
+        let stderr = String::from_utf8_lossy(&run.stderr);
+        assert_eq!(run.status.success(), fits, "{named}: {stderr}");
+        if !fits {
+            assert!(
+                stderr.contains("are for the scan scan_005.obj, not"),
+                "{stderr}"
+            );
+            assert!(!out3.join("scan_000.obj").exists());
+        }
+    }
 }
 
 #[test]
@@ -333,6 +366,7 @@ fn absurd_generate_arguments_are_one_line_errors_and_write_nothing() {
         (vec!["--coefficients", "1e38"], "beyond"),
         (vec!["--coefficients", "2,inf"], "not a finite"),
         (vec!["--count", "3"], "--random"),
+        (vec!["--pose", "walk"], "walk@0.25"),
     ] {
         let mut all = vec!["generate", model, "-o", o];
         all.extend(&args);
@@ -470,7 +504,7 @@ fn an_interrupted_generate_leaves_no_temporary_files() {
         let temporaries: Vec<_> = std::fs::read_dir(&out)
             .unwrap()
             .flatten()
-            .filter(|e| e.file_name().to_string_lossy().ends_with(".tmp"))
+            .filter(|e| e.file_name().to_string_lossy().ends_with(".pcabody-tmp"))
             .collect();
         assert!(temporaries.is_empty(), "{signal}: {temporaries:?}");
     }
@@ -879,4 +913,178 @@ fn generate_wears_items_and_bind_makes_a_binding_for_any_mesh() {
     assert!(!dir.path().join("x.obj").exists());
     let out = pcabody(&["bind", s(&model), s(&garment), "-o", s(&garment)]);
     assert!(!out.status.success());
+}
+
+/// Hardening round 2, cases 13–16, 20 and 21: an output named for another format, options that
+/// would be ignored, a clip given twice, a folder given as a file, a broken rig found only after
+/// the build: each one error line naming what is wrong, before any work, and nothing written.
+#[test]
+fn misnamed_outputs_ignored_options_and_late_checks_are_refused_up_front() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let code = ok(&["code", model, "--coefficients", "1,-1"])
+        .trim()
+        .to_string();
+    let at = |name: &str| dir.path().join(name).to_string_lossy().into_owned();
+    let (gltf, obj, glb, folder) = (at("a.gltf"), at("a.obj"), at("a.glb"), at("new/"));
+    let broken_rig = at("rig.json");
+    std::fs::write(&broken_rig, "{\"bones\": [").unwrap();
+    let bodies = at("bodies");
+    ok(&["generate", model, "-o", &bodies, "--random", "--count", "3"]);
+    // a mesh that does not match the others: reading the set fails, after the rig's check
+    let stray = at("stray.obj");
+    let m_out = at("m.pcabody");
+    std::fs::write(&stray, "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n").unwrap();
+    let cases: Vec<(Vec<&str>, &str)> = vec![
+        (vec!["export", model, "-o", &gltf], "writes .glb files"),
+        (vec!["export", model, "-o", &obj], "writes .glb files"),
+        (
+            vec!["code", model, "--decode", &code, "-o", &gltf],
+            ".obj or .glb",
+        ),
+        (vec!["export", model, "-o", &folder], "names a folder"),
+        (
+            vec!["export", model, "-o", &glb, "--clip", "walk,idle,walk"],
+            "--clip walk is given twice",
+        ),
+        (
+            vec!["code", model, "--decode", &code, "--height", "2.3"],
+            "--height",
+        ),
+        (
+            vec!["code", model, "--decode", &code, "--mass", "80"],
+            "--mass",
+        ),
+        (vec!["code", model, "--random", "-o", &obj], "--decode"),
+        (
+            vec!["build", &bodies, "-o", &m_out, "--limit", "0"],
+            "--limit 0",
+        ),
+        // a file that is not a model: the error names it
+        (vec!["info", &stray], "stray.obj: not a .pcabody file"),
+        (
+            vec!["export", &stray, "-o", &glb],
+            "stray.obj: not a .pcabody file",
+        ),
+        // the rig is read before the meshes: its error comes first
+        (
+            vec!["build", &bodies, &stray, "-o", &m_out, "--rig", &broken_rig],
+            "rig.json",
+        ),
+    ];
+    for (args, says) in cases {
+        let result = pcabody(&args);
+        let stderr = String::from_utf8_lossy(&result.stderr);
+        assert!(!result.status.success(), "{args:?} succeeded");
+        assert!(stderr.contains(says), "{args:?}: {stderr}");
+        if !stderr.contains("Usage:") {
+            // (clap's usage errors aside, the tool's own are one line)
+            assert_eq!(stderr.trim().lines().count(), 1, "{args:?}: {stderr}");
+        }
+    }
+    for name in ["a.gltf", "a.obj", "a.glb", "new", "m.pcabody"] {
+        assert!(!dir.path().join(name).exists(), "{name} written");
+    }
+    // case 8: meshes that are not bodies of the model (turned by 90°, vertices shuffled) get no
+    // skeleton and no morph
+    let shipped = bevy_pca_body::io::read_model(model.as_ref()).unwrap();
+    let body = shipped.evaluate_to_vec(&[0.5, -0.5]).unwrap();
+    let turned: Vec<[f32; 3]> = body.iter().map(|p| [p[0], -p[2], p[1]]).collect();
+    let mut shuffled = body.clone();
+    shuffled.reverse();
+    let upright = at("upright.obj");
+    for (name, positions) in [
+        ("turned.obj", &turned),
+        ("shuffled.obj", &shuffled),
+        ("upright.obj", &body),
+    ] {
+        bevy_pca_body::io::write_obj(&dir.path().join(name), positions, shipped.topology(), "")
+            .unwrap();
+    }
+    ok(&["joints", model, &upright]);
+    for name in ["turned.obj", "shuffled.obj"] {
+        let mesh = at(name);
+        let morphs = at("morphs");
+        for args in [
+            vec!["joints", model, &mesh],
+            vec![
+                "interpolate",
+                model,
+                &upright,
+                &mesh,
+                "--steps",
+                "3",
+                "-o",
+                &morphs,
+            ],
+        ] {
+            let result = pcabody(&args);
+            let stderr = String::from_utf8_lossy(&result.stderr);
+            assert!(!result.status.success(), "{args:?}");
+            assert!(
+                stderr.contains(&format!("{name}: not a body of this model")),
+                "{stderr}"
+            );
+        }
+        assert!(!dir.path().join("morphs").exists());
+    }
+    // case 9: measure refuses what no person measures: an open mesh, faces wound inside out, a
+    // body in millimetres (with and without the model's landmarks)
+    let topology = shipped.topology();
+    let mut flipped = topology.clone();
+    for (first, arity) in topology.faces() {
+        flipped.indices[first..first + arity].reverse();
+        if flipped.has_uvs() {
+            flipped.uv_indices[first..first + arity].reverse();
+        }
+    }
+    let keep: Vec<bool> = (0..topology.face_arities.len())
+        .map(|f| f % 50 != 0)
+        .collect();
+    let open = topology.retain_faces(&keep);
+    let millimetres: Vec<[f32; 3]> = body.iter().map(|p| p.map(|c| 1000.0 * c)).collect();
+    let write =
+        |name: &str, positions: &[[f32; 3]], topology: &bevy_pca_body::core::MeshTopology| {
+            bevy_pca_body::io::write_obj(&dir.path().join(name), positions, topology, "").unwrap();
+            at(name)
+        };
+    let flipped = write("flipped.obj", &body, &flipped);
+    let open = write("open.obj", &body, &open);
+    let mm = write("mm.obj", &millimetres, topology);
+    ok(&["measure", &upright]);
+    ok(&["measure", &upright, "--model", model]);
+    for (mesh, says) in [
+        (&flipped, "inside out"),
+        (&open, "not closed"),
+        (&mm, "millimetres"),
+    ] {
+        for with_model in [false, true] {
+            let mut args = vec!["measure", mesh.as_str()];
+            if with_model {
+                args.extend(["--model", model]);
+                if says == "inside out" {
+                    // the model's faces are measured, not the file's: the right mass
+                    let json = ok(&[&args[..], &["--json"]].concat());
+                    assert!(
+                        json.contains("\"mass\"") && !json.contains("\"mass\": -"),
+                        "{json}"
+                    );
+                    continue;
+                }
+            }
+            let result = pcabody(&args);
+            let stderr = String::from_utf8_lossy(&result.stderr);
+            assert!(!result.status.success(), "{args:?}");
+            assert!(
+                stderr.contains(says) && stderr.contains(mesh.as_str()),
+                "{args:?}: {stderr}"
+            );
+        }
+    }
+    // a code decodes as given: an error names the code's own problem (here: none)
+    let decoded = ok(&["code", model, "--decode", &code]);
+    assert!(decoded.starts_with("1"), "{decoded}");
 }

@@ -195,6 +195,15 @@ fn bad_scans_and_markers_are_typed_errors() {
         fit_scan(&model, &case.scan, &case.markers[..2], &options),
         Err(FitError::TooFewMarkers(2))
     ));
+    // all markers at one point: not "too few", but no plane to align by
+    let mut together = case.markers.clone();
+    for m in &mut together {
+        m.position = case.markers[0].position;
+    }
+    assert!(matches!(
+        fit_scan(&model, &case.scan, &together, &options),
+        Err(FitError::MarkersOnALine(n)) if n == case.markers.len()
+    ));
     let dir = tempfile::tempdir().unwrap();
     let bad = dir.path().join("markers.json");
     std::fs::write(&bad, b"{\"markers\": [{\"vertex\": 1}]}").unwrap();

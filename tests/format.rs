@@ -72,8 +72,11 @@ fn the_version_rule_unknown_chunks_are_skipped_and_old_files_load() {
     // Version 1 files without the optional upsampling chunk (unsampled models) load.
     let dense = model(None);
     let dense_parts = chunks(&to_bytes(&dense));
-    assert_eq!(dense_parts.len(), 2);
+    assert_eq!(dense_parts.len(), 3, "MESH, PCA and the checksums");
+    assert_eq!(&dense_parts[2].0, b"SUMS");
     assert_eq!(from_bytes(&container(1, &dense_parts)).unwrap(), dense);
+    // files written before the checksums have no SUMS chunk: they load, unchecked
+    assert_eq!(from_bytes(&container(1, &dense_parts[..2])).unwrap(), dense);
     // A newer incompatible version is refused by name.
     assert!(matches!(
         from_bytes(&container(FORMAT_VERSION + 1, &dense_parts)),
@@ -112,20 +115,41 @@ fn damaged_files_get_typed_errors() {
     assert!(
         matches!(from_bytes(&container(1, &twice)), Err(FormatError::DuplicateChunk(tag)) if tag == "MESH")
     );
+    // a required chunk gone: the checksums name it; a file without them says it is missing
     assert!(
-        matches!(from_bytes(&container(1, &parts[1..])), Err(FormatError::MissingChunk(tag)) if tag == "MESH")
+        matches!(from_bytes(&container(1, &parts[1..])), Err(FormatError::Checksum { chunk }) if chunk == "MESH")
     );
-    let mut garbled = parts.clone();
-    let half = garbled[1].1.len() / 2;
-    garbled[1].1.truncate(half);
+    let no_sums = &parts[1..parts.len() - 1];
     assert!(
-        matches!(from_bytes(&container(1, &garbled)), Err(FormatError::Corrupt { chunk, .. }) if chunk == "PCA ")
+        matches!(from_bytes(&container(1, no_sums)), Err(FormatError::MissingChunk(tag)) if tag == "MESH")
     );
-    let mut padded = parts.clone();
-    padded[0].1.push(0);
-    assert!(
-        matches!(from_bytes(&container(1, &padded)), Err(FormatError::Corrupt { chunk, .. }) if chunk == "MESH")
-    );
+    // a damaged chunk: its checksum says so; in a file without checksums, its decoding does
+    let unchecked: Vec<_> = parts
+        .iter()
+        .filter(|(tag, _)| tag != b"SUMS")
+        .cloned()
+        .collect();
+    for checked in [true, false] {
+        let base = if checked { &parts } else { &unchecked };
+        let mut garbled = base.clone();
+        let half = garbled[1].1.len() / 2;
+        garbled[1].1.truncate(half);
+        let mut padded = base.clone();
+        padded[0].1.push(0);
+        for (damaged, tag) in [(garbled, "PCA "), (padded, "MESH")] {
+            let err = from_bytes(&container(1, &damaged)).unwrap_err();
+            match checked {
+                true => assert!(
+                    matches!(&err, FormatError::Checksum { chunk } if chunk == tag),
+                    "{err}"
+                ),
+                false => assert!(
+                    matches!(&err, FormatError::Corrupt { chunk, .. } if chunk == tag),
+                    "{err}"
+                ),
+            }
+        }
+    }
     // A length field that claims terabytes is a truncation, not an allocation.
     let mut huge = bytes.clone();
     huge[20..28].copy_from_slice(&(1u64 << 40).to_le_bytes());
@@ -242,5 +266,44 @@ fn writing_is_atomic() {
     assert!(matches!(
         read_model(&dir.path().join("absent.pcabody")),
         Err(FormatError::Io { .. })
+    ));
+}
+
+/// Hardening round 2, case 12: every single flipped bit of a model file is refused (the
+/// checksums catch what decodes), and a chunk whose tag was damaged is named.
+#[test]
+fn every_flipped_bit_of_a_model_file_is_refused() {
+    let m = model(Some(60));
+    let bytes = to_bytes(&m);
+    // (the SUMS tag itself is the exception: a file whose SUMS tag is damaged reads as a file
+    // from before the checksums, unchecked, and its data is intact)
+    let sums_len = chunks(&bytes).last().unwrap().1.len();
+    let sums_tag = bytes.len() - sums_len - 12;
+    let mut loaded = Vec::new();
+    let mut tried = 0;
+    // the file header, a spread of bits over the whole file, and the last 2000 (the SUMS chunk)
+    let step = (bytes.len() * 8 / 4000).max(1);
+    let bits = (0..16 * 8)
+        .chain((0..bytes.len() * 8).step_by(step))
+        .chain(bytes.len() * 8 - 2000..bytes.len() * 8);
+    for bit in bits.filter(|b| !(sums_tag * 8..(sums_tag + 4) * 8).contains(b)) {
+        let mut damaged = bytes.clone();
+        damaged[bit / 8] ^= 1 << (bit % 8);
+        tried += 1;
+        if from_bytes(&damaged).is_ok() {
+            loaded.push(bit);
+        }
+    }
+    assert!(tried > 6000);
+    assert!(loaded.is_empty(), "bits {loaded:?} flipped load");
+    let mut untagged = bytes.clone();
+    untagged[sums_tag] ^= 1;
+    assert_eq!(from_bytes(&untagged).unwrap(), m, "read unchecked");
+    // a damaged tag: the chunk is gone for the reader, and its checksum names it
+    let mut parts = chunks(&bytes);
+    parts[2].0 = *b"UPSX";
+    assert!(matches!(
+        from_bytes(&container(FORMAT_VERSION, &parts)),
+        Err(FormatError::Checksum { chunk }) if chunk == "UPSM"
     ));
 }

@@ -323,6 +323,38 @@ fn the_rig_chunk_round_trips_and_is_validated() {
         model.clone().with_rig(Some(rig)).unwrap_err(),
         BodyModelError::Rig(RigError::BadParent { index: 5, .. })
     ));
+    // a rig of other bone names (Mixamo's) builds, but the built-in motions refuse it: they
+    // would play the rest pose
+    let mut rig = model.rig().unwrap().clone();
+    for bone in &mut rig.bones {
+        bone.name = format!("mixamorig:{}", bone.name);
+    }
+    let renamed = model.clone().with_rig(Some(rig)).unwrap();
+    for motion in [Motion::Idle, Motion::Walk, Motion::Wave] {
+        assert!(matches!(
+            motion.clip(&renamed).unwrap_err(),
+            SkeletonError::MissingBones {
+                missing: "pelvis",
+                more: 16,
+                ..
+            }
+        ));
+    }
+    assert!(matches!(
+        StillPose::TPose.pose(&renamed).unwrap_err(),
+        SkeletonError::MissingBones {
+            missing: "upperarm_l",
+            ..
+        }
+    ));
+    assert!(StillPose::Rest.pose(&renamed).is_ok());
+    // a name with a terminal escape (it would reach `pcabody info`'s output raw)
+    let mut rig = model.rig().unwrap().clone();
+    rig.bones[3].name = "\u{1b}[31mfoot_r".into();
+    assert!(matches!(
+        model.clone().with_rig(Some(rig)).unwrap_err(),
+        BodyModelError::Rig(RigError::BadName { index: 3, .. })
+    ));
     let mut rig = model.rig().unwrap().clone();
     rig.skin[7].weights = [0.5, 0.1, 0.0, 0.0];
     assert!(matches!(

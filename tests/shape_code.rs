@@ -2,7 +2,9 @@
 //! of another model refused with typed errors.
 
 use bevy_pca_body::io::read_model;
-use bevy_pca_body::model::{BodyModel, SHAPE_CODE_RANGE, ShapeCode, ShapeCodeError};
+use bevy_pca_body::model::{
+    BodyModel, MAX_CODE_COEFFICIENTS, SHAPE_CODE_RANGE, ShapeCode, ShapeCodeError,
+};
 use glam::Vec3;
 
 fn model() -> BodyModel {
@@ -164,4 +166,49 @@ fn a_code_parses_without_its_model_and_round_trips_through_serde() {
         serde_json::from_str::<ShapeCode>("17").is_err(),
         "not a string"
     );
+}
+
+#[test]
+fn a_body_needing_more_coefficients_than_a_code_holds_is_refused_not_cut() {
+    // the shipped mesh with 70 components, each moving one vertex sideways (orthonormal)
+    let mut parts = model().into_parts();
+    let n = parts.mean.len();
+    let m = 70;
+    parts.samples = (0..n as u32).collect();
+    parts.upsampling = None;
+    parts.semantics = None;
+    parts.rig = None;
+    parts.helpers = None;
+    parts.training_bodies = 71;
+    parts.std_devs = (0..m).map(|i| 0.02 - 0.0002 * i as f32).collect();
+    parts.explained_variance = vec![1.0 / m as f32; m];
+    parts.basis = vec![0.0; m * 3 * n];
+    for i in 0..m {
+        parts.basis[i * 3 * n + 3 * (100 * i)] = 1.0;
+    }
+    let model = BodyModel::from_parts(parts).unwrap();
+    assert_eq!(model.component_count(), 70);
+    for last in [MAX_CODE_COEFFICIENTS, 64, 69] {
+        let mut c = vec![0.0; 70];
+        c[0] = 1.0;
+        c[last] = -1.5;
+        assert!(
+            matches!(
+                ShapeCode::encode(&model, &c),
+                Err(ShapeCodeError::TooManyForACode { needed, max: 63 }) if needed == last + 1
+            ),
+            "coefficient {last}"
+        );
+    }
+    // up to the 63rd: a code, and back
+    let mut c = vec![0.0; 70];
+    c[0] = 1.0;
+    c[MAX_CODE_COEFFICIENTS - 1] = -1.5;
+    let code = ShapeCode::encode(&model, &c).unwrap();
+    let back = code.decode(&model).unwrap();
+    assert!(
+        (back[MAX_CODE_COEFFICIENTS - 1] + 1.5).abs() < 0.01,
+        "{back:?}"
+    );
+    assert!(back.iter().skip(MAX_CODE_COEFFICIENTS).all(|&v| v == 0.0));
 }

@@ -42,12 +42,19 @@ fn untrack(tmp: &Path) {
     }
 }
 
-/// Removes `.{name}.{pid}.tmp` files in `dir` left by writers of this naming that are no longer
-/// running (killed before they could clean up). Linux only (it asks `/proc`).
+/// How the temporary files of this crate's writers end: `.{name}.{pid}-{n}.pcabody-tmp`. A
+/// file that does not end so (a user's `.keep.glb.2024.tmp`) is never taken for one.
+const TEMPORARY_SUFFIX: &str = ".pcabody-tmp";
+
+/// How old an unlocked temporary file must be to be taken for a dead writer's: a writer locks
+/// its temporary file the moment it has made it, and holds the lock until the rename.
+const STALE_AFTER: std::time::Duration = std::time::Duration::from_secs(60);
+
+/// Removes the temporary files for `name` in `dir` that writers of this crate left when they were
+/// killed: those no writer holds locked (a live writer holds its lock, in any process or
+/// container on the same machine: a lock, unlike a process id, means the same in every PID
+/// namespace) and older than [`STALE_AFTER`].
 fn remove_stale_temporaries(dir: &Path, name: &std::ffi::OsStr) {
-    if !cfg!(target_os = "linux") {
-        return;
-    }
     let Some(name) = name.to_str() else { return };
     let prefix = format!(".{name}.");
     let Ok(entries) = fs::read_dir(dir) else {
@@ -55,15 +62,18 @@ fn remove_stale_temporaries(dir: &Path, name: &std::ffi::OsStr) {
     };
     for entry in entries.flatten() {
         let file = entry.file_name();
-        let Some(pid) = file
+        let ours = file
             .to_str()
-            .and_then(|f| f.strip_prefix(&prefix))
-            .and_then(|f| f.strip_suffix(".tmp"))
-            .and_then(|pid| pid.parse::<u32>().ok())
-        else {
+            .is_some_and(|f| f.starts_with(&prefix) && f.ends_with(TEMPORARY_SUFFIX));
+        let old = entry
+            .metadata()
+            .and_then(|m| m.modified())
+            .is_ok_and(|t| t.elapsed().is_ok_and(|age| age >= STALE_AFTER));
+        if !(ours && old) {
             continue;
-        };
-        if pid != std::process::id() && !Path::new(&format!("/proc/{pid}")).exists() {
+        }
+        // (a lock taken here on a file no writer holds is dropped with the handle)
+        if fs::File::open(entry.path()).is_ok_and(|f| f.try_lock().is_ok()) {
             let _ = fs::remove_file(entry.path());
         }
     }
@@ -101,13 +111,16 @@ pub fn write_atomically(
     let name = path
         .file_name()
         .ok_or_else(|| io::Error::new(io::ErrorKind::InvalidInput, "the path has no file name"))?;
+    static WRITES: std::sync::atomic::AtomicU64 = std::sync::atomic::AtomicU64::new(0);
+    let n = WRITES.fetch_add(1, std::sync::atomic::Ordering::Relaxed);
     let mut tmp_name = std::ffi::OsString::from(".");
     tmp_name.push(name);
-    tmp_name.push(format!(".{}.tmp", std::process::id()));
+    tmp_name.push(format!(".{}-{n}{TEMPORARY_SUFFIX}", std::process::id()));
     let tmp = dir.join(tmp_name);
     remove_stale_temporaries(dir, name);
     let result = (|| {
         let file = create_tracked(&tmp)?;
+        file.lock()?; // held until the file closes, after the rename
         let mut writer = io::BufWriter::new(file);
         write(&mut writer)?;
         let file = writer.into_inner().map_err(|e| e.into_error())?;
@@ -194,24 +207,41 @@ mod tests {
         assert!(write_atomically(&dir.path().join("loop_a"), |w| w.write_all(b"x")).is_err());
     }
 
-    #[cfg(target_os = "linux")]
     #[test]
-    fn stale_temporaries_of_dead_writers_are_removed() {
+    fn only_stale_unlocked_temporaries_of_this_naming_are_removed() {
         let dir = tempfile::tempdir().unwrap();
-        // pid_max is at most 2^22 on Linux: this writer cannot be running
-        let stale = dir.path().join(".out.obj.4294967.tmp");
-        let alive = dir
-            .path()
-            .join(format!(".out.obj.{}.tmp", std::process::id()));
-        let other = dir.path().join(".other.obj.4294967.tmp");
-        for f in [&stale, &other] {
-            fs::write(f, b"half").unwrap();
+        let at = |name: &str| dir.path().join(name);
+        let long_ago = std::time::SystemTime::now() - 2 * STALE_AFTER;
+        let make = |path: &Path, old: bool| {
+            let file = fs::File::create(path).unwrap();
+            if old {
+                file.set_modified(long_ago).unwrap();
+            }
+            file
+        };
+        // a killed writer's: old, unlocked → removed
+        let dead = at(".out.obj.4294967-0.pcabody-tmp");
+        make(&dead, true);
+        // a live writer's (another process or container: it holds the lock) → kept, however old
+        let live = at(".out.obj.7-0.pcabody-tmp");
+        let held = make(&live, true);
+        held.lock().unwrap();
+        // one just made (its writer is about to lock it) → kept
+        let fresh = at(".out.obj.8-0.pcabody-tmp");
+        make(&fresh, false);
+        // not of this naming: a user's file, another output's temporary → kept
+        let user = at(".out.obj.20240101.tmp");
+        make(&user, true);
+        let other = at(".other.obj.4294967-0.pcabody-tmp");
+        make(&other, true);
+        write_atomically(&at("out.obj"), |w| w.write_all(b"x")).unwrap();
+        assert!(!dead.exists(), "the dead writer's file is gone");
+        for kept in [&live, &fresh, &user, &other] {
+            assert!(kept.exists(), "{} was removed", kept.display());
         }
-        write_atomically(&dir.path().join("out.obj"), |w| w.write_all(b"x")).unwrap();
-        assert!(!stale.exists(), "the dead writer's file is gone");
-        assert!(!alive.exists(), "this writer's own temporary was renamed");
-        assert!(other.exists(), "another file's temporary is left alone");
+        assert_eq!(fs::read(at("out.obj")).unwrap(), b"x");
         assert!(lock_in_flight().is_empty(), "nothing left in flight");
+        drop(held);
     }
 
     #[test]

@@ -3,6 +3,7 @@
 //! Imports nothing from the crate.
 
 mod atomic;
+mod crc32;
 mod lanes;
 mod names;
 mod parallel;
@@ -15,6 +16,7 @@ mod vex;
 #[cfg(feature = "cli")]
 pub use atomic::exit_removing_temporary_files;
 pub(crate) use atomic::write_atomically;
+pub use crc32::crc32;
 pub use lanes::LanePair;
 pub(crate) use lanes::Lanes;
 pub use names::UnknownName;

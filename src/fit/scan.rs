@@ -108,9 +108,15 @@ pub enum FitError {
     /// A marker position is NaN or infinite.
     #[error("marker {0:?} has a non-finite position")]
     NonFiniteMarker(String),
-    /// Alignment needs three markers that are not on one line.
-    #[error("{0} usable markers: the alignment needs at least 3, not all on one line")]
+    /// Alignment needs three markers.
+    #[error("{0} markers: the alignment needs at least 3")]
     TooFewMarkers(usize),
+    /// The markers (or the model vertices they name) all lie on one line or at one point, so no
+    /// rotation follows from them.
+    #[error(
+        "the {0} markers lie on one line or at one point (or the vertices they name do): the alignment needs 3 that span a plane"
+    )]
+    MarkersOnALine(usize),
     /// The marker file could not be read.
     #[error("{}: {source}", path.display())]
     MarkerFile {
@@ -215,6 +221,10 @@ fn check_scan(
             .map(|m| v64(&model.mean()[m.vertex as usize])),
     );
     let scan_spread = spread(markers.iter().map(|m| v64(&m.position)));
+    // markers at one point have no spread to compare (and no plane to align by)
+    if markers.len() >= 3 && !(scan_spread > 0.0 && model_spread > 0.0) {
+        return Err(FitError::MarkersOnALine(markers.len()));
+    }
     let ratio = scan_spread / model_spread;
     if !(0.5..=2.0).contains(&ratio) {
         return Err(FitError::ScaleMismatch { ratio });
@@ -428,10 +438,10 @@ pub fn fit_scan(
 /// to the scan's markers (Umeyama 1991; the rotation does not depend on the scale, which is left
 /// to the coefficients): `t = b̄ − R ā`. Fails when the markers do not span a plane.
 fn align(mean: &[[f32; 3]], markers: &[Marker]) -> Result<Pose, FitError> {
-    let too_few = FitError::TooFewMarkers(markers.len());
     if markers.len() < 3 {
-        return Err(too_few);
+        return Err(FitError::TooFewMarkers(markers.len()));
     }
+    let on_a_line = FitError::MarkersOnALine(markers.len());
     let pairs: Vec<(Vector3<f64>, Vector3<f64>)> = markers
         .iter()
         .map(|m| (v64(&mean[m.vertex as usize]), v64(&m.position)))
@@ -445,11 +455,11 @@ fn align(mean: &[[f32; 3]], markers: &[Marker]) -> Result<Pose, FitError> {
         .sum();
     let svd = cov.svd(true, true);
     let (Some(u), Some(v_t)) = (svd.u, svd.v_t) else {
-        return Err(too_few);
+        return Err(on_a_line);
     };
     let sorted = svd.singular_values;
     if sorted[1] <= 1e-12 * sorted[0].max(1e-300) {
-        return Err(too_few);
+        return Err(on_a_line);
     }
     let mut d = Matrix3::identity();
     if (u * v_t).determinant() < 0.0 {

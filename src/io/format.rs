@@ -14,8 +14,15 @@
 //! models built with semantics; added without a version change, see below), `RIG ` (bones, skin
 //! weights and the joint regressor; only in models built with a rig; added the same way), `HELP`
 //! (helper points that follow the shape, e.g. MakeHuman's helper geometry, with their skin
-//! weights; only in models built with helpers; added the same way). `MESH` and `PCA ` are
-//! required.
+//! weights; only in models built with helpers; added the same way), `SUMS` (the integrity
+//! check, written last: per chunk before it, its tag and the CRC-32 of its payload, 8 bytes
+//! each; added the same way). `MESH` and `PCA ` are required.
+//!
+//! **Integrity.** A reader checks every chunk `SUMS` lists against its checksum before decoding
+//! anything: a changed byte, or a listed chunk that is gone (a damaged tag), is
+//! [`FormatError::Checksum`] naming the chunk. Files written before `SUMS` existed have none and
+//! are read as before, unchecked (structure and values are still validated); older readers skip
+//! it. A chunk `SUMS` does not list (one added by another writer) is read unchecked.
 //!
 //! **Version rule.** New data is added as new chunks without changing the version: readers skip
 //! chunks they do not know, so older readers open newer files and every file written since
@@ -30,7 +37,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use thiserror::Error;
 
-use crate::core::{MeshTopology, write_atomically};
+use crate::core::{MeshTopology, crc32, write_atomically};
 use crate::model::{
     BodyModel, BodyModelError, BodyModelParts, HelperPoints, Rig, Semantics, UpsamplingInfo,
     UpsamplingMap,
@@ -47,6 +54,7 @@ const TAG_UPSAMPLING: [u8; 4] = *b"UPSM";
 const TAG_SEMANTICS: [u8; 4] = *b"SEMA";
 const TAG_RIG: [u8; 4] = *b"RIG ";
 const TAG_HELPERS: [u8; 4] = *b"HELP";
+const TAG_SUMS: [u8; 4] = *b"SUMS";
 /// More chunks than this is a corrupt count.
 const MAX_CHUNKS: u32 = 1024;
 
@@ -100,6 +108,15 @@ pub enum FormatError {
         /// What is wrong with it.
         #[source]
         reason: ChunkDamage,
+    },
+    /// A chunk the file's `SUMS` lists is changed (its CRC-32 differs) or gone: the file is
+    /// damaged.
+    #[error(
+        "chunk {chunk:?} is damaged: its checksum does not match the file's (or it is missing)"
+    )]
+    Checksum {
+        /// The chunk tag.
+        chunk: String,
     },
     /// Bytes follow the last chunk.
     #[error("{0} unexpected bytes after the last chunk")]
@@ -175,6 +192,11 @@ pub fn to_bytes(model: &BodyModel) -> Vec<u8> {
     if let Some(helpers) = &p.helpers {
         chunks.push((TAG_HELPERS, encode(helpers)));
     }
+    let sums: Vec<u8> = chunks
+        .iter()
+        .flat_map(|(tag, payload)| tag.iter().copied().chain(crc32(payload).to_le_bytes()))
+        .collect();
+    chunks.push((TAG_SUMS, sums));
     write_container(FORMAT_VERSION, &chunks)
 }
 
@@ -241,8 +263,8 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
     if count > MAX_CHUNKS {
         return Err(FormatError::ChunkCount(count));
     }
-    let (mut mesh, mut pca, mut upsampling, mut semantics, mut rig, mut helpers) =
-        (None, None, None, None, None, None);
+    // the chunks' places first, then their checksums, then their contents
+    let mut chunks: Vec<([u8; 4], &[u8])> = Vec::with_capacity(count as usize);
     for index in 0..count {
         let header = input.take(12, || format!("the header of chunk {index}"))?;
         let tag = [header[0], header[1], header[2], header[3]];
@@ -251,6 +273,15 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
             .rev()
             .fold(0u64, |len, &b| (len << 8) | u64::from(b)); // little-endian
         let payload = input.take(len, || format!("chunk {:?}", tag_name(tag)))?;
+        chunks.push((tag, payload));
+    }
+    if !input.bytes.is_empty() {
+        return Err(FormatError::TrailingBytes(input.bytes.len()));
+    }
+    check_sums(&chunks)?;
+    let (mut mesh, mut pca, mut upsampling, mut semantics, mut rig, mut helpers) =
+        (None, None, None, None, None, None);
+    for (tag, payload) in chunks {
         match tag {
             TAG_MESH => set_once(&mut mesh, decode::<MeshChunk>(tag, payload)?, tag)?,
             TAG_PCA => set_once(&mut pca, decode::<PcaChunk>(tag, payload)?, tag)?,
@@ -262,11 +293,10 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
             TAG_SEMANTICS => set_once(&mut semantics, decode::<Semantics>(tag, payload)?, tag)?,
             TAG_RIG => set_once(&mut rig, decode::<Rig>(tag, payload)?, tag)?,
             TAG_HELPERS => set_once(&mut helpers, decode::<HelperPoints>(tag, payload)?, tag)?,
-            _ => {} // a chunk added by a later version: skipped (see the version rule)
+            // SUMS, checked above, and chunks added by a later version: skipped (see the
+            // version rule)
+            _ => {}
         }
-    }
-    if !input.bytes.is_empty() {
-        return Err(FormatError::TrailingBytes(input.bytes.len()));
     }
     let mesh = mesh.ok_or_else(|| FormatError::MissingChunk(tag_name(TAG_MESH)))?;
     let pca = pca.ok_or_else(|| FormatError::MissingChunk(tag_name(TAG_PCA)))?;
@@ -284,6 +314,42 @@ pub fn from_bytes(bytes: &[u8]) -> Result<BodyModel, FormatError> {
         helpers,
     };
     Ok(BodyModel::from_parts(parts)?)
+}
+
+/// Checks every chunk the `SUMS` chunk lists (if the file has one; a second one is damage)
+/// against its CRC-32, matching each entry to the first chunk of its tag not matched yet.
+fn check_sums(chunks: &[([u8; 4], &[u8])]) -> Result<(), FormatError> {
+    let mut sums = chunks.iter().filter(|(tag, _)| *tag == TAG_SUMS);
+    let Some((_, sums_payload)) = sums.next() else {
+        return Ok(()); // a file from before the checksums: read unchecked
+    };
+    if sums.next().is_some() {
+        return Err(FormatError::DuplicateChunk(tag_name(TAG_SUMS)));
+    }
+    if !sums_payload.len().is_multiple_of(8) {
+        return Err(FormatError::Corrupt {
+            chunk: tag_name(TAG_SUMS),
+            reason: ChunkDamage::TrailingBytes(sums_payload.len() % 8),
+        });
+    }
+    let mut matched = vec![false; chunks.len()];
+    for entry in sums_payload.chunks_exact(8) {
+        let tag = [entry[0], entry[1], entry[2], entry[3]];
+        let sum = u32::from_le_bytes([entry[4], entry[5], entry[6], entry[7]]);
+        let found = chunks
+            .iter()
+            .enumerate()
+            .position(|(i, (t, _))| *t == tag && tag != TAG_SUMS && !matched[i]);
+        match found {
+            Some(i) if crc32(chunks[i].1) == sum => matched[i] = true,
+            _ => {
+                return Err(FormatError::Checksum {
+                    chunk: tag_name(tag),
+                });
+            }
+        }
+    }
+    Ok(())
 }
 
 fn set_once<T>(slot: &mut Option<T>, value: T, tag: [u8; 4]) -> Result<(), FormatError> {

@@ -35,7 +35,7 @@ pub use projector::Projector;
 pub use rig::{Bone, JointRegressor, MAX_BONES, MAX_INFLUENCES, Rig, RigError, SkinInfluences};
 pub use sampling::{SamplingMethod, farthest_point_samples};
 pub use semantics::{FeatureRegression, RegressionError, Semantics};
-pub use shape_code::{SHAPE_CODE_RANGE, ShapeCode, ShapeCodeError};
+pub use shape_code::{MAX_CODE_COEFFICIENTS, SHAPE_CODE_RANGE, ShapeCode, ShapeCodeError};
 pub use subset::SubsetModel;
 pub use upsample::{
     MapInput, TrainingError, UpsamplingMap, UpsamplingMapError, WeightScheme, build_map,

@@ -96,8 +96,10 @@ pub enum RigError {
     /// No bones, or more than [`MAX_BONES`].
     #[error("the rig has {0} bones, expected 1 to {MAX_BONES}")]
     BoneCount(usize),
-    /// A bone name is empty or used twice.
-    #[error("bone {index} has an empty or repeated name {name:?}")]
+    /// A bone name is empty, used twice, or holds a control character (a terminal escape).
+    #[error(
+        "bone {index} has an empty or repeated name, or one with a control character: {name:?}"
+    )]
     BadName {
         /// The bone.
         index: usize,
@@ -192,7 +194,10 @@ impl Rig {
         }
         let mut names = std::collections::HashSet::new();
         for (index, bone) in self.bones.iter().enumerate() {
-            if bone.name.is_empty() || !names.insert(bone.name.as_str()) {
+            if bone.name.is_empty()
+                || bone.name.chars().any(char::is_control)
+                || !names.insert(bone.name.as_str())
+            {
                 return Err(RigError::BadName {
                     index,
                     name: bone.name.clone(),

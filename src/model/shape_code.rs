@@ -28,6 +28,9 @@ pub const SHAPE_CODE_RANGE: f32 = 6.0;
 /// The largest vertex move (model units) of one quantisation step of any coefficient.
 const STEP: f64 = 2.0e-4;
 const VERSION: u32 = 1;
+/// The most coefficients one code holds (its count field has 6 bits).
+pub const MAX_CODE_COEFFICIENTS: usize = 63;
+
 const ALPHABET: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
 
 /// A body of one model as text, e.g. `"BKcG…"`; see the module docs for the layout. Parse one
@@ -80,6 +83,17 @@ pub enum ShapeCodeError {
         found: u32,
         /// This model's.
         expected: u32,
+    },
+    /// The body needs more coefficients than a code holds (the last non-zero one is past the
+    /// 63rd): a code would drop the rest.
+    #[error(
+        "a shape code holds {max} coefficients, this body needs {needed} (coefficient {needed} is not 0)"
+    )]
+    TooManyForACode {
+        /// Coefficients the body needs (one past its last non-zero one).
+        needed: usize,
+        /// Coefficients a code holds.
+        max: usize,
     },
     /// The code stores more coefficients than the model has.
     #[error("the shape code stores {found} coefficients, the model has {components}")]
@@ -192,7 +206,9 @@ impl BodyModel {
 }
 
 impl ShapeCode {
-    /// The code of the body with `coefficients` (`[≤ m]`, each within ±[`SHAPE_CODE_RANGE`] σ).
+    /// The code of the body with `coefficients` (`[≤ m]`, each within ±[`SHAPE_CODE_RANGE`] σ;
+    /// trailing ones that quantise to 0 are not stored, and at most [`MAX_CODE_COEFFICIENTS`]
+    /// are: a body that needs more is [`ShapeCodeError::TooManyForACode`], never cut short).
     pub fn encode(model: &BodyModel, coefficients: &[f32]) -> Result<Self, ShapeCodeError> {
         model.check_coefficients(coefficients)?;
         if let Some((index, &value)) = coefficients
@@ -213,8 +229,13 @@ impl ShapeCode {
             .iter()
             .zip(&widths)
             .rposition(|(&q, &b)| q != 1 << (b - 1))
-            .map_or(0, |last| last + 1)
-            .min(63);
+            .map_or(0, |last| last + 1);
+        if n > MAX_CODE_COEFFICIENTS {
+            return Err(ShapeCodeError::TooManyForACode {
+                needed: n,
+                max: MAX_CODE_COEFFICIENTS,
+            });
+        }
         let mut payload = Bits::default();
         for (&q, &b) in quantised.iter().zip(&widths).take(n) {
             payload.push(q, b);

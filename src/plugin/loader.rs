@@ -245,6 +245,11 @@ impl AssetLoader for BodyModelLoader {
                 let clip = motion
                     .clip(&model)
                     .and_then(|clip| animation_clip(&model, &clip));
+                // a rig of other bone names has no built-in clips (they move bones by name)
+                if let Err(error @ crate::rig::SkeletonError::MissingBones { .. }) = &clip {
+                    bevy::log::warn!("{}: no {} clip: {error}", ctx.path(), motion.name());
+                    continue;
+                }
                 let clip = clip.map_err(|error| BodyModelLoaderError::Clip {
                     clip: motion.name(),
                     error,

@@ -165,6 +165,7 @@ impl Motion {
     /// missing bones are left at rest).
     pub fn clip(self, model: &BodyModel) -> Result<Clip, SkeletonError> {
         let rig = model.rig().ok_or(SkeletonError::NoRig)?;
+        check_bones(rig, self.name(), MOVED_BONES)?;
         let author = Author::new(rig);
         let keys = 32;
         let mut poses: Vec<Pose> = (0..keys)
@@ -232,12 +233,64 @@ impl StillPose {
     /// The pose for `model`'s rig.
     pub fn pose(self, model: &BodyModel) -> Result<Pose, SkeletonError> {
         let rig = model.rig().ok_or(SkeletonError::NoRig)?;
+        if self != StillPose::Rest {
+            check_bones(rig, "arms-out pose", ARM_BONES)?;
+        }
         let author = Author::new(rig);
         Ok(match self {
             StillPose::Rest => Pose::rest(rig.bones.len()),
             StillPose::TPose => author.arms_out(0.0),
             StillPose::APose => author.arms_out(core::f32::consts::FRAC_PI_4),
         })
+    }
+}
+
+/// The bones the arms-out poses turn.
+const ARM_BONES: &[&str] = &[
+    "upperarm_l",
+    "upperarm_r",
+    "lowerarm_l",
+    "lowerarm_r",
+    "hand_l",
+    "hand_r",
+];
+
+/// The bones the built-in clips move (by the names of MakeHuman's `game_engine` rig).
+const MOVED_BONES: &[&str] = &[
+    "pelvis",
+    "spine_01",
+    "spine_02",
+    "spine_03",
+    "head",
+    "thigh_l",
+    "thigh_r",
+    "calf_l",
+    "calf_r",
+    "foot_l",
+    "foot_r",
+    "upperarm_l",
+    "upperarm_r",
+    "lowerarm_l",
+    "lowerarm_r",
+    "hand_l",
+    "hand_r",
+];
+
+/// Refuses a rig without every bone in `bones` (a motion authored on names would play the rest
+/// pose on it).
+fn check_bones(
+    rig: &Rig,
+    motion: &'static str,
+    bones: &[&'static str],
+) -> Result<(), SkeletonError> {
+    let mut missing = bones.iter().filter(|name| rig.bone_index(name).is_none());
+    match missing.next() {
+        Some(&first) => Err(SkeletonError::MissingBones {
+            motion,
+            missing: first,
+            more: missing.count(),
+        }),
+        None => Ok(()),
     }
 }
 

@@ -27,6 +27,19 @@ pub enum SkeletonError {
     /// A pose has a rotation or translation that is not finite.
     #[error("the pose's {0} is not finite")]
     NonFinitePose(&'static str),
+    /// The rig lacks bones a built-in motion moves (a rig with other bone names, e.g.
+    /// `mixamorig:*`): it would play the rest pose.
+    #[error(
+        "the rig has no bone {missing:?} (and {more} more) of those the built-in {motion} moves: they need the names of MakeHuman's game_engine rig"
+    )]
+    MissingBones {
+        /// The motion or pose.
+        motion: &'static str,
+        /// The first missing bone.
+        missing: &'static str,
+        /// How many more are missing.
+        more: usize,
+    },
     /// A clip that cannot be played: no keys, or a duration that is not finite and positive.
     #[error("the clip cannot be played: {0}")]
     InvalidClip(&'static str),

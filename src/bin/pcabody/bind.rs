@@ -2,10 +2,10 @@
 
 use std::path::PathBuf;
 
-use bevy_pca_body::io::{read_model, read_obj, write_proxy};
+use bevy_pca_body::io::{read_obj, write_proxy};
 use bevy_pca_body::proxy::{BindOptions, DEFAULT_Z_DEPTH, bind};
 
-use crate::common::{CliResult, check_not_an_input, err};
+use crate::common::{CliResult, check_not_an_input, err, read_model_named};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -36,7 +36,7 @@ pub(crate) fn run(args: Args) -> CliResult {
             format!("--hide-within must be a distance in metres or `none`, got {d:?}")
         })?),
     };
-    let model = read_model(&args.model).map_err(err)?;
+    let model = read_model_named(&args.model)?;
     let mesh = read_obj(&args.garment).map_err(err)?;
     let name = args.name.unwrap_or_else(|| {
         args.garment

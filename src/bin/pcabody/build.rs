@@ -1,6 +1,7 @@
 //! `pcabody build`: a model from registered OBJ meshes, with its semantic controls, rig and helper
 //! points.
 
+use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -11,7 +12,7 @@ use bevy_pca_body::model::{
     RegisteredSet, Rig, SamplingMethod, Semantics, TrainingPoints, WeightScheme, build_model,
     fit_points,
 };
-use bevy_pca_body::rig::{TrainingJoints, fit_rig, skin_influences};
+use bevy_pca_body::rig::{RigSource, TrainingJoints, fit_rig, skin_influences};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::common::{CliResult, check_not_an_input, check_writable_folder, err};
@@ -187,6 +188,11 @@ fn build(
         ));
     }
     check_writable_folder(output)?;
+    if limit == Some(0) {
+        return Err("--limit 0 keeps no meshes: a model needs at least 2".into());
+    }
+    // the rig's files are read before any work: a broken one is named at once
+    let rig_files = rig.map(read_rig_files).transpose()?;
     let start = Instant::now();
     let bar = ProgressBar::new(0).with_style(
         ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len}")
@@ -244,13 +250,13 @@ fn build(
     if semantics.is_some() {
         time_stage("semantics", &mut stages);
     }
-    let model = match rig {
-        None => model,
-        Some(args) => {
+    let model = match (rig, &rig_files) {
+        (Some(args), Some(files)) => {
             stage.set_message("fitting the joint regressor");
-            let rig = build_rig(&model, &set, args)?;
+            let rig = build_rig(&model, &set, args, files)?;
             model.with_rig(Some(rig)).map_err(err)?
         }
+        _ => model,
     };
     stage.finish_and_clear();
     if let ComponentSelection::Count(asked) = options.components
@@ -397,15 +403,36 @@ struct RigArgs {
     joints: Option<PathBuf>,
 }
 
+/// The rig file and, where given, the exact joints file, read.
+struct RigFiles {
+    source: RigSource,
+    exact: Option<HashMap<String, Vec<[f32; 3]>>>,
+}
+
+fn read_rig_files(args: &RigArgs) -> Result<RigFiles, String> {
+    let source = io::read_rig_source(&args.rig).map_err(err)?;
+    let exact = match &args.joints {
+        Some(path) => {
+            let names: Vec<&str> = source.bones.iter().map(|b| b.name.as_str()).collect();
+            Some(io::read_exact_joints(path, &names).map_err(err)?)
+        }
+        None => None,
+    };
+    Ok(RigFiles { source, exact })
+}
+
 /// The rig of a freshly built model: the rig file's bones and skin, the joint regressor fitted to
 /// the exact joints of the inputs (matched by file name) or from the rig's vertex rules.
-fn build_rig(model: &BodyModel, set: &RegisteredSet, args: &RigArgs) -> Result<Rig, String> {
-    let source = io::read_rig_source(&args.rig).map_err(err)?;
-    let Some(joints_path) = &args.joints else {
-        return fit_rig(model, &source, None).map_err(|e| format!("{}: {e}", args.rig.display()));
+fn build_rig(
+    model: &BodyModel,
+    set: &RegisteredSet,
+    args: &RigArgs,
+    files: &RigFiles,
+) -> Result<Rig, String> {
+    let source = &files.source;
+    let (Some(joints_path), Some(exact)) = (&args.joints, &files.exact) else {
+        return fit_rig(model, source, None).map_err(|e| format!("{}: {e}", args.rig.display()));
     };
-    let names: Vec<&str> = source.bones.iter().map(|b| b.name.as_str()).collect();
-    let exact = io::read_exact_joints(joints_path, &names).map_err(err)?;
     let training = set
         .paths
         .iter()
@@ -422,7 +449,7 @@ fn build_rig(model: &BodyModel, set: &RegisteredSet, args: &RigArgs) -> Result<R
             Ok(TrainingJoints { body, joints })
         })
         .collect::<Result<Vec<_>, String>>()?;
-    fit_rig(model, &source, Some(&training)).map_err(|e| format!("{}: {e}", args.rig.display()))
+    fit_rig(model, source, Some(&training)).map_err(|e| format!("{}: {e}", args.rig.display()))
 }
 
 /// The named columns of a CSV feature file, one value per input mesh (matched by file name).

@@ -3,18 +3,21 @@
 use std::path::PathBuf;
 
 use bevy_pca_body::io;
-use bevy_pca_body::io::{GltfExportOptions, read_model, write_obj};
+use bevy_pca_body::io::{GltfExportOptions, write_obj};
 use bevy_pca_body::model::ShapeCode;
 
 use crate::common::{
-    BodyArgs, CliResult, check_not_an_input, check_writable_folder, err, join, print_json,
+    BodyArgs, CliResult, check_extension, check_not_an_input, check_writable_folder, err, join,
+    print_json, read_model_named,
 };
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
     model: PathBuf,
-    /// Decode this code instead of encoding.
-    #[arg(long, conflicts_with_all = ["coefficients", "alpha", "random"])]
+    /// Decode this code instead of encoding (the body is the code's: no body options).
+    #[arg(long, conflicts_with_all = [
+        "coefficients", "alpha", "random", "seed", "height", "mass", "chest", "waist", "hips", "inseam",
+    ])]
     decode: Option<String>,
     /// With --decode: write the body here (OBJ, or GLB when the name ends in .glb).
     #[arg(short, long, requires = "decode")]
@@ -34,20 +37,29 @@ pub(crate) fn run(args: Args) -> CliResult {
         body,
         json,
     } = args;
+    // (clap's `requires` lets `--random -o` through: `--random` conflicts with `--decode`)
+    if output.is_some() && decode.is_none() {
+        return Err("-o writes the body of a code: it needs --decode CODE".into());
+    }
     if let Some(output) = &output {
         check_not_an_input(output, &[&model])?;
-    }
-    let model = read_model(&model).map_err(err)?;
-    let body = match &decode {
-        Some(code) => code
-            .parse::<ShapeCode>()
-            .and_then(|code| code.decode(&model))
-            .map_err(err)?,
-        None => body.coefficients(&model)?,
-    };
-    let code = ShapeCode::encode(&model, &body).map_err(err)?;
-    if let Some(output) = &output {
         check_writable_folder(output)?;
+        check_extension(output, &["obj", "glb"])?;
+    }
+    let model = read_model_named(&model)?;
+    // a code given is checked and decoded as given (not encoded again from its body)
+    let (code, body) = match &decode {
+        Some(text) => {
+            let code = text.parse::<ShapeCode>().map_err(err)?;
+            let body = code.decode(&model).map_err(err)?;
+            (code, body)
+        }
+        None => {
+            let body = body.coefficients(&model)?;
+            (ShapeCode::encode(&model, &body).map_err(err)?, body)
+        }
+    };
+    if let Some(output) = &output {
         if output
             .extension()
             .is_some_and(|e| e.eq_ignore_ascii_case("glb"))

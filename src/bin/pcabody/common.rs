@@ -4,7 +4,7 @@
 use std::path::{Path, PathBuf};
 
 use bevy_pca_body::geometry::{Measurement, Measurements};
-use bevy_pca_body::io::{write_obj, write_obj_to};
+use bevy_pca_body::io::{FormatError, read_model, write_obj, write_obj_to};
 use bevy_pca_body::model::{BodyModel, BodyModelScratch};
 use bevy_pca_body::rig::Pose;
 use bevy_pca_body::semantic::{Target, TargetOptions};
@@ -22,6 +22,49 @@ pub(crate) type Bodies<'a> = Box<dyn Iterator<Item = Result<Vec<f32>, String>> +
 /// Any error as the tool's message.
 pub(crate) fn err(e: impl std::fmt::Display) -> String {
     e.to_string()
+}
+
+/// Reads the model at `path`; its error names the file (a read error already does).
+pub(crate) fn read_model_named(path: impl AsRef<Path>) -> Result<BodyModel, String> {
+    let path = path.as_ref();
+    read_model(path).map_err(|e| match e {
+        FormatError::Io { .. } => e.to_string(),
+        e => format!("{}: {e}", path.display()),
+    })
+}
+
+/// The farthest, on average, that a mesh may lie from its projection onto the model to be taken
+/// for one of its bodies, as a share of the mean body's size (its bounding-box diagonal): a
+/// registered body lies within a few millimetres; a sphere, a body with its vertices shuffled, one
+/// rotated by 90° or one in other units lie decimetres to metres off.
+const NOT_A_BODY: f32 = 0.02;
+
+/// Refuses `mesh` when its `projection` onto `model` says it is not one of the model's bodies.
+pub(crate) fn check_is_a_body(
+    model: &BodyModel,
+    mesh: &Path,
+    projection: &bevy_pca_body::model::Projection,
+) -> CliResult {
+    let (lo, hi) = model.mean().iter().fold(
+        ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
+        |(lo, hi), p| {
+            (
+                std::array::from_fn(|a| lo[a].min(p[a])),
+                std::array::from_fn(|a| hi[a].max(p[a])),
+            )
+        },
+    );
+    let size = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f32>().sqrt();
+    let limit = NOT_A_BODY * size;
+    if projection.mean_error.is_finite() && projection.mean_error <= limit {
+        return Ok(());
+    }
+    Err(format!(
+        "{}: not a body of this model: it lies {:.3} model units from the nearest body on average (at most {limit:.3}, {} % of the body's size; is it in other units, turned, or another mesh?)",
+        mesh.display(),
+        projection.mean_error,
+        100.0 * NOT_A_BODY
+    ))
 }
 
 /// Prints `value` as pretty JSON on standard output.
@@ -214,9 +257,37 @@ pub(crate) fn check_not_an_input(output: &Path, inputs: &[&Path]) -> CliResult {
     }
 }
 
+/// Refuses, before any work, an output file whose extension is none of `extensions` (lower
+/// case, without the dot), the formats the command writes: the file's name says its format.
+pub(crate) fn check_extension(output: &Path, extensions: &[&str]) -> CliResult {
+    let given = output
+        .extension()
+        .map(|e| e.to_string_lossy().to_ascii_lowercase());
+    if given.as_deref().is_some_and(|e| extensions.contains(&e)) {
+        return Ok(());
+    }
+    let wanted: Vec<String> = extensions.iter().map(|e| format!(".{e}")).collect();
+    Err(format!(
+        "{}: this command writes {} files: name the output so",
+        output.display(),
+        wanted.join(" or ")
+    ))
+}
+
 /// Fails early, before any work, when `output` cannot be written: its folder is missing or is
-/// not a folder, or `output` itself is a folder.
+/// not a folder, or `output` itself is a folder (or ends in a path separator, as a folder's name).
 pub(crate) fn check_writable_folder(output: &Path) -> CliResult {
+    if output
+        .as_os_str()
+        .to_string_lossy()
+        .ends_with(std::path::MAIN_SEPARATOR)
+    {
+        return Err(format!(
+            "{}: names a folder (it ends in {}): give a file name",
+            output.display(),
+            std::path::MAIN_SEPARATOR
+        ));
+    }
     let dir = match output.parent() {
         Some(dir) if !dir.as_os_str().is_empty() => dir,
         _ => Path::new("."),

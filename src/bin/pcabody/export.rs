@@ -4,12 +4,13 @@
 use std::path::{Path, PathBuf};
 
 use bevy_pca_body::io;
-use bevy_pca_body::io::{GltfExportOptions, GltfItem, beside, read_model, read_proxy};
+use bevy_pca_body::io::{GltfExportOptions, GltfItem, beside, read_proxy};
 use bevy_pca_body::rig::Motion;
 use serde::Serialize;
 
 use crate::common::{
-    BodyArgs, CliResult, check_not_an_input, check_writable_folder, err, print_json,
+    BodyArgs, CliResult, check_extension, check_not_an_input, check_writable_folder, err,
+    print_json, read_model_named,
 };
 
 #[derive(clap::Args)]
@@ -72,7 +73,20 @@ pub(crate) fn run(args: Args) -> CliResult {
     let mut inputs: Vec<&Path> = vec![&model];
     inputs.extend(wear.iter().map(PathBuf::as_path));
     check_not_an_input(&output, &inputs)?;
-    let model = read_model(&model).map_err(err)?;
+    check_writable_folder(&output)?;
+    check_extension(&output, &["glb"])?;
+    if let Some((i, c)) = clip
+        .iter()
+        .enumerate()
+        .find(|(i, c)| clip[..*i].contains(c))
+    {
+        return Err(format!(
+            "--clip {c} is given twice (entries {} and {}): each clip is one animation",
+            clip[..i].iter().position(|o| o == c).map_or(0, |p| p + 1),
+            i + 1
+        ));
+    }
+    let model = read_model_named(&model)?;
     let mut proxies = Vec::with_capacity(wear.len());
     for path in &wear {
         let proxy = read_proxy(path).map_err(err)?;
@@ -103,7 +117,6 @@ pub(crate) fn run(args: Args) -> CliResult {
             "shipped" => io::SHIPPED_MODEL_COPYRIGHT.to_string(),
             _ => c,
         }));
-    check_writable_folder(&output)?;
     let bytes = io::write_dressed_gltf(&output, &model, &body, &items, &options).map_err(err)?;
     let summary = ExportReport {
         file: output.display().to_string(),

@@ -3,11 +3,11 @@
 use std::path::{Path, PathBuf};
 
 use bevy_pca_body::fit::{FitOptions, fit_scan, read_markers};
-use bevy_pca_body::io::{read_model, read_obj, write_obj};
+use bevy_pca_body::io::{read_obj, write_obj};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::common::{CliResult, FileReport, err, join, output_paths, print_json};
+use crate::common::{CliResult, FileReport, err, join, output_paths, print_json, read_model_named};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -100,6 +100,27 @@ fn scale(points: &mut [[f32; 3]], factor: f32) {
     }
 }
 
+/// Refuses a marker file whose `scan` field (the shared scans' files have one) names another scan
+/// than `scan`, compared by file name: markers of another scan "fit" with a small marker error
+/// and a wrong body.
+fn check_markers_are_for(markers: &Path, scan: &Path) -> CliResult {
+    let text =
+        std::fs::read_to_string(markers).map_err(|e| format!("{}: {e}", markers.display()))?;
+    let file: serde_json::Value =
+        serde_json::from_str(&text).map_err(|e| format!("{}: {e}", markers.display()))?;
+    let Some(named) = file.get("scan").and_then(serde_json::Value::as_str) else {
+        return Ok(());
+    };
+    if Path::new(named).file_name() == scan.file_name() {
+        return Ok(());
+    }
+    Err(format!(
+        "{}: the markers are for the scan {named}, not {}",
+        markers.display(),
+        scan.display()
+    ))
+}
+
 fn fit(
     model_path: &Path,
     scans: &[PathBuf],
@@ -109,7 +130,7 @@ fn fit(
     unit: f32,
     as_json: bool,
 ) -> CliResult {
-    let model = read_model(model_path).map_err(err)?;
+    let model = read_model_named(model_path)?;
     let outputs = output_paths(scans, output, "fit.obj")?;
     std::fs::create_dir_all(output).map_err(|e| format!("{}: {e}", output.display()))?;
     let options = FitOptions::default().refine(refine);
@@ -123,7 +144,9 @@ fn fit(
         bar.set_message(scan_path.display().to_string());
         let named = |e: &dyn std::fmt::Display| format!("{}: {e}", scan_path.display());
         let mut scan = read_obj(scan_path).map_err(err)?;
-        let mut markers = read_markers(&marker_file(markers, scan_path)).map_err(err)?;
+        let marker_path = marker_file(markers, scan_path);
+        let mut markers = read_markers(&marker_path).map_err(err)?;
+        check_markers_are_for(&marker_path, scan_path)?;
         scale(&mut scan.positions, unit);
         for marker in &mut markers {
             scale(std::slice::from_mut(&mut marker.position), unit);

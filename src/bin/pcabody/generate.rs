@@ -3,13 +3,13 @@
 
 use std::path::{Path, PathBuf};
 
-use bevy_pca_body::io::read_model;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::rig::{Motion, Pose, StillPose};
 use bevy_pca_body::semantic::TargetOptions;
 
 use crate::common::{
-    BodyArgs, CliResult, check_not_an_input, describe, err, print_json, write_bodies,
+    BodyArgs, CliResult, check_not_an_input, describe, err, print_json, read_model_named,
+    write_bodies,
 };
 use crate::wear::Wardrobe;
 
@@ -56,7 +56,7 @@ pub(crate) fn run(args: Args) -> CliResult {
     let mut inputs: Vec<&Path> = vec![&model];
     inputs.extend(wear.iter().map(PathBuf::as_path));
     check_not_an_input(&output, &inputs)?;
-    let model = read_model(&model).map_err(err)?;
+    let model = read_model_named(&model)?;
     let pose = pose.map(|p| parse_pose(&model, &p)).transpose()?;
     let wardrobe = if wear.is_empty() {
         None
@@ -102,6 +102,10 @@ pub(crate) fn run(args: Args) -> CliResult {
 /// `--pose NAME` or `--pose CLIP@PHASE`.
 fn parse_pose(model: &BodyModel, given: &str) -> Result<Pose, String> {
     match given.split_once('@') {
+        // a clip without its phase: say how to give one
+        None if given.parse::<Motion>().is_ok() => Err(format!(
+            "--pose {given} is a clip: give the phase of it to pose, in [0, 1): {given}@0.25"
+        )),
         None => given
             .parse::<StillPose>()
             .map_err(err)?

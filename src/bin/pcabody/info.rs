@@ -5,10 +5,9 @@ use std::path::{Path, PathBuf};
 
 use bevy_pca_body::geometry::{Landmarks, Measurements};
 use bevy_pca_body::io;
-use bevy_pca_body::io::read_model;
 use serde::Serialize;
 
-use crate::common::{CliResult, err, print_json};
+use crate::common::{CliResult, print_json, read_model_named};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -87,7 +86,7 @@ struct SemanticsReport<'a> {
 }
 
 fn info(path: &Path, as_json: bool) -> CliResult {
-    let model = read_model(path).map_err(err)?;
+    let model = read_model_named(path)?;
     let file_bytes = std::fs::metadata(path)
         .map_err(|e| format!("{}: {e}", path.display()))?
         .len();

@@ -1,11 +1,14 @@
 //! `pcabody interpolate`: a morph sequence between two registered meshes, through their
 //! coefficients.
 
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 
-use bevy_pca_body::io::{read_model, read_obj};
+use bevy_pca_body::io::read_obj;
 
-use crate::common::{CliResult, check_body_count, check_not_an_input, err, write_bodies};
+use crate::common::{
+    CliResult, check_body_count, check_is_a_body, check_not_an_input, err, read_model_named,
+    write_bodies,
+};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -34,15 +37,15 @@ pub(crate) fn run(args: Args) -> CliResult {
     for i in 0..steps {
         check_not_an_input(&output.join(step_name(i)), &[&model, &a, &b])?;
     }
-    let model = read_model(&model).map_err(err)?;
-    let ca = model
-        .project(&read_obj(&a).map_err(err)?.positions)
-        .map_err(err)?
-        .coefficients;
-    let cb = model
-        .project(&read_obj(&b).map_err(err)?.positions)
-        .map_err(err)?
-        .coefficients;
+    let model = read_model_named(&model)?;
+    let coefficients = |mesh: &Path| -> Result<Vec<f32>, String> {
+        let projection = model
+            .project(&read_obj(mesh).map_err(err)?.positions)
+            .map_err(|e| format!("{}: {e}", mesh.display()))?;
+        check_is_a_body(&model, mesh, &projection)?;
+        Ok(projection.coefficients)
+    };
+    let (ca, cb) = (coefficients(&a)?, coefficients(&b)?);
     let bodies = (0..steps).map(|i| {
         model
             .interpolate(&cb, &ca, i as f32 / (steps - 1) as f32)

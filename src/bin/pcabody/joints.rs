@@ -2,11 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use bevy_pca_body::io::{read_model, read_obj};
+use bevy_pca_body::io::read_obj;
 use bevy_pca_body::rig::SkeletonError;
 use serde::Serialize;
 
-use crate::common::{CliResult, FileReport, err, print_json};
+use crate::common::{CliResult, FileReport, check_is_a_body, err, print_json, read_model_named};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -47,7 +47,7 @@ struct BoneReport {
 }
 
 fn joints(path: &Path, meshes: &[PathBuf], coefficients: &[f32], as_json: bool) -> CliResult {
-    let model = read_model(path).map_err(err)?;
+    let model = read_model_named(path)?;
     let rig = model
         .rig()
         .ok_or_else(|| format!("{}: {}", path.display(), SkeletonError::NoRig))?;
@@ -62,6 +62,7 @@ fn joints(path: &Path, meshes: &[PathBuf], coefficients: &[f32], as_json: bool) 
                 let projection = projector
                     .project(&positions)
                     .map_err(|e| format!("{}: {e}", mesh.display()))?;
+                check_is_a_body(&model, mesh, &projection)?;
                 Ok((mesh.display().to_string(), projection.coefficients))
             })
             .collect::<Result<_, String>>()?

@@ -2,9 +2,9 @@
 
 use std::path::{Path, PathBuf};
 
-use bevy_pca_body::io::{read_model, read_obj, write_obj};
+use bevy_pca_body::io::{read_obj, write_obj};
 
-use crate::common::{CliResult, FileReport, err, join, output_paths, print_json};
+use crate::common::{CliResult, FileReport, err, join, output_paths, print_json, read_model_named};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -24,7 +24,7 @@ pub(crate) fn run(args: Args) -> CliResult {
 }
 
 fn project(path: &Path, meshes: &[PathBuf], as_json: bool, output: Option<&Path>) -> CliResult {
-    let model = read_model(path).map_err(err)?;
+    let model = read_model_named(path)?;
     let outputs = match output {
         Some(dir) => output_paths(meshes, dir, "mesh.obj")?,
         None => Vec::new(),
