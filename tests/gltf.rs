@@ -565,3 +565,107 @@ fn dressed_export_errors_name_the_item() {
     assert!(write_dressed_gltf(&path, &bare, &[], &items, &options).is_err());
     assert!(!path.exists());
 }
+
+/// The exported body's skin, normals, UVs and winding against the model's own data: `JOINTS_0`
+/// and `WEIGHTS_0` are the rig's influences of each render vertex's model vertex (normalised),
+/// the normals those of the file's own positions (not stale), `TEXCOORD_0` the OBJ's UVs with v
+/// flipped, the triangles the model's faces in their winding, and each joint node's world
+/// position the regressed joint of this body, lifted with it onto the ground.
+#[test]
+fn the_exported_skin_normals_uvs_and_winding_are_the_models() {
+    use bevy_pca_body::geometry::{NormalScratch, NormalSolver};
+    let model = model();
+    let rig = model.rig().unwrap();
+    let c = model.sample(9, 1, Some(2.0)).unwrap().remove(0);
+    let options = GltfExportOptions::default().shape_keys(0);
+    let (root, bin) = parse_glb(&export_gltf(&model, &c, &options).unwrap());
+    let primitive = &root.meshes[0].primitives[0];
+    let layout = RenderLayout::new(model.topology());
+    let positions = rows::<3>(&root, &bin, primitive, json::mesh::Semantic::Positions);
+    let normals = rows::<3>(&root, &bin, primitive, json::mesh::Semantic::Normals);
+    let uvs = rows::<2>(&root, &bin, primitive, json::mesh::Semantic::TexCoords(0));
+    let weights = rows::<4>(&root, &bin, primitive, json::mesh::Semantic::Weights(0));
+    let joints = {
+        let accessor = primitive.attributes
+            [&json::validation::Checked::Valid(json::mesh::Semantic::Joints(0))];
+        view_bytes(
+            &root,
+            &bin,
+            root.accessors[accessor.value()].buffer_view.unwrap(),
+        )
+        .to_vec()
+    };
+    // this body, on the ground
+    let body = model.evaluate_to_vec(&c).unwrap();
+    let ground = -lowest(&body);
+    assert!(max_distance(&positions, &render(&model, &lifted(&body, ground))) <= 1e-6);
+    // normals of the file's own positions (welded on the model's topology)
+    let mut own = vec![[0.0; 3]; body.len()];
+    NormalSolver::new(model.topology()).compute(
+        &lifted(&body, ground),
+        &mut NormalScratch::default(),
+        &mut own,
+    );
+    assert!(max_distance(&normals, &render(&model, &own)) <= 1e-5);
+    for (r, &v) in layout.render_to_model.iter().enumerate() {
+        let skin = &rig.skin[v as usize];
+        assert_eq!(
+            &joints[4 * r..4 * r + 4],
+            skin.bones.map(|b| b as u8),
+            "vertex {v}"
+        );
+        let total: f32 = skin.weights.iter().sum();
+        for k in 0..4 {
+            assert!(
+                (weights[r][k] - skin.weights[k] / total).abs() < 1e-6,
+                "vertex {v}"
+            );
+        }
+        assert_eq!(
+            uvs[r],
+            [layout.uvs[r][0], 1.0 - layout.uvs[r][1]],
+            "vertex {v}"
+        );
+    }
+    // the triangles: the model's faces, fan-triangulated in their winding
+    let indices = &root.accessors[primitive.indices.unwrap().value()];
+    let view = view_bytes(&root, &bin, indices.buffer_view.unwrap());
+    let file: Vec<u32> = view
+        .chunks_exact(2)
+        .map(|b| u32::from(u16::from_le_bytes([b[0], b[1]])))
+        .collect();
+    let welded: Vec<[u32; 3]> = file
+        .chunks_exact(3)
+        .map(|t| [0, 1, 2].map(|k| layout.render_to_model[t[k] as usize]))
+        .collect();
+    assert_eq!(welded, model.topology().triangles());
+    // the skeleton: each joint node's world translation is the regressed joint head, lifted
+    let heads = model.joints(&c).unwrap();
+    let mut world = vec![Mat4::IDENTITY; rig.bones.len()];
+    let first = root
+        .nodes
+        .iter()
+        .position(|n| n.name.as_deref() == Some(rig.bones[0].name.as_str()))
+        .unwrap();
+    for (b, bone) in rig.bones.iter().enumerate() {
+        let node = &root.nodes[first + b];
+        assert_eq!(node.name.as_deref(), Some(bone.name.as_str()));
+        let t = Vec3::from(node.translation.unwrap_or([0.0; 3]));
+        let q = node
+            .rotation
+            .as_ref()
+            .map_or(Quat::IDENTITY, |q| Quat::from_array(q.0));
+        let local = Mat4::from_rotation_translation(q, t);
+        world[b] = match bone.parent {
+            None => local,
+            Some(p) => world[usize::from(p)] * local,
+        };
+        let head = Vec3::from(heads[2 * b]) + Vec3::Y * ground;
+        let at = world[b].transform_point3(Vec3::ZERO);
+        assert!(
+            at.distance(head) < 1e-4,
+            "{}: {at} against {head}",
+            bone.name
+        );
+    }
+}

@@ -558,3 +558,32 @@ fn the_shipped_bodys_normals_match_a_plain_newell_reference() {
         assert!((n - r).length() < 1e-5, "vertex {i}: {n} against {r}");
     }
 }
+
+/// The PCA's sign rule (docs/architecture.md): along every component, the training body with the
+/// largest score scores positive, on full and sampled models alike.
+#[test]
+fn each_component_points_towards_the_body_that_scores_most_on_it() {
+    for (seed, samples) in [(1, None), (2, Some(60)), (3, Some(40))] {
+        let set = common::set(20, seed);
+        let options = BuildOptions::default()
+            .components(ComponentSelection::Count(6))
+            .samples(samples);
+        let model = build_model(&set, &options, &mut |_| {}).unwrap();
+        let scores: Vec<Vec<f32>> = set
+            .bodies
+            .iter()
+            .map(|body| model.project(body).unwrap().coefficients)
+            .collect();
+        for i in 0..model.component_count() {
+            let top = scores
+                .iter()
+                .map(|s| s[i])
+                .max_by(|a, b| a.abs().total_cmp(&b.abs()))
+                .unwrap();
+            assert!(
+                top > 0.0,
+                "seed {seed}, {samples:?} samples, component {i}: {top}"
+            );
+        }
+    }
+}
