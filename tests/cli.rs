@@ -367,6 +367,7 @@ fn absurd_generate_arguments_are_one_line_errors_and_write_nothing() {
         (vec!["--coefficients", "2,inf"], "not a finite"),
         (vec!["--count", "3"], "--random"),
         (vec!["--pose", "walk"], "walk@0.25"),
+        (vec!["--height", "1e30"], "no person's (people: 0.3 to 3 m)"),
     ] {
         let mut all = vec!["generate", model, "-o", o];
         all.extend(&args);

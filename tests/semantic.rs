@@ -238,6 +238,24 @@ fn targets_outside_the_model_or_malformed_are_typed_errors() {
             Err(TargetError::BadTarget { .. })
         ));
     }
+    // values no person has: named, not solved for (1e30 m "reached" the mean body's 1.66 m)
+    for (measurement, value) in [
+        (Measurement::Stature, 1e30),
+        (Measurement::Stature, 180.0),
+        (Measurement::Mass, 75_000.0),
+        (Measurement::Waist, 82.0),
+    ] {
+        match model.fit_targets(&[], &[Target::new(measurement, value)], &options) {
+            Err(TargetError::NotAPerson {
+                measurement: m,
+                value: v,
+                ..
+            }) => {
+                assert_eq!((m, v), (measurement, value));
+            }
+            other => panic!("{measurement} = {value}: {other:?}"),
+        }
+    }
     let twice = [
         Target::new(Measurement::Mass, 70.0),
         Target::new(Measurement::Mass, 71.0),

@@ -87,6 +87,18 @@ impl Measurement {
             _ => "m",
         }
     }
+
+    /// The values people have, generously bounded (m, or kg for the mass): a value outside is a
+    /// mistake (another unit, a typo), not a body to solve for.
+    #[must_use]
+    pub fn human_range(self) -> std::ops::RangeInclusive<f32> {
+        match self {
+            Measurement::Stature => 0.3..=3.0,
+            Measurement::Mass => 1.0..=700.0,
+            Measurement::Chest | Measurement::Waist | Measurement::Hips => 0.1..=3.0,
+            Measurement::Inseam => 0.1..=1.6,
+        }
+    }
 }
 
 impl fmt::Display for Measurement {

@@ -84,6 +84,22 @@ pub enum TargetError {
         /// The value given.
         value: f32,
     },
+    /// A value no person has (another unit, a typo): the nearest body would mean nothing.
+    #[error(
+        "target {measurement} = {value} {unit} is no person's (people: {low} to {high} {unit})"
+    )]
+    NotAPerson {
+        /// The measurement.
+        measurement: Measurement,
+        /// The value given.
+        value: f32,
+        /// The measurement's unit (`m` or `kg`).
+        unit: &'static str,
+        /// The smallest value accepted ([`Measurement::human_range`]).
+        low: f32,
+        /// The largest.
+        high: f32,
+    },
     /// The same measurement twice.
     #[error("target {0} is given twice")]
     Duplicate(Measurement),
@@ -172,6 +188,16 @@ fn solve_targets(
             return Err(TargetError::BadTarget {
                 measurement: t.measurement,
                 value: t.value,
+            });
+        }
+        let people = t.measurement.human_range();
+        if !people.contains(&t.value) {
+            return Err(TargetError::NotAPerson {
+                measurement: t.measurement,
+                value: t.value,
+                unit: t.measurement.unit(),
+                low: *people.start(),
+                high: *people.end(),
             });
         }
         if targets[..i].iter().any(|o| o.measurement == t.measurement) {
