@@ -453,3 +453,67 @@ fn garments_are_pushed_out_of_the_drawn_skin_and_nothing_else_moves() {
         assert_eq!(*p, hair_fit[v as usize]);
     }
 }
+
+/// An item asset that changes (a hot reload, or a game replacing it) is made again on every
+/// body that wears it, on both paths and with the push-out: nothing made from the old item (its
+/// shared mesh, push-out binding or skin weights) is used for the new one.
+#[test]
+fn a_changed_item_is_made_again_on_every_body_that_wears_it() {
+    use bevy_pca_body::plugin::BodyRender;
+    const SHOES: &str = "items/clothes/shoes01/shoes01.mhclo";
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let model = load_model(&mut app, "bodies/makehuman.pcabody");
+    let suit = load_item(&mut app, SUIT);
+    let shoes = load_item(&mut app, SHOES);
+    let spawn = |app: &mut App, render: BodyRender, push_out: Option<f32>| {
+        app.world_mut()
+            .spawn((
+                BodyShape::new(model.clone(), vec![0.5, -1.0]),
+                render,
+                BodySkeleton,
+                BodyOutfit::new([suit.clone()]).with_push_out(push_out),
+            ))
+            .id()
+    };
+    let exact = spawn(&mut app, BodyRender::OwnMesh, None);
+    let pushed = spawn(&mut app, BodyRender::OwnMesh, Some(0.002));
+    let shared = spawn(&mut app, BodyRender::SharedMesh, None);
+    settle(&mut app);
+    let suit_vertices = {
+        let items = app.world().resource::<Assets<BodyItem>>();
+        items.get(&suit).unwrap().render_vertices().len()
+    };
+    for body in [exact, pushed, shared] {
+        assert_eq!(positions(&app, &worn(&app, body)[0].1).len(), suit_vertices);
+    }
+    // the suit's asset becomes the shoes
+    let new_item = {
+        let items = app.world().resource::<Assets<BodyItem>>();
+        let shoes = items.get(&shoes).unwrap();
+        BodyItem::new(shoes.proxy().clone(), None)
+    };
+    let shoe_vertices = new_item.render_vertices().len();
+    assert_ne!(shoe_vertices, suit_vertices);
+    app.world_mut()
+        .resource_mut::<Assets<BodyItem>>()
+        .insert(suit.id(), new_item)
+        .unwrap();
+    settle(&mut app);
+    let m = model_of(&app, &model);
+    check_items_fit(&app, exact, &m, &[0.5, -1.0]);
+    for body in [pushed, shared] {
+        let (_, mesh, _) = worn(&app, body)[0].clone();
+        assert_eq!(positions(&app, &mesh).len(), shoe_vertices, "{body}");
+    }
+    // the pushed-out shoes: MakeHuman's fit, moved at most a few millimetres off the skin
+    let base = m.evaluate_base(&[0.5, -1.0]).unwrap();
+    let items = app.world().resource::<Assets<BodyItem>>();
+    let item = items.get(&suit).unwrap();
+    let fit = item.proxy().evaluate_to_vec(&base).unwrap();
+    let drawn = positions(&app, &worn(&app, pushed)[0].1);
+    for (p, &v) in drawn.iter().zip(item.render_vertices()) {
+        let e = fit[v as usize];
+        let d = (0..3).map(|k| (p[k] - e[k]).powi(2)).sum::<f32>().sqrt();
+        assert!(d <= 0.02, "a shoe vertex {d} m off its fit");
+    }
+}

@@ -203,7 +203,12 @@ pub(super) fn dress_bodies(
                 .flatten();
             let kept = old.iter().position(|w| w.item == *item_id);
             let worn = match kept {
-                Some(at) if old[at].shared == shared_mesh.is_some() && !shared => {
+                // (a changed item gets a new mesh: the old one is the old item's)
+                Some(at)
+                    if old[at].shared == shared_mesh.is_some()
+                        && !shared
+                        && !changed.contains(item_id) =>
+                {
                     let mut worn = old.swap_remove(at);
                     if worn.drawn != drawn {
                         if let Some(mesh) = meshes.get_mut(&worn.mesh) {
