@@ -85,8 +85,30 @@ fn random_and_mutated_inputs_never_panic_or_allocate_hugely() {
     assert!(from_bytes(&valid).unwrap().rig().is_some());
     let mut rng = NormalRng::new(7);
     let rejected = fuzz(&valid, 300, &mut rng);
-    // a flip inside the float data may still read as a model: only most are rejected
+    // its checksums refuse every damaged copy but those the damage left as they were (a slice
+    // of nothing removed or duplicated)
+    assert!(rejected > 290, "{rejected} of 300 damaged inputs rejected");
+    // the same file without its checksums (as files from before them are read): the chunk
+    // decoders and the model's validation behind them, fuzzed; a flip inside the float data may
+    // still read as a model, and every model read gives finite bodies and joints
+    let unchecked = without_sums(&valid);
+    assert!(from_bytes(&unchecked).is_ok());
+    let rejected = fuzz(&unchecked, 300, &mut rng);
     assert!(rejected > 150, "{rejected} of 300 damaged inputs rejected");
+}
+
+/// `bytes` (a `.pcabody` file) with its `SUMS` chunk, the last, taken out.
+fn without_sums(bytes: &[u8]) -> Vec<u8> {
+    let count = u32::from_le_bytes(bytes[12..16].try_into().unwrap());
+    let mut at = 16;
+    for _ in 0..count - 1 {
+        let len = u64::from_le_bytes(bytes[at + 4..at + 12].try_into().unwrap()) as usize;
+        at += 12 + len;
+    }
+    assert_eq!(&bytes[at..at + 4], b"SUMS");
+    let mut out = bytes[..at].to_vec();
+    out[12..16].copy_from_slice(&(count - 1).to_le_bytes());
+    out
 }
 
 /// Reads `rounds` inputs made from `valid` (noise, flipped bits, truncations, huge length
@@ -144,8 +166,26 @@ fn fuzz(valid: &[u8], rounds: usize, rng: &mut NormalRng) -> usize {
             "round {round}: a {largest}-byte allocation for {} input bytes",
             input.len()
         );
-        if result.is_err() {
-            rejected += 1;
+        match result {
+            Err(_) => rejected += 1,
+            // whatever loads gives finite bodies (and joints) within the coefficients' reach
+            Ok(model) => {
+                for c in [0.0f32, 3.0, -1000.0] {
+                    let coefficients = vec![c; model.component_count()];
+                    let body = model.evaluate_to_vec(&coefficients).unwrap();
+                    assert!(
+                        body.iter().flatten().all(|v| v.is_finite()),
+                        "round {round}"
+                    );
+                    if model.rig().is_some() {
+                        let joints = model.joints(&coefficients).unwrap();
+                        assert!(
+                            joints.iter().flatten().all(|v| v.is_finite()),
+                            "round {round}"
+                        );
+                    }
+                }
+            }
         }
     }
     rejected
