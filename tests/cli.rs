@@ -656,6 +656,44 @@ fn build_with_a_rig_then_joints_and_posed_generate() {
         s(&joints),
     ]);
     assert!(String::from_utf8_lossy(&missing.stderr).contains("no joints for"));
+    // a value past f32's range: the joints file and the body are named, not the rig
+    let names: Vec<String> = paths
+        .iter()
+        .map(|p| p.file_name().unwrap().to_string_lossy().into_owned())
+        .collect();
+    let mut entries = serde_json::Map::new();
+    for (i, name) in names.iter().enumerate() {
+        let head = if i == 3 { 1e39 } else { 0.0 };
+        entries.insert(
+            name.clone(),
+            serde_json::json!({"heads": [[0, head, 0], [0, 1, 0], [0, 2, 0]], "tails": [[0, 1, 0], [0, 2, 0], [0, 3, 0]]}),
+        );
+    }
+    std::fs::write(
+        &joints,
+        serde_json::json!({"bones": ["Root", "pelvis", "spine_01"], "bodies": entries}).to_string(),
+    )
+    .unwrap();
+    let infinite = pcabody(&[
+        "build",
+        s(&meshes),
+        "-o",
+        s(&out),
+        "--rig",
+        s(&rig),
+        "--joints",
+        s(&joints),
+    ]);
+    let stderr = String::from_utf8_lossy(&infinite.stderr);
+    assert!(!infinite.status.success());
+    assert!(
+        stderr.contains("joints.json")
+            && stderr.contains(&format!(
+                "{}: the head of bone Root is not a finite",
+                names[3]
+            )),
+        "{stderr}"
+    );
     assert!(!out.exists(), "nothing written on failure");
 }
 

@@ -185,12 +185,20 @@ pub fn read_exact_joints(
                     bones.len()
                 )));
             }
-            let points = body
+            let points: Vec<[f32; 3]> = body
                 .heads
                 .into_iter()
                 .zip(body.tails)
                 .flat_map(|(h, t)| [h, t])
                 .collect();
+            // (JSON has no NaN, but a value past f32's range reads as infinite)
+            if let Some(k) = points.iter().position(|p| !p.iter().all(|v| v.is_finite())) {
+                return Err(invalid(format!(
+                    "{name}: the {} of bone {} is not a finite f32",
+                    if k % 2 == 0 { "head" } else { "tail" },
+                    bones[k / 2]
+                )));
+            }
             Ok((name, points))
         })
         .collect()

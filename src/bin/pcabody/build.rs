@@ -12,7 +12,7 @@ use bevy_pca_body::model::{
     RegisteredSet, Rig, SamplingMethod, Semantics, TrainingPoints, WeightScheme, build_model,
     fit_points,
 };
-use bevy_pca_body::rig::{RigSource, TrainingJoints, fit_rig, skin_influences};
+use bevy_pca_body::rig::{RigFitError, RigSource, TrainingJoints, fit_rig, skin_influences};
 use indicatif::{ProgressBar, ProgressStyle};
 
 use crate::common::{CliResult, check_not_an_input, check_writable_folder, err};
@@ -449,7 +449,15 @@ fn build_rig(
             Ok(TrainingJoints { body, joints })
         })
         .collect::<Result<Vec<_>, String>>()?;
-    fit_rig(model, source, Some(&training)).map_err(|e| format!("{}: {e}", args.rig.display()))
+    fit_rig(model, source, Some(&training)).map_err(|e| match e {
+        // bad joints are the joints file's, of the body named by its file
+        RigFitError::BadTrainingJoints { body, reason } => format!(
+            "{}: the joints of {}: {reason}",
+            joints_path.display(),
+            set.paths[body].display()
+        ),
+        e => format!("{}: {e}", args.rig.display()),
+    })
 }
 
 /// The named columns of a CSV feature file, one value per input mesh (matched by file name).
