@@ -615,11 +615,8 @@ fn the_exported_skin_normals_uvs_and_winding_are_the_models() {
             "vertex {v}"
         );
         let total: f32 = skin.weights.iter().sum();
-        for k in 0..4 {
-            assert!(
-                (weights[r][k] - skin.weights[k] / total).abs() < 1e-6,
-                "vertex {v}"
-            );
+        for (file, own) in weights[r].iter().zip(&skin.weights) {
+            assert!((file - own / total).abs() < 1e-6, "vertex {v}");
         }
         assert_eq!(
             uvs[r],
