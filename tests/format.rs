@@ -238,6 +238,20 @@ fn inconsistent_parts_are_rejected_by_name() {
         },
         &|e| matches!(e, BodyModelError::Upsampling(_)),
     );
+    // the map's figures and names, printed by `pcabody info`: a NaN (JSON's null) or a terminal
+    // escape is refused
+    check(
+        &|p| p.upsampling.as_mut().unwrap().1.training_mean_error = f32::NAN,
+        &|e| matches!(e, BodyModelError::BadUpsamplingInfo(_)),
+    );
+    check(
+        &|p| p.upsampling.as_mut().unwrap().1.training_max_error = -1.0,
+        &|e| matches!(e, BodyModelError::BadUpsamplingInfo(_)),
+    );
+    check(
+        &|p| p.upsampling.as_mut().unwrap().1.scheme = "\u{1b}[2Jleast-squares".into(),
+        &|e| matches!(e, BodyModelError::BadUpsamplingInfo(_)),
+    );
 }
 
 #[test]

@@ -293,6 +293,13 @@ fn semantics_are_validated_against_the_model() {
             ..
         }))
     ));
+    // a feature name with a terminal escape (`pcabody info` prints the names)
+    let mut semantics = model.semantics().unwrap().clone();
+    semantics.regression.names[0] = "gender\u{1b}[8m".into();
+    assert!(matches!(
+        model.clone().with_semantics(Some(semantics)),
+        Err(BodyModelError::Regression(RegressionError::BadName(0)))
+    ));
     let plain = model.clone().with_semantics(None).unwrap();
     assert!(plain.semantics().is_none());
     // without stored semantics the landmarks are found on the mean: the same measurements

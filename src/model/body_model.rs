@@ -158,6 +158,10 @@ pub enum BodyModelError {
     /// A sampled model lacks its upsampling map, or the map is broken.
     #[error("upsampling map: {0}")]
     Upsampling(#[from] UpsamplingMapError),
+    /// The upsampling map's build figures are not finite non-negative errors, or its names hold
+    /// control characters (they are printed by `pcabody info`).
+    #[error("the upsampling map's build figures are damaged: {0}")]
+    BadUpsamplingInfo(&'static str),
     /// A sampled model without an upsampling map.
     #[error("the model has {samples} samples of {vertices} vertices but no upsampling map")]
     MissingUpsampling {
@@ -325,7 +329,23 @@ impl BodyModel {
                 .enumerate()
                 .all(|(i, &v)| i == v as usize);
         match &parts.upsampling {
-            Some((map, _)) => map.validate(n, s)?,
+            Some((map, info)) => {
+                map.validate(n, s)?;
+                let error = |e: f32| e.is_finite() && e >= 0.0;
+                if !(error(info.training_mean_error) && error(info.training_max_error)) {
+                    return Err(BodyModelError::BadUpsamplingInfo(
+                        "a training error is negative, NaN or infinite",
+                    ));
+                }
+                if [&info.scheme, &info.sampling]
+                    .iter()
+                    .any(|name| name.chars().any(char::is_control))
+                {
+                    return Err(BodyModelError::BadUpsamplingInfo(
+                        "a name holds a control character",
+                    ));
+                }
+            }
             None if !identity => {
                 return Err(BodyModelError::MissingUpsampling {
                     samples: s,

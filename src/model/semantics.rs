@@ -71,6 +71,9 @@ pub enum RegressionError {
     /// A value is NaN or infinite, or a feature scale is not positive.
     #[error("regression array {0} holds a non-finite value (or a scale that is not positive)")]
     NonFinite(&'static str),
+    /// A feature name is empty or holds a control character (a terminal escape).
+    #[error("feature {0} has an empty name or one with a control character")]
+    BadName(usize),
 }
 
 impl FeatureRegression {
@@ -78,6 +81,13 @@ impl FeatureRegression {
     /// decoding a file and by [`BodyModel::from_parts`](crate::model::BodyModel::from_parts)).
     pub fn validate(&self, components: usize) -> Result<(), RegressionError> {
         let (p, m) = (self.names.len(), self.components as usize);
+        if let Some(i) = self
+            .names
+            .iter()
+            .position(|n| n.is_empty() || n.chars().any(char::is_control))
+        {
+            return Err(RegressionError::BadName(i));
+        }
         if m != components {
             return Err(RegressionError::ComponentCount {
                 regression: m,
