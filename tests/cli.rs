@@ -311,6 +311,36 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
     let stderr = String::from_utf8(failed.stderr).unwrap();
     assert!(stderr.contains("999999"), "{stderr}");
     assert!(!out2.join("scan_000.obj").exists());
+    // one misplaced marker among good ones: the fit holds, and the marker is named
+    let mut markers: Vec<serde_json::Value> = (0..30)
+        .map(|k| {
+            let v = (k * 443) % moved.len();
+            serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": moved[v]})
+        })
+        .collect();
+    let v5 = markers[5]["vertex"].as_u64().unwrap() as usize;
+    markers[5]["position"] = serde_json::json!([moved[v5][0] + 0.3, moved[v5][1], moved[v5][2]]);
+    std::fs::write(
+        dir.path().join("markers_000.json"),
+        serde_json::json!({ "markers": markers }).to_string(),
+    )
+    .unwrap();
+    let stray = pcabody(&[
+        "fit",
+        model_path,
+        s(&scan),
+        "--markers",
+        s(dir.path()),
+        "-o",
+        s(&dir.path().join("fits4")),
+    ]);
+    let stderr = String::from_utf8_lossy(&stray.stderr);
+    assert!(stray.status.success(), "{stderr}");
+    assert!(
+        stderr.contains("marker \"m5\"") && stderr.contains("misplaced"),
+        "{stderr}"
+    );
+    assert!(!stderr.contains("marker \"m4\""), "{stderr}");
     // markers whose file says they are another scan's: refused, naming both
     let markers: Vec<serde_json::Value> = (0..30)
         .map(|k| {

@@ -2,7 +2,7 @@
 
 use std::path::{Path, PathBuf};
 
-use bevy_pca_body::fit::{FitOptions, fit_scan, read_markers};
+use bevy_pca_body::fit::{FitOptions, Marker, fit_scan, read_markers};
 use bevy_pca_body::io::{read_obj, write_obj};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -121,6 +121,42 @@ fn check_markers_are_for(markers: &Path, scan: &Path) -> CliResult {
     ))
 }
 
+/// How far (model units, metres for the shipped model) and how many times the median marker's
+/// distance a marker must lie from its vertex on the fit to be named as misplaced.
+const STRAY_MARKER: (f32, f32) = (0.03, 5.0);
+
+/// The markers that lie far from their vertex on the fit (`fitted`, the scan's frame), each as a
+/// warning naming it: a misplaced or mislabelled marker among good ones leaves the fit right but
+/// itself far off.
+fn stray_markers(markers: &[Marker], fitted: &[[f32; 3]]) -> Vec<String> {
+    let distance = |m: &Marker| {
+        let p = fitted[m.vertex as usize];
+        (0..3)
+            .map(|a| (p[a] - m.position[a]).powi(2))
+            .sum::<f32>()
+            .sqrt()
+    };
+    let mut sorted: Vec<f32> = markers.iter().map(distance).collect();
+    sorted.sort_by(f32::total_cmp);
+    let Some(&median) = sorted.get(sorted.len() / 2) else {
+        return Vec::new();
+    };
+    let (far, times) = STRAY_MARKER;
+    markers
+        .iter()
+        .filter(|m| distance(m) > far.max(times * median))
+        .map(|m| {
+            format!(
+                "marker {:?} (vertex {}) lies {:.1} cm from its vertex on the fit (the median marker {:.1} cm): is it misplaced?",
+                m.name,
+                m.vertex,
+                100.0 * distance(m),
+                100.0 * median
+            )
+        })
+        .collect()
+}
+
 fn fit(
     model_path: &Path,
     scans: &[PathBuf],
@@ -152,6 +188,9 @@ fn fit(
             scale(std::slice::from_mut(&mut marker.position), unit);
         }
         let mut fitted = fit_scan(&model, &scan, &markers, &options).map_err(|e| named(&e))?;
+        for warning in stray_markers(&markers, &fitted.positions) {
+            bar.suspend(|| eprintln!("warning: {}: {warning}", scan_path.display()));
+        }
         scale(&mut fitted.positions, 1.0 / unit);
         let comment = format!(
             "fit of {} by pcabody\ncoefficients {}",
