@@ -224,16 +224,20 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
         uvs: Vec::new(),
         uv_indices: Vec::new(),
     };
-    // `scan_000.obj` of `points` in `folder`, with 30 markers at model vertices
-    let write_scan = |folder: &Path, points: &[[f32; 3]]| {
-        let scan = folder.join("scan_000.obj");
-        bevy_pca_body::io::write_obj(&scan, points, &topology, "a test scan").unwrap();
-        let markers: Vec<serde_json::Value> = (0..30)
+    // 30 markers at model vertices, on `points`
+    let markers_on = |points: &[[f32; 3]]| -> Vec<serde_json::Value> {
+        (0..30)
             .map(|k| {
                 let v = (k * 443) % points.len();
                 serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": points[v]})
             })
-            .collect();
+            .collect()
+    };
+    // `scan_000.obj` of `points` in `folder`, with its markers
+    let write_scan = |folder: &Path, points: &[[f32; 3]]| {
+        let scan = folder.join("scan_000.obj");
+        bevy_pca_body::io::write_obj(&scan, points, &topology, "a test scan").unwrap();
+        let markers = markers_on(points);
         std::fs::write(
             folder.join("markers_000.json"),
             serde_json::json!({ "markers": markers }).to_string(),
@@ -242,6 +246,18 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
         scan
     };
     let scan = write_scan(dir.path(), &moved);
+    // `fit` of that scan with the markers in its folder, into `out`
+    let fit_into = |out: &Path| {
+        pcabody(&[
+            "fit",
+            model_path,
+            s(&scan),
+            "--markers",
+            s(dir.path()),
+            "-o",
+            s(out),
+        ])
+    };
     let out = dir.path().join("fits");
     let json = ok(&[
         "fit",
@@ -298,26 +314,13 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
     )
     .unwrap();
     let out2 = dir.path().join("fits2");
-    let failed = pcabody(&[
-        "fit",
-        model_path,
-        s(&scan),
-        "--markers",
-        s(dir.path()),
-        "-o",
-        s(&out2),
-    ]);
+    let failed = fit_into(&out2);
     assert!(!failed.status.success());
     let stderr = String::from_utf8(failed.stderr).unwrap();
     assert!(stderr.contains("999999"), "{stderr}");
     assert!(!out2.join("scan_000.obj").exists());
     // one misplaced marker among good ones: the fit holds, and the marker is named
-    let mut markers: Vec<serde_json::Value> = (0..30)
-        .map(|k| {
-            let v = (k * 443) % moved.len();
-            serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": moved[v]})
-        })
-        .collect();
+    let mut markers = markers_on(&moved);
     let v5 = markers[5]["vertex"].as_u64().unwrap() as usize;
     markers[5]["position"] = serde_json::json!([moved[v5][0] + 0.3, moved[v5][1], moved[v5][2]]);
     std::fs::write(
@@ -325,15 +328,7 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
         serde_json::json!({ "markers": markers }).to_string(),
     )
     .unwrap();
-    let stray = pcabody(&[
-        "fit",
-        model_path,
-        s(&scan),
-        "--markers",
-        s(dir.path()),
-        "-o",
-        s(&dir.path().join("fits4")),
-    ]);
+    let stray = fit_into(&dir.path().join("fits4"));
     let stderr = String::from_utf8_lossy(&stray.stderr);
     assert!(stray.status.success(), "{stderr}");
     assert!(
@@ -342,12 +337,7 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
     );
     assert!(!stderr.contains("marker \"m4\""), "{stderr}");
     // markers whose file says they are another scan's: refused, naming both
-    let markers: Vec<serde_json::Value> = (0..30)
-        .map(|k| {
-            let v = (k * 443) % moved.len();
-            serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": moved[v]})
-        })
-        .collect();
+    let markers = markers_on(&moved);
     for (named, fits) in [("scan_005.obj", false), ("elsewhere/scan_000.obj", true)] {
         std::fs::write(
             dir.path().join("markers_000.json"),
@@ -355,15 +345,7 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
         )
         .unwrap();
         let out3 = dir.path().join("fits3");
-        let run = pcabody(&[
-            "fit",
-            model_path,
-            s(&scan),
-            "--markers",
-            s(dir.path()),
-            "-o",
-            s(&out3),
-        ]);
+        let run = fit_into(&out3);
         let stderr = String::from_utf8_lossy(&run.stderr);
         assert_eq!(run.status.success(), fits, "{named}: {stderr}");
         if !fits {

@@ -358,6 +358,18 @@ fn view_bytes<'a>(
     &bin[start..start + view.byte_length.0 as usize]
 }
 
+/// A primitive's `JOINTS_0` (u8, four per vertex), as bytes.
+fn joint_bytes(root: &json::Root, bin: &[u8], primitive: &json::mesh::Primitive) -> Vec<u8> {
+    let accessor =
+        primitive.attributes[&json::validation::Checked::Valid(json::mesh::Semantic::Joints(0))];
+    view_bytes(
+        root,
+        bin,
+        root.accessors[accessor.value()].buffer_view.unwrap(),
+    )
+    .to_vec()
+}
+
 fn items_dir() -> std::path::PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("assets/items")
 }
@@ -457,16 +469,7 @@ fn a_dressed_export_has_each_item_on_the_skin_with_the_bodys_shape_keys() {
             assert!(error <= 1e-5, "{}: {error} m", item.name());
         }
         // the skin: the item's own weights (≤ 4, summing to 1), joints of the one skeleton
-        let joints = {
-            let accessor = primitive.attributes
-                [&json::validation::Checked::Valid(json::mesh::Semantic::Joints(0))];
-            view_bytes(
-                &root,
-                &bin,
-                root.accessors[accessor.value()].buffer_view.unwrap(),
-            )
-            .to_vec()
-        };
+        let joints = joint_bytes(&root, &bin, primitive);
         let weights = rows::<4>(&root, &bin, primitive, json::mesh::Semantic::Weights(0));
         let own = item.skin(&skin).unwrap();
         for (r, &v) in layout.render_to_model.iter().enumerate() {
@@ -585,16 +588,7 @@ fn the_exported_skin_normals_uvs_and_winding_are_the_models() {
     let normals = rows::<3>(&root, &bin, primitive, json::mesh::Semantic::Normals);
     let uvs = rows::<2>(&root, &bin, primitive, json::mesh::Semantic::TexCoords(0));
     let weights = rows::<4>(&root, &bin, primitive, json::mesh::Semantic::Weights(0));
-    let joints = {
-        let accessor = primitive.attributes
-            [&json::validation::Checked::Valid(json::mesh::Semantic::Joints(0))];
-        view_bytes(
-            &root,
-            &bin,
-            root.accessors[accessor.value()].buffer_view.unwrap(),
-        )
-        .to_vec()
-    };
+    let joints = joint_bytes(&root, &bin, primitive);
     // this body, on the ground
     let body = model.evaluate_to_vec(&c).unwrap();
     let ground = -lowest(&body);

@@ -165,7 +165,11 @@ impl Motion {
     /// missing bones are left at rest).
     pub fn clip(self, model: &BodyModel) -> Result<Clip, SkeletonError> {
         let rig = model.rig().ok_or(SkeletonError::NoRig)?;
-        check_bones(rig, self.name(), MOVED_BONES)?;
+        check_bones(
+            rig,
+            self.name(),
+            TRUNK_AND_LEG_BONES.iter().chain(ARM_BONES),
+        )?;
         let author = Author::new(rig);
         let keys = 32;
         let mut poses: Vec<Pose> = (0..keys)
@@ -234,7 +238,7 @@ impl StillPose {
     pub fn pose(self, model: &BodyModel) -> Result<Pose, SkeletonError> {
         let rig = model.rig().ok_or(SkeletonError::NoRig)?;
         if self != StillPose::Rest {
-            check_bones(rig, "arms-out pose", ARM_BONES)?;
+            check_bones(rig, "arms-out pose", ARM_BONES.iter())?;
         }
         let author = Author::new(rig);
         Ok(match self {
@@ -255,35 +259,21 @@ const ARM_BONES: &[&str] = &[
     "hand_r",
 ];
 
-/// The bones the built-in clips move (by the names of MakeHuman's `game_engine` rig).
-const MOVED_BONES: &[&str] = &[
-    "pelvis",
-    "spine_01",
-    "spine_02",
-    "spine_03",
-    "head",
-    "thigh_l",
-    "thigh_r",
-    "calf_l",
-    "calf_r",
-    "foot_l",
-    "foot_r",
-    "upperarm_l",
-    "upperarm_r",
-    "lowerarm_l",
-    "lowerarm_r",
-    "hand_l",
-    "hand_r",
+/// The bones the built-in clips move besides [`ARM_BONES`] (by the names of MakeHuman's
+/// `game_engine` rig).
+const TRUNK_AND_LEG_BONES: &[&str] = &[
+    "pelvis", "spine_01", "spine_02", "spine_03", "head", "thigh_l", "thigh_r", "calf_l", "calf_r",
+    "foot_l", "foot_r",
 ];
 
 /// Refuses a rig without every bone in `bones` (a motion authored on names would play the rest
 /// pose on it).
-fn check_bones(
+fn check_bones<'a>(
     rig: &Rig,
     motion: &'static str,
-    bones: &[&'static str],
+    bones: impl Iterator<Item = &'a &'static str>,
 ) -> Result<(), SkeletonError> {
-    let mut missing = bones.iter().filter(|name| rig.bone_index(name).is_none());
+    let mut missing = bones.filter(|name| rig.bone_index(name).is_none());
     match missing.next() {
         Some(&first) => Err(SkeletonError::MissingBones {
             motion,
