@@ -212,3 +212,62 @@ fn a_body_needing_more_coefficients_than_a_code_holds_is_refused_not_cut() {
     );
     assert!(back.iter().skip(MAX_CODE_COEFFICIENTS).all(|&v| v == 0.0));
 }
+
+/// CRC-16/CCITT-FALSE over bits, MSB first: a reference written from the standard.
+fn crc16_reference(bits: &[bool]) -> u16 {
+    let mut crc: u16 = 0xFFFF;
+    for &bit in bits {
+        let top = crc & 0x8000 != 0;
+        crc <<= 1;
+        if top != bit {
+            crc ^= 0x1021;
+        }
+    }
+    crc
+}
+
+/// `code`'s bits with `extra` appended after the payload and the checksum made valid again.
+fn resealed_with(code: &str, extra: &[bool]) -> String {
+    const ALPHABET: &[u8] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789-_";
+    let mut bits: Vec<bool> = code
+        .bytes()
+        .flat_map(|c| {
+            let v = ALPHABET.iter().position(|&a| a == c).unwrap();
+            (0..6).rev().map(move |k| (v >> k) & 1 == 1)
+        })
+        .collect();
+    bits.extend_from_slice(extra);
+    while bits.len() % 6 != 0 {
+        bits.push(false);
+    }
+    let checked: Vec<bool> = bits[..30].iter().chain(&bits[46..]).copied().collect();
+    let crc = crc16_reference(&checked);
+    for k in 0..16 {
+        bits[30 + k] = (crc >> (15 - k)) & 1 == 1;
+    }
+    bits.chunks(6)
+        .map(|c| char::from(ALPHABET[c.iter().fold(0, |v, &b| (v << 1) | usize::from(b))]))
+        .collect()
+}
+
+#[test]
+fn a_sealed_code_with_more_than_padding_after_its_coefficients_is_called_too_long_not_damaged() {
+    let model = model();
+    let code = ShapeCode::encode(&model, &[1.0, -0.5, 2.0]).unwrap();
+    // the reference checksum agrees with the codec: re-sealing with nothing added is the code
+    assert_eq!(resealed_with(code.as_str(), &[]), code.as_str());
+    for extra in [
+        vec![true],
+        vec![false; 6],
+        vec![true, false, true, true, false, true, false, false, true],
+    ] {
+        let long = resealed_with(code.as_str(), &extra);
+        let parsed: ShapeCode = long.parse().expect("the checksum holds");
+        let err = parsed.decode(&model).unwrap_err();
+        assert!(
+            matches!(err, ShapeCodeError::ExtraPayload { coefficients: 3, extra } if extra >= 6),
+            "{long}: {err:?}"
+        );
+        assert!(err.to_string().contains("after its 3 coefficients"), "{err}");
+    }
+}

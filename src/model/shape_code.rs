@@ -71,6 +71,18 @@ pub enum ShapeCodeError {
     /// The checksum does not match: a character was changed, added or lost.
     #[error("the shape code is damaged (checksum mismatch)")]
     Checksum,
+    /// The checksum holds but more bits follow the coefficients than padding: the code is
+    /// longer than its own layout says (made by another program, or edited and re-sealed).
+    #[error(
+        "the shape code has {extra} bits after its {coefficients} coefficients, where at most 5 \
+         zero bits of padding belong"
+    )]
+    ExtraPayload {
+        /// Coefficients the code says it stores.
+        coefficients: usize,
+        /// Bits after them.
+        extra: usize,
+    },
     /// A code of a format version this build does not read.
     #[error("shape code version {0} is not supported (this build reads version {VERSION})")]
     Version(u32),
@@ -297,7 +309,10 @@ impl ShapeCode {
             .collect::<Result<Vec<f32>, _>>()?;
         let rest = &bits[at..];
         if rest.len() >= 6 || rest.iter().any(|&b| b) {
-            return Err(ShapeCodeError::Checksum); // more than padding after the payload
+            return Err(ShapeCodeError::ExtraPayload {
+                coefficients: header.n,
+                extra: rest.len(),
+            });
         }
         Ok(coefficients)
     }
