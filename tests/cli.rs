@@ -1135,6 +1135,36 @@ fn misnamed_outputs_ignored_options_and_late_checks_are_refused_up_front() {
             );
         }
     }
+    // case 18: a mesh in other units or of another vertex count is refused naming the file and
+    // what is wrong with it (before: "coefficient 0 is 18979.72", "8 vertices given")
+    let morphs = at("morphs");
+    for (mesh, says) in [
+        (&mm, "the mesh is 1022.8× the size of this model's bodies"),
+        (&stray, "3 vertices, but the model's bodies have 13380"),
+    ] {
+        for args in [
+            vec!["project", model, mesh.as_str()],
+            vec!["joints", model, mesh.as_str()],
+            vec![
+                "interpolate",
+                model,
+                &upright,
+                mesh.as_str(),
+                "--steps",
+                "3",
+                "-o",
+                &morphs,
+            ],
+        ] {
+            let result = pcabody(&args);
+            let stderr = String::from_utf8_lossy(&result.stderr);
+            assert!(!result.status.success(), "{args:?}");
+            assert!(
+                stderr.contains(&format!("{mesh}: {says}")),
+                "{args:?}: {stderr}"
+            );
+        }
+    }
     // a code decodes as given: an error names the code's own problem (here: none)
     let decoded = ok(&["code", model, "--decode", &code]);
     assert!(decoded.starts_with("1"), "{decoded}");

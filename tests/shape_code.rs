@@ -268,6 +268,9 @@ fn a_sealed_code_with_more_than_padding_after_its_coefficients_is_called_too_lon
             matches!(err, ShapeCodeError::ExtraPayload { coefficients: 3, extra } if extra >= 6),
             "{long}: {err:?}"
         );
-        assert!(err.to_string().contains("after its 3 coefficients"), "{err}");
+        assert!(
+            err.to_string().contains("after its 3 coefficients"),
+            "{err}"
+        );
     }
 }

@@ -338,7 +338,14 @@ impl Builder {
             let mut weights = Vec::with_capacity(layout.vertex_count() * 4);
             for &v in &layout.render_to_model {
                 let influences = &skin[v as usize];
-                joint_bytes.extend(influences.bones.iter().map(|&j| j as u8)); // ≤ 256 bones
+                // ≤ 256 bones; an unused slot (weight 0) names joint 0, as glTF asks
+                joint_bytes.extend(
+                    influences
+                        .bones
+                        .iter()
+                        .zip(&influences.weights)
+                        .map(|(&j, &w)| if w > 0.0 { j as u8 } else { 0 }),
+                );
                 let total: f32 = influences.weights.iter().sum();
                 weights.extend(influences.weights.iter().map(|w| w / total));
             }

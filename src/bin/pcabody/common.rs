@@ -39,13 +39,13 @@ pub(crate) fn read_model_named(path: impl AsRef<Path>) -> Result<BodyModel, Stri
 /// rotated by 90° or one in other units lie decimetres to metres off.
 const NOT_A_BODY: f32 = 0.02;
 
-/// Refuses `mesh` when its `projection` onto `model` says it is not one of the model's bodies.
-pub(crate) fn check_is_a_body(
-    model: &BodyModel,
-    mesh: &Path,
-    projection: &bevy_pca_body::model::Projection,
-) -> CliResult {
-    let (lo, hi) = model.mean().iter().fold(
+/// How many times larger or smaller than the model's mean body a mesh may be (bounding-box
+/// diagonal) to be taken for a body in the model's units; a body in millimetres is 1000×.
+const UNIT_RATIO: f32 = 4.0;
+
+/// The bounding-box diagonal of `points`.
+fn diagonal(points: &[[f32; 3]]) -> f32 {
+    let (lo, hi) = points.iter().fold(
         ([f32::INFINITY; 3], [f32::NEG_INFINITY; 3]),
         |(lo, hi), p| {
             (
@@ -54,8 +54,39 @@ pub(crate) fn check_is_a_body(
             )
         },
     );
-    let size = (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f32>().sqrt();
-    let limit = NOT_A_BODY * size;
+    (0..3).map(|a| (hi[a] - lo[a]).powi(2)).sum::<f32>().sqrt()
+}
+
+/// The vertex positions of the registered mesh at `path`, refused with the file named when their
+/// count is not the model's or their size says other units (more than [`UNIT_RATIO`]× off the
+/// mean body's).
+pub(crate) fn read_body_mesh(model: &BodyModel, path: &Path) -> Result<Vec<[f32; 3]>, String> {
+    let positions = bevy_pca_body::io::read_obj(path).map_err(err)?.positions;
+    let named = |e: String| format!("{}: {e}", path.display());
+    if positions.len() != model.vertex_count() {
+        return Err(named(format!(
+            "{} vertices, but the model's bodies have {}",
+            positions.len(),
+            model.vertex_count()
+        )));
+    }
+    let (size, expected) = (diagonal(&positions), diagonal(model.mean()));
+    let ratio = size / expected;
+    if !(1.0 / UNIT_RATIO..=UNIT_RATIO).contains(&ratio) {
+        return Err(named(format!(
+            "the mesh is {ratio:.1}× the size of this model's bodies (bounding-box diagonal {size:.4} against the mean body's {expected:.4} model units): is it in other units?"
+        )));
+    }
+    Ok(positions)
+}
+
+/// Refuses `mesh` when its `projection` onto `model` says it is not one of the model's bodies.
+pub(crate) fn check_is_a_body(
+    model: &BodyModel,
+    mesh: &Path,
+    projection: &bevy_pca_body::model::Projection,
+) -> CliResult {
+    let limit = NOT_A_BODY * diagonal(model.mean());
     if projection.mean_error.is_finite() && projection.mean_error <= limit {
         return Ok(());
     }

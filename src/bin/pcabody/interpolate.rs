@@ -3,11 +3,9 @@
 
 use std::path::{Path, PathBuf};
 
-use bevy_pca_body::io::read_obj;
-
 use crate::common::{
-    CliResult, check_body_count, check_is_a_body, check_not_an_input, err, read_model_named,
-    write_bodies,
+    CliResult, check_body_count, check_is_a_body, check_not_an_input, err, read_body_mesh,
+    read_model_named, write_bodies,
 };
 
 #[derive(clap::Args)]
@@ -40,7 +38,7 @@ pub(crate) fn run(args: Args) -> CliResult {
     let model = read_model_named(&model)?;
     let coefficients = |mesh: &Path| -> Result<Vec<f32>, String> {
         let projection = model
-            .project(&read_obj(mesh).map_err(err)?.positions)
+            .project(&read_body_mesh(&model, mesh)?)
             .map_err(|e| format!("{}: {e}", mesh.display()))?;
         check_is_a_body(&model, mesh, &projection)?;
         Ok(projection.coefficients)

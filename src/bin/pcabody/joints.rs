@@ -2,11 +2,12 @@
 
 use std::path::{Path, PathBuf};
 
-use bevy_pca_body::io::read_obj;
 use bevy_pca_body::rig::SkeletonError;
 use serde::Serialize;
 
-use crate::common::{CliResult, FileReport, check_is_a_body, err, print_json, read_model_named};
+use crate::common::{
+    CliResult, FileReport, check_is_a_body, err, print_json, read_body_mesh, read_model_named,
+};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -58,7 +59,7 @@ fn joints(path: &Path, meshes: &[PathBuf], coefficients: &[f32], as_json: bool) 
         meshes
             .iter()
             .map(|mesh| {
-                let positions = read_obj(mesh).map_err(err)?.positions;
+                let positions = read_body_mesh(&model, mesh)?;
                 let projection = projector
                     .project(&positions)
                     .map_err(|e| format!("{}: {e}", mesh.display()))?;

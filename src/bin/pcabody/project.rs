@@ -2,9 +2,11 @@
 
 use std::path::{Path, PathBuf};
 
-use bevy_pca_body::io::{read_obj, write_obj};
+use bevy_pca_body::io::write_obj;
 
-use crate::common::{CliResult, FileReport, err, join, output_paths, print_json, read_model_named};
+use crate::common::{
+    CliResult, FileReport, err, join, output_paths, print_json, read_body_mesh, read_model_named,
+};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -35,9 +37,9 @@ fn project(path: &Path, meshes: &[PathBuf], as_json: bool, output: Option<&Path>
     let mut results = Vec::new();
     let projector = model.projector().map_err(err)?;
     for (i, mesh_path) in meshes.iter().enumerate() {
-        let mesh = read_obj(mesh_path).map_err(err)?;
+        let positions = read_body_mesh(&model, mesh_path)?;
         let projection = projector
-            .project(&mesh.positions)
+            .project(&positions)
             .map_err(|e| format!("{}: {e}", mesh_path.display()))?;
         if let Some(out) = outputs.get(i) {
             let reconstruction = model
