@@ -1,0 +1,199 @@
+//! Posed skinning as the GPU draws it, on both render paths and at every level of detail: a
+//! headless app plays a clip, and at several of its keys each drawn mesh, skinned by its own
+//! joint indices and weights with its joints' world matrices and inverse bind poses, is the
+//! model's own CPU skinning ([`BodyModel::pose`]) of the same body at the same key.
+
+mod common;
+
+use bevy::asset::{Assets, Handle};
+use bevy::mesh::morph::MorphWeights;
+use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
+use bevy::mesh::{Mesh, VertexAttributeValues};
+use bevy::prelude::*;
+use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, LodMesh, RenderLayout};
+use bevy_pca_body::model::BodyModel;
+use bevy_pca_body::plugin::{
+    BodyLod, BodyLodMeshes, BodyModelPlugin, BodyRender, BodyShape, BodySkeleton,
+    BodySkeletonJoints, animation_clip,
+};
+use bevy_pca_body::rig::{Clip, Motion};
+use common::{ASSETS, headless_app, load_model, model_of, update_until};
+
+fn attribute<'a>(mesh: &'a Mesh, id: bevy::mesh::MeshVertexAttribute) -> &'a VertexAttributeValues {
+    mesh.attribute(id).expect("the attribute")
+}
+
+/// The mesh of `entity` as the GPU would blend it before skinning: its positions, plus Σ w δ of
+/// its morph targets with `weights` where it has targets (the shared path).
+fn unskinned(mesh: &Mesh, weights: Option<&[f32]>) -> Vec<Vec3> {
+    let VertexAttributeValues::Float32x3(base) = attribute(mesh, Mesh::ATTRIBUTE_POSITION) else {
+        panic!("positions");
+    };
+    let mut out: Vec<Vec3> = base.iter().map(|p| Vec3::from(*p)).collect();
+    if let Some(weights) = weights {
+        let targets = mesh.get_morph_targets().expect("morph targets");
+        let n = out.len();
+        for (t, w) in weights.iter().enumerate() {
+            for (v, p) in out.iter_mut().enumerate() {
+                *p += *w * targets[t * n + v].position;
+            }
+        }
+    }
+    out
+}
+
+/// Σₖ wₖ · (joint world × inverse bind)ⱼₖ · p at every vertex of `entity`'s mesh: what a
+/// skinning vertex shader draws.
+fn drawn(app: &App, entity: Entity, weights: Option<&[f32]>) -> Vec<Vec3> {
+    let world = app.world();
+    let skin = world.get::<SkinnedMesh>(entity).expect("a skinned mesh");
+    let inverse = world
+        .resource::<Assets<SkinnedMeshInverseBindposes>>()
+        .get(&skin.inverse_bindposes)
+        .unwrap();
+    let matrices: Vec<Mat4> = skin
+        .joints
+        .iter()
+        .zip(inverse.iter())
+        .map(|(&joint, ib)| world.get::<GlobalTransform>(joint).unwrap().to_matrix() * *ib)
+        .collect();
+    let mesh: &Handle<Mesh> = &world.get::<Mesh3d>(entity).unwrap().0;
+    let mesh = world.resource::<Assets<Mesh>>().get(mesh).unwrap();
+    let (VertexAttributeValues::Uint16x4(joints), VertexAttributeValues::Float32x4(skin_weights)) = (
+        attribute(mesh, Mesh::ATTRIBUTE_JOINT_INDEX),
+        attribute(mesh, Mesh::ATTRIBUTE_JOINT_WEIGHT),
+    ) else {
+        panic!("joint indices and weights")
+    };
+    unskinned(mesh, weights)
+        .iter()
+        .zip(joints)
+        .zip(skin_weights)
+        .map(|((p, j), w)| {
+            (0..4)
+                .map(|k| w[k] * matrices[usize::from(j[k])].transform_point3(*p))
+                .sum()
+        })
+        .collect()
+}
+
+/// `posed` (model vertices) at the render vertices of level `level` (0: the full mesh).
+fn at_level(
+    level: usize,
+    layout: &RenderLayout,
+    levels: &[LodMesh],
+    posed: &[[f32; 3]],
+) -> Vec<Vec3> {
+    let (render_to_model, model_vertices) = if level == 0 {
+        (&layout.render_to_model, None)
+    } else {
+        let lod = &levels[level - 1];
+        (&lod.render.render_to_model, Some(&lod.model_vertices))
+    };
+    render_to_model
+        .iter()
+        .map(|&r| {
+            let v = model_vertices.map_or(r, |m| m[r as usize]);
+            Vec3::from(posed[v as usize])
+        })
+        .collect()
+}
+
+/// The body entity and its level entities, `(level, entity)`.
+fn levels_of(app: &App, body: Entity) -> Vec<(usize, Entity)> {
+    let mut out = vec![(0, body)];
+    out.extend(
+        app.world()
+            .get::<BodyLodMeshes>(body)
+            .expect("levels")
+            .entities(),
+    );
+    out
+}
+
+/// A body on `render`, with every level of detail and a skeleton, playing `clip` (paused).
+fn spawn_playing(
+    app: &mut App,
+    model: &Handle<BodyModel>,
+    coefficients: &[f32],
+    render: BodyRender,
+    clip: Handle<AnimationClip>,
+) -> (Entity, AnimationNodeIndex) {
+    let (graph, node) = AnimationGraph::from_clip(clip);
+    let graph = app
+        .world_mut()
+        .resource_mut::<Assets<AnimationGraph>>()
+        .add(graph);
+    let mut player = AnimationPlayer::default();
+    player.play(node).repeat().pause();
+    let body = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(model.clone(), coefficients.to_vec()),
+            render,
+            BodyLod::default(),
+            BodySkeleton,
+            player,
+            AnimationGraphHandle(graph),
+        ))
+        .id();
+    (body, node)
+}
+
+#[test]
+fn posed_bodies_draw_the_models_skinning_on_both_paths_at_every_level_and_key() {
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let handle = load_model(&mut app, "bodies/makehuman.pcabody");
+    let model = model_of(&app, &handle);
+    let layout = RenderLayout::new(model.topology());
+    let levels = model
+        .levels_of_detail(&layout, &DEFAULT_LOD_RATIOS)
+        .unwrap();
+    let walk: Clip = Motion::Walk.clip(&model).unwrap();
+    let clip = app
+        .world_mut()
+        .resource_mut::<Assets<AnimationClip>>()
+        .add(animation_clip(&model, &walk).unwrap());
+    let coefficients = [1.5, -1.0, 0.8, 0.5, -0.7];
+    let bodies = [BodyRender::OwnMesh, BodyRender::SharedMesh]
+        .map(|render| spawn_playing(&mut app, &handle, &coefficients, render, clip.clone()));
+    update_until(&mut app, 100, |app| {
+        bodies.iter().all(|(body, _)| {
+            app.world().get::<BodySkeletonJoints>(*body).is_some()
+                && app.world().get::<BodyLodMeshes>(*body).is_some()
+        })
+    });
+    let k = walk.keys().len();
+    for key in [0, k / 4, k / 2 + 1, k - 1] {
+        let time = walk.duration() * key as f32 / k as f32;
+        for (body, node) in bodies {
+            let mut player = app.world_mut().get_mut::<AnimationPlayer>(body).unwrap();
+            player.animation_mut(node).unwrap().seek_to(time);
+        }
+        app.update();
+        let posed = model.pose(&coefficients, &walk.keys()[key]).unwrap();
+        for (path, (body, _)) in bodies.iter().enumerate() {
+            let weights = (path == 1).then(|| {
+                app.world()
+                    .get::<MorphWeights>(*body)
+                    .expect("shared bodies are morph weights")
+                    .weights()
+                    .to_vec()
+            });
+            for (level, entity) in levels_of(&app, *body) {
+                let drawn = drawn(&app, entity, weights.as_deref());
+                let expected = at_level(level, &layout, &levels, &posed);
+                assert_eq!(drawn.len(), expected.len(), "level {level}");
+                let worst = drawn
+                    .iter()
+                    .zip(&expected)
+                    .map(|(p, q)| p.distance(*q))
+                    .fold(0.0, f32::max);
+                assert!(
+                    worst <= 1e-5,
+                    "path {path}, level {level}, key {key}: a vertex is {worst} m off"
+                );
+            }
+        }
+    }
+}
