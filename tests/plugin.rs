@@ -801,8 +801,35 @@ fn a_body_with_levels_of_detail_reshapes_every_level_and_switches_by_distance() 
         assert_eq!(children.iter().map(|c| c.0).collect::<Vec<_>>(), [1, 2, 3]);
         for (level, child) in children {
             let mesh = &app.world().get::<Mesh3d>(child).expect("a mesh").0;
-            let expected = level_positions(&levels[level - 1], &full);
+            let lod = &levels[level - 1];
+            let expected = level_positions(lod, &full);
             assert_close(&mesh_of(app, mesh), &expected, &format!("level {level}"));
+            // its normals: the level's own solver on the level's positions, not stale ones
+            let at_level: Vec<[f32; 3]> = lod
+                .model_vertices
+                .iter()
+                .map(|&v| full[v as usize])
+                .collect();
+            let mut normals = vec![[0.0; 3]; at_level.len()];
+            lod.normals
+                .compute(&at_level, &mut NormalScratch::default(), &mut normals);
+            let expected: Vec<[f32; 3]> = lod
+                .render
+                .render_to_model
+                .iter()
+                .map(|&local| normals[local as usize])
+                .collect();
+            let drawn = match app
+                .world()
+                .resource::<Assets<Mesh>>()
+                .get(mesh)
+                .unwrap()
+                .attribute(Mesh::ATTRIBUTE_NORMAL)
+            {
+                Some(VertexAttributeValues::Float32x3(n)) => n.clone(),
+                other => panic!("normals: {other:?}"),
+            };
+            assert_close(&drawn, &expected, &format!("level {level} normals"));
             let range = app.world().get::<VisibilityRange>(child).expect("a range");
             let lod = BodyLod::default();
             let start = lod.switch[level - 1];

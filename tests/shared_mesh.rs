@@ -10,7 +10,7 @@ use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::mesh::{Mesh, VertexAttributeValues};
 use bevy::prelude::*;
 use bevy_pca_body::core::vertex_errors;
-use bevy_pca_body::geometry::RenderLayout;
+use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, NormalScratch, RenderLayout};
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
     BodyLod, BodyLodMeshes, BodyModelPlugin, BodyRender, BodyShape, BodyShapeMesh, BodySkeleton,
@@ -34,6 +34,27 @@ fn weights_of(app: &App, entity: Entity) -> Vec<f32> {
         .unwrap()
         .weights()
         .to_vec()
+}
+
+/// normalize(n̄ + Σ w_t δn_t) at every vertex of `mesh`: the normals a GPU draws for these
+/// weights.
+fn blended_normals(mesh: &Mesh, weights: &[f32]) -> Vec<Vec3> {
+    let Some(VertexAttributeValues::Float32x3(base)) = mesh.attribute(Mesh::ATTRIBUTE_NORMAL)
+    else {
+        panic!("normals");
+    };
+    let targets = mesh.get_morph_targets().expect("morph targets");
+    let n = base.len();
+    base.iter()
+        .enumerate()
+        .map(|(v, b)| {
+            let mut normal = Vec3::from(*b);
+            for (t, w) in weights.iter().enumerate() {
+                normal += *w * targets[t * n + v].normal;
+            }
+            normal.normalize()
+        })
+        .collect()
 }
 
 /// base + Σ w_t δ_t at every vertex of `mesh`: the positions a GPU draws for these weights.
@@ -202,7 +223,10 @@ fn shared_levels_of_detail_and_skeletons_follow_the_shape() {
     assert_eq!(levels.len(), 3);
     let weights = weights_of(&app, body);
     let mesh_of = |e: Entity| app.world().get::<Mesh3d>(e).unwrap().0.clone();
-    for (&entity, &twin) in levels.iter().zip(&others) {
+    let lods = model
+        .levels_of_detail(&RenderLayout::new(model.topology()), &DEFAULT_LOD_RATIOS)
+        .unwrap();
+    for (level_number, (&entity, &twin)) in levels.iter().zip(&others).enumerate() {
         let handle = mesh_of(entity);
         assert_eq!(handle, mesh_of(twin), "level meshes are shared too");
         assert!(matches!(
@@ -216,22 +240,48 @@ fn shared_levels_of_detail_and_skeletons_follow_the_shape() {
             .get::<SkinnedMesh>(entity)
             .expect("levels skinned");
         assert_eq!(skin.joints.len(), 53);
-        // the level's blend is the body at the level's vertices (positions exact)
+        // the level's blend is the body at each of the level's own vertices (positions exact)
         let blended = blended_positions(mesh, &weights);
         let full = model
             .evaluate_to_vec(&app.world().get::<BodyShape>(body).unwrap().coefficients)
             .unwrap();
-        let nearest = blended
+        let level = level_number + 1;
+        let lod = &lods[level - 1];
+        let at_level: Vec<[f32; 3]> = lod
+            .model_vertices
             .iter()
-            .map(|p| {
-                full.iter()
-                    .map(|q| Vec3::from(*p).distance(Vec3::from(*q)))
-                    .fold(f32::INFINITY, f32::min)
-            })
-            .fold(0.0, f32::max);
+            .map(|&v| full[v as usize])
+            .collect();
+        let expected: Vec<[f32; 3]> = lod
+            .render
+            .render_to_model
+            .iter()
+            .map(|&local| at_level[local as usize])
+            .collect();
+        let worst = vertex_errors(&blended, &expected).1;
+        assert!(worst < 1e-5, "level {level}: a vertex is {worst} m off");
+        // and its normals are linearised ones that follow the shape: far nearer the body's
+        // exact normals (the level's solver) than the mean body's normals are
+        let mut exact = vec![[0.0; 3]; at_level.len()];
+        lod.normals
+            .compute(&at_level, &mut NormalScratch::default(), &mut exact);
+        let (blended, base) = (blended_normals(mesh, &weights), blended_normals(mesh, &[]));
+        let median_angle = |normals: &[Vec3]| {
+            let mut angles: Vec<f32> = normals
+                .iter()
+                .zip(&lod.render.render_to_model)
+                .map(|(n, &local)| {
+                    n.angle_between(Vec3::from(exact[local as usize]))
+                        .to_degrees()
+                })
+                .collect();
+            angles.sort_by(f32::total_cmp);
+            angles[angles.len() / 2]
+        };
+        let (blend_error, base_error) = (median_angle(&blended), median_angle(&base));
         assert!(
-            nearest < 1e-5,
-            "every level vertex is a body vertex: {nearest}"
+            blend_error <= 1.0 && blend_error <= 0.3 * base_error,
+            "level {level}: blended normals {blend_error}° from the exact ones (the mean's: {base_error}°)"
         );
     }
     // the skeleton follows a reshape: new inverse bind poses in the same frame
