@@ -69,38 +69,126 @@ fn identity_pose_reproduces_the_unposed_body_on_the_ground() {
     }
 }
 
-/// The plain reference: world matrices by explicit recursion in f64 `DMat4`, inverse rest
-/// matrices by general 4 × 4 inversion, a weighted sum of transformed points.
-fn reference_skinning(model: &BodyModel, coefficients: &[f32], pose: &Pose) -> Vec<[f32; 3]> {
-    let rig = model.rig().unwrap();
-    let skeleton = model.rest_skeleton(coefficients).unwrap();
-    let rest = model.evaluate_to_vec(coefficients).unwrap();
-    let dq = |q: Quat| DQuat::from_xyzw(q.x.into(), q.y.into(), q.z.into(), q.w.into());
-    let dv = |v: Vec3| DVec3::new(v.x.into(), v.y.into(), v.z.into());
-    fn world(rig: &bevy_pca_body::model::Rig, locals: &[DMat4], b: usize) -> DMat4 {
-        match rig.bones[b].parent {
-            None => locals[b],
-            Some(p) => world(rig, locals, usize::from(p)) * locals[b],
+/// A body's skeleton written from the rig's definition alone, in f64: heads and tails from the
+/// regressor's raw arrays (`J = mean + Σᵢ cᵢ Jᵢ`), each bone's rest rotation by Rodrigues' formula
+/// (the shortest rotation taking +Y to the mean bone's direction, then its roll about that
+/// direction, in Blender's frame Z up), lifted to stand its lowest vertex on y = 0, posed by
+/// explicit recursion over the parents.
+struct ReferenceSkeleton {
+    heads: Vec<DVec3>,
+    tails: Vec<DVec3>,
+    /// Rest world matrices (rotation at the head).
+    rest: Vec<DMat4>,
+    /// Posed world matrices.
+    posed: Vec<DMat4>,
+}
+
+impl ReferenceSkeleton {
+    fn new(model: &BodyModel, coefficients: &[f32], pose: &Pose) -> Self {
+        let rig = model.rig().unwrap();
+        let joints = &rig.joints;
+        let p = joints.mean.len();
+        let point = |k: usize, c: &[f32]| -> DVec3 {
+            let mut v = DVec3::from_array(joints.mean[k].map(f64::from));
+            for (i, &ci) in c.iter().enumerate() {
+                let at = (i * p + k) * 3;
+                v += f64::from(ci)
+                    * DVec3::new(
+                        joints.directions[at].into(),
+                        joints.directions[at + 1].into(),
+                        joints.directions[at + 2].into(),
+                    );
+            }
+            v
+        };
+        let b = rig.bones.len();
+        let heads: Vec<DVec3> = (0..b).map(|i| point(2 * i, coefficients)).collect();
+        let tails: Vec<DVec3> = (0..b).map(|i| point(2 * i + 1, coefficients)).collect();
+        // model frame → Blender's: a quarter turn about +X ((x, y, z) ↦ (x, −z, y))
+        let to_blender = DMat4::from_rotation_x(std::f64::consts::FRAC_PI_2);
+        let rotations: Vec<DMat4> = (0..b)
+            .map(|i| {
+                let d = to_blender
+                    .transform_vector3(point(2 * i + 1, &[]) - point(2 * i, &[]))
+                    .normalize();
+                let axis = DVec3::Y.cross(d);
+                let arc = if axis.length() < 1e-9 {
+                    if d.y > 0.0 {
+                        DMat4::IDENTITY
+                    } else {
+                        DMat4::from_rotation_z(std::f64::consts::PI)
+                    }
+                } else {
+                    DMat4::from_axis_angle(axis.normalize(), d.y.clamp(-1.0, 1.0).acos())
+                };
+                let roll = DMat4::from_axis_angle(d, rig.bones[i].roll.into());
+                to_blender.inverse() * roll * arc
+            })
+            .collect();
+        let rest_vertices = model.evaluate_to_vec(coefficients).unwrap();
+        let ground = -rest_vertices
+            .iter()
+            .map(|v| f64::from(v[1]))
+            .fold(f64::INFINITY, f64::min);
+        let pelvis = rig.bones.iter().position(|b| b.parent == Some(0)).unwrap();
+        let hip_height = heads[pelvis].y + ground;
+        let rest: Vec<DMat4> = (0..b)
+            .map(|i| DMat4::from_translation(heads[i]) * rotations[i])
+            .collect();
+        let dq = |q: Quat| DQuat::from_xyzw(q.x.into(), q.y.into(), q.z.into(), q.w.into());
+        let local = |i: usize| -> DMat4 {
+            let rotation = DMat4::from_quat(dq(pose.rotations[i]));
+            match rig.bones[i].parent {
+                None => {
+                    let lift = DVec3::new(0.0, ground, 0.0)
+                        + DVec3::from_array(pose.root_translation.to_array().map(f64::from))
+                            * hip_height;
+                    DMat4::from_translation(lift) * rest[i] * rotation
+                }
+                Some(parent) => rest[usize::from(parent)].inverse() * rest[i] * rotation,
+            }
+        };
+        fn world(
+            rig: &bevy_pca_body::model::Rig,
+            local: &dyn Fn(usize) -> DMat4,
+            i: usize,
+        ) -> DMat4 {
+            match rig.bones[i].parent {
+                None => local(i),
+                Some(p) => world(rig, local, usize::from(p)) * local(i),
+            }
+        }
+        let posed = (0..b).map(|i| world(rig, &local, i)).collect();
+        Self {
+            heads,
+            tails,
+            rest,
+            posed,
         }
     }
-    let locals: Vec<DMat4> = (0..rig.bones.len())
-        .map(|b| {
-            let mut t = dv(skeleton.local_translation[b]);
-            if b == 0 {
-                t += DVec3::new(0.0, skeleton.ground_offset.into(), 0.0)
-                    + dv(pose.root_translation) * f64::from(skeleton.hip_height);
-            }
-            DMat4::from_translation(t)
-                * DMat4::from_quat(dq(skeleton.local_rotation[b]) * dq(pose.rotations[b]))
-        })
+
+    /// Bone `i`'s posed head and tail.
+    fn posed_joint(&self, i: usize) -> (DVec3, DVec3) {
+        let to_posed = self.posed[i] * self.rest[i].inverse();
+        (
+            to_posed.transform_point3(self.heads[i]),
+            to_posed.transform_point3(self.tails[i]),
+        )
+    }
+}
+
+/// The plain reference skinning: the reference skeleton's posed × inverse rest matrices (general
+/// 4 × 4 inversion), a weighted sum of transformed points in f64.
+fn reference_skinning(model: &BodyModel, coefficients: &[f32], pose: &Pose) -> Vec<[f32; 3]> {
+    let rig = model.rig().unwrap();
+    let skeleton = ReferenceSkeleton::new(model, coefficients, pose);
+    let matrices: Vec<DMat4> = skeleton
+        .posed
+        .iter()
+        .zip(&skeleton.rest)
+        .map(|(posed, rest)| *posed * rest.inverse())
         .collect();
-    let matrices: Vec<DMat4> = (0..rig.bones.len())
-        .map(|b| {
-            let rest_world = DMat4::from_translation(dv(skeleton.heads[b]))
-                * DMat4::from_quat(dq(rig.rest_rotations()[b]));
-            world(rig, &locals, b) * rest_world.inverse()
-        })
-        .collect();
+    let rest = model.evaluate_to_vec(coefficients).unwrap();
     rest.iter()
         .zip(&rig.skin)
         .map(|(v, influences)| {
@@ -108,7 +196,7 @@ fn reference_skinning(model: &BodyModel, coefficients: &[f32], pose: &Pose) -> V
             for k in 0..4 {
                 let w = f64::from(influences.weights[k]);
                 p += w * matrices[usize::from(influences.bones[k])]
-                    .transform_point3(dv(Vec3::from(*v)));
+                    .transform_point3(DVec3::from_array(v.map(f64::from)));
             }
             [p.x as f32, p.y as f32, p.z as f32]
         })
@@ -130,6 +218,39 @@ fn cpu_skinning_equals_the_plain_reference_loop() {
         let reference = reference_skinning(&model, &coefficients, &pose);
         let error = max_distance(&fast, &reference);
         assert!(error <= 1e-5, "{error} m");
+        // the skeleton itself: rest joints, rest rotations and posed joints
+        let rig = model.rig().unwrap();
+        let skeleton = model.rest_skeleton(&coefficients).unwrap();
+        let expected = ReferenceSkeleton::new(&model, &coefficients, &pose);
+        let (heads, tails) = skeleton.posed_joints(rig, &pose);
+        let near = |a: Vec3, b: DVec3| a.as_dvec3().distance(b) <= 1e-5;
+        for (i, bone) in rig.bones.iter().enumerate() {
+            assert!(
+                near(skeleton.heads[i], expected.heads[i]),
+                "{} head",
+                bone.name
+            );
+            assert!(
+                near(skeleton.tails[i], expected.tails[i]),
+                "{} tail",
+                bone.name
+            );
+            let rotation = DMat4::from_mat3(glam::DMat3::from_quat(
+                skeleton.world[i]
+                    .to_scale_rotation_translation()
+                    .1
+                    .as_dquat(),
+            ));
+            let reference_rotation = DMat4::from_mat3(glam::DMat3::from_mat4(expected.rest[i]));
+            assert!(
+                rotation.abs_diff_eq(reference_rotation, 1e-5),
+                "{} rest rotation",
+                bone.name
+            );
+            let (head, tail) = expected.posed_joint(i);
+            assert!(near(heads[i], head), "{} posed head", bone.name);
+            assert!(near(tails[i], tail), "{} posed tail", bone.name);
+        }
     }
 }
 
@@ -153,9 +274,28 @@ fn every_bone_keeps_its_length_over_a_walk_cycle_on_short_and_tall_bodies() {
             .iter()
             .map(|t| t.length())
             .collect();
+        // bones joined at rest (a tail on a child's head) stay joined in every pose
+        let joined: Vec<(usize, usize)> = rig
+            .bones
+            .iter()
+            .enumerate()
+            .filter_map(|(c, bone)| {
+                let p = usize::from(bone.parent?);
+                (skeleton.tails[p].distance(skeleton.heads[c]) < 1e-6).then_some((p, c))
+            })
+            .collect();
+        assert!(joined.len() > 20, "{} joined bones", joined.len());
         for k in 0..64 {
             let pose = walk.at_phase(k as f32 / 64.0);
             let (heads, tails) = skeleton.posed_joints(rig, &pose);
+            for &(p, c) in &joined {
+                assert!(
+                    tails[p].distance(heads[c]) <= 1e-5,
+                    "{} comes off {} at key {k}",
+                    rig.bones[c].name,
+                    rig.bones[p].name
+                );
+            }
             for (b, bone) in rig.bones.iter().enumerate() {
                 let length = heads[b].distance(tails[b]);
                 assert!(
