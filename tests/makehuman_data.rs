@@ -60,8 +60,9 @@ fn measured_stature_and_volume_match_params_csv() {
     }
     println!("worst stature difference {worst_h:.2e} m, worst volume difference {worst_v:.2e} L");
     // params.csv has 6 decimals; the OBJ coordinates 5
-    assert!(worst_h < 2e-5, "stature: {worst_h} m");
-    assert!(worst_v < 2e-3, "volume: {worst_v} L");
+    // (docs/results.md: within 6e-8 m and 4.5e-6 L; the bounds hold that to a factor of 3)
+    assert!(worst_h < 2e-7, "stature: {worst_h} m");
+    assert!(worst_v < 1.5e-5, "volume: {worst_v} L");
 }
 
 fn column_strings(header: &[String], rows: &[Vec<String>], name: &str) -> Vec<String> {
@@ -138,7 +139,11 @@ fn bodies_are_predicted_from_their_measurements_leave_one_out() {
         1e3 * two,
         1e3 * mean
     );
-    assert!(predicted < 0.5 * mean, "{predicted} vs {mean}");
+    // docs/results.md: 11.9 mm from all features, 14.9 mm from stature and mass, 50.5 mm for the
+    // mean body
+    assert!(predicted < 13.0e-3, "all features: {predicted} m");
+    assert!(two < 16.5e-3 && predicted < two, "stature + mass: {two} m");
+    assert!((49e-3..52e-3).contains(&mean), "the mean body: {mean} m");
 }
 
 fn data_dir() -> PathBuf {
@@ -173,6 +178,42 @@ fn explained_variance_matches_the_svd_reference() {
             (cumulative[count - 1] - reference).abs() <= decimals,
             "{count}: {}",
             cumulative[count - 1]
+        );
+    }
+    // and to 1e-6 against a reference written here: the eigenvalues of the centred bodies' 120 ×
+    // 120 Gram matrix in f64 (the squared singular values of the centred data)
+    let n = set.bodies.len();
+    let flat: Vec<Vec<f64>> = set
+        .bodies
+        .iter()
+        .map(|b| b.as_flattened().iter().map(|&x| f64::from(x)).collect())
+        .collect();
+    let mean: Vec<f64> = (0..flat[0].len())
+        .map(|k| flat.iter().map(|b| b[k]).sum::<f64>() / n as f64)
+        .collect();
+    let centred: Vec<Vec<f64>> = flat
+        .iter()
+        .map(|b| b.iter().zip(&mean).map(|(x, m)| x - m).collect())
+        .collect();
+    let gram = nalgebra::DMatrix::from_fn(n, n, |i, j| {
+        centred[i]
+            .iter()
+            .zip(&centred[j])
+            .map(|(a, b)| a * b)
+            .sum::<f64>()
+    });
+    let mut eigenvalues: Vec<f64> = gram.symmetric_eigenvalues().iter().copied().collect();
+    eigenvalues.sort_by(|a, b| b.total_cmp(a));
+    let total: f64 = eigenvalues.iter().sum();
+    let mut running = 0.0;
+    for (k, e) in eigenvalues.iter().take(40).enumerate() {
+        running += e;
+        assert!(
+            (f64::from(cumulative[k]) - running / total).abs() <= 1e-6,
+            "{} components: {} against {}",
+            k + 1,
+            cumulative[k],
+            running / total
         );
     }
     let m = model.component_count();
@@ -274,7 +315,8 @@ fn joint_regressor_accuracy_on_unseen_bodies() {
         topology: set.topology.clone(),
         bodies: train.iter().map(|&i| set.bodies[i].clone()).collect(),
     };
-    for (components, mean_bound) in [(20, 2.0e-3), (40, 1.5e-3)] {
+    // docs/results.md: 1.17 mm mean, 11.1 mm worst (20); 0.42 mm, 5.2 mm (40)
+    for (components, mean_bound, worst_bound) in [(20, 1.3e-3, 12.5e-3), (40, 0.47e-3, 6e-3)] {
         let options = BuildOptions::default()
             .components(ComponentSelection::Count(components))
             .samples(Some(1500));
@@ -313,6 +355,10 @@ fn joint_regressor_accuracy_on_unseen_bodies() {
             );
             if label == "exact joints" {
                 assert!(mean < mean_bound, "{components} components: mean {mean} m");
+                assert!(
+                    worst.0 < worst_bound,
+                    "{components} components: worst {worst:?}"
+                );
             }
         }
     }
@@ -478,5 +524,10 @@ fn items_on_true_and_regressed_helpers() {
             1e3 * worst
         );
     }
-    assert!(mean < 5e-3, "helper mean error {mean} m on unseen bodies");
+    // docs/results.md: mean 2.58 mm, worst 15.44 mm
+    assert!(mean < 3e-3, "helper mean error {mean} m on unseen bodies");
+    assert!(
+        worst < 18e-3,
+        "helper worst error {worst} m on unseen bodies"
+    );
 }
