@@ -99,30 +99,47 @@ fn the_deviation_of_extreme_bodies_stays_near_the_mean_bodys() {
         .map(|t| t.map(|r| layout.render_to_model[r as usize]))
         .collect();
     let mean = model.mean().to_vec();
-    let mut extreme_a = vec![0.0; 4];
-    extreme_a[0] = 3.0;
-    extreme_a[1] = -3.0;
-    let extreme_b: Vec<f32> = extreme_a.iter().map(|c| -c).collect();
-    for (level, lod) in levels.iter().enumerate() {
+    // docs/results.md's 8 extreme bodies (±3 σ on each of the first four components alone), and
+    // its figures for them: the worst Hausdorff distance and the mean distance over them, per
+    // level
+    let extremes: Vec<Vec<f32>> = (0..8)
+        .map(|k| {
+            let mut c = vec![0.0; 4];
+            c[k / 2] = if k % 2 == 0 { 3.0 } else { -3.0 };
+            c
+        })
+        .collect();
+    let documented = [(8.7e-3, 0.53e-3), (18.9e-3, 1.73e-3), (34.5e-3, 4.87e-3)];
+    for (level, (lod, (hausdorff_doc, mean_doc))) in levels.iter().zip(documented).enumerate() {
         let at_mean = lod_deviation(&mean, &triangles, lod);
-        for extreme in [&extreme_a, &extreme_b] {
+        let (mut worst_hausdorff, mut mean_distance) = (0.0f32, 0.0f32);
+        for extreme in &extremes {
             let body = model.evaluate_to_vec(extreme).unwrap();
             let d = lod_deviation(&body, &triangles, lod);
-            println!(
-                "level {}: mean body {:.1} / {:.2} mm, {extreme:?} {:.1} / {:.2} mm",
-                level + 1,
-                1e3 * at_mean.hausdorff,
-                1e3 * at_mean.mean,
-                1e3 * d.hausdorff,
-                1e3 * d.mean
-            );
-            assert!(
-                d.mean <= 1.5 * at_mean.mean + 2e-4
-                    && d.hausdorff <= 1.5 * at_mean.hausdorff + 2e-3,
-                "level {}: {d:?} against {at_mean:?} for the mean body",
-                level + 1
-            );
+            worst_hausdorff = worst_hausdorff.max(d.hausdorff);
+            mean_distance += d.mean / extremes.len() as f32;
         }
+        println!(
+            "level {}: mean body {:.1} / {:.2} mm, 8 extreme bodies: worst {:.1}, mean {:.2} mm",
+            level + 1,
+            1e3 * at_mean.hausdorff,
+            1e3 * at_mean.mean,
+            1e3 * worst_hausdorff,
+            1e3 * mean_distance
+        );
+        // the documented figures, to within 10 %, and the docs' claim that the mean distance
+        // grows by at most 14 % from the mean body's
+        assert!(
+            worst_hausdorff <= 1.1 * hausdorff_doc && mean_distance <= 1.1 * mean_doc,
+            "level {}: worst {worst_hausdorff} / {mean_distance} m against the documented {hausdorff_doc} / {mean_doc} m",
+            level + 1
+        );
+        assert!(
+            mean_distance <= 1.15 * at_mean.mean,
+            "level {}: the mean distance grows from {} to {mean_distance} m",
+            level + 1,
+            at_mean.mean
+        );
     }
 }
 
