@@ -261,8 +261,8 @@ fn writing_is_atomic() {
     let m = model(None);
     write_model(&path, &m).unwrap();
     assert_eq!(read_model(&path).unwrap(), m);
-    // a write that cannot start is an error and leaves nothing (one that fails half-way keeps the
-    // old file and leaves no temporary: `core::atomic`'s unit test, whose writer fails mid-file)
+    // a write that cannot start is an error and leaves nothing (one that fails half-way: the
+    // file-size-limit test below)
     let missing = dir.path().join("no/such/dir/model.pcabody");
     assert!(matches!(
         write_model(&missing, &m),
@@ -320,4 +320,62 @@ fn every_flipped_bit_of_a_model_file_is_refused() {
         from_bytes(&container(FORMAT_VERSION, &parts)),
         Err(FormatError::Checksum { chunk }) if chunk == "UPSM"
     ));
+}
+
+/// The folder the file-size-limited child writes in (set by the test that starts it).
+const LIMITED_DIR: &str = "PCABODY_LIMITED_WRITE_DIR";
+
+/// A real write that fails half-way: this test binary run again in a child process whose files
+/// may not grow past 128 KiB (`ulimit -f`, with SIGXFSZ ignored so the write fails with EFBIG),
+/// writing the 3 MB shipped model over a small one. The error comes back typed, the old file is
+/// whole and no temporary is left.
+#[cfg(target_os = "linux")]
+#[test]
+fn a_write_that_fails_half_way_keeps_the_old_file_and_leaves_no_temporary() {
+    let dir = tempfile::tempdir().unwrap();
+    let path = dir.path().join("model.pcabody");
+    let old = model(None);
+    write_model(&path, &old).unwrap();
+    let child = std::process::Command::new("sh")
+        .arg("-c")
+        .arg(r#"trap '' XFSZ; ulimit -f 256; exec "$0" --ignored --exact write_under_a_file_size_limit --nocapture"#)
+        .arg(std::env::current_exe().unwrap())
+        .env(LIMITED_DIR, dir.path())
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&child.stdout);
+    assert!(
+        child.status.success(),
+        "{out}{}",
+        String::from_utf8_lossy(&child.stderr)
+    );
+    assert!(out.contains("failed half-way as planned"), "{out}");
+    assert_eq!(read_model(&path).unwrap(), old, "the old file is whole");
+    let entries: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .map(|e| e.unwrap().file_name())
+        .collect();
+    assert_eq!(
+        entries,
+        vec![std::ffi::OsString::from("model.pcabody")],
+        "no temporary left"
+    );
+}
+
+/// The child of the test above (does nothing when run on its own).
+#[test]
+#[ignore = "run by a_write_that_fails_half_way_keeps_the_old_file_and_leaves_no_temporary"]
+fn write_under_a_file_size_limit() {
+    let Some(dir) = std::env::var_os(LIMITED_DIR) else {
+        return;
+    };
+    let shipped = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let big = read_model(shipped.as_ref()).unwrap();
+    let err = write_model(&std::path::Path::new(&dir).join("model.pcabody"), &big)
+        .expect_err("3 MB cannot be written under a 128 KiB limit");
+    assert!(matches!(err, FormatError::Io { .. }), "{err}");
+    println!("failed half-way as planned: {err}");
 }
