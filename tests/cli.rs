@@ -359,6 +359,135 @@ fn fit_writes_meshes_in_the_model_topology_and_reports_json() {
 }
 
 #[test]
+fn fit_refuses_to_write_over_its_scan_and_fails_a_fit_that_ends_far_from_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let model_path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let model = bevy_pca_body::io::read_model(model_path.as_ref()).unwrap();
+    let body = model.evaluate_to_vec(&[0.5, 0.5]).unwrap();
+    let triangles = model.topology().triangles();
+    // the body standing on a 2 m × 2 m floor of 3600 points: no body of the model comes near
+    // the floor, so the fit ends far from the scan on average
+    let mut points = body.clone();
+    let mut faces: Vec<[u32; 3]> = triangles.clone();
+    let lowest = body.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+    let n = body.len() as u32;
+    for i in 0..60u32 {
+        for j in 0..60u32 {
+            points.push([
+                i as f32 / 59.0 * 2.0 - 1.0,
+                lowest - 0.01,
+                j as f32 / 59.0 * 2.0 - 1.0,
+            ]);
+            if i > 0 && j > 0 {
+                let at = |a: u32, b: u32| n + a * 60 + b;
+                faces.push([at(i - 1, j - 1), at(i, j - 1), at(i, j)]);
+                faces.push([at(i - 1, j - 1), at(i, j), at(i - 1, j)]);
+            }
+        }
+    }
+    let write_scan = |name: &str, points: &[[f32; 3]], faces: &[[u32; 3]]| {
+        let topology = bevy_pca_body::core::MeshTopology {
+            face_arities: vec![3; faces.len()],
+            indices: faces.concat(),
+            uvs: Vec::new(),
+            uv_indices: Vec::new(),
+        };
+        let scan = dir.path().join(format!("{name}.obj"));
+        bevy_pca_body::io::write_obj(&scan, points, &topology, "a test scan").unwrap();
+        let markers: Vec<serde_json::Value> = (0..30)
+            .map(|k| {
+                let v = (k * 443) % body.len();
+                serde_json::json!({"name": format!("m{k}"), "vertex": v, "position": points[v]})
+            })
+            .collect();
+        let marker_name = name.replace("scan", "markers");
+        std::fs::write(
+            dir.path().join(format!("{marker_name}.json")),
+            serde_json::json!({ "markers": markers }).to_string(),
+        )
+        .unwrap();
+        scan
+    };
+    let floored = write_scan("scan_001", &points, &faces);
+    let out = dir.path().join("fits");
+    let fit = |scan: &Path, out: &Path| {
+        pcabody(&[
+            "fit",
+            model_path,
+            s(scan),
+            "--markers",
+            s(dir.path()),
+            "-o",
+            s(out),
+        ])
+    };
+    let failed = fit(&floored, &out);
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert!(!failed.status.success(), "a fit 2 cm off was accepted");
+    assert!(
+        stderr.contains("scan_001.obj") && stderr.contains("0.02"),
+        "the message names the scan and the 2 cm limit: {stderr}"
+    );
+    assert!(!out.join("scan_001.obj").exists(), "nothing written");
+    // the body alone fits; written into the scan's own folder it would replace the scan: refused
+    let plain = write_scan("scan_002", &body, &triangles);
+    let before = std::fs::read(&plain).unwrap();
+    let refused = fit(&plain, dir.path());
+    let stderr = String::from_utf8_lossy(&refused.stderr);
+    assert!(!refused.status.success(), "the scan was overwritten");
+    assert!(stderr.contains("scan_002.obj"), "{stderr}");
+    assert_eq!(
+        std::fs::read(&plain).unwrap(),
+        before,
+        "the scan is untouched"
+    );
+    assert!(fit(&plain, &out).status.success());
+}
+
+#[test]
+fn many_bodies_say_their_disk_size_up_front_and_take_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let model = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/assets/bodies/makehuman.pcabody"
+    );
+    let out = dir.path().join("bodies");
+    let run = pcabody(&[
+        "generate",
+        model,
+        "-o",
+        s(&out),
+        "--random",
+        "--count",
+        "12",
+    ]);
+    assert!(run.status.success());
+    let stderr = String::from_utf8_lossy(&run.stderr);
+    let line = stderr
+        .lines()
+        .find(|l| l.starts_with("writing 12 bodies to"))
+        .unwrap_or_else(|| panic!("no estimate: {stderr}"));
+    let said: f64 = line
+        .rsplit("about ")
+        .next()
+        .and_then(|t| t.strip_suffix(" MB"))
+        .and_then(|t| t.parse().ok())
+        .unwrap_or_else(|| panic!("{line}"));
+    let taken: u64 = std::fs::read_dir(&out)
+        .unwrap()
+        .map(|e| e.unwrap().metadata().unwrap().len())
+        .sum();
+    let taken = taken as f64 / 1e6;
+    assert!(
+        (said - taken).abs() <= 0.05 * taken,
+        "said {said} MB, took {taken} MB"
+    );
+}
+
+#[test]
 fn absurd_generate_arguments_are_one_line_errors_and_write_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let model = concat!(

@@ -397,9 +397,9 @@ pub(crate) fn write_bodies(
             let mut bytes = Vec::new();
             write_obj_to(&mut bytes, &positions, topology, &comment).map_err(err)?;
             eprintln!(
-                "writing {total} bodies to {}: about {:.1} GB",
+                "writing {total} bodies to {}: about {}",
                 output.display(),
-                bytes.len() as f64 * total as f64 / 1e9
+                disk_size(bytes.len() as f64 * total as f64)
             );
             bar.set_draw_target(indicatif::ProgressDrawTarget::stderr());
             bar.set_length(total as u64);
@@ -421,6 +421,15 @@ pub(crate) fn write_bodies(
     }
     bar.finish_and_clear();
     Ok(reports)
+}
+
+/// `bytes` as `12.3 MB` or `4.5 GB` (decimal units, as disks are sold).
+fn disk_size(bytes: f64) -> String {
+    if bytes >= 1e9 {
+        format!("{:.1} GB", bytes / 1e9)
+    } else {
+        format!("{:.1} MB", bytes / 1e6)
+    }
 }
 
 /// Coefficients as `c1,c2,…` with four decimals.
