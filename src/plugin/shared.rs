@@ -157,10 +157,20 @@ fn levels_or_warning(
 /// so a weight is a coefficient).
 ///
 /// # Errors
-/// [`SharedMeshError`] when the targets do not fit.
+/// [`SharedMeshError`] when the targets do not fit: more than Bevy's morph weights, or more than
+/// [`MAX_MORPH_BYTES`] of target data in one level.
 pub(super) fn shared_meshes(
     model: &BodyModel,
     layout: &ModelLayout,
+) -> Result<Vec<Mesh>, SharedMeshError> {
+    shared_meshes_within(model, layout, MAX_MORPH_BYTES)
+}
+
+/// [`shared_meshes`] with at most `limit` bytes of morph target data per level.
+fn shared_meshes_within(
+    model: &BodyModel,
+    layout: &ModelLayout,
+    limit: usize,
 ) -> Result<Vec<Mesh>, SharedMeshError> {
     let m = model.component_count();
     if m > MAX_MORPH_WEIGHTS {
@@ -171,11 +181,11 @@ pub(super) fn shared_meshes(
     }
     for level in 0..layout.level_count() {
         let bytes = m * layout.level_render(level).vertex_count() * size_of::<MorphAttributes>();
-        if bytes > MAX_MORPH_BYTES {
+        if bytes > limit {
             return Err(SharedMeshError::TooLarge {
                 level,
                 bytes,
-                limit: MAX_MORPH_BYTES,
+                limit,
             });
         }
     }
@@ -275,5 +285,52 @@ pub(super) fn reset_changed_render(
         .flatten();
     for entity in changed.iter().chain(removed.read()).chain(reloaded) {
         detach(entity);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn shipped() -> BodyModel {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/assets/bodies/makehuman.pcabody"
+        );
+        crate::io::read_model(path.as_ref()).unwrap()
+    }
+
+    #[test]
+    fn the_byte_limit_counts_the_target_data_the_meshes_carry_and_refuses_past_it() {
+        let model = shipped();
+        let layout = ModelLayout::new(&model, &crate::geometry::DEFAULT_LOD_RATIOS);
+        let meshes = shared_meshes(&model, &layout).expect("the shipped model fits");
+        // what the check counts is what each level's mesh holds (so the limit is the real size)
+        let sizes: Vec<usize> = meshes
+            .iter()
+            .map(|mesh| {
+                let targets = mesh.get_morph_targets().expect("targets");
+                targets.len() * size_of::<MorphAttributes>()
+            })
+            .collect();
+        let m = model.component_count();
+        for (level, &bytes) in sizes.iter().enumerate() {
+            let expected =
+                m * layout.level_render(level).vertex_count() * size_of::<MorphAttributes>();
+            assert_eq!(bytes, expected, "level {level}");
+        }
+        // 10.5 MB at full detail: under a limit one byte smaller, level 0 is refused with its
+        // size; at the size itself it fits
+        let full = sizes[0];
+        assert!(full > 10_000_000, "{full}");
+        match shared_meshes_within(&model, &layout, full - 1) {
+            Err(SharedMeshError::TooLarge {
+                level: 0,
+                bytes,
+                limit,
+            }) => assert_eq!((bytes, limit), (full, full - 1)),
+            other => panic!("{other:?}"),
+        }
+        assert!(shared_meshes_within(&model, &layout, full).is_ok());
     }
 }
