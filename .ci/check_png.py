@@ -3,6 +3,10 @@
 With --differ A B: the two images differ visibly (the body changed shape).
 With --similar A B TOL SHARE: the same picture drawn two ways: at most SHARE (a fraction) of the
 pixels differ by more than TOL (0-255, largest of the three channels), every pixel compared.
+With --bodies A...: a body is drawn where each screenshot's A.bodies.json (written by the
+examples) says the camera sees one: the pixels inside the projected body boxes whose colour is
+rare outside them (the background: sky, ground, shadows, panels) fill a share of the boxes and
+of each large one, and span the boxes' union.
 Pure standard library (zlib), 8-bit RGB/RGBA PNGs as Bevy writes them."""
 import struct, sys, zlib
 
@@ -54,7 +58,65 @@ def pixels(image):
             yield row[x:x + 3]
 
 
+def body_check(path):
+    import json
+    width, height, bpp, rows = decode(path)
+    boxes = json.load(open(path + ".bodies.json"))
+    assert (boxes["width"], boxes["height"]) == (width, height), f"{path}: the boxes are for another size"
+    rects = []
+    for x0, y0, x1, y1 in boxes["boxes"]:
+        x0, y0, x1, y1 = max(0, int(x0)), max(0, int(y0)), min(width, int(x1) + 1), min(height, int(y1) + 1)
+        if x1 > x0 and y1 > y0:
+            rects.append((x0, y0, x1, y1))
+    assert rects, f"{path}: no body in view"
+    step = 2  # every other pixel each way
+    inside_rows = {}
+    for y in range(0, height, step):
+        spans = [(x0, x1) for x0, y0, x1, y1 in rects if y0 <= y < y1]
+        inside_rows[y] = spans
+    quantise = lambda row, x: (row[x] >> 4, row[x + 1] >> 4, row[x + 2] >> 4)
+    background, outside = {}, 0
+    for y in range(0, height, step):
+        row, spans = rows[y], inside_rows[y]
+        for x in range(0, width, step):
+            if not any(a <= x < b for a, b in spans):
+                q = quantise(row, x * bpp)
+                background[q] = background.get(q, 0) + 1
+                outside += 1
+    rare = max(2, outside // 20000)  # a colour seen this often outside is background
+    union = (min(r[0] for r in rects), min(r[1] for r in rects), max(r[2] for r in rects), max(r[3] for r in rects))
+    fg_box = [width, height, -1, -1]
+    per_rect = [[0, 0] for _ in rects]
+    for y in range(0, height, step):
+        row = rows[y]
+        for x in range(union[0] - union[0] % step, union[2], step):
+            hit = [i for i, (x0, y0, x1, y1) in enumerate(rects) if x0 <= x < x1 and y0 <= y < y1]
+            if not hit:
+                continue
+            fg = background.get(quantise(row, x * bpp), 0) < rare
+            for i in hit:
+                per_rect[i][0] += 1
+                per_rect[i][1] += fg
+            if fg:
+                fg_box = [min(fg_box[0], x), min(fg_box[1], y), max(fg_box[2], x), max(fg_box[3], y)]
+    # all boxes together, and each of 500 samples or more (2000 pixels: a body near enough to
+    # see; a crowd's far bodies are a few pixels, hidden behind others or past their last level)
+    fills = [f / n for n, f in per_rect if n >= 500] or [1.0]
+    overall = sum(f for _, f in per_rect) / max(1, sum(n for n, _ in per_rect))
+    span_x = (fg_box[2] - fg_box[0]) / (union[2] - union[0])
+    span_y = (fg_box[3] - fg_box[1]) / (union[3] - union[1])
+    print(f"{path}: {len(rects)} body boxes; body pixels fill {100 * overall:.1f} % of them "
+          f"({100 * min(fills):.1f} % at least of each large one) "
+          f"and span {100 * span_x:.0f} % x {100 * span_y:.0f} % of their union")
+    assert overall >= 0.08 and min(fills) >= 0.08, f"{path}: a body box is nearly empty ({100 * min(fills):.1f} % body pixels)"
+    assert span_x >= 0.6 and span_y >= 0.6, f"{path}: the body pixels span {span_x:.2f} x {span_y:.2f} of the boxes"
+
+
 def main(args):
+    if args[0] == "--bodies":
+        for path in args[1:]:
+            body_check(path)
+        return
     if args[0] == "--similar":
         a, b = decode(args[1]), decode(args[2])
         tolerance, share = int(args[3]), float(args[4])

@@ -143,6 +143,15 @@ pub fn screenshot_when_ready(
     solving: Query<(), Solving>,
     time: Res<Time<Real>>,
     mut exit: MessageWriter<AppExit>,
+    cameras: Query<(&Camera, &GlobalTransform), With<Camera3d>>,
+    bodies: Query<
+        (
+            &GlobalTransform,
+            &bevy::camera::primitives::Aabb,
+            &InheritedVisibility,
+        ),
+        With<bevy_pca_body::plugin::BodyShapeMesh>,
+    >,
 ) {
     let Some(request) = request else { return };
     if *taken {
@@ -161,6 +170,7 @@ pub fn screenshot_when_ready(
     }
     *taken = true;
     let path = request.path.clone();
+    write_body_boxes(&path, &cameras, &bodies);
     commands
         .spawn(Screenshot::primary_window())
         .observe(save_to_disk(path.clone()))
@@ -170,6 +180,68 @@ pub fn screenshot_when_ready(
                 exit.write(AppExit::Success);
             },
         );
+}
+
+/// Writes `PATH.bodies.json` beside the screenshot: the image size and each visible body's
+/// bounding box (its `Aabb`, as culling sees it) projected by the active 3D camera, in pixels
+/// `[x0, y0, x1, y1]`, so `.ci/check_png.py --bodies` can check that a body was drawn there.
+fn write_body_boxes(
+    path: &std::path::Path,
+    cameras: &Query<(&Camera, &GlobalTransform), With<Camera3d>>,
+    bodies: &Query<
+        (
+            &GlobalTransform,
+            &bevy::camera::primitives::Aabb,
+            &InheritedVisibility,
+        ),
+        With<bevy_pca_body::plugin::BodyShapeMesh>,
+    >,
+) {
+    let Some((camera, eye)) = cameras.iter().find(|(c, _)| c.is_active) else {
+        return;
+    };
+    let Some(size) = camera.physical_target_size() else {
+        return;
+    };
+    let scale = camera.target_scaling_factor().unwrap_or(1.0);
+    let mut boxes = Vec::new();
+    for (transform, aabb, visible) in bodies {
+        if !visible.get() {
+            continue;
+        }
+        let (centre, half) = (Vec3::from(aabb.center), Vec3::from(aabb.half_extents));
+        let corners = (0..8).map(|k| {
+            let sign = Vec3::new(
+                if k & 1 == 0 { -1.0 } else { 1.0 },
+                if k & 2 == 0 { -1.0 } else { 1.0 },
+                if k & 4 == 0 { -1.0 } else { 1.0 },
+            );
+            transform.transform_point(centre + sign * half)
+        });
+        let projected: Option<Vec<Vec2>> = corners
+            .map(|c| camera.world_to_viewport(eye, c).ok())
+            .collect();
+        let Some(projected) = projected else {
+            continue; // a corner behind the camera
+        };
+        let lo = projected.iter().fold(Vec2::INFINITY, |a, p| a.min(*p)) * scale;
+        let hi = projected.iter().fold(Vec2::NEG_INFINITY, |a, p| a.max(*p)) * scale;
+        boxes.push(format!(
+            "[{:.1}, {:.1}, {:.1}, {:.1}]",
+            lo.x, lo.y, hi.x, hi.y
+        ));
+    }
+    let json = format!(
+        "{{\"width\": {}, \"height\": {}, \"boxes\": [{}]}}\n",
+        size.x,
+        size.y,
+        boxes.join(", ")
+    );
+    let mut sidecar = path.as_os_str().to_owned();
+    sidecar.push(".bodies.json");
+    if let Err(e) = std::fs::write(&sidecar, json) {
+        error!("{}: {e}", std::path::Path::new(&sidecar).display());
+    }
 }
 
 /// How long the body systems ([`BodyShapeSystems`]) took this frame, and in the last frame that
