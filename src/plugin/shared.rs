@@ -310,7 +310,7 @@ mod tests {
             .iter()
             .map(|mesh| {
                 let targets = mesh.get_morph_targets().expect("targets");
-                targets.len() * size_of::<MorphAttributes>()
+                std::mem::size_of_val(targets)
             })
             .collect();
         let m = model.component_count();
