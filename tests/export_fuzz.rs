@@ -17,9 +17,12 @@ use gltf_json as json;
 /// Damaged copies per test (two tests, so both cores work).
 const ROUNDS: usize = 500;
 
+/// A chunk's tag and the byte range of its payload.
+type Chunk = ([u8; 4], std::ops::Range<usize>);
+
 /// The shipped model's bytes with its `SUMS` chunk (the last) taken out, and each chunk's tag and
 /// payload range.
-fn unchecked_model() -> (Vec<u8>, Vec<([u8; 4], std::ops::Range<usize>)>) {
+fn unchecked_model() -> (Vec<u8>, Vec<Chunk>) {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/assets/bodies/makehuman.pcabody"

@@ -19,7 +19,7 @@ use bevy_pca_body::plugin::{
 use bevy_pca_body::rig::{Clip, Motion};
 use common::{ASSETS, headless_app, load_model, model_of, update_until};
 
-fn attribute<'a>(mesh: &'a Mesh, id: bevy::mesh::MeshVertexAttribute) -> &'a VertexAttributeValues {
+fn attribute(mesh: &Mesh, id: bevy::mesh::MeshVertexAttribute) -> &VertexAttributeValues {
     mesh.attribute(id).expect("the attribute")
 }
 

@@ -73,7 +73,7 @@ fn reshaping_every_frame_allocates_no_body_sized_buffer_after_the_first() {
         }
     }
     settle(&mut app);
-    let mut reshape_all = |app: &mut App, frame: usize| {
+    let reshape_all = |app: &mut App, frame: usize| {
         for (i, &body) in bodies.iter().enumerate() {
             let mut shape = app.world_mut().get_mut::<BodyShape>(body).unwrap();
             shape.coefficients = vec![(frame as f32 * 0.37 + i as f32).sin() * 2.0, 1.0, -0.5];

@@ -237,7 +237,7 @@ fn resealed_with(code: &str, extra: &[bool]) -> String {
         })
         .collect();
     bits.extend_from_slice(extra);
-    while bits.len() % 6 != 0 {
+    while !bits.len().is_multiple_of(6) {
         bits.push(false);
     }
     let checked: Vec<bool> = bits[..30].iter().chain(&bits[46..]).copied().collect();

@@ -1,8 +1,9 @@
-//! Files: the `.pcabody` model format, OBJ meshes (registered sets in, bodies out) and rig
+//! Files: the `.pcabody` model format, BVH motion (in, and a model's clips out), OBJ meshes (registered sets in, bodies out) and rig
 //! descriptions in MakeHuman's JSON in; MakeHuman's items (`.mhclo`, `.mhmat`) in and out; glTF 2.0 (GLB) bodies with skeleton, skin and live shape keys
 //! out; everything written atomically. Builds on [`crate::model`]. OBJ needs the feature `obj`
 //! (tobj), glTF the feature `gltf` (gltf-json); both are on by default.
 
+mod bvh;
 mod format;
 #[cfg(feature = "gltf")]
 mod gltf;
@@ -12,6 +13,7 @@ mod mhclo;
 mod obj;
 mod rig_json;
 
+pub use bvh::{BvhError, BvhErrorKind, parse_bvh, read_bvh, write_bvh};
 pub use format::{
     ChunkDamage, FORMAT_VERSION, FormatError, MAGIC, from_bytes, read_model, to_bytes, write_model,
 };

@@ -6,6 +6,7 @@
 mod fit;
 mod motion;
 mod pose;
+mod retarget;
 mod skeleton;
 mod skinning;
 
@@ -14,5 +15,9 @@ pub use fit::{
 };
 pub use motion::{Clip, Motion, StillPose};
 pub use pose::Pose;
+pub use retarget::{
+    BoneMap, BonePreset, RetargetError, RetargetOptions, RetargetReport, SourceClip, SourceFrame,
+    SourceReference, SourceSkeleton, retarget,
+};
 pub use skeleton::{RestSkeleton, SkeletonError, bone_rest_rotation, lowest_y};
 pub use skinning::skin_vertices;
