@@ -488,6 +488,77 @@ fn many_bodies_say_their_disk_size_up_front_and_take_it() {
 }
 
 #[test]
+fn retarget_reports_its_mapping_and_generate_poses_bodies_from_bvh() {
+    let dir = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let model = format!("{root}/assets/bodies/makehuman.pcabody");
+    let walk = format!("{root}/assets/motion/cmu_131_01_walk.bvh");
+    let sit = format!("{root}/assets/motion/makehuman_sit01.bvh");
+    let out = dir.path().join("walk.bvh");
+    let json = ok(&["retarget", &model, &walk, "-o", s(&out), "--json"]);
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(report["preset"], "cmu_3dsmax");
+    assert_eq!(report["frames"], 994);
+    assert_eq!(report["keys"], 248, "30 keys a second over 8.28 s");
+    assert_eq!(report["up"], "+Y");
+    let mapped = report["mapped"].as_array().unwrap();
+    assert!(
+        mapped
+            .iter()
+            .any(|p| p[0] == "LeftHip" && p[1] == "thigh_l"),
+        "{report}"
+    );
+    // the result, written on our skeleton, reads back as a clip of ours
+    let back = ok(&["retarget", &model, s(&out), "--json"]);
+    let back: serde_json::Value = serde_json::from_str(&back).unwrap();
+    assert_eq!(back["preset"], "game_engine");
+    assert_eq!(back["unmapped_bones"].as_array().unwrap().len(), 0);
+    // a MakeHuman pose (Z up, decimetres) on a tall body, feet on the ground
+    let sitting = dir.path().join("sit.obj");
+    ok(&[
+        "generate",
+        &model,
+        "-o",
+        s(&sitting),
+        "--height",
+        "1.95",
+        "--pose",
+        &sit,
+    ]);
+    let mesh = bevy_pca_body::io::read_obj(&sitting).unwrap();
+    let lowest = mesh
+        .positions
+        .iter()
+        .map(|p| p[1])
+        .fold(f32::INFINITY, f32::min);
+    let highest = mesh
+        .positions
+        .iter()
+        .map(|p| p[1])
+        .fold(f32::NEG_INFINITY, f32::max);
+    assert!(
+        lowest.abs() < 0.02,
+        "the feet on the ground: lowest vertex {lowest} m"
+    );
+    assert!(highest < 1.5, "seated: the head at {highest} m");
+    // a clip needs its phase; a broken file names its line
+    let clip = pcabody(&["generate", &model, "-o", s(&sitting), "--pose", &walk]);
+    assert!(String::from_utf8_lossy(&clip.stderr).contains("@0.25"));
+    let broken = dir.path().join("broken.bvh");
+    let text = std::fs::read_to_string(&walk)
+        .unwrap()
+        .replacen("Zrotation", "Qrotation", 1);
+    std::fs::write(&broken, text).unwrap();
+    let failed = pcabody(&["retarget", &model, s(&broken)]);
+    let stderr = String::from_utf8_lossy(&failed.stderr);
+    assert!(!failed.status.success());
+    assert!(
+        stderr.contains("broken.bvh:5: unknown channel \"Qrotation\""),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn absurd_generate_arguments_are_one_line_errors_and_write_nothing() {
     let dir = tempfile::tempdir().unwrap();
     let model = concat!(

@@ -16,6 +16,7 @@ use std::path::Path;
 use glam::{EulerRot, Quat, Vec3};
 use thiserror::Error;
 
+use crate::core::write_atomically;
 use crate::model::BodyModel;
 use crate::rig::{Clip, SkeletonError, SourceClip, SourceFrame, SourceSkeleton};
 
@@ -486,4 +487,41 @@ pub fn write_bvh(
         let _ = writeln!(text, "{}", values.join(" "));
     }
     Ok(text)
+}
+
+/// Why a clip could not be written as a BVH file.
+#[derive(Debug, Error)]
+#[non_exhaustive]
+pub enum BvhWriteError {
+    /// The model has no rig, or the clip does not fit it.
+    #[error(transparent)]
+    Skeleton(#[from] SkeletonError),
+    /// The file could not be written (nothing was: the write is atomic).
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: std::path::PathBuf,
+        /// Why.
+        #[source]
+        source: std::io::Error,
+    },
+}
+
+/// [`write_bvh`] to `path`, atomically.
+///
+/// # Errors
+/// [`BvhWriteError`]; on any error the file is as it was.
+pub fn save_bvh(
+    path: &Path,
+    model: &BodyModel,
+    coefficients: &[f32],
+    clip: &Clip,
+) -> Result<(), BvhWriteError> {
+    let text = write_bvh(model, coefficients, clip)?;
+    write_atomically(path, |w| std::io::Write::write_all(w, text.as_bytes())).map_err(|source| {
+        BvhWriteError::Io {
+            path: path.into(),
+            source,
+        }
+    })
 }

@@ -13,7 +13,7 @@ mod mhclo;
 mod obj;
 mod rig_json;
 
-pub use bvh::{BvhError, BvhErrorKind, parse_bvh, read_bvh, write_bvh};
+pub use bvh::{BvhError, BvhErrorKind, BvhWriteError, parse_bvh, read_bvh, save_bvh, write_bvh};
 pub use format::{
     ChunkDamage, FORMAT_VERSION, FormatError, MAGIC, from_bytes, read_model, to_bytes, write_model,
 };

@@ -238,6 +238,7 @@ impl BonePreset {
                     [
                         ("root", "pelvis"),
                         ("spine04", "spine_01"),
+                        ("spine03", "spine_02"),
                         ("spine02", "spine_03"),
                         ("neck01", "neck_01"),
                         ("head", "head"),
@@ -620,18 +621,9 @@ pub fn retarget(
     // our hip heights are the hips above the ground (the soles), not above the lowest joint:
     // the source's is scaled by our mean body's ratio of the two
     let hip_height = above_joints * ground_over_joints(model)?;
-    // our rest frames and, per mapped bone, the turn from our rest direction onto the source's
+    // our rest frames (shared by every body)
     let rest_world = rig.rest_rotations();
     let mean = &rig.joints.mean;
-    let dir_ours =
-        |b: usize| (Vec3::from(mean[2 * b + 1]) - Vec3::from(mean[2 * b])).normalize_or_zero();
-    let children: Vec<Vec<usize>> = (0..skeleton.names.len())
-        .map(|j| {
-            (0..skeleton.names.len())
-                .filter(|&c| skeleton.parents[c] == Some(j))
-                .collect()
-        })
-        .collect();
     // per driven bone, the turn taking our rest chord (its head to the head of the first driven
     // bone down its chain, through bones the map leaves out) onto the source's at its reference;
     // a bone with no driven bone below it (a hand, the head, the root) turns with its parent

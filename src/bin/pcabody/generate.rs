@@ -4,13 +4,14 @@
 use std::path::{Path, PathBuf};
 
 use bevy_pca_body::model::BodyModel;
-use bevy_pca_body::rig::{Motion, Pose, StillPose};
+use bevy_pca_body::rig::{Motion, Pose, RetargetOptions, StillPose};
 use bevy_pca_body::semantic::TargetOptions;
 
 use crate::common::{
     BodyArgs, CliResult, check_not_an_input, describe, err, print_json, read_model_named,
     write_bodies,
 };
+use crate::retarget::retarget_file;
 use crate::wear::Wardrobe;
 
 #[derive(clap::Args)]
@@ -28,7 +29,8 @@ pub(crate) struct Args {
     #[arg(long)]
     clip: Option<f32>,
     /// Write the bodies posed (CPU skinning; the model needs a rig): `rest`, `t-pose`,
-    /// `a-pose`, or a clip at a phase in [0, 1): `walk@0.25`, `idle@0.5`, `wave@0.1`.
+    /// `a-pose`, a clip at a phase in [0, 1): `walk@0.25`, `idle@0.5`, `wave@0.1`, or a BVH
+    /// file, retargeted: a pose `sit01.bvh`, a clip at a phase `walk.bvh@0.25`.
     #[arg(long)]
     pose: Option<String>,
     /// Items to wear (MakeHuman `.mhclo` files, comma-separated; the model needs helper points
@@ -106,6 +108,17 @@ fn parse_pose(model: &BodyModel, given: &str) -> Result<Pose, String> {
         None if given.parse::<Motion>().is_ok() => Err(format!(
             "--pose {given} is a clip: give the phase of it to pose, in [0, 1): {given}@0.25"
         )),
+        // a BVH file: a single-frame pose as it is, a clip at a phase
+        None if given.ends_with(".bvh") => {
+            let (clip, _) = retarget_file(model, given.as_ref(), &RetargetOptions::default())?;
+            if clip.keys().len() > 1 {
+                return Err(format!(
+                    "--pose {given} is a clip of {} keys: give the phase of it to pose, in [0, 1): {given}@0.25",
+                    clip.keys().len()
+                ));
+            }
+            Ok(clip.keys()[0].clone())
+        }
         None => given
             .parse::<StillPose>()
             .map_err(err)?
@@ -117,11 +130,14 @@ fn parse_pose(model: &BodyModel, given: &str) -> Result<Pose, String> {
                 .ok()
                 .filter(|p: &f32| (0.0..1.0).contains(p))
                 .ok_or_else(|| format!("--pose {given}: the phase must be a number in [0, 1)"))?;
-            let clip = clip
-                .parse::<Motion>()
-                .map_err(err)?
-                .clip(model)
-                .map_err(err)?;
+            let clip = if clip.ends_with(".bvh") {
+                retarget_file(model, clip.as_ref(), &RetargetOptions::default())?.0
+            } else {
+                clip.parse::<Motion>()
+                    .map_err(err)?
+                    .clip(model)
+                    .map_err(err)?
+            };
             Ok(clip.at_phase(phase))
         }
     }

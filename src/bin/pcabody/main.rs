@@ -12,6 +12,7 @@ mod interpolate;
 mod joints;
 mod measure;
 mod project;
+mod retarget;
 mod wear;
 
 use std::process::ExitCode;
@@ -58,6 +59,9 @@ enum Command {
     /// Bind any mesh modelled around the mean body to the model: a `.mhclo` that makes it follow
     /// every body, as `generate --wear` and the plugin wear it.
     Bind(bind::Args),
+    /// Carry a BVH clip (motion capture, another rig's) onto the model's rig: the mapping used,
+    /// and the clip as BVH on the model's skeleton.
+    Retarget(retarget::Args),
 }
 
 fn main() -> ExitCode {
@@ -90,5 +94,6 @@ fn run(cli: Cli) -> CliResult {
         Command::Fit(args) => fit::run(args),
         Command::Interpolate(args) => interpolate::run(args),
         Command::Bind(args) => bind::run(args),
+        Command::Retarget(args) => retarget::run(args),
     }
 }
