@@ -197,3 +197,51 @@ fn posed_bodies_draw_the_models_skinning_on_both_paths_at_every_level_and_key() 
         }
     }
 }
+
+#[test]
+fn a_bvh_file_loads_as_a_clip_that_plays_its_retargeted_keys() {
+    use bevy::asset::AssetServer;
+    use bevy_pca_body::plugin::BvhClipSettings;
+    use bevy_pca_body::rig::{RetargetOptions, retarget};
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let handle = load_model(&mut app, "bodies/makehuman.pcabody");
+    let model = model_of(&app, &handle);
+    // the asset: retargeted on the loader's thread onto the model its settings name
+    let clip: Handle<AnimationClip> = app
+        .world()
+        .resource::<AssetServer>()
+        .load_builder()
+        .with_settings(|s: &mut BvhClipSettings| s.model = "bodies/makehuman.pcabody".into())
+        .load("motion/cmu_131_01_walk.bvh");
+    let id = clip.id();
+    update_until(&mut app, 3000, move |app| {
+        app.world().resource::<Assets<AnimationClip>>().contains(id)
+    });
+    // the library's retarget of the same file, the reference
+    let path = std::path::Path::new(ASSETS).join("motion/cmu_131_01_walk.bvh");
+    let source = bevy_pca_body::io::read_bvh(&path).unwrap();
+    let (walk, _) = retarget(&model, &source, &RetargetOptions::default()).unwrap();
+    let coefficients = [-1.0, 0.5, 0.3];
+    let (body, node) = spawn_playing(&mut app, &handle, &coefficients, BodyRender::OwnMesh, clip);
+    update_until(&mut app, 100, |app| {
+        app.world().get::<BodySkeletonJoints>(body).is_some()
+            && app.world().get::<BodyLodMeshes>(body).is_some()
+    });
+    let layout = RenderLayout::new(model.topology());
+    let k = walk.keys().len();
+    for key in [3, k / 3, 2 * k / 3] {
+        let time = walk.duration() * key as f32 / k as f32;
+        let mut player = app.world_mut().get_mut::<AnimationPlayer>(body).unwrap();
+        player.animation_mut(node).unwrap().seek_to(time);
+        app.update();
+        let posed = model.pose(&coefficients, &walk.keys()[key]).unwrap();
+        let drawn = drawn(&app, body, None);
+        let expected = at_level(0, &layout, &[], &posed);
+        let worst = drawn
+            .iter()
+            .zip(&expected)
+            .map(|(p, q)| p.distance(*q))
+            .fold(0.0, f32::max);
+        assert!(worst <= 1e-5, "key {key}: a vertex is {worst} m off");
+    }
+}

@@ -60,6 +60,7 @@ fn exact(source: &SourceClip, reference: SourceReference) -> RetargetOptions {
         .reference(reference)
         .rate(source.frames.len() as f32 / duration)
         .ground(false)
+        .feet(false)
 }
 
 #[test]
@@ -157,14 +158,18 @@ fn randomised_source_rest_frames_give_the_same_joints() {
     }
 }
 
-/// The posed body's lowest vertex and its feet's horizontal slide while in contact, for a clip.
+/// The posed body's lowest vertex, the root's horizontal travel and the feet's horizontal slide
+/// while in contact, for a clip.
 struct Walked {
     lowest: f32,
-    /// Mean slide of a foot in contact per key step, as a share of the root's travel per step.
+    /// The stance feet's horizontal slide over the root's horizontal travel.
     slide_share: f32,
     root_travel: f32,
 }
 
+/// A foot (its ball joint) is in contact at a key when it is the lower of the two and within
+/// 3 % of the hip height of its lowest over the clip; its slide is its horizontal move between
+/// consecutive keys in contact.
 fn walk_figures(model: &BodyModel, coefficients: &[f32], clip: &Clip) -> Walked {
     let rig = model.rig().unwrap();
     let rest = model.rest_skeleton(coefficients).unwrap();
@@ -173,27 +178,41 @@ fn walk_figures(model: &BodyModel, coefficients: &[f32], clip: &Clip) -> Walked 
         rig.bone_index("ball_r").unwrap(),
     ];
     let mut lowest = f32::INFINITY;
-    let (mut slide, mut travel, mut steps) = (0.0f32, 0.0f32, 0usize);
-    let mut last: Option<(Vec<Vec3>, Vec3)> = None;
-    for (k, key) in clip.keys().iter().enumerate() {
-        if k % 4 == 0 {
-            let body = model.pose(coefficients, key).unwrap();
-            lowest = lowest.min(body.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min));
+    let joints: Vec<(Vec<Vec3>, Vec3)> = clip
+        .keys()
+        .iter()
+        .enumerate()
+        .map(|(k, key)| {
+            if k % 4 == 0 {
+                let body = model.pose(coefficients, key).unwrap();
+                lowest = lowest.min(body.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min));
+            }
+            let (heads, _) = rest.posed_joints(rig, key);
+            (ball.iter().map(|&b| heads[b]).collect(), heads[1])
+        })
+        .collect();
+    let floor: Vec<f32> = (0..2)
+        .map(|f| {
+            joints
+                .iter()
+                .map(|(feet, _)| feet[f].y)
+                .fold(f32::INFINITY, f32::min)
+        })
+        .collect();
+    let contact = |k: usize, f: usize| {
+        let feet = &joints[k].0;
+        feet[f].y <= feet[1 - f].y && feet[f].y - floor[f] < 0.03 * rest.hip_height
+    };
+    let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
+    let (mut slide, mut travel) = (0.0f32, 0.0f32);
+    for k in 1..joints.len() {
+        travel += flat(joints[k].1 - joints[k - 1].1).length();
+        for f in 0..2 {
+            if contact(k, f) && contact(k - 1, f) {
+                slide += flat(joints[k].0[f] - joints[k - 1].0[f]).length();
+            }
         }
-        let (heads, _) = rest.posed_joints(rig, key);
-        let feet: Vec<Vec3> = ball.iter().map(|&b| heads[b]).collect();
-        let root = heads[1];
-        if let Some((before, root_before)) = &last {
-            let flat = |v: Vec3| Vec3::new(v.x, 0.0, v.z);
-            travel += flat(root - *root_before).length();
-            // the foot lower than the other is the stance foot
-            let stance = usize::from(feet[1].y < feet[0].y);
-            slide += flat(feet[stance] - before[stance]).length();
-            steps += 1;
-        }
-        last = Some((feet, root));
     }
-    let _ = steps;
     Walked {
         lowest,
         slide_share: slide / travel.max(1e-9),
@@ -202,7 +221,7 @@ fn walk_figures(model: &BodyModel, coefficients: &[f32], clip: &Clip) -> Walked 
 }
 
 #[test]
-fn a_captured_walk_keeps_bone_lengths_and_strides_in_proportion() {
+fn a_captured_walk_strides_in_proportion_and_plants_its_feet() {
     let model = model();
     let source = read_bvh(&motion("cmu_131_01_walk.bvh")).unwrap();
     assert_eq!(source.frames.len(), 994);
@@ -210,19 +229,34 @@ fn a_captured_walk_keeps_bone_lengths_and_strides_in_proportion() {
         BonePreset::detect(&source.skeleton),
         Some(BonePreset::Cmu3dsMax)
     );
-    let (clip, report) = retarget(&model, &source, &RetargetOptions::default()).unwrap();
-    println!("{report:?}");
+    let (planted, report) = retarget(&model, &source, &RetargetOptions::default()).unwrap();
+    let (free, _) = retarget(&model, &source, &RetargetOptions::default().feet(false)).unwrap();
+    println!("{:?}", report.feet);
     let mut travels = Vec::new();
     for stature in [1.50, 1.95] {
         let c = body_of_stature(&model, stature);
-        let figures = walk_figures(&model, &c, &clip);
-        println!(
-            "{stature} m: lowest vertex {:.4} m, root travel {:.3} m, stance slide {:.1} % of it",
-            figures.lowest,
-            figures.root_travel,
-            100.0 * figures.slide_share
-        );
-        travels.push(figures.root_travel);
+        for (label, clip) in [("without the foot pass", &free), ("with it", &planted)] {
+            let figures = walk_figures(&model, &c, clip);
+            println!(
+                "{stature} m, {label}: lowest vertex {:.4} m, root travel {:.3} m, stance slide {:.2} % of it",
+                figures.lowest,
+                figures.root_travel,
+                100.0 * figures.slide_share
+            );
+            assert!(
+                figures.lowest > -0.01,
+                "{stature} m {label}: a vertex {} m below the ground",
+                figures.lowest
+            );
+            if label == "with it" {
+                travels.push(figures.root_travel);
+                assert!(
+                    figures.slide_share <= 0.05,
+                    "{stature} m: the stance feet slide {} of the travel",
+                    figures.slide_share
+                );
+            }
+        }
     }
     // the stride scales with the legs (hip heights)
     let ratio = travels[1] / travels[0];
@@ -302,4 +336,83 @@ fn broken_bvh_files_are_typed_errors_naming_the_line() {
         "{err}"
     );
     assert_eq!(err.line, 14, "{err}");
+}
+
+#[test]
+fn every_shipped_clip_keeps_bone_lengths_and_the_ground_on_random_bodies() {
+    let model = model();
+    let rig = model.rig().unwrap();
+    let bodies = model.sample(28, 100, Some(3.0)).unwrap();
+    let mut clips = Vec::new();
+    for entry in std::fs::read_dir(motion("")).unwrap() {
+        let path = entry.unwrap().path();
+        if path.extension().is_some_and(|e| e == "bvh") {
+            let source = read_bvh(&path).unwrap();
+            let (clip, report) = retarget(&model, &source, &RetargetOptions::default()).unwrap();
+            assert!(report.mapped.len() >= 21, "{}: {report:?}", path.display());
+            clips.push((path, clip));
+        }
+    }
+    assert_eq!(clips.len(), 6);
+    let mut lowest = vec![(f32::INFINITY, 0usize); clips.len()];
+    for (b, coefficients) in bodies.iter().enumerate() {
+        let rest = model.rest_skeleton(coefficients).unwrap();
+        let lengths: Vec<f32> = (0..rig.bones.len())
+            .map(|i| rest.heads[i].distance(rest.tails[i]))
+            .collect();
+        let offsets: Vec<f32> = rest.local_translation.iter().map(|t| t.length()).collect();
+        for (c, (path, clip)) in clips.iter().enumerate() {
+            let keys = clip.keys();
+            for (k, key) in keys.iter().enumerate() {
+                let (heads, tails) = rest.posed_joints(rig, key);
+                for (i, bone) in rig.bones.iter().enumerate() {
+                    let length = heads[i].distance(tails[i]);
+                    assert!(
+                        (length - lengths[i]).abs() <= 1e-5,
+                        "{} key {k}: {}",
+                        path.display(),
+                        bone.name
+                    );
+                    if let Some(p) = bone.parent {
+                        let offset = heads[i].distance(heads[usize::from(p)]);
+                        assert!(
+                            (offset - offsets[i]).abs() <= 1e-5,
+                            "{} key {k}: {} off its parent",
+                            path.display(),
+                            bone.name
+                        );
+                    }
+                }
+                // the mesh on the ground: every 31st key of the walk, and every pose
+                if k % 31 == 0 {
+                    let body = model.pose(coefficients, key).unwrap();
+                    let y = body.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+                    if y < lowest[c].0 {
+                        lowest[c] = (y, b);
+                    }
+                }
+            }
+        }
+    }
+    for ((path, _), (y, b)) in clips.iter().zip(&lowest) {
+        let name = path.file_name().unwrap().to_string_lossy();
+        println!("{name}: lowest vertex over 100 bodies {y:.4} m (body {b})");
+    }
+    // Each clip is put on the ground on the mean body; a body within ±3 σ whose feet or seat are
+    // fuller than the mean's, in hip heights, sinks by that much (measured on the worst of the
+    // 100: the walk 3.2 cm, sit01 5.0 cm, run01 2.0 cm, fight01 1.2 cm, standing01 and the
+    // T-pose 0.9 and 0.8 cm). Per-body grounding is not done yet: these bounds hold the figures.
+    for ((path, _), (y, b)) in clips.iter().zip(&lowest) {
+        let name = path.file_name().unwrap().to_string_lossy();
+        let bound = match name.as_ref() {
+            "makehuman_sit01.bvh" => -0.06,
+            "cmu_131_01_walk.bvh" => -0.04,
+            "makehuman_run01.bvh" | "makehuman_fight01.bvh" => -0.025,
+            _ => -0.01,
+        };
+        assert!(
+            *y > bound,
+            "{name}: a vertex {y} m below the ground (body {b})"
+        );
+    }
 }

@@ -39,6 +39,7 @@ use crate::model::BodyModel;
 
 mod animation;
 mod budget;
+mod bvh_clip;
 mod components;
 mod dress;
 mod events;
@@ -57,6 +58,7 @@ mod systems;
 
 pub use animation::animation_clip;
 pub use budget::{BodyReshapeBacklog, UNSEEN_DELAY_FRAMES};
+pub use bvh_clip::{BvhClipLoader, BvhClipLoaderError, BvhClipSettings};
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, SavedBodyShape};
 pub use events::{BodyBuilt, BodyDressed, BodyModelFailed, BodySkeletonReady};
 pub use items::{BodyItem, BodyItemLoader, BodyItemLoaderError};
@@ -304,6 +306,9 @@ impl Plugin for BodyModelPlugin {
     fn finish(&self, app: &mut App) {
         let exist = clip_assets_exist(app);
         app.world().resource::<ClipAssets>().set(exist);
+        if exist {
+            app.init_asset_loader::<BvhClipLoader>();
+        }
         #[cfg(feature = "pbr")]
         bind_morph_slabs_whole(app);
     }

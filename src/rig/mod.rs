@@ -3,6 +3,7 @@
 //! model stores is [`crate::model::Rig`]; this layer builds and uses it. Builds on
 //! [`crate::model`].
 
+mod feet;
 mod fit;
 mod motion;
 mod pose;
@@ -10,6 +11,7 @@ mod retarget;
 mod skeleton;
 mod skinning;
 
+pub use feet::{CONTACT_HEIGHT, CONTACT_SPEED, FootReport, plant_feet};
 pub use fit::{
     BoneSource, JointRule, RigFitError, RigSource, TrainingJoints, fit_rig, skin_influences,
 };

@@ -378,9 +378,11 @@ pub struct RetargetOptions {
     pub rate: f32,
     /// The clip's name (default: the source's).
     pub name: Option<String>,
-    /// Put the feet on the ground: the whole clip is moved up or down so that, on the mean
-    /// body, the lowest foot joint over all keys is where it is at rest (default `true`).
+    /// Put the body on the ground: the whole clip is moved up or down so that, on the mean
+    /// body, the lowest vertex over all keys is on the ground, as at rest (default `true`).
     pub ground: bool,
+    /// Plant the stance feet ([`super::plant_feet`]; default `true`).
+    pub feet: bool,
 }
 
 crate::core::setters!(RetargetOptions {
@@ -389,6 +391,7 @@ crate::core::setters!(RetargetOptions {
     rate: f32,
     name: Option<String>,
     ground: bool,
+    feet: bool,
 });
 
 impl Default for RetargetOptions {
@@ -399,6 +402,7 @@ impl Default for RetargetOptions {
             rate: 30.0,
             name: None,
             ground: true,
+            feet: true,
         }
     }
 }
@@ -426,6 +430,8 @@ pub struct RetargetReport {
     pub turned: bool,
     /// The source's hips above its lowest joint or end site at its reference, source units.
     pub source_hip_height: f32,
+    /// What the foot pass did (`None` when it was off).
+    pub feet: Option<super::feet::FootReport>,
 }
 
 /// Why a clip could not be retargeted.
@@ -723,6 +729,11 @@ pub fn retarget(
     if options.ground {
         put_on_the_ground(model, &mut resampled)?;
     }
+    let feet = if options.feet {
+        Some(super::feet::plant_feet(model, &mut resampled, duration)?)
+    } else {
+        None
+    };
     let name = options.name.clone().unwrap_or_else(|| clip.name.clone());
     let result = Clip::new(name, duration, resampled)?;
     let driven: std::collections::HashSet<usize> = driver.iter().flatten().copied().collect();
@@ -743,31 +754,30 @@ pub fn retarget(
         up: if z_up { "+Z" } else { "+Y" },
         turned,
         source_hip_height: above_joints,
+        feet,
     };
     Ok((result, report))
 }
 
-/// Moves every key up or down by one amount so that, on the mean body, the lowest foot joint
-/// (heads and tails of the feet and toes) over all keys is as high as at rest.
+/// Moves every key up or down by one amount so that the mean body's lowest vertex over the
+/// clip (its soles walking, its seat sitting on the floor) is on the ground, as at rest.
 fn put_on_the_ground(model: &BodyModel, keys: &mut [Pose]) -> Result<(), SkeletonError> {
     let rig = model.rig().ok_or(SkeletonError::NoRig)?;
     let rest = model.rest_skeleton(&[])?;
-    let feet: Vec<usize> = ["foot_l", "foot_r", "ball_l", "ball_r"]
-        .iter()
-        .filter_map(|n| rig.bone_index(n))
-        .collect();
-    if feet.is_empty() || rest.hip_height.is_nan() || rest.hip_height <= 0.0 {
+    if rest.hip_height.is_nan() || rest.hip_height <= 0.0 {
         return Ok(());
     }
-    let lowest = |pose: &Pose| {
-        let (heads, tails) = rest.posed_joints(rig, pose);
-        feet.iter()
-            .flat_map(|&b| [heads[b].y, tails[b].y])
-            .fold(f32::INFINITY, f32::min)
-    };
-    let at_rest = lowest(&Pose::rest(rig.bones.len()));
-    let over_clip = keys.iter().map(lowest).fold(f32::INFINITY, f32::min);
-    let lift = (at_rest - over_clip) / rest.hip_height;
+    let vertices = model.evaluate_to_vec(&[])?;
+    let mut matrices = vec![glam::Affine3A::IDENTITY; rig.bones.len()];
+    let mut posed = vec![[0.0f32; 3]; vertices.len()];
+    let mut over_clip = f32::INFINITY;
+    for key in keys.iter() {
+        rest.skinning_matrices(rig, key, &mut matrices);
+        super::skinning::skin_vertices(&vertices, &rig.skin, &matrices, &mut posed);
+        over_clip = posed.iter().map(|p| p[1]).fold(over_clip, f32::min);
+    }
+    // at rest the ground offset puts the lowest vertex at 0
+    let lift = -over_clip / rest.hip_height;
     for key in keys {
         key.root_translation.y += lift;
     }
