@@ -660,3 +660,65 @@ fn the_exported_skin_normals_uvs_and_winding_are_the_models() {
         );
     }
 }
+
+#[test]
+fn a_bone_name_preset_names_the_exported_skeleton_for_its_ecosystem() {
+    use bevy_pca_body::rig::BonePreset;
+    let model = model();
+    let names_of = |preset: Option<BonePreset>| -> Vec<String> {
+        let options = GltfExportOptions::default()
+            .shape_keys(0)
+            .clips(vec![Motion::Walk])
+            .bone_names(preset);
+        let (root, _) = parse_glb(&export_gltf(&model, &[0.5], &options).unwrap());
+        let skin = &root.skins[0];
+        skin.joints
+            .iter()
+            .map(|j| root.nodes[j.value()].name.clone().unwrap())
+            .collect()
+    };
+    let ours = names_of(None);
+    let rig = model.rig().unwrap();
+    assert_eq!(
+        ours,
+        rig.bones.iter().map(|b| b.name.clone()).collect::<Vec<_>>()
+    );
+    for (preset, expected) in [
+        (
+            BonePreset::Mixamo,
+            [
+                ("pelvis", "mixamorig:Hips"),
+                ("thigh_l", "mixamorig:LeftUpLeg"),
+                ("index_02_r", "mixamorig:RightHandIndex2"),
+            ],
+        ),
+        (
+            BonePreset::Unity,
+            [
+                ("pelvis", "Hips"),
+                ("spine_03", "UpperChest"),
+                ("pinky_03_l", "LeftLittleDistal"),
+            ],
+        ),
+    ] {
+        let names = names_of(Some(preset));
+        let unique: std::collections::HashSet<&String> = names.iter().collect();
+        assert_eq!(unique.len(), names.len(), "{preset:?}: names are unique");
+        for (bone, name) in expected {
+            let b = rig.bone_index(bone).unwrap();
+            assert_eq!(names[b], name, "{preset:?}");
+        }
+        // and the names read back as that preset
+        let skeleton = bevy_pca_body::rig::SourceSkeleton {
+            names: names.clone(),
+            parents: rig
+                .bones
+                .iter()
+                .map(|b| b.parent.map(usize::from))
+                .collect(),
+            offsets: vec![glam::Vec3::ZERO; names.len()],
+            end_sites: vec![None; names.len()],
+        };
+        assert_eq!(BonePreset::detect(&skeleton), Some(preset));
+    }
+}

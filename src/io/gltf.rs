@@ -33,6 +33,9 @@ pub struct GltfExportOptions {
     pub base_color: [f32; 4],
     /// `asset.copyright`: the model's licence and provenance (e.g. CC0 for the shipped model).
     pub copyright: Option<String>,
+    /// The skeleton's names for another ecosystem ([`BonePreset::renamed`]: `Mixamo`'s
+    /// `mixamorig:Hips`, `Unity`'s `LeftUpperLeg`, …); `None`: the rig's own (default).
+    pub bone_names: Option<crate::rig::BonePreset>,
 }
 
 setters!(GltfExportOptions {
@@ -41,6 +44,7 @@ setters!(GltfExportOptions {
     clips: Vec<Motion>,
     base_color: [f32; 4],
     copyright: Option<String>,
+    bone_names: Option<crate::rig::BonePreset>,
 });
 
 impl Default for GltfExportOptions {
@@ -51,6 +55,7 @@ impl Default for GltfExportOptions {
             clips: Vec::new(),
             base_color: [0.80, 0.58, 0.47, 1.0],
             copyright: None,
+            bone_names: None,
         }
     }
 }
@@ -685,7 +690,11 @@ pub fn export_dressed_gltf(
             // the root's rest transform also carries the ground offset
             let (translation, rotation) = rest.local_transform(bone, &rest_pose);
             let index = b.root.push(json::Node {
-                name: Some(info.name.clone()),
+                name: Some(
+                    options
+                        .bone_names
+                        .map_or_else(|| info.name.clone(), |preset| preset.renamed(&info.name)),
+                ),
                 translation: Some(translation.into()),
                 rotation: Some(json::scene::UnitQuaternion(rotation.to_array())),
                 children: (!children[bone].is_empty()).then(|| children[bone].clone()),

@@ -78,19 +78,23 @@ pub enum BonePreset {
     Mixamo,
     /// MakeHuman's default 163-bone skeleton (its poses): `pelvis.L`, `upperleg01.L`, `spine05`….
     MakeHuman,
+    /// Unity's Humanoid bone names (`HumanBodyBones`): `Hips`, `Spine`, `Chest`, `UpperChest`,
+    /// `LeftUpperLeg`, `LeftIndexProximal`, ….
+    Unity,
 }
 
 impl BonePreset {
     /// Every preset, in the order [`Self::detect`] tries them.
-    pub const ALL: [Self; 5] = [
+    pub const ALL: [Self; 6] = [
         Self::GameEngine,
         Self::Cmu,
         Self::Cmu3dsMax,
         Self::Mixamo,
         Self::MakeHuman,
+        Self::Unity,
     ];
 
-    /// The preset's name: `game_engine`, `cmu`, `cmu_3dsmax`, `mixamo`, `makehuman`.
+    /// The preset's name: `game_engine`, `cmu`, `cmu_3dsmax`, `mixamo`, `makehuman`, `unity`.
     #[must_use]
     pub fn name(self) -> &'static str {
         match self {
@@ -99,6 +103,7 @@ impl BonePreset {
             Self::Cmu3dsMax => "cmu_3dsmax",
             Self::Mixamo => "mixamo",
             Self::MakeHuman => "makehuman",
+            Self::Unity => "unity",
         }
     }
 
@@ -114,6 +119,7 @@ impl BonePreset {
                 ("cmu_3dsmax", Self::Cmu3dsMax),
                 ("mixamo", Self::Mixamo),
                 ("makehuman", Self::MakeHuman),
+                ("unity", Self::Unity),
             ],
             &[
                 "game_engine",
@@ -122,6 +128,7 @@ impl BonePreset {
                 "cmu_3dsmax",
                 "mixamo",
                 "makehuman",
+                "unity",
             ],
         )
     }
@@ -233,6 +240,46 @@ impl BonePreset {
                     }
                 }
             }
+            Self::Unity => {
+                pairs.extend(
+                    [
+                        ("Hips", "pelvis"),
+                        ("Spine", "spine_01"),
+                        ("Chest", "spine_02"),
+                        ("UpperChest", "spine_03"),
+                        ("Neck", "neck_01"),
+                        ("Head", "head"),
+                    ]
+                    .iter()
+                    .map(|(s, o)| ((*s).to_string(), *o)),
+                );
+                for (long, _, side, _) in SIDES {
+                    for (joint, bone) in [
+                        ("UpperLeg", "thigh"),
+                        ("LowerLeg", "calf"),
+                        ("Foot", "foot"),
+                        ("Toes", "ball"),
+                        ("Shoulder", "clavicle"),
+                        ("UpperArm", "upperarm"),
+                        ("LowerArm", "lowerarm"),
+                        ("Hand", "hand"),
+                    ] {
+                        pairs.push((format!("{long}{joint}"), ours(bone, side)));
+                    }
+                    for (finger, ours_finger) in [
+                        ("Thumb", "thumb"),
+                        ("Index", "index"),
+                        ("Middle", "middle"),
+                        ("Ring", "ring"),
+                        ("Little", "pinky"),
+                    ] {
+                        for (k, part) in ["Proximal", "Intermediate", "Distal"].iter().enumerate() {
+                            let bone = format!("{ours_finger}_0{}", k + 1);
+                            pairs.push((format!("{long}{finger}{part}"), ours(&bone, side)));
+                        }
+                    }
+                }
+            }
             Self::MakeHuman => {
                 pairs.extend(
                     [
@@ -263,6 +310,17 @@ impl BonePreset {
             }
         }
         pairs
+    }
+
+    /// Our bone `bone`'s name in this preset's naming (for an export to that ecosystem): the
+    /// preset's joint whose head is the bone's, or the bone's own name where the preset has none
+    /// (a Unity or Mixamo rig's extra bones keep game_engine names, which stay unique).
+    #[must_use]
+    pub fn renamed(self, bone: &str) -> String {
+        self.pairs()
+            .into_iter()
+            .find(|(_, ours)| *ours == bone)
+            .map_or_else(|| bone.to_string(), |(theirs, _)| theirs)
     }
 
     /// The preset whose names match most of `skeleton`'s joints (at least half of the preset's

@@ -39,6 +39,10 @@ pub(crate) struct Args {
     /// keys and its texture where the file is there; the faces they hide are left out.
     #[arg(long, value_delimiter = ',')]
     wear: Vec<PathBuf>,
+    /// Name the skeleton for another ecosystem: mixamo (`mixamorig:Hips`, …), unity
+    /// (`Hips`, `LeftUpperLeg`, …), unreal or game_engine (the rig's own).
+    #[arg(long)]
+    bone_names: Option<String>,
     /// Print a JSON summary (vertices, joints, targets, animations, items, bytes).
     #[arg(long)]
     json: bool,
@@ -68,8 +72,12 @@ pub(crate) fn run(args: Args) -> CliResult {
         clip,
         copyright,
         wear,
+        bone_names,
         json,
     } = args;
+    let bone_names = bone_names
+        .map(|n| bevy_pca_body::rig::BonePreset::from_name(&n).map_err(err))
+        .transpose()?;
     let mut inputs: Vec<&Path> = vec![&model];
     inputs.extend(wear.iter().map(PathBuf::as_path));
     check_not_an_input(&output, &inputs)?;
@@ -113,6 +121,7 @@ pub(crate) fn run(args: Args) -> CliResult {
         .shape_keys(shape_keys)
         .skin(!no_skin)
         .clips(clips)
+        .bone_names(bone_names)
         .copyright(copyright.map(|c| match c.as_str() {
             "shipped" => io::SHIPPED_MODEL_COPYRIGHT.to_string(),
             _ => c,
