@@ -240,7 +240,11 @@ mod tests {
             assert!(kept.exists(), "{} was removed", kept.display());
         }
         assert_eq!(fs::read(at("out.obj")).unwrap(), b"x");
-        assert!(lock_in_flight().is_empty(), "nothing left in flight");
+        // (other tests write beside this one: only this folder's writes are this test's)
+        assert!(
+            !lock_in_flight().iter().any(|p| p.starts_with(dir.path())),
+            "nothing of this write left in flight"
+        );
         drop(held);
     }
 
