@@ -298,8 +298,31 @@ fn bevys_gltf_loader_reads_the_mesh_skin_shape_keys_and_clip() {
             .collect();
         assert!(max_distance(&target, &component) <= 1e-6, "target {k}");
     }
-    assert!(mesh.attribute(Mesh::ATTRIBUTE_JOINT_INDEX).is_some());
-    assert!(mesh.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT).is_some());
+    // the skin attributes as Bevy read them: each render vertex the model vertex's influences
+    let (
+        Some(VertexAttributeValues::Uint16x4(joints)),
+        Some(VertexAttributeValues::Float32x4(weights)),
+    ) = (
+        mesh.attribute(Mesh::ATTRIBUTE_JOINT_INDEX),
+        mesh.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT),
+    )
+    else {
+        panic!("joint indices and weights")
+    };
+    let layout = RenderLayout::new(model.topology());
+    for (r, &v) in layout.render_to_model.iter().enumerate() {
+        let own = &rig.skin[v as usize];
+        let total: f32 = own.weights.iter().sum();
+        for k in 0..4 {
+            assert!(
+                (weights[r][k] - own.weights[k] / total).abs() <= 1e-6,
+                "vertex {v}"
+            );
+            if own.weights[k] > 0.0 {
+                assert_eq!(joints[r][k], own.bones[k], "vertex {v}, influence {k}");
+            }
+        }
+    }
 
     // the skin: the rig's joints by name, inverse bind × rest world = identity
     let skin = world
@@ -329,6 +352,16 @@ fn bevys_gltf_loader_reads_the_mesh_skin_shape_keys_and_clip() {
         assert!(
             product.abs_diff_eq(Mat4::IDENTITY, 1e-5),
             "bone {b}: {product}"
+        );
+    }
+    // and the skeleton is the body's own, standing on the ground
+    let rest = model.rest_skeleton(&c).unwrap();
+    for (b, w) in world_of.iter().enumerate() {
+        let head = w.w_axis.truncate();
+        let expected = rest.heads[b] + Vec3::Y * rest.ground_offset;
+        assert!(
+            head.distance(expected) <= 1e-5,
+            "bone {b}: {head} against {expected}"
         );
     }
 }
