@@ -36,7 +36,7 @@ use super::animation::animation_clip;
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct BvhClipSettings {
     /// The model whose rig the clip is retargeted onto, an asset path (default
-    /// [`DEFAULT_MODEL`](super::DEFAULT_MODEL)).
+    /// [`DEFAULT_MODEL`](super::loader::DEFAULT_MODEL)).
     pub model: String,
     /// A bone-name preset (`game_engine`, `unreal`, `cmu`, `cmu_3dsmax`, `mixamo`, `makehuman`);
     /// `None`: the one the joint names match.
@@ -55,7 +55,7 @@ impl Default for BvhClipSettings {
     fn default() -> Self {
         let options = RetargetOptions::default();
         Self {
-            model: super::DEFAULT_MODEL.to_string(),
+            model: super::loader::DEFAULT_MODEL.to_string(),
             map: None,
             first_frame_reference: false,
             rate: options.rate,

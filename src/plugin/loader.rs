@@ -121,6 +121,11 @@ impl BodyModelLoader {
     }
 }
 
+/// The asset path of the model shipped inside the crate (feature `embedded-model`, on by
+/// default): MakeHuman's body shape space, 120 bodies, with its 53-bone rig. Load it like any
+/// asset, `asset_server.load(DEFAULT_MODEL)`; a game needs no `assets/` folder for it.
+pub const DEFAULT_MODEL: &str = "embedded://bevy_pca_body/bodies/makehuman.pcabody";
+
 /// Per-load settings of [`BodyModelLoader`] (a `.meta` file, or
 /// `asset_server.load_builder().with_settings(..)`).
 #[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]

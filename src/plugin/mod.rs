@@ -64,6 +64,7 @@ pub use events::{BodyBuilt, BodyDressed, BodyModelFailed, BodySkeletonReady};
 pub use items::{BodyItem, BodyItemLoader, BodyItemLoaderError};
 pub use loader::{
     BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError, BodyModelLoaderSettings,
+    DEFAULT_MODEL,
 };
 #[cfg(feature = "pbr")]
 pub use lod::BodyLodMaterialPlugin;
@@ -91,11 +92,6 @@ use systems::{
     attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
     return_mesh_buffers,
 };
-
-/// The asset path of the model shipped inside the crate (feature `embedded-model`, on by
-/// default): MakeHuman's body shape space, 120 bodies, with its 53-bone rig. Load it like any
-/// asset, `asset_server.load(DEFAULT_MODEL)`; a game needs no `assets/` folder for it.
-pub const DEFAULT_MODEL: &str = "embedded://bevy_pca_body/bodies/makehuman.pcabody";
 
 /// Adds the [`BodyModel`] asset, its `.pcabody` loader, the [`BodyShape`] systems and (feature
 /// `embedded-model`) the shipped model at [`DEFAULT_MODEL`]. Add it after `AssetPlugin`

@@ -354,6 +354,9 @@ pub(crate) fn check_body_count(flag: &str, count: usize) -> CliResult {
 /// one body unless it is a folder, else into the folder `output` as `name(i)`. Many bodies get
 /// a progress bar and, up front, the disk space they will take.
 ///
+/// With a `pose` `(pose, true)`, each body is posed and then put on the ground on its own (a
+/// retargeted pose: see [`on_the_ground`]); `(pose, false)` poses them as the pose says.
+///
 /// With a `wardrobe`, each body wears its items: the body's hidden faces are left out and each
 /// item is written beside it (see [`Wardrobe`]); the result has their reports, per body.
 pub(crate) fn write_bodies(
@@ -361,7 +364,7 @@ pub(crate) fn write_bodies(
     bodies: impl Iterator<Item = Result<Vec<f32>, String>>,
     total: usize,
     output: &Path,
-    pose: Option<&Pose>,
+    pose: Option<(&Pose, bool)>,
     wardrobe: Option<&Wardrobe>,
     name: impl Fn(usize) -> String,
 ) -> Result<Vec<Vec<ItemReport>>, String> {
@@ -377,6 +380,16 @@ pub(crate) fn write_bodies(
     let bar = ProgressBar::hidden();
     for (i, coefficients) in bodies.enumerate() {
         let coefficients = coefficients?;
+        let grounded;
+        let pose = match pose {
+            Some((p, true)) => {
+                grounded =
+                    on_the_ground(model, &coefficients, p).map_err(|e| format!("body {i}: {e}"))?;
+                Some(&grounded)
+            }
+            Some((p, false)) => Some(p),
+            None => None,
+        };
         match pose {
             None => model
                 .evaluate(&coefficients, &mut scratch, &mut positions)
@@ -421,6 +434,19 @@ pub(crate) fn write_bodies(
     }
     bar.finish_and_clear();
     Ok(reports)
+}
+
+/// `pose` moved up or down for the body with `coefficients` so that its lowest vertex is on the
+/// ground (a retargeted pose is put on the ground on the mean body; this puts it on each body's).
+fn on_the_ground(model: &BodyModel, coefficients: &[f32], pose: &Pose) -> Result<Pose, String> {
+    let posed = model.pose(coefficients, pose).map_err(err)?;
+    let lowest = posed.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
+    let hip_height = model.rest_skeleton(coefficients).map_err(err)?.hip_height;
+    let mut grounded = pose.clone();
+    if hip_height > 0.0 && lowest.is_finite() {
+        grounded.root_translation.y -= lowest / hip_height;
+    }
+    Ok(grounded)
 }
 
 /// `bytes` as `12.3 MB` or `4.5 GB` (decimal units, as disks are sold).

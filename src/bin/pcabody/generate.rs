@@ -91,7 +91,7 @@ pub(crate) fn run(args: Args) -> CliResult {
         bodies,
         total,
         &output,
-        pose.as_ref(),
+        pose.as_ref().map(|(pose, ground)| (pose, *ground)),
         wardrobe.as_ref(),
         |i| format!("body_{i:03}.obj"),
     )?;
@@ -101,8 +101,14 @@ pub(crate) fn run(args: Args) -> CliResult {
     Ok(())
 }
 
-/// `--pose NAME` or `--pose CLIP@PHASE`.
-fn parse_pose(model: &BodyModel, given: &str) -> Result<Pose, String> {
+/// `--pose NAME`, `--pose CLIP@PHASE` or `--pose POSE.bvh`, and whether each body is to be put
+/// on the ground (a BVH pose: it was grounded on the mean body only).
+fn parse_pose(model: &BodyModel, given: &str) -> Result<(Pose, bool), String> {
+    let ground = given.ends_with(".bvh");
+    parse_pose_only(model, given).map(|pose| (pose, ground))
+}
+
+fn parse_pose_only(model: &BodyModel, given: &str) -> Result<Pose, String> {
     match given.split_once('@') {
         // a clip without its phase: say how to give one
         None if given.parse::<Motion>().is_ok() => Err(format!(

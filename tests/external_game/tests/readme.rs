@@ -84,6 +84,22 @@ fn skeleton(
     Ok(())
 }
 
+/// The "Motion from outside" block.
+#[rustfmt::skip]
+#[allow(dead_code, unused_variables, reason = "compiled, not run")]
+fn motion_from_outside(assets: Res<AssetServer>, model: BodyModel) -> Result {
+    use bevy_pca_body::rig::RetargetOptions;
+    // in Bevy: a .bvh file loads as an AnimationClip retargeted onto a model (the embedded default
+    // model unless `BvhClipSettings::model` names another), played like the built-in clips
+    let walk: Handle<AnimationClip> = assets.load("motion/cmu_131_01_walk.bvh");
+    // without Bevy
+    let source = bevy_pca_body::io::read_bvh("assets/motion/cmu_131_01_walk.bvh".as_ref())?;
+    let (clip, report) = bevy_pca_body::rig::retarget(&model, &source, &RetargetOptions::default())?;
+    // report: the preset found (cmu_3dsmax), the pairs used, the bones left at rest, up axis, …
+    let animation = bevy_pca_body::plugin::animation_clip(&model, &clip)?; // a Bevy AnimationClip
+    Ok(())
+}
+
 /// The "Clothes, hair and eyes" block.
 #[rustfmt::skip]
 #[allow(dead_code, reason = "compiled, not run")]
