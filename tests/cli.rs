@@ -22,6 +22,13 @@ fn ok(args: &[&str]) -> String {
     String::from_utf8(out.stdout).unwrap()
 }
 
+/// The stderr of `pcabody args`, which must fail.
+fn refused(args: &[&str]) -> String {
+    let out = pcabody(args);
+    assert!(!out.status.success(), "pcabody {args:?} succeeded");
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
 fn s(p: &Path) -> &str {
     p.to_str().unwrap()
 }
@@ -549,9 +556,7 @@ fn retarget_reports_its_mapping_and_generate_poses_bodies_from_bvh() {
         .unwrap()
         .replacen("Zrotation", "Qrotation", 1);
     std::fs::write(&broken, text).unwrap();
-    let failed = pcabody(&["retarget", &model, s(&broken)]);
-    let stderr = String::from_utf8_lossy(&failed.stderr);
-    assert!(!failed.status.success());
+    let stderr = refused(&["retarget", &model, s(&broken)]);
     assert!(
         stderr.contains("broken.bvh:5: unknown channel \"Qrotation\""),
         "{stderr}"
@@ -1272,9 +1277,7 @@ fn misnamed_outputs_ignored_options_and_late_checks_are_refused_up_front() {
                 &morphs,
             ],
         ] {
-            let result = pcabody(&args);
-            let stderr = String::from_utf8_lossy(&result.stderr);
-            assert!(!result.status.success(), "{args:?}");
+            let stderr = refused(&args);
             assert!(
                 stderr.contains(&format!("{name}: not a body of this model")),
                 "{stderr}"
@@ -1356,9 +1359,7 @@ fn misnamed_outputs_ignored_options_and_late_checks_are_refused_up_front() {
                 &morphs,
             ],
         ] {
-            let result = pcabody(&args);
-            let stderr = String::from_utf8_lossy(&result.stderr);
-            assert!(!result.status.success(), "{args:?}");
+            let stderr = refused(&args);
             assert!(
                 stderr.contains(&format!("{mesh}: {says}")),
                 "{args:?}: {stderr}"

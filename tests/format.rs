@@ -254,6 +254,16 @@ fn inconsistent_parts_are_rejected_by_name() {
     );
 }
 
+/// The names of the files in `dir`, sorted.
+fn files_in(dir: &std::path::Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    names
+}
+
 #[test]
 fn writing_is_atomic() {
     let dir = tempfile::tempdir().unwrap();
@@ -268,13 +278,9 @@ fn writing_is_atomic() {
         write_model(&missing, &m),
         Err(FormatError::Io { .. })
     ));
-    let entries: Vec<_> = std::fs::read_dir(dir.path())
-        .unwrap()
-        .map(|e| e.unwrap().file_name())
-        .collect();
     assert_eq!(
-        entries,
-        vec![std::ffi::OsString::from("model.pcabody")],
+        files_in(dir.path()),
+        ["model.pcabody"],
         "nothing but the model in its folder"
     );
     assert!(matches!(
@@ -351,15 +357,7 @@ fn a_write_that_fails_half_way_keeps_the_old_file_and_leaves_no_temporary() {
     );
     assert!(out.contains("failed half-way as planned"), "{out}");
     assert_eq!(read_model(&path).unwrap(), old, "the old file is whole");
-    let entries: Vec<_> = std::fs::read_dir(dir.path())
-        .unwrap()
-        .map(|e| e.unwrap().file_name())
-        .collect();
-    assert_eq!(
-        entries,
-        vec![std::ffi::OsString::from("model.pcabody")],
-        "no temporary left"
-    );
+    assert_eq!(files_in(dir.path()), ["model.pcabody"], "no temporary left");
 }
 
 /// The child of the test above (does nothing when run on its own).

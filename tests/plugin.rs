@@ -419,46 +419,6 @@ fn animated_app() -> App {
     shipped_app()
 }
 
-/// Σ w · (joint global × inverse bind) · v for every render vertex: what the GPU draws.
-fn skinned_render_positions(app: &App, entity: Entity) -> Vec<Vec3> {
-    let world = app.world();
-    let skin = world.get::<SkinnedMesh>(entity).unwrap();
-    let inverse = world
-        .resource::<Assets<SkinnedMeshInverseBindposes>>()
-        .get(&skin.inverse_bindposes)
-        .unwrap();
-    let matrices: Vec<Mat4> = skin
-        .joints
-        .iter()
-        .zip(inverse.iter())
-        .map(|(&joint, ib)| world.get::<GlobalTransform>(joint).unwrap().to_matrix() * *ib)
-        .collect();
-    let body = world.get::<BodyShapeMesh>(entity).unwrap();
-    let mesh = world.resource::<Assets<Mesh>>().get(body.mesh()).unwrap();
-    let (
-        Some(VertexAttributeValues::Float32x3(positions)),
-        Some(VertexAttributeValues::Uint16x4(indices)),
-        Some(VertexAttributeValues::Float32x4(weights)),
-    ) = (
-        mesh.attribute(Mesh::ATTRIBUTE_POSITION),
-        mesh.attribute(Mesh::ATTRIBUTE_JOINT_INDEX),
-        mesh.attribute(Mesh::ATTRIBUTE_JOINT_WEIGHT),
-    )
-    else {
-        panic!("a skinned body mesh has positions, joint indices and weights")
-    };
-    positions
-        .iter()
-        .zip(indices)
-        .zip(weights)
-        .map(|((p, i), w)| {
-            (0..4)
-                .map(|k| w[k] * matrices[usize::from(i[k])].transform_point3(Vec3::from(*p)))
-                .sum()
-        })
-        .collect()
-}
-
 #[test]
 fn a_skeleton_entity_in_its_rest_pose_draws_the_unposed_body_on_the_ground() {
     let mut app = animated_app();
@@ -479,7 +439,7 @@ fn a_skeleton_entity_in_its_rest_pose_draws_the_unposed_body_on_the_ground() {
     let rest = model.evaluate_to_vec(&coefficients).unwrap();
     let ground = model.rest_skeleton(&coefficients).unwrap().ground_offset;
     let layout = RenderLayout::new(model.topology());
-    let drawn = skinned_render_positions(&app, entity);
+    let drawn = common::drawn(&app, entity, None);
     for (p, &v) in drawn.iter().zip(&layout.render_to_model) {
         let expected = Vec3::from(rest[v as usize]) + Vec3::Y * ground;
         assert!(

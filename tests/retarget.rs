@@ -394,16 +394,13 @@ fn every_shipped_clip_keeps_bone_lengths_and_the_ground_on_random_bodies() {
             }
         }
     }
-    for ((path, _), (y, b)) in clips.iter().zip(&lowest) {
-        let name = path.file_name().unwrap().to_string_lossy();
-        println!("{name}: lowest vertex over 100 bodies {y:.4} m (body {b})");
-    }
     // Each clip is put on the ground on the mean body; a body within ±3 σ whose feet or seat are
     // fuller than the mean's, in hip heights, sinks by that much (measured on the worst of the
     // 100: the walk 3.2 cm, sit01 5.0 cm, run01 2.0 cm, fight01 1.2 cm, standing01 and the
     // T-pose 0.9 and 0.8 cm). Per-body grounding is not done yet: these bounds hold the figures.
     for ((path, _), (y, b)) in clips.iter().zip(&lowest) {
         let name = path.file_name().unwrap().to_string_lossy();
+        println!("{name}: lowest vertex over 100 bodies {y:.4} m (body {b})");
         let bound = match name.as_ref() {
             "makehuman_sit01.bvh" => -0.06,
             "cmu_131_01_walk.bvh" => -0.04,

@@ -153,6 +153,15 @@ impl<'a> Words<'a> {
         parse_number(word).map_err(|kind| self.error(line, kind))
     }
 
+    /// The three numbers after an `OFFSET`.
+    fn offset(&mut self) -> Result<Vec3, BvhError> {
+        Ok(Vec3::new(
+            self.number("an offset")?,
+            self.number("an offset")?,
+            self.number("an offset")?,
+        ))
+    }
+
     fn count(&mut self, expected: &'static str) -> Result<usize, BvhError> {
         let (line, word) = self.next(expected)?;
         word.parse().map_err(|_| {
@@ -221,11 +230,7 @@ pub fn parse_bvh(text: &str, file: &str, name: &str) -> Result<SourceClip, BvhEr
             }
             words.keyword("{")?;
             words.keyword("OFFSET")?;
-            let offset = Vec3::new(
-                words.number("an offset")?,
-                words.number("an offset")?,
-                words.number("an offset")?,
-            );
+            let offset = words.offset()?;
             words.keyword("CHANNELS")?;
             let n = words.count("a channel count")?;
             let j = skeleton.names.len();
@@ -258,11 +263,7 @@ pub fn parse_bvh(text: &str, file: &str, name: &str) -> Result<SourceClip, BvhEr
                 words.keyword("Site")?;
                 words.keyword("{")?;
                 words.keyword("OFFSET")?;
-                let end = Vec3::new(
-                    words.number("an offset")?,
-                    words.number("an offset")?,
-                    words.number("an offset")?,
-                );
+                let end = words.offset()?;
                 if let Some(Some(j)) = open.last() {
                     skeleton.end_sites[*j] = Some(end);
                 }

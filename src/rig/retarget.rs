@@ -140,8 +140,8 @@ impl BonePreset {
     /// Never: every bone a preset names is a game_engine bone.
     #[must_use]
     pub fn pairs(self) -> Vec<(String, &'static str)> {
-        const SIDES: [(&str, &str, &str, &str); 2] =
-            [("Left", "L", "l", ".L"), ("Right", "R", "r", ".R")];
+        // (side word, our suffix, MakeHuman's suffix)
+        const SIDES: [(&str, &str, &str); 2] = [("Left", "l", ".L"), ("Right", "r", ".R")];
         let mut pairs: Vec<(String, &'static str)> = Vec::new();
         let ours = |name: &str, side: &str| -> &'static str {
             GAME_ENGINE
@@ -174,7 +174,7 @@ impl BonePreset {
                     ]
                 };
                 pairs.extend(trunk.iter().map(|(s, o)| ((*s).to_string(), *o)));
-                for (long, _, side, _) in SIDES {
+                for (long, side, _) in SIDES {
                     let limbs: [(&str, &str); 8] = if three {
                         [
                             ("Hip", "thigh"),
@@ -216,7 +216,7 @@ impl BonePreset {
                     .iter()
                     .map(|(s, o)| (format!("mixamorig:{s}"), *o)),
                 );
-                for (long, _, side, _) in SIDES {
+                for (long, side, _) in SIDES {
                     for (joint, bone) in [
                         ("UpLeg", "thigh"),
                         ("Leg", "calf"),
@@ -253,7 +253,7 @@ impl BonePreset {
                     .iter()
                     .map(|(s, o)| ((*s).to_string(), *o)),
                 );
-                for (long, _, side, _) in SIDES {
+                for (long, side, _) in SIDES {
                     for (joint, bone) in [
                         ("UpperLeg", "thigh"),
                         ("LowerLeg", "calf"),
@@ -293,7 +293,7 @@ impl BonePreset {
                     .iter()
                     .map(|(s, o)| ((*s).to_string(), *o)),
                 );
-                for (_, _, side, suffix) in SIDES {
+                for (_, side, suffix) in SIDES {
                     for (joint, bone) in [
                         ("upperleg01", "thigh"),
                         ("lowerleg01", "calf"),

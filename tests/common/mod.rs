@@ -199,3 +199,74 @@ pub fn model_of(
         .expect("the model is loaded")
         .clone()
 }
+
+fn attribute(
+    mesh: &bevy::mesh::Mesh,
+    id: bevy::mesh::MeshVertexAttribute,
+) -> &bevy::mesh::VertexAttributeValues {
+    mesh.attribute(id).expect("the attribute")
+}
+
+/// The mesh of `entity` as the GPU would blend it before skinning: its positions, plus Σ w δ of
+/// its morph targets with `weights` where it has targets (the shared path).
+fn unskinned(mesh: &bevy::mesh::Mesh, weights: Option<&[f32]>) -> Vec<bevy::math::Vec3> {
+    use bevy::math::Vec3;
+    use bevy::mesh::{Mesh, VertexAttributeValues};
+    let VertexAttributeValues::Float32x3(base) = attribute(mesh, Mesh::ATTRIBUTE_POSITION) else {
+        panic!("positions");
+    };
+    let mut out: Vec<Vec3> = base.iter().map(|p| Vec3::from(*p)).collect();
+    if let Some(weights) = weights {
+        let targets = mesh.get_morph_targets().expect("morph targets");
+        let n = out.len();
+        for (t, w) in weights.iter().enumerate() {
+            for (v, p) in out.iter_mut().enumerate() {
+                *p += *w * targets[t * n + v].position;
+            }
+        }
+    }
+    out
+}
+
+/// Σₖ wₖ · (joint world × inverse bind)ⱼₖ · p at every vertex of `entity`'s mesh: what a
+/// skinning vertex shader draws.
+pub fn drawn(
+    app: &bevy::app::App,
+    entity: bevy::ecs::entity::Entity,
+    weights: Option<&[f32]>,
+) -> Vec<bevy::math::Vec3> {
+    use bevy::asset::{Assets, Handle};
+    use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
+    use bevy::mesh::{Mesh, VertexAttributeValues};
+    use bevy::prelude::*;
+    let world = app.world();
+    let skin = world.get::<SkinnedMesh>(entity).expect("a skinned mesh");
+    let inverse = world
+        .resource::<Assets<SkinnedMeshInverseBindposes>>()
+        .get(&skin.inverse_bindposes)
+        .unwrap();
+    let matrices: Vec<Mat4> = skin
+        .joints
+        .iter()
+        .zip(inverse.iter())
+        .map(|(&joint, ib)| world.get::<GlobalTransform>(joint).unwrap().to_matrix() * *ib)
+        .collect();
+    let mesh: &Handle<Mesh> = &world.get::<Mesh3d>(entity).unwrap().0;
+    let mesh = world.resource::<Assets<Mesh>>().get(mesh).unwrap();
+    let (VertexAttributeValues::Uint16x4(joints), VertexAttributeValues::Float32x4(skin_weights)) = (
+        attribute(mesh, Mesh::ATTRIBUTE_JOINT_INDEX),
+        attribute(mesh, Mesh::ATTRIBUTE_JOINT_WEIGHT),
+    ) else {
+        panic!("joint indices and weights")
+    };
+    unskinned(mesh, weights)
+        .iter()
+        .zip(joints)
+        .zip(skin_weights)
+        .map(|((p, j), w)| {
+            (0..4)
+                .map(|k| w[k] * matrices[usize::from(j[k])].transform_point3(*p))
+                .sum()
+        })
+        .collect()
+}
