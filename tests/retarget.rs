@@ -5,7 +5,10 @@
 
 use bevy_pca_body::core::NormalRng;
 use bevy_pca_body::geometry::Measurement;
-use bevy_pca_body::io::{BvhErrorKind, parse_bvh, read_bvh, read_model, write_bvh};
+use bevy_pca_body::io::{
+    BvhErrorKind, GltfClipErrorKind, GltfExportOptions, export_gltf, parse_bvh, parse_gltf_clips,
+    read_bvh, read_gltf_clips, read_model, write_bvh,
+};
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::rig::{
     BoneMap, BonePreset, Clip, Motion, RetargetOptions, SourceClip, SourceReference, retarget,
@@ -78,7 +81,7 @@ fn a_clip_of_our_own_written_as_bvh_retargets_to_the_same_joints() {
         Some(BonePreset::GameEngine)
     );
     let (clip, report) =
-        retarget(&model, &source, &exact(&source, SourceReference::Offsets)).unwrap();
+        retarget(&model, &source, &exact(&source, SourceReference::Rest)).unwrap();
     assert_eq!(clip.keys().len(), walk.keys().len());
     assert!(
         report.unmapped_bones.is_empty(),
@@ -412,4 +415,163 @@ fn every_shipped_clip_keeps_bone_lengths_and_the_ground_on_random_bodies() {
             "{name}: a vertex {y} m below the ground (body {b})"
         );
     }
+}
+
+/// The JSON and BIN chunks of a GLB (this crate's export writes exactly these two).
+fn glb_chunks(glb: &[u8]) -> (serde_json::Value, Vec<u8>) {
+    let word = |at: usize| u32::from_le_bytes(glb[at..at + 4].try_into().unwrap()) as usize;
+    let json_length = word(12);
+    let json = serde_json::from_slice(&glb[20..20 + json_length]).unwrap();
+    let bin_at = 20 + json_length;
+    (json, glb[bin_at + 8..bin_at + 8 + word(bin_at)].to_vec())
+}
+
+/// A GLB of `json` and `bin`.
+fn glb_of(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
+    let mut document = serde_json::to_vec(json).unwrap();
+    while document.len() % 4 != 0 {
+        document.push(b' ');
+    }
+    let total = 12 + 8 + document.len() + 8 + bin.len();
+    let mut out = b"glTF".to_vec();
+    for word in [2, total, document.len()] {
+        out.extend_from_slice(&(word as u32).to_le_bytes());
+    }
+    out.extend_from_slice(b"JSON");
+    out.extend_from_slice(&document);
+    out.extend_from_slice(&(bin.len() as u32).to_le_bytes());
+    out.extend_from_slice(b"BIN\0");
+    out.extend_from_slice(bin);
+    out
+}
+
+fn walk_glb(model: &BodyModel) -> Vec<u8> {
+    let options = GltfExportOptions::default()
+        .shape_keys(0)
+        .clips(vec![Motion::Walk]);
+    export_gltf(model, &[], &options).unwrap()
+}
+
+/// The clip read back from `glb` plays the walk's joints on two bodies to `tolerance` m.
+fn assert_plays_the_walk(model: &BodyModel, glb: &[u8], tolerance: f32) {
+    let walk = Motion::Walk.clip(model).unwrap();
+    let sources = parse_gltf_clips(glb, "walk.glb", "walk").unwrap();
+    assert_eq!(sources.len(), 1);
+    let source = &sources[0];
+    assert_eq!(source.name, "walk");
+    // the closed loop's repeated last key is dropped: one frame per key
+    assert_eq!(source.frames.len(), walk.keys().len());
+    assert_eq!(
+        BonePreset::detect(&source.skeleton),
+        Some(BonePreset::GameEngine)
+    );
+    let (clip, report) = retarget(model, source, &exact(source, SourceReference::Rest)).unwrap();
+    assert!(report.unmapped_bones.is_empty(), "{report:?}");
+    assert_eq!(clip.keys().len(), walk.keys().len());
+    let mut worst = 0f32;
+    for (ours, back) in walk.keys().iter().zip(clip.keys()) {
+        for c in [&[][..], &[-2.0, 1.5, 1.0]] {
+            worst = worst.max(joint_distance(model, c, ours, back));
+        }
+    }
+    println!("GLB walk read back: joints within {worst:e} m");
+    assert!(worst <= tolerance, "a joint is {worst} m off");
+}
+
+#[test]
+fn a_clip_of_our_own_exported_as_glb_retargets_to_the_same_joints() {
+    let model = model();
+    assert_plays_the_walk(&model, &walk_glb(&model), 1e-5);
+}
+
+#[test]
+fn a_glb_skeleton_under_a_scaled_z_up_armature_node_plays_the_same_walk() {
+    // Blender's and Mixamo's files put the skeleton under an `Armature` node that turns it Z-up
+    // and scales it (0.01 from centimetres); the reader folds that node in
+    let model = model();
+    let (mut json, bin) = glb_chunks(&walk_glb(&model));
+    let scene_nodes = json["scenes"][0]["nodes"].clone();
+    let skin_root = json["skins"][0]["joints"][0].clone();
+    let nodes = json["nodes"].as_array_mut().unwrap();
+    let half = std::f32::consts::FRAC_1_SQRT_2;
+    nodes.push(serde_json::json!({
+        "name": "Armature",
+        "children": [skin_root],
+        "rotation": [half, 0.0, 0.0, half],
+        "scale": [0.01, 0.01, 0.01],
+        "translation": [0.03, 0.005, -0.02],
+    }));
+    let armature = nodes.len() - 1;
+    let mut scene: Vec<serde_json::Value> = scene_nodes
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|n| **n != skin_root)
+        .cloned()
+        .collect();
+    scene.push(armature.into());
+    json["scenes"][0]["nodes"] = scene.into();
+    assert_plays_the_walk(&model, &glb_of(&json, &bin), 1e-5);
+}
+
+#[test]
+fn a_bone_name_preset_export_is_read_back_by_its_preset() {
+    let model = model();
+    let options = GltfExportOptions::default()
+        .shape_keys(0)
+        .clips(vec![Motion::Walk])
+        .bone_names(Some(BonePreset::Mixamo));
+    let glb = export_gltf(&model, &[], &options).unwrap();
+    let source = parse_gltf_clips(&glb, "mixamo.glb", "mixamo").unwrap().remove(0);
+    assert!(source.skeleton.names.iter().any(|n| n == "mixamorig:Hips"));
+    assert_eq!(BonePreset::detect(&source.skeleton), Some(BonePreset::Mixamo));
+    let (_, report) = retarget(&model, &source, &RetargetOptions::default()).unwrap();
+    assert_eq!(report.preset, Some("mixamo"));
+    assert!(report.mapped.len() >= 21, "{report:?}");
+}
+
+#[test]
+fn broken_glb_files_are_typed_errors() {
+    let model = model();
+    let glb = walk_glb(&model);
+    let kind = |bytes: &[u8]| parse_gltf_clips(bytes, "x.glb", "x").unwrap_err().kind;
+    assert!(matches!(kind(b"not a glb"), GltfClipErrorKind::NotGlb(_)));
+    assert!(matches!(kind(&glb[..glb.len() / 2]), GltfClipErrorKind::NotGlb(_)));
+    let still = export_gltf(&model, &[], &GltfExportOptions::default().shape_keys(0)).unwrap();
+    assert_eq!(kind(&still), GltfClipErrorKind::NoAnimation);
+    let unskinned = export_gltf(&model, &[], &GltfExportOptions::default().skin(false)).unwrap();
+    assert_eq!(kind(&unskinned), GltfClipErrorKind::NoSkin);
+    // a NaN in a rotation key, and key times that go back
+    let (json, mut bin) = glb_chunks(&glb);
+    let channel = &json["animations"][0]["samplers"][0];
+    let offset_of = |accessor: &serde_json::Value| {
+        let a = &json["accessors"][accessor.as_u64().unwrap() as usize];
+        let view = &json["bufferViews"][a["bufferView"].as_u64().unwrap() as usize];
+        (view["byteOffset"].as_u64().unwrap_or(0) + a["byteOffset"].as_u64().unwrap_or(0)) as usize
+    };
+    let output = offset_of(&channel["output"]);
+    let saved: Vec<u8> = bin[output..output + 4].to_vec();
+    bin[output..output + 4].copy_from_slice(&f32::NAN.to_le_bytes());
+    let err = parse_gltf_clips(&glb_of(&json, &bin), "nan.glb", "nan").unwrap_err();
+    assert!(
+        matches!(err.kind, GltfClipErrorKind::Sampler { .. }) && err.to_string().contains("not finite"),
+        "{err}"
+    );
+    assert!(err.to_string().starts_with("nan.glb: animation \"walk\""), "{err}");
+    bin[output..output + 4].copy_from_slice(&saved);
+    let input = offset_of(&channel["input"]);
+    bin[input + 4..input + 8].copy_from_slice(&(-1.0f32).to_le_bytes());
+    let err = parse_gltf_clips(&glb_of(&json, &bin), "back.glb", "back").unwrap_err();
+    assert!(err.to_string().contains("not increasing"), "{err}");
+    // an accessor past the binary chunk
+    let (mut json, bin) = glb_chunks(&glb);
+    let view = json["accessors"][channel["output"].as_u64().unwrap() as usize]["bufferView"]
+        .as_u64()
+        .unwrap() as usize;
+    json["bufferViews"][view]["byteOffset"] = (bin.len() as u64).into();
+    let err = parse_gltf_clips(&glb_of(&json, &bin), "past.glb", "past").unwrap_err();
+    assert!(matches!(err.kind, GltfClipErrorKind::Accessor { .. }), "{err}");
+    // a file that is not there names itself
+    let err = read_gltf_clips("no/such.glb".as_ref()).unwrap_err();
+    assert!(err.to_string().starts_with("no/such.glb: "), "{err}");
 }

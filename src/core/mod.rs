@@ -15,7 +15,7 @@ mod vex;
 
 #[cfg(feature = "cli")]
 pub use atomic::exit_removing_temporary_files;
-pub(crate) use atomic::write_atomically;
+pub use atomic::write_atomically;
 pub use crc32::crc32;
 pub use lanes::LanePair;
 pub(crate) use lanes::Lanes;

@@ -16,7 +16,7 @@ use crate::core::write_atomically;
 use crate::geometry::{NormalSolver, RenderLayout};
 use crate::model::{BodyModel, BodyModelError, MorphTargets, SkinInfluences};
 use crate::proxy::{Proxy, ProxyError, base_skin, outfit_mask};
-use crate::rig::{Motion, RestSkeleton, SkeletonError, lowest_y};
+use crate::rig::{Clip, Motion, RestSkeleton, SkeletonError, lowest_y};
 
 /// What [`export_gltf`] puts in the file.
 #[derive(Clone, Debug, PartialEq)]
@@ -29,6 +29,9 @@ pub struct GltfExportOptions {
     pub skin: bool,
     /// Built-in clips to add as animations (need the skin).
     pub clips: Vec<Motion>,
+    /// Clips of your own to add after them (a [`crate::rig::retarget`] result, one made with
+    /// [`Clip::new`]; need the skin), each an animation named after it.
+    pub animations: Vec<Clip>,
     /// Base colour of the material, linear RGBA.
     pub base_color: [f32; 4],
     /// `asset.copyright`: the model's licence and provenance (e.g. CC0 for the shipped model).
@@ -42,6 +45,7 @@ setters!(GltfExportOptions {
     shape_keys: usize,
     skin: bool,
     clips: Vec<Motion>,
+    animations: Vec<Clip>,
     base_color: [f32; 4],
     copyright: Option<String>,
     bone_names: Option<crate::rig::BonePreset>,
@@ -53,6 +57,7 @@ impl Default for GltfExportOptions {
             shape_keys: 10,
             skin: true,
             clips: Vec::new(),
+            animations: Vec::new(),
             base_color: [0.80, 0.58, 0.47, 1.0],
             copyright: None,
             bone_names: None,
@@ -509,7 +514,7 @@ pub fn export_dressed_gltf(
             components: m,
         });
     }
-    if !options.clips.is_empty() && !options.skin {
+    if !(options.clips.is_empty() && options.animations.is_empty()) && !options.skin {
         return Err(GltfExportError::ClipsWithoutSkin);
     }
     let rig = match options.skin {
@@ -704,7 +709,10 @@ pub fn export_dressed_gltf(
         }
         scene_nodes.push(node(0));
         for &motion in &options.clips {
-            add_clip(&mut b, model, rig, rest, motion, &node)?;
+            add_clip(&mut b, rig, rest, &motion.clip(model)?, &node)?;
+        }
+        for clip in &options.animations {
+            add_clip(&mut b, rig, rest, clip, &node)?;
         }
     }
     let scene = b.root.push(json::Scene {
@@ -736,16 +744,17 @@ pub fn export_dressed_gltf(
     Ok(glb(document.into_bytes(), b.bin))
 }
 
-/// Adds `motion` as an animation: a rotation channel per joint and the root's translation.
+/// Adds `clip` as an animation: a rotation channel per joint and the root's translation.
 fn add_clip(
     b: &mut Builder,
-    model: &BodyModel,
     rig: &crate::model::Rig,
     rest: &RestSkeleton,
-    motion: Motion,
+    clip: &Clip,
     node: &dyn Fn(usize) -> json::Index<json::Node>,
 ) -> Result<(), GltfExportError> {
-    let clip = motion.clip(model)?;
+    for key in clip.keys() {
+        key.check(rig.bones.len())?;
+    }
     let keys = clip.keys().len();
     let times: Vec<f32> = (0..=keys)
         .map(|i| clip.duration() * i as f32 / keys as f32)

@@ -1,4 +1,4 @@
-//! Files: the `.pcabody` model format, BVH motion (in, and a model's clips out), OBJ meshes (registered sets in, bodies out) and rig
+//! Files: the `.pcabody` model format, BVH motion (in, and a model's clips out), glTF animations in, OBJ meshes (registered sets in, bodies out) and rig
 //! descriptions in MakeHuman's JSON in; MakeHuman's items (`.mhclo`, `.mhmat`) in and out; glTF 2.0 (GLB) bodies with skeleton, skin and live shape keys
 //! out; everything written atomically. Builds on [`crate::model`]. OBJ needs the feature `obj`
 //! (tobj), glTF the feature `gltf` (gltf-json); both are on by default.
@@ -7,6 +7,8 @@ mod bvh;
 mod format;
 #[cfg(feature = "gltf")]
 mod gltf;
+#[cfg(feature = "gltf")]
+mod gltf_clips;
 #[cfg(feature = "obj")]
 mod mhclo;
 #[cfg(feature = "obj")]
@@ -22,6 +24,8 @@ pub use gltf::{
     GltfExportError, GltfExportOptions, GltfItem, SHIPPED_MODEL_COPYRIGHT, export_dressed_gltf,
     export_gltf, write_dressed_gltf, write_gltf,
 };
+#[cfg(feature = "gltf")]
+pub use gltf_clips::{GltfClipError, GltfClipErrorKind, parse_gltf_clips, read_gltf_clips};
 #[cfg(feature = "obj")]
 pub use mhclo::{
     MhcloFile, ProxyFileError, beside, mhclo_text, parse_mhclo, parse_mhmat, proxy_from_parts,

@@ -139,7 +139,7 @@ impl AssetLoader for BvhClipLoader {
             .reference(if settings.first_frame_reference {
                 SourceReference::FirstFrame
             } else {
-                SourceReference::Offsets
+                SourceReference::Rest
             })
             .rate(settings.rate)
             .ground(settings.ground)

@@ -418,9 +418,10 @@ pub enum BoneMap {
 /// Which source pose the motion is measured from.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum SourceReference {
-    /// The zero-rotation pose of the source's offsets (a BVH's T-pose or rest; the default).
+    /// The source's rest: its offsets at zero rotation (a BVH's T-pose or rest; a glTF
+    /// skeleton's node rest pose, as [`crate::io::read_gltf_clips`] reads it; the default).
     #[default]
-    Offsets,
+    Rest,
     /// The clip's first frame (a capture whose frame 0 is a T-pose or the rest).
     FirstFrame,
 }
@@ -456,7 +457,7 @@ impl Default for RetargetOptions {
     fn default() -> Self {
         Self {
             map: BoneMap::Preset(None),
-            reference: SourceReference::Offsets,
+            reference: SourceReference::Rest,
             rate: 30.0,
             name: None,
             ground: true,
@@ -635,11 +636,11 @@ pub fn retarget(
     let index = |name: &str| rig.bone_index(name).expect("checked above");
     // the reference pose of the source, in its own frame
     let reference_rotations = match options.reference {
-        SourceReference::Offsets => vec![Quat::IDENTITY; skeleton.names.len()],
+        SourceReference::Rest => vec![Quat::IDENTITY; skeleton.names.len()],
         SourceReference::FirstFrame => clip.frames[0].rotations.clone(),
     };
     let reference_root = match options.reference {
-        SourceReference::Offsets => skeleton.offsets[0],
+        SourceReference::Rest => skeleton.offsets[0],
         SourceReference::FirstFrame => clip.frames[0].root_position,
     };
     let (ref_world, ref_position) = source_world(skeleton, &reference_rotations, reference_root);
@@ -684,7 +685,9 @@ pub fn retarget(
     }
     // our hip heights are the hips above the ground (the soles), not above the lowest joint:
     // the source's is scaled by our mean body's ratio of the two
-    let hip_height = above_joints * ground_over_joints(model)?;
+    // (measured on the same points on both sides: a glTF skeleton has no end sites)
+    let with_tips = skeleton.end_sites.iter().any(Option::is_some);
+    let hip_height = above_joints * ground_over_joints(model, with_tips)?;
     // our rest frames (shared by every body)
     let rest_world = rig.rest_rotations();
     let mean = &rig.joints.mean;
@@ -843,14 +846,14 @@ fn put_on_the_ground(model: &BodyModel, keys: &mut [Pose]) -> Result<(), Skeleto
 }
 
 /// On the mean body, its hip height (hips above the soles) over the hips' height above its
-/// lowest joint (heads, and the tails of bones without children).
-fn ground_over_joints(model: &BodyModel) -> Result<f32, SkeletonError> {
+/// lowest joint (heads, and with `tips` the tails of bones without children).
+fn ground_over_joints(model: &BodyModel, tips: bool) -> Result<f32, SkeletonError> {
     let rig = model.rig().ok_or(SkeletonError::NoRig)?;
     let rest = model.rest_skeleton(&[])?;
     let leaf = |b: usize| !rig.bones.iter().any(|c| c.parent == Some(b as u16));
     let lowest = (0..rig.bones.len())
         .flat_map(|b| {
-            let tail = leaf(b).then_some(rest.tails[b].y);
+            let tail = (tips && leaf(b)).then_some(rest.tails[b].y);
             std::iter::once(rest.heads[b].y).chain(tail)
         })
         .fold(f32::INFINITY, f32::min);

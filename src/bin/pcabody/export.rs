@@ -5,13 +5,14 @@ use std::path::{Path, PathBuf};
 
 use bevy_pca_body::io;
 use bevy_pca_body::io::{GltfExportOptions, GltfItem, beside, read_proxy};
-use bevy_pca_body::rig::Motion;
+use bevy_pca_body::rig::{Motion, RetargetOptions, retarget};
 use serde::Serialize;
 
 use crate::common::{
     BodyArgs, CliResult, check_extension, check_not_an_input, check_writable_folder, err,
     print_json, read_model_named,
 };
+use crate::retarget::{is_clip_file, read_sources};
 
 #[derive(clap::Args)]
 pub(crate) struct Args {
@@ -27,7 +28,9 @@ pub(crate) struct Args {
     /// No skeleton or skin weights (a model without a rig needs it).
     #[arg(long)]
     no_skin: bool,
-    /// Built-in clips to add as animations, comma-separated: idle, walk, wave.
+    /// Clips to add as animations, comma-separated: built-in ones (idle, walk, wave) and clip
+    /// files retargeted onto the rig (`CLIP.bvh`; `CLIP.glb`: its every animation, or
+    /// `CLIP.glb#NAME` the one named).
     #[arg(long, value_delimiter = ',')]
     clip: Vec<String>,
     /// `asset.copyright` of the file (the model's licence and provenance); `shipped` is the
@@ -55,7 +58,7 @@ struct ExportReport {
     vertices: usize,
     joints: usize,
     targets: usize,
-    animations: Vec<&'static str>,
+    animations: Vec<String>,
     /// The items worn, by name.
     items: Vec<String>,
     bytes: u64,
@@ -80,6 +83,7 @@ pub(crate) fn run(args: Args) -> CliResult {
         .transpose()?;
     let mut inputs: Vec<&Path> = vec![&model];
     inputs.extend(wear.iter().map(PathBuf::as_path));
+    inputs.extend(clip.iter().filter(|c| is_clip_file(c)).map(Path::new));
     check_not_an_input(&output, &inputs)?;
     check_writable_folder(&output)?;
     check_extension(&output, &["glb"])?;
@@ -113,14 +117,40 @@ pub(crate) fn run(args: Args) -> CliResult {
         })
         .collect();
     let body = body.coefficients(&model)?;
-    let clips = clip
+    let mut clips = Vec::new();
+    let mut animations = Vec::new();
+    for given in &clip {
+        if is_clip_file(given) {
+            for source in read_sources(given)? {
+                let (retargeted, _) = retarget(&model, &source, &RetargetOptions::default())
+                    .map_err(|e| format!("{given}: {e}"))?;
+                animations.push(retargeted);
+            }
+        } else {
+            clips.push(given.parse::<Motion>().map_err(err)?);
+        }
+    }
+    let names: Vec<String> = clips
         .iter()
-        .map(|c| c.parse::<Motion>().map_err(err))
-        .collect::<Result<Vec<_>, _>>()?;
+        .map(|m| m.name().to_string())
+        .chain(animations.iter().map(|c| c.name().to_string()))
+        .collect();
+    if let Some((i, name)) = names
+        .iter()
+        .enumerate()
+        .find(|(i, n)| names[..*i].contains(n))
+    {
+        return Err(format!(
+            "--clip: two clips are called {name:?} (animations {} and {}): a GLB's animations need names of their own",
+            names[..i].iter().position(|n| n == name).map_or(0, |p| p + 1),
+            i + 1
+        ));
+    }
     let options = GltfExportOptions::default()
         .shape_keys(shape_keys)
         .skin(!no_skin)
         .clips(clips)
+        .animations(animations)
         .bone_names(bone_names)
         .copyright(copyright.map(|c| match c.as_str() {
             "shipped" => io::SHIPPED_MODEL_COPYRIGHT.to_string(),
@@ -136,7 +166,7 @@ pub(crate) fn run(args: Args) -> CliResult {
             0
         },
         targets: shape_keys,
-        animations: options.clips.iter().map(|m| m.name()).collect(),
+        animations: names,
         items: items.iter().map(|i| i.proxy.name().to_string()).collect(),
         bytes,
         coefficients: body,

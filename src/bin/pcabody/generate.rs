@@ -11,7 +11,7 @@ use crate::common::{
     BodyArgs, CliResult, check_not_an_input, describe, err, print_json, read_model_named,
     write_bodies,
 };
-use crate::retarget::retarget_file;
+use crate::retarget::{is_clip_file, retarget_file};
 use crate::wear::Wardrobe;
 
 #[derive(clap::Args)]
@@ -104,7 +104,7 @@ pub(crate) fn run(args: Args) -> CliResult {
 /// `--pose NAME`, `--pose CLIP@PHASE` or `--pose POSE.bvh`, and whether each body is to be put
 /// on the ground (a BVH pose: it was grounded on the mean body only).
 fn parse_pose(model: &BodyModel, given: &str) -> Result<(Pose, bool), String> {
-    let ground = given.ends_with(".bvh");
+    let ground = is_clip_file(given.split_once('@').map_or(given, |(c, _)| c));
     parse_pose_only(model, given).map(|pose| (pose, ground))
 }
 
@@ -115,8 +115,8 @@ fn parse_pose_only(model: &BodyModel, given: &str) -> Result<Pose, String> {
             "--pose {given} is a clip: give the phase of it to pose, in [0, 1): {given}@0.25"
         )),
         // a BVH file: a single-frame pose as it is, a clip at a phase
-        None if given.ends_with(".bvh") => {
-            let (clip, _) = retarget_file(model, given.as_ref(), &RetargetOptions::default())?;
+        None if is_clip_file(given) => {
+            let (clip, _) = retarget_file(model, given, &RetargetOptions::default())?;
             if clip.keys().len() > 1 {
                 return Err(format!(
                     "--pose {given} is a clip of {} keys: give the phase of it to pose, in [0, 1): {given}@0.25",
@@ -136,8 +136,8 @@ fn parse_pose_only(model: &BodyModel, given: &str) -> Result<Pose, String> {
                 .ok()
                 .filter(|p: &f32| (0.0..1.0).contains(p))
                 .ok_or_else(|| format!("--pose {given}: the phase must be a number in [0, 1)"))?;
-            let clip = if clip.ends_with(".bvh") {
-                retarget_file(model, clip.as_ref(), &RetargetOptions::default())?.0
+            let clip = if is_clip_file(clip) {
+                retarget_file(model, clip, &RetargetOptions::default())?.0
             } else {
                 clip.parse::<Motion>()
                     .map_err(err)?
