@@ -11,7 +11,8 @@ use bevy_pca_body::io::{
 };
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::rig::{
-    BoneMap, BonePreset, Clip, Motion, RetargetOptions, SourceClip, SourceReference, retarget,
+    BoneMap, BonePreset, Clip, ContactPoints, Motion, Pose, RetargetOptions, SourceClip,
+    SourceReference, lowest_y, retarget,
 };
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use glam::{Quat, Vec3};
@@ -80,8 +81,7 @@ fn a_clip_of_our_own_written_as_bvh_retargets_to_the_same_joints() {
         BonePreset::detect(&source.skeleton),
         Some(BonePreset::GameEngine)
     );
-    let (clip, report) =
-        retarget(&model, &source, &exact(&source, SourceReference::Rest)).unwrap();
+    let (clip, report) = retarget(&model, &source, &exact(&source, SourceReference::Rest)).unwrap();
     assert_eq!(clip.keys().len(), walk.keys().len());
     assert!(
         report.unmapped_bones.is_empty(),
@@ -345,6 +345,8 @@ fn broken_bvh_files_are_typed_errors_naming_the_line() {
 fn every_shipped_clip_keeps_bone_lengths_and_the_ground_on_random_bodies() {
     let model = model();
     let rig = model.rig().unwrap();
+    let contacts = ContactPoints::new(&model).unwrap();
+    let mean_rest = model.rest_skeleton(&[]).unwrap();
     let bodies = model.sample(28, 100, Some(3.0)).unwrap();
     let mut clips = Vec::new();
     for entry in std::fs::read_dir(motion("")).unwrap() {
@@ -353,19 +355,36 @@ fn every_shipped_clip_keeps_bone_lengths_and_the_ground_on_random_bodies() {
             let source = read_bvh(&path).unwrap();
             let (clip, report) = retarget(&model, &source, &RetargetOptions::default()).unwrap();
             assert!(report.mapped.len() >= 21, "{}: {report:?}", path.display());
-            clips.push((path, clip));
+            // the mean body's lowest vertex at every 7th key (the rule's reference)
+            let mean_lowest: Vec<f32> = clip
+                .keys()
+                .iter()
+                .step_by(7)
+                .map(|k| lowest_y(&model.pose(&[], k).unwrap()))
+                .collect();
+            clips.push((path, clip, mean_lowest));
         }
     }
     assert_eq!(clips.len(), 6);
+    let mut matrices = vec![glam::Affine3A::IDENTITY; rig.bones.len()];
+    // per clip: the lowest vertex (and its body), the most a body is off the rule
     let mut lowest = vec![(f32::INFINITY, 0usize); clips.len()];
+    let mut off_rule = vec![0f32; clips.len()];
     for (b, coefficients) in bodies.iter().enumerate() {
         let rest = model.rest_skeleton(coefficients).unwrap();
         let lengths: Vec<f32> = (0..rig.bones.len())
             .map(|i| rest.heads[i].distance(rest.tails[i]))
             .collect();
         let offsets: Vec<f32> = rest.local_translation.iter().map(|t| t.length()).collect();
-        for (c, (path, clip)) in clips.iter().enumerate() {
-            let keys = clip.keys();
+        let body = contacts.body(rig, coefficients, &rest).unwrap();
+        // at rest a body is not moved
+        let still = Pose::rest(rig.bones.len());
+        assert_eq!(contacts.lift(rig, &rest, &body, &still, &mut matrices), 0.0);
+        let scale = rest.hip_height / mean_rest.hip_height;
+        for (c, (path, clip, mean_lowest)) in clips.iter().enumerate() {
+            let keys = model
+                .grounded_clip_keys(&contacts, coefficients, clip.keys())
+                .unwrap();
             for (k, key) in keys.iter().enumerate() {
                 let (heads, tails) = rest.posed_joints(rig, key);
                 for (i, bone) in rig.bones.iter().enumerate() {
@@ -386,33 +405,36 @@ fn every_shipped_clip_keeps_bone_lengths_and_the_ground_on_random_bodies() {
                         );
                     }
                 }
-                // the mesh on the ground: every 31st key of the walk, and every pose
-                if k % 31 == 0 {
-                    let body = model.pose(coefficients, key).unwrap();
-                    let y = body.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
-                    if y < lowest[c].0 {
-                        lowest[c] = (y, b);
-                    }
+                // every key on the contact points, every 7th on the whole mesh
+                let on_contacts = contacts.lowest(rig, &rest, body.points(), key, &mut matrices);
+                let y = if k % 7 == 0 {
+                    let y = lowest_y(&model.pose(coefficients, key).unwrap());
+                    off_rule[c] = off_rule[c].max((y - mean_lowest[k / 7] * scale).abs());
+                    y
+                } else {
+                    on_contacts
+                };
+                if y < lowest[c].0 {
+                    lowest[c] = (y, b);
                 }
             }
         }
     }
-    // Each clip is put on the ground on the mean body; a body within ±3 σ whose feet or seat are
-    // fuller than the mean's, in hip heights, sinks by that much (measured on the worst of the
-    // 100: the walk 3.2 cm, sit01 5.0 cm, run01 2.0 cm, fight01 1.2 cm, standing01 and the
-    // T-pose 0.9 and 0.8 cm). Per-body grounding is not done yet: these bounds hold the figures.
-    for ((path, _), (y, b)) in clips.iter().zip(&lowest) {
+    // Grounded clip by clip on the mean body, a body within ±3 σ sank by up to 5.0 cm (sit01;
+    // the walk 3.2 cm, run01 2.0, fight01 1.2, standing01 0.9, the T-pose 0.8) before each body
+    // was grounded on its own; now its lowest point follows the mean body's in hip heights
+    for (((path, _, _), (y, b)), off) in clips.iter().zip(&lowest).zip(&off_rule) {
         let name = path.file_name().unwrap().to_string_lossy();
-        println!("{name}: lowest vertex over 100 bodies {y:.4} m (body {b})");
-        let bound = match name.as_ref() {
-            "makehuman_sit01.bvh" => -0.06,
-            "cmu_131_01_walk.bvh" => -0.04,
-            "makehuman_run01.bvh" | "makehuman_fight01.bvh" => -0.025,
-            _ => -0.01,
-        };
+        println!(
+            "{name}: lowest vertex over 100 bodies {y:.4} m (body {b}); off the rule by at most {off:.4} m"
+        );
         assert!(
-            *y > bound,
+            *y > -0.01,
             "{name}: a vertex {y} m below the ground (body {b})"
+        );
+        assert!(
+            *off <= 0.005,
+            "{name}: a body {off} m off the mean body's ground"
         );
     }
 }
@@ -522,9 +544,14 @@ fn a_bone_name_preset_export_is_read_back_by_its_preset() {
         .clips(vec![Motion::Walk])
         .bone_names(Some(BonePreset::Mixamo));
     let glb = export_gltf(&model, &[], &options).unwrap();
-    let source = parse_gltf_clips(&glb, "mixamo.glb", "mixamo").unwrap().remove(0);
+    let source = parse_gltf_clips(&glb, "mixamo.glb", "mixamo")
+        .unwrap()
+        .remove(0);
     assert!(source.skeleton.names.iter().any(|n| n == "mixamorig:Hips"));
-    assert_eq!(BonePreset::detect(&source.skeleton), Some(BonePreset::Mixamo));
+    assert_eq!(
+        BonePreset::detect(&source.skeleton),
+        Some(BonePreset::Mixamo)
+    );
     let (_, report) = retarget(&model, &source, &RetargetOptions::default()).unwrap();
     assert_eq!(report.preset, Some("mixamo"));
     assert!(report.mapped.len() >= 21, "{report:?}");
@@ -536,7 +563,10 @@ fn broken_glb_files_are_typed_errors() {
     let glb = walk_glb(&model);
     let kind = |bytes: &[u8]| parse_gltf_clips(bytes, "x.glb", "x").unwrap_err().kind;
     assert!(matches!(kind(b"not a glb"), GltfClipErrorKind::NotGlb(_)));
-    assert!(matches!(kind(&glb[..glb.len() / 2]), GltfClipErrorKind::NotGlb(_)));
+    assert!(matches!(
+        kind(&glb[..glb.len() / 2]),
+        GltfClipErrorKind::NotGlb(_)
+    ));
     let still = export_gltf(&model, &[], &GltfExportOptions::default().shape_keys(0)).unwrap();
     assert_eq!(kind(&still), GltfClipErrorKind::NoAnimation);
     let unskinned = export_gltf(&model, &[], &GltfExportOptions::default().skin(false)).unwrap();
@@ -554,10 +584,14 @@ fn broken_glb_files_are_typed_errors() {
     bin[output..output + 4].copy_from_slice(&f32::NAN.to_le_bytes());
     let err = parse_gltf_clips(&glb_of(&json, &bin), "nan.glb", "nan").unwrap_err();
     assert!(
-        matches!(err.kind, GltfClipErrorKind::Sampler { .. }) && err.to_string().contains("not finite"),
+        matches!(err.kind, GltfClipErrorKind::Sampler { .. })
+            && err.to_string().contains("not finite"),
         "{err}"
     );
-    assert!(err.to_string().starts_with("nan.glb: animation \"walk\""), "{err}");
+    assert!(
+        err.to_string().starts_with("nan.glb: animation \"walk\""),
+        "{err}"
+    );
     bin[output..output + 4].copy_from_slice(&saved);
     let input = offset_of(&channel["input"]);
     bin[input + 4..input + 8].copy_from_slice(&(-1.0f32).to_le_bytes());
@@ -570,7 +604,10 @@ fn broken_glb_files_are_typed_errors() {
         .unwrap() as usize;
     json["bufferViews"][view]["byteOffset"] = (bin.len() as u64).into();
     let err = parse_gltf_clips(&glb_of(&json, &bin), "past.glb", "past").unwrap_err();
-    assert!(matches!(err.kind, GltfClipErrorKind::Accessor { .. }), "{err}");
+    assert!(
+        matches!(err.kind, GltfClipErrorKind::Accessor { .. }),
+        "{err}"
+    );
     // a file that is not there names itself
     let err = read_gltf_clips("no/such.glb".as_ref()).unwrap_err();
     assert!(err.to_string().starts_with("no/such.glb: "), "{err}");

@@ -123,10 +123,7 @@ pub fn parse_gltf_clips(
             .name
             .clone()
             .unwrap_or_else(|| format!("{stem}_{a}"));
-        if let Some(clip) = skeleton
-            .clip(&reader, animation, &name)
-            .map_err(error)?
-        {
+        if let Some(clip) = skeleton.clip(&reader, animation, &name).map_err(error)? {
             clips.push(clip);
         }
     }
@@ -228,13 +225,7 @@ impl Reader<'_> {
             .buffer_views
             .get(view_index.value())
             .ok_or_else(|| bad("its buffer view is not there".into()))?;
-        if view.buffer.value() != 0
-            || self
-                .root
-                .buffers
-                .first()
-                .is_none_or(|b| b.uri.is_some())
-        {
+        if view.buffer.value() != 0 || self.root.buffers.first().is_none_or(|b| b.uri.is_some()) {
             return Err(bad("its data is not in the GLB's binary chunk".into()));
         }
         let start = view.byte_offset.map_or(0, |o| o.0) + accessor.byte_offset.map_or(0, |o| o.0);
@@ -320,9 +311,7 @@ impl Joints {
         }
         let joint_nodes: Vec<usize> = skin.joints.iter().map(|j| j.value()).collect();
         if joint_nodes.iter().any(|&j| j >= n_nodes) {
-            return Err(GltfClipErrorKind::Hierarchy(
-                "a joint is not a node".into(),
-            ));
+            return Err(GltfClipErrorKind::Hierarchy("a joint is not a node".into()));
         }
         let is_joint = |n: usize| joint_nodes.contains(&n);
         // each joint's nearest joint ancestor, and the nodes between (folded at rest)
@@ -340,7 +329,9 @@ impl Joints {
                 at = parent_of[p];
                 steps += 1;
                 if steps > n_nodes {
-                    return Err(GltfClipErrorKind::Hierarchy("the nodes form a cycle".into()));
+                    return Err(GltfClipErrorKind::Hierarchy(
+                        "the nodes form a cycle".into(),
+                    ));
                 }
             }
             parent_joint.push(at);
@@ -389,7 +380,8 @@ impl Joints {
             .collect();
         let above: Vec<Affine3A> = order.iter().map(|&j| between[j]).collect();
         let (scale, _, _) = above[0].to_scale_rotation_translation();
-        if !scale.is_finite() || (scale.x - scale.y).abs() > 1e-3 * scale.x.abs().max(1e-9)
+        if !scale.is_finite()
+            || (scale.x - scale.y).abs() > 1e-3 * scale.x.abs().max(1e-9)
             || (scale.x - scale.z).abs() > 1e-3 * scale.x.abs().max(1e-9)
             || scale.x <= 0.0
         {
@@ -402,7 +394,9 @@ impl Joints {
         for &n in &nodes {
             let (_, r, t) = node_transform(&root.nodes[n]).to_scale_rotation_translation();
             if !(r.is_finite() && t.is_finite()) {
-                return Err(GltfClipErrorKind::NonFinite(format!("node {n}'s transform")));
+                return Err(GltfClipErrorKind::NonFinite(format!(
+                    "node {n}'s transform"
+                )));
             }
             rest_rotation.push(r);
             rest_translation.push(t);
@@ -418,7 +412,10 @@ impl Joints {
                 }
                 Some(p) => {
                     let local = above[j]
-                        * Affine3A::from_rotation_translation(rest_rotation[j], rest_translation[j]);
+                        * Affine3A::from_rotation_translation(
+                            rest_rotation[j],
+                            rest_translation[j],
+                        );
                     let (_, r, t) = local.to_scale_rotation_translation();
                     rest_world[j] = (rest_world[p] * r).normalize();
                     offsets[j] = scale.x * (rest_world[p] * t);
@@ -451,7 +448,11 @@ impl Joints {
         let mut rotations: Vec<Option<Track>> = vec![None; n];
         let mut root_translation: Option<Track> = None;
         for (c, channel) in animation.channels.iter().enumerate() {
-            let Some(j) = self.nodes.iter().position(|&n| n == channel.target.node.value()) else {
+            let Some(j) = self
+                .nodes
+                .iter()
+                .position(|&n| n == channel.target.node.value())
+            else {
                 continue;
             };
             let path = match channel.target.path {
@@ -486,9 +487,14 @@ impl Joints {
             return Ok(None);
         }
         let tracks = rotations.iter().flatten().chain(&root_translation);
-        let (start, end) = tracks.clone().fold((f32::INFINITY, f32::NEG_INFINITY), |(s, e), t| {
-            (s.min(t.times[0]), e.max(*t.times.last().expect("a track has keys")))
-        });
+        let (start, end) = tracks
+            .clone()
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(s, e), t| {
+                (
+                    s.min(t.times[0]),
+                    e.max(*t.times.last().expect("a track has keys")),
+                )
+            });
         // the keys' own spacing when every track shares even keys, else 60 a second
         let reference = tracks
             .clone()
@@ -562,7 +568,8 @@ impl Joints {
         let rotations = (0..locals.len())
             .map(|j| {
                 let (_, fold, _) = self.above[j].to_scale_rotation_translation();
-                let parent_rest = self.skeleton.parents[j].map_or(Quat::IDENTITY, |p| self.rest_world[p]);
+                let parent_rest =
+                    self.skeleton.parents[j].map_or(Quat::IDENTITY, |p| self.rest_world[p]);
                 (parent_rest * fold * locals[j] * self.rest_world[j].inverse()).normalize()
             })
             .collect();
@@ -611,12 +618,20 @@ impl Track {
             return Err(TrackError::Sampler("it has no keys".into()));
         }
         if times.iter().any(|t| !t.is_finite()) || values.iter().any(|v| !v.is_finite()) {
-            return Err(TrackError::Sampler("a key time or value is not finite".into()));
+            return Err(TrackError::Sampler(
+                "a key time or value is not finite".into(),
+            ));
         }
         if times.windows(2).any(|w| w[1] <= w[0]) {
-            return Err(TrackError::Sampler("its key times are not increasing".into()));
+            return Err(TrackError::Sampler(
+                "its key times are not increasing".into(),
+            ));
         }
-        let per_key = if interpolation == I::CubicSpline { 3 } else { 1 };
+        let per_key = if interpolation == I::CubicSpline {
+            3
+        } else {
+            1
+        };
         if values.len() != times.len() * width * per_key {
             return Err(TrackError::Sampler(format!(
                 "{} output values for {} keys of {}",
@@ -688,7 +703,12 @@ impl Track {
                     -2.0 * s3 + 3.0 * s2,
                     s3 - s2,
                 );
-                let (pa, ma, pb, mb) = (self.row(a, 1), self.row(a, 2), self.row(b, 1), self.row(b, 0));
+                let (pa, ma, pb, mb) = (
+                    self.row(a, 1),
+                    self.row(a, 2),
+                    self.row(b, 1),
+                    self.row(b, 0),
+                );
                 for i in 0..N {
                     out[i] = h00 * pa[i] + h10 * dt * ma[i] + h01 * pb[i] + h11 * dt * mb[i];
                 }

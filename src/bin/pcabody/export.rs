@@ -142,7 +142,10 @@ pub(crate) fn run(args: Args) -> CliResult {
     {
         return Err(format!(
             "--clip: two clips are called {name:?} (animations {} and {}): a GLB's animations need names of their own",
-            names[..i].iter().position(|n| n == name).map_or(0, |p| p + 1),
+            names[..i]
+                .iter()
+                .position(|n| n == name)
+                .map_or(0, |p| p + 1),
             i + 1
         ));
     }

@@ -136,7 +136,12 @@ pub(crate) fn run(args: Args) -> CliResult {
     let model = read_model_named(&args.model)?;
     let (clip, report) = retarget_file(&model, &args.clip, &options)?;
     if let Some(out) = &args.output {
-        match out.extension().and_then(|e| e.to_str()).map(str::to_ascii_lowercase).as_deref() {
+        match out
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
             Some("glb") => {
                 let options = GltfExportOptions::default()
                     .shape_keys(0)
@@ -159,8 +164,10 @@ pub(crate) fn run(args: Args) -> CliResult {
                         .collect(),
                 };
                 let text = serde_json::to_string(&keys).map_err(err)?;
-                bevy_pca_body::core::write_atomically(out, |w| std::io::Write::write_all(w, text.as_bytes()))
-                    .map_err(err)?;
+                bevy_pca_body::core::write_atomically(out, |w| {
+                    std::io::Write::write_all(w, text.as_bytes())
+                })
+                .map_err(err)?;
             }
             _ => save_bvh(out, &model, &[], &clip).map_err(err)?,
         }
