@@ -561,6 +561,76 @@ fn retarget_reports_its_mapping_and_generate_poses_bodies_from_bvh() {
         stderr.contains("broken.bvh:5: unknown channel \"Qrotation\""),
         "{stderr}"
     );
+    // a GLB of the mean body playing the captured walk (the body grounded per key), read back:
+    // its animation retargets onto our rig with nothing left out; as JSON keys too
+    let glb = dir.path().join("walk.glb");
+    ok(&["retarget", &model, &walk, "-o", s(&glb)]);
+    let back = ok(&["retarget", &model, s(&glb), "--json"]);
+    let back: serde_json::Value = serde_json::from_str(&back).unwrap();
+    assert_eq!(back["preset"], "game_engine");
+    assert_eq!(back["unmapped_bones"].as_array().unwrap().len(), 0);
+    assert_eq!(back["keys"], 248, "{back}");
+    let keys = dir.path().join("walk.json");
+    ok(&[
+        "retarget",
+        &model,
+        &format!("{}#cmu_131_01_walk", s(&glb)),
+        "-o",
+        s(&keys),
+    ]);
+    let keys: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&keys).unwrap()).unwrap();
+    assert_eq!(keys["bones"].as_array().unwrap().len(), 53);
+    assert_eq!(keys["keys"].as_array().unwrap().len(), 248);
+    let stderr = refused(&["retarget", &model, &format!("{}#dance", s(&glb))]);
+    assert!(
+        stderr.contains("has no animation \"dance\"; it has: cmu_131_01_walk"),
+        "{stderr}"
+    );
+    // export puts built-in and retargeted clips side by side; two of one name are refused
+    let both = dir.path().join("both.glb");
+    let json = ok(&[
+        "export",
+        &model,
+        "-o",
+        s(&both),
+        "--clip",
+        &format!("walk,{walk},{sit}"),
+        "--json",
+    ]);
+    let report: serde_json::Value = serde_json::from_str(&json).unwrap();
+    assert_eq!(
+        report["animations"],
+        serde_json::json!(["walk", "cmu_131_01_walk", "makehuman_sit01"])
+    );
+    let stderr = refused(&[
+        "export",
+        &model,
+        "-o",
+        s(&both),
+        "--clip",
+        &format!("{walk},{}", s(&glb)),
+    ]);
+    assert!(stderr.contains("two clips are called"), "{stderr}");
+    // a phase of a GLB's animation poses a body, on the ground
+    let posed = dir.path().join("walking.obj");
+    ok(&[
+        "generate",
+        &model,
+        "-o",
+        s(&posed),
+        "--height",
+        "1.5",
+        "--pose",
+        &format!("{}#cmu_131_01_walk@0.4", s(&glb)),
+    ]);
+    let lowest = bevy_pca_body::io::read_obj(&posed)
+        .unwrap()
+        .positions
+        .iter()
+        .map(|p| p[1])
+        .fold(f32::INFINITY, f32::min);
+    assert!(lowest > -0.01 && lowest < 0.05, "lowest vertex {lowest} m");
 }
 
 #[test]

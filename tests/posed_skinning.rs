@@ -1,7 +1,9 @@
 //! Posed skinning as the GPU draws it, on both render paths and at every level of detail: a
 //! headless app plays a clip, and at several of its keys each drawn mesh, skinned by its own
 //! joint indices and weights with its joints' world matrices and inverse bind poses, is the
-//! model's own CPU skinning ([`BodyModel::pose`]) of the same body at the same key.
+//! model's own CPU skinning ([`BodyModel::pose`]) of the same body at the same key, put on the
+//! ground as the library puts it ([`BodyModel::grounded_pose`]: its lowest point follows the
+//! mean body's).
 
 mod common;
 
@@ -14,7 +16,7 @@ use bevy_pca_body::plugin::{
     BodyLod, BodyLodMeshes, BodyModelPlugin, BodyRender, BodyShape, BodySkeleton,
     BodySkeletonJoints, animation_clip,
 };
-use bevy_pca_body::rig::{Clip, Motion};
+use bevy_pca_body::rig::{Clip, ContactPoints, Motion, Pose};
 use common::{ASSETS, drawn, headless_app, load_model, model_of, update_until};
 
 /// `posed` (model vertices) at the render vertices of level `level` (0: the full mesh).
@@ -37,6 +39,13 @@ fn at_level(
             Vec3::from(posed[v as usize])
         })
         .collect()
+}
+
+/// The body with `coefficients` in `pose`, on the ground as the library puts it.
+fn grounded(model: &BodyModel, coefficients: &[f32], pose: &Pose) -> Vec<[f32; 3]> {
+    let contacts = ContactPoints::new(model).unwrap();
+    let pose = model.grounded_pose(&contacts, coefficients, pose).unwrap();
+    model.pose(coefficients, &pose).unwrap()
 }
 
 /// The body entity and its level entities, `(level, entity)`.
@@ -111,7 +120,7 @@ fn posed_bodies_draw_the_models_skinning_on_both_paths_at_every_level_and_key() 
             player.animation_mut(node).unwrap().seek_to(time);
         }
         app.update();
-        let posed = model.pose(&coefficients, &walk.keys()[key]).unwrap();
+        let posed = grounded(&model, &coefficients, &walk.keys()[key]);
         for (path, (body, _)) in bodies.iter().enumerate() {
             let weights = (path == 1).then(|| {
                 app.world()
@@ -174,7 +183,7 @@ fn a_bvh_file_loads_as_a_clip_that_plays_its_retargeted_keys() {
         let mut player = app.world_mut().get_mut::<AnimationPlayer>(body).unwrap();
         player.animation_mut(node).unwrap().seek_to(time);
         app.update();
-        let posed = model.pose(&coefficients, &walk.keys()[key]).unwrap();
+        let posed = grounded(&model, &coefficients, &walk.keys()[key]);
         let drawn = drawn(&app, body, None);
         let expected = at_level(0, &layout, &[], &posed);
         let worst = drawn

@@ -16,7 +16,7 @@ use crate::core::write_atomically;
 use crate::geometry::{NormalSolver, RenderLayout};
 use crate::model::{BodyModel, BodyModelError, MorphTargets, SkinInfluences};
 use crate::proxy::{Proxy, ProxyError, base_skin, outfit_mask};
-use crate::rig::{Clip, Motion, RestSkeleton, SkeletonError, lowest_y};
+use crate::rig::{Clip, ContactPoints, Motion, RestSkeleton, SkeletonError, lowest_y};
 
 /// What [`export_gltf`] puts in the file.
 #[derive(Clone, Debug, PartialEq)]
@@ -708,11 +708,21 @@ pub fn export_dressed_gltf(
             debug_assert_eq!(index.value(), node(bone).value());
         }
         scene_nodes.push(node(0));
-        for &motion in &options.clips {
-            add_clip(&mut b, rig, rest, &motion.clip(model)?, &node)?;
-        }
-        for clip in &options.animations {
-            add_clip(&mut b, rig, rest, clip, &node)?;
+        // each clip grounded for this body: its lowest point where the clip puts the mean
+        // body's (crate::rig::ContactPoints), as the plugin plays it
+        let clips: Vec<Clip> = options
+            .clips
+            .iter()
+            .map(|motion| motion.clip(model))
+            .chain(options.animations.iter().cloned().map(Ok))
+            .collect::<Result<_, _>>()?;
+        if !clips.is_empty() {
+            let contacts = ContactPoints::new(model)?;
+            for clip in &clips {
+                let keys = model.grounded_clip_keys(&contacts, coefficients, clip.keys())?;
+                let grounded = Clip::new(clip.name(), clip.duration(), keys)?;
+                add_clip(&mut b, rig, rest, &grounded, &node)?;
+            }
         }
     }
     let scene = b.root.push(json::Scene {

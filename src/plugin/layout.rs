@@ -13,6 +13,7 @@ use bevy::mesh::{Indices, Mesh, PrimitiveTopology, VertexAttributeValues};
 
 use crate::geometry::{LodMesh, NormalSolver, RenderLayout};
 use crate::model::{BodyModel, SubsetModel};
+use crate::rig::ContactPoints;
 
 /// Render layouts of the loaded models, refreshed on their asset events.
 #[derive(Resource, Default)]
@@ -64,6 +65,8 @@ pub(super) struct ModelLayout {
     pub(super) normals: NormalSolver,
     /// For a model with a rig.
     pub(super) skin: Option<SkinLayout>,
+    /// For a model with a rig: where its posed bodies can touch the ground.
+    pub(super) contacts: Option<ContactPoints>,
     /// The coarser levels of detail: `levels[k - 1]` is level k (level 0 is the full mesh).
     pub(super) levels: Vec<LevelLayout>,
     /// The model at the vertices near the mean body's soles (the lowest 1 % of its height): where
@@ -146,6 +149,7 @@ impl ModelLayout {
             normals,
             render,
             face_of_triangle,
+            contacts: skin.as_ref().and_then(|_| ContactPoints::new(model).ok()),
             skin,
             levels,
             sole: model.subset(&sole_vertices).ok(),

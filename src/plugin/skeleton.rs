@@ -11,19 +11,19 @@ use bevy::asset::{AssetId, Assets, Handle};
 use bevy::ecs::name::Name;
 use bevy::ecs::prelude::*;
 use bevy::log::warn;
-use bevy::math::{Mat4, Vec3};
+use bevy::math::{Affine3A, Mat4, Quat, Vec3};
 use bevy::mesh::Mesh;
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 use bevy::transform::components::Transform;
 
-use crate::model::BodyModel;
-use crate::rig::RestSkeleton;
+use crate::model::{BodyModel, Rig};
+use crate::rig::{BodyContacts, Pose, RestSkeleton};
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 use super::events::BodySkeletonReady;
-use super::layout::{BodyModelLayouts, SkinLayout};
+use super::layout::{BodyModelLayouts, ModelLayout, SkinLayout};
 use super::lod::{BodyLodMeshes, detach_body};
 use super::shared::SharedBodyMeshes;
 
@@ -56,6 +56,27 @@ pub struct BodySkeletonJoints {
     inverse_bindposes: Handle<SkinnedMeshInverseBindposes>,
     rest: RestSkeleton,
     model: AssetId<BodyModel>,
+    /// This body at its model's contact points, and the pose its lift was last found for.
+    ground: Ground,
+}
+
+/// What keeps a body on the ground ([`crate::rig::ContactPoints`]): its contact points, the
+/// pose its root's lift was found for, and that lift (model units).
+#[derive(Debug)]
+struct Ground {
+    contacts: BodyContacts,
+    pose: Pose,
+    lift: f32,
+}
+
+impl Ground {
+    fn new(contacts: Option<BodyContacts>) -> Self {
+        Self {
+            contacts: contacts.unwrap_or_default(),
+            pose: Pose::rest(0),
+            lift: 0.0,
+        }
+    }
 }
 
 impl BodySkeletonJoints {
@@ -242,6 +263,7 @@ pub(super) fn attach_skeletons(
                 names: skin.names.clone(),
                 parents: skin.parents.clone(),
                 inverse_bindposes: inverse,
+                ground: Ground::new(body_contacts(layout, rig, &shape.coefficients, &rest)),
                 rest,
                 model: id,
             },
@@ -339,27 +361,82 @@ pub(super) fn update_skeletons(
                 message.entity
             );
         }
+        skeleton.ground = Ground::new(body_contacts(layout, rig, &shape.coefficients, &rest));
         skeleton.rest = rest;
         skeleton.model = id;
     }
 }
 
-/// Sets each root joint's translation from its rest offset, the body's ground offset and its
-/// [`BodyRootMotion`] (after animation wrote it).
+/// A body at its model's contact points (none for a model without them).
+fn body_contacts(
+    layout: &ModelLayout,
+    rig: &Rig,
+    coefficients: &[f32],
+    rest: &RestSkeleton,
+) -> Option<BodyContacts> {
+    layout.contacts.as_ref()?.body(rig, coefficients, rest).ok()
+}
+
+/// Sets each root joint's translation from its rest offset, the body's ground offset, its
+/// [`BodyRootMotion`] (after animation wrote it) and its lift onto the ground: the body's lowest
+/// point where the pose puts the mean body's ([`crate::rig::ContactPoints`]), found again only
+/// when its joints' rotations or root motion changed.
 pub(super) fn apply_root_motion(
-    skeletons: Query<&BodySkeletonJoints>,
-    mut roots: Query<(&BodyRootMotion, &mut Transform)>,
+    mut skeletons: Query<&mut BodySkeletonJoints>,
+    mut transforms: Query<&mut Transform>,
+    motions: Query<&BodyRootMotion>,
+    models: Res<Assets<BodyModel>>,
+    layouts: Res<BodyModelLayouts>,
+    mut matrices: Local<Vec<Affine3A>>,
 ) {
-    for skeleton in &skeletons {
+    for mut skeleton in &mut skeletons {
         let Some(&root) = skeleton.joints.first() else {
             continue;
         };
-        if let Ok((motion, mut transform)) = roots.get_mut(root) {
-            let rest = &skeleton.rest;
-            let translation = rest.local_translation[0] + rest.root_offset(motion.offset);
-            if transform.translation != translation {
-                transform.translation = translation;
+        let Ok(motion) = motions.get(root) else {
+            continue;
+        };
+        let skeleton = &mut *skeleton;
+        let (rest, ground) = (&skeleton.rest, &mut skeleton.ground);
+        let contacts = models.get(skeleton.model).and_then(|model| {
+            Some((
+                model.rig()?,
+                layouts.get(skeleton.model)?.contacts.as_ref()?,
+            ))
+        });
+        if let Some((rig, contacts)) = contacts
+            && ground.contacts.points().len() == contacts.vertices().len()
+        {
+            // the pose as animation left it: each joint's rotation relative to its rest
+            let bones = skeleton.joints.len();
+            let mut changed = ground.pose.rotations.len() != bones
+                || ground.pose.root_translation != motion.offset;
+            ground.pose.rotations.resize(bones, Quat::IDENTITY);
+            for (b, &joint) in skeleton.joints.iter().enumerate() {
+                if let Ok(transform) = transforms.get(joint) {
+                    let rotation =
+                        (rest.local_rotation[b].inverse() * transform.rotation).normalize();
+                    if rotation != ground.pose.rotations[b] {
+                        ground.pose.rotations[b] = rotation;
+                        changed = true;
+                    }
+                }
             }
+            ground.pose.root_translation = motion.offset;
+            if changed && rig.bones.len() == bones {
+                matrices.resize(bones, Affine3A::IDENTITY);
+                ground.lift =
+                    contacts.lift(rig, rest, &ground.contacts, &ground.pose, &mut matrices);
+            }
+        } else {
+            ground.lift = 0.0;
+        }
+        let translation =
+            rest.local_translation[0] + rest.root_offset(motion.offset) + Vec3::Y * ground.lift;
+        if let Ok(mut transform) = transforms.get_mut(root)
+            && transform.translation != translation
+        {
+            transform.translation = translation;
         }
     }
 }

@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use bevy_pca_body::geometry::{Measurement, Measurements};
 use bevy_pca_body::io::{FormatError, read_model, write_obj, write_obj_to};
 use bevy_pca_body::model::{BodyModel, BodyModelScratch};
-use bevy_pca_body::rig::Pose;
+use bevy_pca_body::rig::{ContactPoints, Pose};
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
@@ -354,8 +354,9 @@ pub(crate) fn check_body_count(flag: &str, count: usize) -> CliResult {
 /// one body unless it is a folder, else into the folder `output` as `name(i)`. Many bodies get
 /// a progress bar and, up front, the disk space they will take.
 ///
-/// With a `pose` `(pose, true)`, each body is posed and then put on the ground on its own (a
-/// retargeted pose: see [`on_the_ground`]); `(pose, false)` poses them as the pose says.
+/// With a `pose`, each body is posed and stands where the pose puts the mean body
+/// ([`bevy_pca_body::rig::ContactPoints`]: its lowest point follows the mean body's in hip
+/// heights).
 ///
 /// With a `wardrobe`, each body wears its items: the body's hidden faces are left out and each
 /// item is written beside it (see [`Wardrobe`]); the result has their reports, per body.
@@ -364,7 +365,7 @@ pub(crate) fn write_bodies(
     bodies: impl Iterator<Item = Result<Vec<f32>, String>>,
     total: usize,
     output: &Path,
-    pose: Option<(&Pose, bool)>,
+    pose: Option<&Pose>,
     wardrobe: Option<&Wardrobe>,
     name: impl Fn(usize) -> String,
 ) -> Result<Vec<Vec<ItemReport>>, String> {
@@ -378,18 +379,21 @@ pub(crate) fn write_bodies(
     let mut scratch = BodyModelScratch::default();
     let quiet = total > 10;
     let bar = ProgressBar::hidden();
+    let contacts = pose
+        .map(|_| ContactPoints::new(model))
+        .transpose()
+        .map_err(err)?;
     for (i, coefficients) in bodies.enumerate() {
         let coefficients = coefficients?;
-        let grounded;
-        let pose = match pose {
-            Some((p, true)) => {
-                grounded =
-                    on_the_ground(model, &coefficients, p).map_err(|e| format!("body {i}: {e}"))?;
-                Some(&grounded)
-            }
-            Some((p, false)) => Some(p),
-            None => None,
+        let grounded = match (pose, &contacts) {
+            (Some(p), Some(contacts)) => Some(
+                model
+                    .grounded_pose(contacts, &coefficients, p)
+                    .map_err(|e| format!("body {i}: {e}"))?,
+            ),
+            _ => None,
         };
+        let pose = grounded.as_ref();
         match pose {
             None => model
                 .evaluate(&coefficients, &mut scratch, &mut positions)
@@ -434,19 +438,6 @@ pub(crate) fn write_bodies(
     }
     bar.finish_and_clear();
     Ok(reports)
-}
-
-/// `pose` moved up or down for the body with `coefficients` so that its lowest vertex is on the
-/// ground (a retargeted pose is put on the ground on the mean body; this puts it on each body's).
-fn on_the_ground(model: &BodyModel, coefficients: &[f32], pose: &Pose) -> Result<Pose, String> {
-    let posed = model.pose(coefficients, pose).map_err(err)?;
-    let lowest = posed.iter().map(|p| p[1]).fold(f32::INFINITY, f32::min);
-    let hip_height = model.rest_skeleton(coefficients).map_err(err)?.hip_height;
-    let mut grounded = pose.clone();
-    if hip_height > 0.0 && lowest.is_finite() {
-        grounded.root_translation.y -= lowest / hip_height;
-    }
-    Ok(grounded)
 }
 
 /// `bytes` as `12.3 MB` or `4.5 GB` (decimal units, as disks are sold).

@@ -30,7 +30,8 @@ pub(crate) struct Args {
     clip: Option<f32>,
     /// Write the bodies posed (CPU skinning; the model needs a rig): `rest`, `t-pose`,
     /// `a-pose`, a clip at a phase in [0, 1): `walk@0.25`, `idle@0.5`, `wave@0.1`, or a BVH
-    /// file, retargeted: a pose `sit01.bvh`, a clip at a phase `walk.bvh@0.25`.
+    /// or GLB file, retargeted: a pose `sit01.bvh`, a clip at a phase `walk.bvh@0.25` or
+    /// `dance.glb#Dance@0.5`. Each body stands where the pose puts the mean body.
     #[arg(long)]
     pose: Option<String>,
     /// Items to wear (MakeHuman `.mhclo` files, comma-separated; the model needs helper points
@@ -91,7 +92,7 @@ pub(crate) fn run(args: Args) -> CliResult {
         bodies,
         total,
         &output,
-        pose.as_ref().map(|(pose, ground)| (pose, *ground)),
+        pose.as_ref(),
         wardrobe.as_ref(),
         |i| format!("body_{i:03}.obj"),
     )?;
@@ -101,14 +102,9 @@ pub(crate) fn run(args: Args) -> CliResult {
     Ok(())
 }
 
-/// `--pose NAME`, `--pose CLIP@PHASE` or `--pose POSE.bvh`, and whether each body is to be put
-/// on the ground (a BVH pose: it was grounded on the mean body only).
-fn parse_pose(model: &BodyModel, given: &str) -> Result<(Pose, bool), String> {
-    let ground = is_clip_file(given.split_once('@').map_or(given, |(c, _)| c));
-    parse_pose_only(model, given).map(|pose| (pose, ground))
-}
-
-fn parse_pose_only(model: &BodyModel, given: &str) -> Result<Pose, String> {
+/// `--pose NAME`, `--pose CLIP@PHASE` or `--pose POSE.bvh` (each body is then put where the
+/// pose puts the mean body: see [`write_bodies`](crate::common::write_bodies)).
+fn parse_pose(model: &BodyModel, given: &str) -> Result<Pose, String> {
     match given.split_once('@') {
         // a clip without its phase: say how to give one
         None if given.parse::<Motion>().is_ok() => Err(format!(
