@@ -150,7 +150,7 @@ fn posed_bodies_draw_the_models_skinning_on_both_paths_at_every_level_and_key() 
 #[test]
 fn a_bvh_file_loads_as_a_clip_that_plays_its_retargeted_keys() {
     use bevy::asset::AssetServer;
-    use bevy_pca_body::plugin::BvhClipSettings;
+    use bevy_pca_body::plugin::RetargetSettings;
     use bevy_pca_body::rig::{RetargetOptions, retarget};
     let mut app = headless_app(ASSETS, BodyModelPlugin::default());
     let handle = load_model(&mut app, "bodies/makehuman.pcabody");
@@ -160,7 +160,7 @@ fn a_bvh_file_loads_as_a_clip_that_plays_its_retargeted_keys() {
         .world()
         .resource::<AssetServer>()
         .load_builder()
-        .with_settings(|s: &mut BvhClipSettings| s.model = "bodies/makehuman.pcabody".into())
+        .with_settings(|s: &mut RetargetSettings| s.model = "bodies/makehuman.pcabody".into())
         .load("motion/cmu_131_01_walk.bvh");
     let id = clip.id();
     update_until(&mut app, 3000, move |app| {
@@ -187,6 +187,118 @@ fn a_bvh_file_loads_as_a_clip_that_plays_its_retargeted_keys() {
         let drawn = drawn(&app, body, None);
         let expected = at_level(0, &layout, &[], &posed);
         let worst = drawn
+            .iter()
+            .zip(&expected)
+            .map(|(p, q)| p.distance(*q))
+            .fold(0.0, f32::max);
+        assert!(worst <= 1e-5, "key {key}: a vertex is {worst} m off");
+    }
+}
+
+#[test]
+fn a_glb_files_animations_load_as_retargeted_clips_beside_bevys_gltf_loader() {
+    use bevy::asset::{AssetServer, LoadState};
+    use bevy::gltf::{Gltf, GltfPlugin};
+    use bevy_pca_body::io::{GltfExportOptions, parse_gltf_clips, read_model, write_gltf};
+    use bevy_pca_body::plugin::GltfClips;
+    use bevy_pca_body::rig::{RetargetOptions, retarget};
+    // an asset folder with the model and a GLB of the mean body playing the walk
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::create_dir(dir.path().join("bodies")).unwrap();
+    let shipped = std::path::Path::new(ASSETS).join("bodies/makehuman.pcabody");
+    std::fs::copy(&shipped, dir.path().join("bodies/makehuman.pcabody")).unwrap();
+    let model = read_model(&shipped).unwrap();
+    let options = GltfExportOptions::default()
+        .shape_keys(0)
+        .clips(vec![Motion::Walk, Motion::Wave]);
+    let glb = dir.path().join("moves.glb");
+    write_gltf(&glb, &model, &[], &options).unwrap();
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: dir.path().to_string_lossy().into_owned(),
+            ..Default::default()
+        },
+        bevy::mesh::MeshPlugin,
+        TransformPlugin,
+        bevy::animation::AnimationPlugin,
+        bevy::world_serialization::WorldSerializationPlugin,
+        bevy::image::ImagePlugin::default(),
+        GltfPlugin::default(),
+        BodyModelPlugin::default(),
+    ));
+    app.finish();
+    app.cleanup();
+    let handle = load_model(&mut app, "bodies/makehuman.pcabody");
+    // by type: ours; untyped, or as a scene: Bevy's (its loader keeps `.glb`)
+    let server = app.world().resource::<AssetServer>().clone();
+    let clips: Handle<GltfClips> = server
+        .load_builder()
+        .with_settings(|s: &mut bevy_pca_body::plugin::RetargetSettings| {
+            s.model = "bodies/makehuman.pcabody".into();
+        })
+        .load("moves.glb");
+    let scene: Handle<Gltf> = server.load("moves.glb");
+    update_until(&mut app, 5000, |app| {
+        let server = app.world().resource::<AssetServer>();
+        for state in [server.get_load_state(&clips), server.get_load_state(&scene)] {
+            if let Some(LoadState::Failed(err)) = state {
+                panic!("{err}");
+            }
+        }
+        server.is_loaded_with_dependencies(&clips) && server.is_loaded_with_dependencies(&scene)
+    });
+    let loaded = app
+        .world()
+        .resource::<Assets<GltfClips>>()
+        .get(&clips)
+        .unwrap();
+    assert_eq!(loaded.clips.len(), 2);
+    let mut names: Vec<&String> = loaded.named.keys().collect();
+    names.sort();
+    assert_eq!(names, ["walk", "wave"]);
+    let walk_clip = loaded.named["walk"].clone();
+    assert_eq!(
+        app.world()
+            .resource::<Assets<Gltf>>()
+            .get(&scene)
+            .unwrap()
+            .animations
+            .len(),
+        2
+    );
+    // played by a body: the library's retarget of the same file, grounded for the body
+    let source = parse_gltf_clips(&std::fs::read(&glb).unwrap(), "moves.glb", "moves")
+        .unwrap()
+        .remove(0);
+    let (walk, _) = retarget(&model, &source, &RetargetOptions::default()).unwrap();
+    let coefficients = [0.8, -0.6];
+    let (body, node) = spawn_playing(
+        &mut app,
+        &handle,
+        &coefficients,
+        BodyRender::OwnMesh,
+        walk_clip,
+    );
+    update_until(&mut app, 100, |app| {
+        app.world().get::<BodySkeletonJoints>(body).is_some()
+            && app.world().get::<BodyLodMeshes>(body).is_some()
+    });
+    let layout = RenderLayout::new(model.topology());
+    let k = walk.keys().len();
+    for key in [1, k / 2] {
+        let time = walk.duration() * key as f32 / k as f32;
+        let mut player = app.world_mut().get_mut::<AnimationPlayer>(body).unwrap();
+        player.animation_mut(node).unwrap().seek_to(time);
+        app.update();
+        let expected = at_level(
+            0,
+            &layout,
+            &[],
+            &grounded(&model, &coefficients, &walk.keys()[key]),
+        );
+        let worst = drawn(&app, body, None)
             .iter()
             .zip(&expected)
             .map(|(p, q)| p.distance(*q))

@@ -39,7 +39,6 @@ use crate::model::BodyModel;
 
 mod animation;
 mod budget;
-mod bvh_clip;
 mod components;
 mod dress;
 mod events;
@@ -47,6 +46,7 @@ mod items;
 mod layout;
 mod loader;
 mod lod;
+mod motion_assets;
 mod outfit;
 mod render;
 mod sets;
@@ -58,7 +58,6 @@ mod systems;
 
 pub use animation::animation_clip;
 pub use budget::{BodyReshapeBacklog, UNSEEN_DELAY_FRAMES};
-pub use bvh_clip::{BvhClipLoader, BvhClipLoaderError, BvhClipSettings};
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, SavedBodyShape};
 pub use events::{BodyBuilt, BodyDressed, BodyModelFailed, BodySkeletonReady};
 pub use items::{BodyItem, BodyItemLoader, BodyItemLoaderError};
@@ -69,6 +68,9 @@ pub use loader::{
 #[cfg(feature = "pbr")]
 pub use lod::BodyLodMaterialPlugin;
 pub use lod::{BodyLod, BodyLodMeshes};
+#[cfg(feature = "gltf")]
+pub use motion_assets::GltfClipsLoader;
+pub use motion_assets::{BvhClipLoader, ClipLoaderError, GltfClips, RetargetSettings};
 pub use outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes, DEFAULT_PUSH_OUT};
 pub use render::BodyRender;
 pub use sets::{BodySchedule, BodyShapeSystems, BodySystems};
@@ -304,6 +306,9 @@ impl Plugin for BodyModelPlugin {
         app.world().resource::<ClipAssets>().set(exist);
         if exist {
             app.init_asset_loader::<BvhClipLoader>();
+            #[cfg(feature = "gltf")]
+            app.init_asset::<GltfClips>()
+                .init_asset_loader::<GltfClipsLoader>();
         }
         #[cfg(feature = "pbr")]
         bind_morph_slabs_whole(app);

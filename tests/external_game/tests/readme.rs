@@ -90,7 +90,7 @@ fn skeleton(
 fn motion_from_outside(assets: Res<AssetServer>, model: BodyModel) -> Result {
     use bevy_pca_body::rig::RetargetOptions;
     // in Bevy: a .bvh file loads as an AnimationClip retargeted onto a model (the embedded default
-    // model unless `BvhClipSettings::model` names another), played like the built-in clips
+    // model unless `RetargetSettings::model` names another), played like the built-in clips
     let walk: Handle<AnimationClip> = assets.load("motion/cmu_131_01_walk.bvh");
     // without Bevy
     let source = bevy_pca_body::io::read_bvh("assets/motion/cmu_131_01_walk.bvh".as_ref())?;
