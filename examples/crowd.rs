@@ -10,7 +10,11 @@
 //! share of bodies drawn at each level and the backlog.
 //!
 //! `--animate`: every body gets a skeleton and walks or idles in place with its own phase and
-//! speed (the same rotation-only clips on every body's own bone lengths).
+//! speed: the built-in walk and idle, and the CMU capture's walk (`assets/motion`, retargeted at
+//! load and walking on the spot); the same rotation-only clips on every body's own bone lengths.
+//! `--clip motion/FILE.bvh[,…]`: every body plays those clips instead (a pose file holds its
+//! pose), all at one phase (`--phase 0.3`, of each clip's duration). `--heights 1.5,1.95`: one body of each stature, side by side, instead
+//! of the variety sampler's.
 //!
 //! `--dress`: every body wears a seeded outfit of the shipped items (a suit and shoes, or the sport
 //! suit; short or long hair, sometimes a hat; brows, lashes and eyes), in colours of its own. On
@@ -35,14 +39,16 @@ use bevy::camera::visibility::ViewVisibility;
 use bevy::prelude::*;
 use bevy_egui::{EguiContexts, EguiPlugin, EguiPrimaryContextPass, egui};
 use bevy_pca_body::core::NormalRng;
+use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
     BodyItem, BodyLod, BodyLodMeshes, BodyModelPlugin, BodyOutfit, BodyRender, BodyReshapeBacklog,
     BodyShape, BodyShapeMesh, BodySkeleton, BodyVariety, BodyVarietyReady, BodyVarietyRequest,
-    ReshapeBudget, animation_clip,
+    ReshapeBudget, RetargetSettings, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::VarietyOptions;
+use bevy_pca_body::semantic::{Target, TargetOptions};
 use common::wardrobe::ItemColours;
 use common::{OrbitCamera, ScreenshotRequest};
 
@@ -51,7 +57,13 @@ fn main() -> AppExit {
     let count: usize = common::flag("--count")
         .and_then(|c| c.parse().ok())
         .unwrap_or(500);
-    let animate = std::env::args().any(|a| a == "--animate");
+    let captured: Vec<String> = common::flag("--clip")
+        .map(|c| c.split(',').map(str::to_string).collect())
+        .unwrap_or_default();
+    let heights: Vec<f32> = common::flag("--heights")
+        .map(|h| h.split(',').filter_map(|x| x.parse().ok()).collect())
+        .unwrap_or_default();
+    let animate = std::env::args().any(|a| a == "--animate") || !captured.is_empty();
     let dress = std::env::args().any(|a| a == "--dress");
     let range = |flag: &str| {
         common::flag(flag).and_then(|r| {
@@ -62,7 +74,7 @@ fn main() -> AppExit {
     let min_distance: f32 = common::flag("--min-distance")
         .and_then(|d| d.parse().ok())
         .unwrap_or(10.0);
-    let variety = Some(
+    let variety = heights.is_empty().then(|| {
         VarietyOptions::default()
             .count(count)
             .seed(2026)
@@ -70,8 +82,13 @@ fn main() -> AppExit {
             .clip(Some(2.5))
             .stature(range("--stature"))
             .mass(range("--mass"))
-            .male_share(common::flag("--male-share").and_then(|s| s.parse().ok())),
-    );
+            .male_share(common::flag("--male-share").and_then(|s| s.parse().ok()))
+    });
+    let count = if heights.is_empty() {
+        count
+    } else {
+        heights.len()
+    };
     let lod = !std::env::args().any(|a| a == "--no-lod");
     let render = match std::env::args().any(|a| a == "--gpu") {
         true => BodyRender::SharedMesh,
@@ -96,6 +113,13 @@ fn main() -> AppExit {
     .insert_resource(Crowd {
         count,
         animate,
+        one_phase: !captured.is_empty(),
+        phase: common::flag("--phase")
+            .and_then(|p| p.parse().ok())
+            .unwrap_or(0.3),
+        captured,
+        captured_clips: Vec::new(),
+        heights,
         dress,
         items: Vec::new(),
         lod,
@@ -115,6 +139,7 @@ fn main() -> AppExit {
         (
             common::orbit_camera,
             redraw,
+            spawn_heights,
             first_frame,
             time_frames,
             start_animations,
@@ -133,8 +158,17 @@ fn main() -> AppExit {
 #[derive(Resource)]
 struct Crowd {
     count: usize,
-    /// Skeletons and clips (`--animate`).
+    /// Skeletons and clips (`--animate`, `--clip`).
     animate: bool,
+    /// Clip files every body plays (`--clip`), all at one phase; else the CMU walk among the
+    /// built-in clips.
+    captured: Vec<String>,
+    one_phase: bool,
+    /// That phase (`--phase`, a fraction of each clip's duration; default 0.3).
+    phase: f32,
+    captured_clips: Vec<Handle<AnimationClip>>,
+    /// One body of each stature (`--heights`), metres.
+    heights: Vec<f32>,
     /// Outfits (`--dress`).
     dress: bool,
     /// The shipped items, in [`common::wardrobe::ITEMS`] order.
@@ -157,6 +191,9 @@ struct Crowd {
     /// (frame, body systems) times so far.
     frame_times: Vec<(Duration, Duration)>,
 }
+
+/// The CMU capture's walk, in the crowd's mix.
+const CMU_WALK: &str = "motion/cmu_131_01_walk.bvh";
 
 /// The front rows, which may be seen from up close: full detail there.
 const FULL_DETAIL_ROWS: usize = 4;
@@ -187,6 +224,26 @@ fn setup(
     mut materials: ResMut<Assets<StandardMaterial>>,
 ) {
     crowd.model = asset_server.load("bodies/makehuman.pcabody");
+    if crowd.animate {
+        // retargeted onto the crowd's model on the loader's thread; the built-in clips' walk
+        // walks on the spot, so the capture's does too
+        let (files, in_place) = match crowd.captured.is_empty() {
+            true => (vec![CMU_WALK.to_string()], true),
+            false => (crowd.captured.clone(), false),
+        };
+        crowd.captured_clips = files
+            .iter()
+            .map(|file| {
+                asset_server
+                    .load_builder()
+                    .with_settings(move |s: &mut RetargetSettings| {
+                        s.model = "bodies/makehuman.pcabody".into();
+                        s.in_place = in_place;
+                    })
+                    .load(file.clone())
+            })
+            .collect();
+    }
     if crowd.dress {
         crowd.items = common::wardrobe::ITEMS
             .iter()
@@ -242,6 +299,39 @@ fn redraw(
         if let Some(mut shape) = shapes.iter_mut().nth(pick) {
             *shape =
                 BodyShape::sample(shape.model.clone(), seed, 20, Some(2.5)).expect("a valid clip");
+        }
+    }
+}
+
+/// `--heights`: once the model has loaded, one body of each stature (the other measurements the
+/// model's most likely for it), side by side.
+fn spawn_heights(mut commands: Commands, mut crowd: ResMut<Crowd>, models: Res<Assets<BodyModel>>) {
+    if crowd.heights.is_empty() {
+        return;
+    }
+    let Some(model) = models.get(&crowd.model) else {
+        return;
+    };
+    let heights = std::mem::take(&mut crowd.heights);
+    let count = heights.len();
+    for (i, height) in heights.into_iter().enumerate() {
+        let target = [Target::new(Measurement::Stature, height)];
+        let coefficients = match model.fit_targets(&[], &target, &TargetOptions::default()) {
+            Ok(c) => c,
+            Err(e) => {
+                error!("--heights {height}: {e}");
+                std::process::exit(2);
+            }
+        };
+        let tone = crowd.tones[(3 + 5 * i) % crowd.tones.len()].clone();
+        let mut body = commands.spawn((
+            BodyShape::new(crowd.model.clone(), coefficients),
+            MeshMaterial3d(tone),
+            Transform::from_translation(place(i, count)),
+            BodyLod::default(),
+        ));
+        if crowd.animate {
+            body.insert(BodySkeleton);
         }
     }
 }
@@ -329,8 +419,9 @@ fn outfit(items: &[Handle<BodyItem>], draws: [u64; 4]) -> (BodyOutfit, ItemColou
 /// The crowd's animation graph and its (node, clip duration) per motion.
 type CrowdClips = (Handle<AnimationGraph>, Vec<(AnimationNodeIndex, f32)>);
 
-/// Once the model has loaded: the walk and idle clips, and a player on every body; two in three
-/// walk, each with its own speed and phase.
+/// Once the model and the captured clips have loaded: a player on every body. The mix: the
+/// built-in walk (two in five), the captured walk (two in five) and the idle, each body with its
+/// own speed and phase; with `--clip`, those clips in turn, at one phase and speed.
 fn start_animations(
     mut commands: Commands,
     mut crowd: ResMut<Crowd>,
@@ -346,9 +437,22 @@ fn start_animations(
     let Some(model) = models.get(&crowd.model) else {
         return;
     };
+    let captured: Option<Vec<(Handle<AnimationClip>, f32)>> = crowd
+        .captured_clips
+        .iter()
+        .map(|h| Some((h.clone(), clips.get(h)?.duration())))
+        .collect();
+    let Some(captured) = captured else {
+        return; // (a clip that fails to load stops the example: see exit_if_a_model_failed)
+    };
+    let built_in = if crowd.one_phase {
+        &[][..]
+    } else {
+        &[Motion::Walk, Motion::Idle][..]
+    };
     let (graph, motions) = nodes.get_or_insert_with(|| {
-        let made: Vec<(Handle<AnimationClip>, f32)> = [Motion::Walk, Motion::Idle]
-            .into_iter()
+        let mut made: Vec<(Handle<AnimationClip>, f32)> = built_in
+            .iter()
             .map(|motion| {
                 let clip = motion.clip(model).expect("the shipped model has a rig");
                 let duration = clip.duration();
@@ -358,6 +462,7 @@ fn start_animations(
                 )
             })
             .collect();
+        made.extend(captured);
         let (graph, indices) = AnimationGraph::from_clips(made.iter().map(|(h, _)| h.clone()));
         let motions = indices
             .into_iter()
@@ -365,11 +470,16 @@ fn start_animations(
             .collect();
         (graphs.add(graph), motions)
     });
-    for entity in &bodies {
-        let walk = !crowd.rng.next_u64().is_multiple_of(3);
-        let (node, duration) = motions[usize::from(!walk)];
-        let speed = 0.85 + 0.3 * (crowd.rng.next_u64() % 1000) as f32 / 1000.0;
-        let phase = (crowd.rng.next_u64() % 1000) as f32 / 1000.0;
+    for (i, entity) in bodies.iter().enumerate() {
+        let (pick, speed, phase) = if crowd.one_phase {
+            (i % motions.len(), 1.0, crowd.phase)
+        } else {
+            // 0 walk, 1 idle, 2 the captured walk
+            let pick = [0, 0, 2, 2, 1][(crowd.rng.next_u64() % 5) as usize];
+            let speed = 0.85 + 0.3 * (crowd.rng.next_u64() % 1000) as f32 / 1000.0;
+            (pick, speed, (crowd.rng.next_u64() % 1000) as f32 / 1000.0)
+        };
+        let (node, duration) = motions[pick];
         let mut player = AnimationPlayer::default();
         player
             .play(node)
@@ -389,9 +499,12 @@ fn first_frame(
     mut crowd: ResMut<Crowd>,
     built: Query<(), With<BodyShapeMesh>>,
     backlog: Res<BodyReshapeBacklog>,
+    still: Query<(), (With<BodyShape>, Without<AnimationPlayer>)>,
 ) {
     if crowd.first_frame.is_none()
         && crowd.variety.is_none()
+        && crowd.heights.is_empty()
+        && (!crowd.animate || still.is_empty())
         && backlog.waiting == 0
         && built.iter().count() == crowd.count
     {

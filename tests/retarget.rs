@@ -612,3 +612,34 @@ fn broken_glb_files_are_typed_errors() {
     let err = read_gltf_clips("no/such.glb".as_ref()).unwrap_err();
     assert!(err.to_string().starts_with("no/such.glb: "), "{err}");
 }
+
+#[test]
+fn an_in_place_walk_keeps_its_sway_but_not_its_travel() {
+    let model = model();
+    let source = read_bvh(&motion("cmu_131_01_walk.bvh")).unwrap();
+    let travel = |in_place: bool| {
+        let options = RetargetOptions::default().in_place(in_place);
+        let (clip, _) = retarget(&model, &source, &options).unwrap();
+        let keys = clip.keys();
+        let (first, last) = (
+            keys[0].root_translation,
+            keys[keys.len() - 1].root_translation,
+        );
+        let sway = keys
+            .iter()
+            .map(|k| (k.root_translation.x - first.x).abs())
+            .fold(0.0, f32::max);
+        (
+            Vec3::new(last.x - first.x, 0.0, last.z - first.z).length(),
+            sway,
+        )
+    };
+    let (walked, _) = travel(false);
+    let (on_the_spot, sway) = travel(true);
+    assert!(walked > 2.5, "the capture walks {walked} hip heights");
+    assert!(
+        on_the_spot < 1e-4,
+        "in place it travels {on_the_spot} hip heights"
+    );
+    assert!(sway > 0.005, "and keeps its sway ({sway} hip heights)");
+}

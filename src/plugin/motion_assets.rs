@@ -61,6 +61,8 @@ pub struct RetargetSettings {
     pub ground: bool,
     /// Plant the stance feet (default `true`).
     pub feet: bool,
+    /// Walk on the spot: the root's travel taken out (default `false`).
+    pub in_place: bool,
 }
 
 impl Default for RetargetSettings {
@@ -73,6 +75,7 @@ impl Default for RetargetSettings {
             rate: options.rate,
             ground: options.ground,
             feet: options.feet,
+            in_place: options.in_place,
         }
     }
 }
@@ -125,7 +128,8 @@ impl RetargetSettings {
             })
             .rate(self.rate)
             .ground(self.ground)
-            .feet(self.feet))
+            .feet(self.feet)
+            .in_place(self.in_place))
     }
 
     /// The model the settings name, read (not loaded as an asset: no meshes are made for it).

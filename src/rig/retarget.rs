@@ -442,6 +442,9 @@ pub struct RetargetOptions {
     pub ground: bool,
     /// Plant the stance feet ([`super::plant_feet`]; default `true`).
     pub feet: bool,
+    /// Take the root's travel out (after the foot pass): the clip walks on the spot, with its
+    /// sway, for bodies a game moves itself (default `false`).
+    pub in_place: bool,
 }
 
 crate::core::setters!(RetargetOptions {
@@ -451,6 +454,7 @@ crate::core::setters!(RetargetOptions {
     name: Option<String>,
     ground: bool,
     feet: bool,
+    in_place: bool,
 });
 
 impl Default for RetargetOptions {
@@ -462,6 +466,7 @@ impl Default for RetargetOptions {
             name: None,
             ground: true,
             feet: true,
+            in_place: false,
         }
     }
 }
@@ -795,6 +800,16 @@ pub fn retarget(
     } else {
         None
     };
+    if options.in_place && resampled.len() > 1 {
+        // the mean horizontal velocity over the clip, taken out key by key
+        let last = resampled.len() - 1;
+        let drift =
+            (resampled[last].root_translation - resampled[0].root_translation) / last as f32;
+        for (k, key) in resampled.iter_mut().enumerate() {
+            key.root_translation.x -= drift.x * k as f32;
+            key.root_translation.z -= drift.z * k as f32;
+        }
+    }
     let name = options.name.clone().unwrap_or_else(|| clip.name.clone());
     let result = Clip::new(name, duration, resampled)?;
     let driven: std::collections::HashSet<usize> = driver.iter().flatten().copied().collect();

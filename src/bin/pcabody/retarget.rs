@@ -33,6 +33,9 @@ pub(crate) struct Args {
     /// Keep the clip's own height instead of putting the feet on the ground.
     #[arg(long)]
     no_ground: bool,
+    /// Take the root's travel out: the clip walks on the spot.
+    #[arg(long)]
+    in_place: bool,
     /// Write the result: `.bvh` on the model's skeleton (the mean body's bone lengths), `.glb`
     /// the mean body playing it, `.json` its keys (per key a local rotation `[x, y, z, w]` per
     /// bone, relative to its rest, and the root translation in hip heights).
@@ -132,7 +135,8 @@ pub(crate) fn run(args: Args) -> CliResult {
         .map(bone_map(args.map.as_deref())?)
         .reference(reference)
         .rate(args.rate)
-        .ground(!args.no_ground);
+        .ground(!args.no_ground)
+        .in_place(args.in_place);
     let model = read_model_named(&args.model)?;
     let (clip, report) = retarget_file(&model, &args.clip, &options)?;
     if let Some(out) = &args.output {
