@@ -2,7 +2,8 @@
 //! (stature and girths in cm, mass in kg, solved exactly on the measured mesh), random bodies, a morph
 //! between two stored bodies, presets, OBJ export, and (with `--train-dir`) the source report's
 //! build panel that rebuilds the model in the background and swaps it in live; a pose and
-//! animation picker (rest, T-pose, A-pose, idle, walk, wave), a skeleton overlay, and a wardrobe
+//! animation picker (rest, T-pose, A-pose, idle, walk, wave, and the shipped captures: the CMU
+//! walk and MakeHuman's run, sit, fight and standing poses), a skeleton overlay, and a wardrobe
 //! of the shipped items (clothes, shoes, a hat, hair, eyebrows, eyelashes, eyes).
 //!
 //! ```sh

@@ -1,15 +1,31 @@
 //! The pose picker and the skeleton overlay: still poses written to the joints, clips played
-//! through an `AnimationPlayer`, and the bones drawn as gizmos over the body.
+//! through an `AnimationPlayer` (the built-in ones, and the captured clips and poses shipped in
+//! `assets/motion`, retargeted onto the model as they load), and the bones drawn as gizmos over
+//! the body.
 
 use bevy::prelude::*;
 use bevy_pca_body::model::BodyModel;
-use bevy_pca_body::plugin::{BodyRootMotion, BodySkeletonJoints, animation_clip};
+use bevy_pca_body::plugin::{BodyRootMotion, BodySkeletonJoints, RetargetSettings, animation_clip};
 use bevy_pca_body::rig::{Motion, StillPose};
 
 use crate::state::Creator;
 
-/// The pose picker's entries: still poses, then clips.
-pub const POSES: [&str; 6] = ["rest", "t-pose", "a-pose", "idle", "walk", "wave"];
+/// The pose picker's entries: still poses, the built-in clips, then the shipped motion files
+/// ([`CAPTURED`]).
+pub const POSES: [&str; 11] = [
+    "rest", "t-pose", "a-pose", "idle", "walk", "wave", "cmu-walk", "run", "sit", "fight",
+    "standing",
+];
+
+/// The files of the captured entries of [`POSES`], in order (CMU's capture and MakeHuman's CC0
+/// poses).
+const CAPTURED: [&str; 5] = [
+    "motion/cmu_131_01_walk.bvh",
+    "motion/makehuman_run01.bvh",
+    "motion/makehuman_sit01.bvh",
+    "motion/makehuman_fight01.bvh",
+    "motion/makehuman_standing01.bvh",
+];
 
 /// Shows the picked pose: a clip through the body's `AnimationPlayer`, a still pose written to
 /// the joints (the clips' graph is made once the model has loaded).
@@ -20,6 +36,7 @@ pub const POSES: [&str; 6] = ["rest", "t-pose", "a-pose", "idle", "walk", "wave"
 pub fn apply_pose(
     mut commands: Commands,
     mut creator: ResMut<Creator>,
+    asset_server: Res<AssetServer>,
     models: Res<Assets<BodyModel>>,
     mut clips: ResMut<Assets<AnimationClip>>,
     mut graphs: ResMut<Assets<AnimationGraph>>,
@@ -37,13 +54,27 @@ pub fn apply_pose(
         return;
     }
     let (handle, nodes) = graph.get_or_insert_with(|| {
-        let made: Vec<Handle<AnimationClip>> = Motion::ALL
+        let mut made: Vec<Handle<AnimationClip>> = Motion::ALL
             .iter()
             .map(|m| {
                 let clip = m.clip(model).expect("a rigged model");
                 clips.add(animation_clip(model, &clip).expect("a valid clip"))
             })
             .collect();
+        // retargeted onto the model shown, on the loader's thread (a model read from a file
+        // has no asset path: onto the embedded shipped model, whose rig the shipped files fit)
+        let model_path = creator.model.path().map(|p| p.to_string());
+        made.extend(CAPTURED.iter().map(|file| {
+            let model_path = model_path.clone();
+            asset_server
+                .load_builder()
+                .with_settings(move |s: &mut RetargetSettings| {
+                    if let Some(path) = &model_path {
+                        s.model.clone_from(path);
+                    }
+                })
+                .load(*file)
+        }));
         let (g, nodes) = AnimationGraph::from_clips(made);
         (graphs.add(g), nodes)
     });

@@ -88,10 +88,13 @@ fn skeleton(
 #[rustfmt::skip]
 #[allow(dead_code, unused_variables, reason = "compiled, not run")]
 fn motion_from_outside(assets: Res<AssetServer>, model: BodyModel) -> Result {
+    use bevy_pca_body::plugin::GltfClips;
     use bevy_pca_body::rig::RetargetOptions;
     // in Bevy: a .bvh file loads as an AnimationClip retargeted onto a model (the embedded default
     // model unless `RetargetSettings::model` names another), played like the built-in clips
     let walk: Handle<AnimationClip> = assets.load("motion/cmu_131_01_walk.bvh");
+    // a .glb file's animations, by type (Bevy's glTF loader keeps the extension): GltfClips::named
+    let dances: Handle<GltfClips> = assets.load("motion/dances.glb");
     // without Bevy
     let source = bevy_pca_body::io::read_bvh("assets/motion/cmu_131_01_walk.bvh".as_ref())?;
     let (clip, report) = bevy_pca_body::rig::retarget(&model, &source, &RetargetOptions::default())?;
