@@ -162,7 +162,7 @@ fn randomised_source_rest_frames_give_the_same_joints() {
 }
 
 /// The posed body's lowest vertex, the root's horizontal travel and the feet's horizontal slide
-/// while in contact, for a clip.
+/// while in contact, for a clip played by the body (each key grounded for it).
 struct Walked {
     lowest: f32,
     /// The stance feet's horizontal slide over the root's horizontal travel.
@@ -181,8 +181,12 @@ fn walk_figures(model: &BodyModel, coefficients: &[f32], clip: &Clip) -> Walked 
         rig.bone_index("ball_r").unwrap(),
     ];
     let mut lowest = f32::INFINITY;
-    let joints: Vec<(Vec<Vec3>, Vec3)> = clip
-        .keys()
+    // as a body plays it: on the ground on its own
+    let contacts = ContactPoints::new(model).unwrap();
+    let keys = model
+        .grounded_clip_keys(&contacts, coefficients, clip.keys())
+        .unwrap();
+    let joints: Vec<(Vec<Vec3>, Vec3)> = keys
         .iter()
         .enumerate()
         .map(|(k, key)| {
@@ -251,13 +255,14 @@ fn a_captured_walk_strides_in_proportion_and_plants_its_feet() {
                 "{stature} m {label}: a vertex {} m below the ground",
                 figures.lowest
             );
+            // measured: 2.2 % and 2.8 % without the pass, 1.4 % and 1.5 % with it
+            assert!(
+                figures.slide_share <= 0.05,
+                "{stature} m {label}: the stance feet slide {} of the travel",
+                figures.slide_share
+            );
             if label == "with it" {
                 travels.push(figures.root_travel);
-                assert!(
-                    figures.slide_share <= 0.05,
-                    "{stature} m: the stance feet slide {} of the travel",
-                    figures.slide_share
-                );
             }
         }
     }
@@ -406,7 +411,12 @@ fn every_shipped_clip_keeps_bone_lengths_and_the_ground_on_random_bodies() {
                     }
                 }
                 // every key on the contact points, every 7th on the whole mesh
-                let on_contacts = contacts.lowest(rig, &rest, body.points(), key, &mut matrices);
+                let on_contacts = contacts.lowest(rig, &rest, &body, key, &mut matrices);
+                // the pruned search is the exhaustive one
+                assert_eq!(
+                    on_contacts,
+                    contacts.lowest_of_all(rig, &rest, &body, key, &mut matrices)
+                );
                 let y = if k % 7 == 0 {
                     let y = lowest_y(&model.pose(coefficients, key).unwrap());
                     off_rule[c] = off_rule[c].max((y - mean_lowest[k / 7] * scale).abs());
@@ -642,4 +652,35 @@ fn an_in_place_walk_keeps_its_sway_but_not_its_travel() {
         "in place it travels {on_the_spot} hip heights"
     );
     assert!(sway > 0.005, "and keeps its sway ({sway} hip heights)");
+}
+
+#[test]
+fn the_pruned_contact_search_is_the_exhaustive_one_in_wild_poses() {
+    // every bone turned at random by up to ~70° (poses no clip has: crouches, twists, lying
+    // down): the parts skipped never hold the lowest point
+    let model = model();
+    let rig = model.rig().unwrap();
+    let contacts = ContactPoints::new(&model).unwrap();
+    let mut rng = NormalRng::new(11);
+    let mut matrices = vec![glam::Affine3A::IDENTITY; rig.bones.len()];
+    for coefficients in model.sample(3, 20, Some(3.0)).unwrap() {
+        let rest = model.rest_skeleton(&coefficients).unwrap();
+        let body = contacts.body(rig, &coefficients, &rest).unwrap();
+        for _ in 0..50 {
+            let mut pose = Pose::rest(rig.bones.len());
+            for q in &mut pose.rotations {
+                let axis = Vec3::new(
+                    rng.next_normal() as f32,
+                    rng.next_normal() as f32,
+                    rng.next_normal() as f32,
+                )
+                .normalize_or(Vec3::X);
+                *q = Quat::from_axis_angle(axis, 0.6 * rng.next_normal() as f32);
+            }
+            assert_eq!(
+                contacts.lowest(rig, &rest, &body, &pose, &mut matrices),
+                contacts.lowest_of_all(rig, &rest, &body, &pose, &mut matrices)
+            );
+        }
+    }
 }

@@ -26,7 +26,8 @@
 //!    transform propagation, so the same frame shows mesh and skeleton together;
 //!    [`BodySystems::Skeleton`]);
 //! 7. after animation ([`AnimationSystems`]), each root joint's translation is set from the
-//!    body's ground offset and its [`BodyRootMotion`] ([`BodySystems::RootMotion`]).
+//!    body's ground offset, its [`BodyRootMotion`] and its lift onto the ground, found in
+//!    parallel for the bodies whose pose changed ([`BodySystems::RootMotion`]).
 
 use bevy::app::{AnimationSystems, App, Plugin, PostUpdate};
 use bevy::asset::{AssetApp, AssetEventSystems, RenderAssetUsages};
@@ -88,7 +89,7 @@ use layout::BodyModelLayouts;
 use loader::{ClipAssets, LoadedLayouts};
 use lod::reset_changed_lods;
 use shared::{SharedBodyMeshes, reset_changed_render};
-use skeleton::{apply_root_motion, attach_skeletons, update_skeletons};
+use skeleton::{apply_root_motion, attach_skeletons, ground_bodies, update_skeletons};
 use solve::{TaskModels, finish_solves, forget_task_models, start_solves};
 use systems::{
     attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
@@ -292,7 +293,12 @@ impl Plugin for BodyModelPlugin {
                 .chain()
                 .in_set(BodySystems::Skeleton),
         )
-        .add_systems(schedule, apply_root_motion.in_set(BodySystems::RootMotion));
+        .add_systems(
+            schedule,
+            (ground_bodies, apply_root_motion)
+                .chain()
+                .in_set(BodySystems::RootMotion),
+        );
         #[cfg(feature = "pbr")]
         app.add_plugins(BodyLodMaterialPlugin::<bevy::pbr::StandardMaterial>::default())
             .add_systems(

@@ -27,7 +27,8 @@ pub enum BodySystems {
     /// translations and inverse bind poses follow the shape.
     Skeleton,
     /// After animation ([`AnimationSystems`](bevy::app::AnimationSystems)): each root joint placed from the body's ground
-    /// offset and its [`BodyRootMotion`](super::BodyRootMotion).
+    /// offset, its [`BodyRootMotion`](super::BodyRootMotion) and its lift onto the ground (the
+    /// body's lowest point where the pose puts the mean body's: [`crate::rig::ContactPoints`]).
     RootMotion,
     /// After [`BodyShapeSystems`]: each body's material copied to its level-of-detail entities
     /// ([`BodyLodMaterialPlugin`](super::BodyLodMaterialPlugin)).

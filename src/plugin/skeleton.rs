@@ -61,12 +61,13 @@ pub struct BodySkeletonJoints {
 }
 
 /// What keeps a body on the ground ([`crate::rig::ContactPoints`]): its contact points, the
-/// pose its root's lift was found for, and that lift (model units).
+/// pose its root's lift was found for, that lift (model units), and scratch matrices.
 #[derive(Debug)]
 struct Ground {
     contacts: BodyContacts,
     pose: Pose,
     lift: f32,
+    matrices: Vec<Affine3A>,
 }
 
 impl Ground {
@@ -75,6 +76,7 @@ impl Ground {
             contacts: contacts.unwrap_or_default(),
             pose: Pose::rest(0),
             lift: 0.0,
+            matrices: Vec::new(),
         }
     }
 }
@@ -377,66 +379,81 @@ fn body_contacts(
     layout.contacts.as_ref()?.body(rig, coefficients, rest).ok()
 }
 
-/// Sets each root joint's translation from its rest offset, the body's ground offset, its
-/// [`BodyRootMotion`] (after animation wrote it) and its lift onto the ground: the body's lowest
-/// point where the pose puts the mean body's ([`crate::rig::ContactPoints`]), found again only
-/// when its joints' rotations or root motion changed.
-pub(super) fn apply_root_motion(
+/// Finds each skeleton's lift onto the ground after animation: the body's lowest point where the
+/// pose puts the mean body's ([`crate::rig::ContactPoints`]), found again only when its joints'
+/// rotations or root motion changed; bodies in parallel.
+pub(super) fn ground_bodies(
     mut skeletons: Query<&mut BodySkeletonJoints>,
-    mut transforms: Query<&mut Transform>,
+    transforms: Query<&Transform>,
     motions: Query<&BodyRootMotion>,
     models: Res<Assets<BodyModel>>,
     layouts: Res<BodyModelLayouts>,
-    mut matrices: Local<Vec<Affine3A>>,
 ) {
-    for mut skeleton in &mut skeletons {
-        let Some(&root) = skeleton.joints.first() else {
-            continue;
-        };
-        let Ok(motion) = motions.get(root) else {
-            continue;
-        };
+    skeletons.par_iter_mut().for_each(|mut skeleton| {
         let skeleton = &mut *skeleton;
-        let (rest, ground) = (&skeleton.rest, &mut skeleton.ground);
+        let Some(motion) = skeleton.joints.first().and_then(|&r| motions.get(r).ok()) else {
+            return;
+        };
         let contacts = models.get(skeleton.model).and_then(|model| {
             Some((
                 model.rig()?,
                 layouts.get(skeleton.model)?.contacts.as_ref()?,
             ))
         });
-        if let Some((rig, contacts)) = contacts
-            && ground.contacts.points().len() == contacts.vertices().len()
-        {
-            // the pose as animation left it: each joint's rotation relative to its rest
-            let bones = skeleton.joints.len();
-            let mut changed = ground.pose.rotations.len() != bones
-                || ground.pose.root_translation != motion.offset;
-            ground.pose.rotations.resize(bones, Quat::IDENTITY);
-            for (b, &joint) in skeleton.joints.iter().enumerate() {
-                if let Ok(transform) = transforms.get(joint) {
-                    let rotation =
-                        (rest.local_rotation[b].inverse() * transform.rotation).normalize();
-                    if rotation != ground.pose.rotations[b] {
-                        ground.pose.rotations[b] = rotation;
-                        changed = true;
-                    }
+        let (rest, ground) = (&skeleton.rest, &mut skeleton.ground);
+        let bones = skeleton.joints.len();
+        let Some((rig, contacts)) = contacts.filter(|(rig, contacts)| {
+            rig.bones.len() == bones && ground.contacts.points().len() == contacts.vertices().len()
+        }) else {
+            ground.lift = 0.0;
+            return;
+        };
+        // the pose as animation left it: each joint's rotation relative to its rest
+        let mut changed =
+            ground.pose.rotations.len() != bones || ground.pose.root_translation != motion.offset;
+        ground.pose.rotations.resize(bones, Quat::IDENTITY);
+        for (b, &joint) in skeleton.joints.iter().enumerate() {
+            if let Ok(transform) = transforms.get(joint) {
+                let rotation = (rest.local_rotation[b].inverse() * transform.rotation).normalize();
+                if rotation != ground.pose.rotations[b] {
+                    ground.pose.rotations[b] = rotation;
+                    changed = true;
                 }
             }
-            ground.pose.root_translation = motion.offset;
-            if changed && rig.bones.len() == bones {
-                matrices.resize(bones, Affine3A::IDENTITY);
-                ground.lift =
-                    contacts.lift(rig, rest, &ground.contacts, &ground.pose, &mut matrices);
-            }
-        } else {
-            ground.lift = 0.0;
         }
-        let translation =
-            rest.local_translation[0] + rest.root_offset(motion.offset) + Vec3::Y * ground.lift;
-        if let Ok(mut transform) = transforms.get_mut(root)
-            && transform.translation != translation
-        {
-            transform.translation = translation;
+        ground.pose.root_translation = motion.offset;
+        if changed {
+            ground.matrices.resize(bones, Affine3A::IDENTITY);
+            ground.lift = contacts.lift(
+                rig,
+                rest,
+                &ground.contacts,
+                &ground.pose,
+                &mut ground.matrices,
+            );
+        }
+    });
+}
+
+/// Sets each root joint's translation from its rest offset, the body's ground offset, its
+/// [`BodyRootMotion`] (after animation wrote it) and its lift onto the ground
+/// ([`ground_bodies`]).
+pub(super) fn apply_root_motion(
+    skeletons: Query<&BodySkeletonJoints>,
+    mut roots: Query<(&BodyRootMotion, &mut Transform)>,
+) {
+    for skeleton in &skeletons {
+        let Some(&root) = skeleton.joints.first() else {
+            continue;
+        };
+        if let Ok((motion, mut transform)) = roots.get_mut(root) {
+            let rest = &skeleton.rest;
+            let translation = rest.local_translation[0]
+                + rest.root_offset(motion.offset)
+                + Vec3::Y * skeleton.ground.lift;
+            if transform.translation != translation {
+                transform.translation = translation;
+            }
         }
     }
 }

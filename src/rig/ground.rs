@@ -31,6 +31,13 @@ pub const DIRECTIONS: usize = 24;
 /// A vertex is in a bone's part when the bone moves it with at least this weight.
 const PART_WEIGHT: f32 = 0.5;
 
+/// How far, at most, skinning moves a contact point away from where its main bone alone would
+/// carry it, model units: a part whose bounding sphere, so grown, lies above the lowest point
+/// found so far is not evaluated. (A point is mostly its main bone's, weight ≥ ½, so it strays
+/// by at most half the gap between its bones' transforms there; the tests hold the pruned search
+/// to the exhaustive one.)
+const STRAY: f32 = 0.1;
+
 /// The vertices of a model where a posed body can touch the ground, and the mean body's pose
 /// at them: made once per model, used for every body.
 #[derive(Clone, Debug)]
@@ -39,6 +46,9 @@ pub struct ContactPoints {
     subset: SubsetModel,
     /// The contact vertices' skin.
     skin: Vec<SkinInfluences>,
+    /// The parts: each contact point's main bone (its largest weight), and the range of the
+    /// points (grouped by part) it is the main bone of.
+    parts: Vec<(u16, std::ops::Range<usize>)>,
     /// The mean body there, and its rest skeleton.
     mean: BodyContacts,
     mean_rest: RestSkeleton,
@@ -80,9 +90,19 @@ impl ContactPoints {
                 }
             }
         }
-        let vertices: Vec<u32> = (0..mean.len() as u32)
+        // grouped by main bone (a part), so a part can be skipped whole
+        let mut vertices: Vec<u32> = (0..mean.len() as u32)
             .filter(|&v| chosen[v as usize])
             .collect();
+        vertices.sort_by_key(|&v| (rig.skin[v as usize].bones[0], v));
+        let mut parts: Vec<(u16, std::ops::Range<usize>)> = Vec::new();
+        for (i, &v) in vertices.iter().enumerate() {
+            let bone = rig.skin[v as usize].bones[0];
+            match parts.last_mut() {
+                Some((b, range)) if *b == bone => range.end = i + 1,
+                _ => parts.push((bone, i..i + 1)),
+            }
+        }
         let subset = model
             .subset(&vertices)
             .expect("contact vertices are the model's");
@@ -90,6 +110,7 @@ impl ContactPoints {
         let mut contacts = Self {
             subset,
             skin,
+            parts,
             mean: BodyContacts::default(),
             mean_rest: model.rest_skeleton(&[])?,
         };
@@ -97,7 +118,7 @@ impl ContactPoints {
         Ok(contacts)
     }
 
-    /// The contact vertices (model vertex indices, ascending).
+    /// The contact vertices (model vertex indices, grouped by their main bone).
     #[must_use]
     pub fn vertices(&self) -> &[u32] {
         self.subset.vertices()
@@ -115,43 +136,109 @@ impl ContactPoints {
     ) -> Result<BodyContacts, SkeletonError> {
         let mut points = vec![[0.0; 3]; self.subset.vertex_count()];
         self.subset.evaluate(coefficients, &mut points)?;
+        let spheres = self
+            .parts
+            .iter()
+            .map(|(_, range)| {
+                let part = &points[range.clone()];
+                let centre = part.iter().map(|&p| Vec3::from(p)).sum::<Vec3>() / part.len() as f32;
+                let radius = part
+                    .iter()
+                    .map(|&p| centre.distance(p.into()))
+                    .fold(0.0, f32::max);
+                (centre, radius)
+            })
+            .collect();
+        let mut body = BodyContacts {
+            points,
+            spheres,
+            rest_inverse: rest.world.iter().map(|w| w.inverse()).collect(),
+            rest_lowest: 0.0,
+        };
         let mut matrices = vec![Affine3A::IDENTITY; rig.bones.len()];
         let rest_pose = Pose::rest(rig.bones.len());
-        let rest_lowest = self.lowest(rig, rest, &points, &rest_pose, &mut matrices);
-        Ok(BodyContacts {
-            points,
-            rest_lowest,
-        })
+        body.rest_lowest = self.lowest(rig, rest, &body, &rest_pose, &mut matrices);
+        Ok(body)
     }
 
     /// The lowest y of a body's contact points (`rest`: its rest skeleton) posed in `pose`;
-    /// `matrices` is scratch of the rig's bone count. Allocates nothing.
+    /// `matrices` is scratch of the rig's bone count. Allocates nothing. Parts whose bounding
+    /// sphere lies above the lowest point found so far are skipped (see [`Self::lowest_of_all`]).
     ///
     /// # Panics
-    /// If `points` are not at the contact points, or `pose` or `matrices` are not for the rig.
+    /// If `body` is not of these contact points, or `pose` or `matrices` are not for the rig.
     #[must_use]
     pub fn lowest(
         &self,
         rig: &Rig,
         rest: &RestSkeleton,
-        points: &[[f32; 3]],
+        body: &BodyContacts,
         pose: &Pose,
         matrices: &mut [Affine3A],
     ) -> f32 {
         assert_eq!(
-            points.len(),
+            body.points.len(),
             self.skin.len(),
             "one point per contact vertex"
         );
-        rest.skinning_matrices(rig, pose, matrices);
+        body.skinning_matrices(rig, rest, pose, matrices);
+        let bound = |p: usize| {
+            let (centre, radius) = body.spheres[p];
+            matrices[usize::from(self.parts[p].0)]
+                .transform_point3(centre)
+                .y
+                - radius
+                - STRAY
+        };
+        // the part that reaches lowest first, then every other that could reach below it
+        let first = (0..self.parts.len())
+            .min_by(|&a, &b| bound(a).total_cmp(&bound(b)))
+            .unwrap_or(0);
+        let mut lowest = self.part_lowest(first, body, matrices);
+        for p in 0..self.parts.len() {
+            if p != first && bound(p) < lowest {
+                lowest = lowest.min(self.part_lowest(p, body, matrices));
+            }
+        }
+        lowest
+    }
+
+    /// [`Self::lowest`] over every contact point, no part skipped: the reference the pruned
+    /// search is held to.
+    ///
+    /// # Panics
+    /// As [`Self::lowest`].
+    #[must_use]
+    pub fn lowest_of_all(
+        &self,
+        rig: &Rig,
+        rest: &RestSkeleton,
+        body: &BodyContacts,
+        pose: &Pose,
+        matrices: &mut [Affine3A],
+    ) -> f32 {
+        assert_eq!(
+            body.points.len(),
+            self.skin.len(),
+            "one point per contact vertex"
+        );
+        body.skinning_matrices(rig, rest, pose, matrices);
+        (0..self.parts.len())
+            .map(|p| self.part_lowest(p, body, matrices))
+            .fold(f32::INFINITY, f32::min)
+    }
+
+    /// The lowest skinned y of part `p`'s points.
+    fn part_lowest(&self, p: usize, body: &BodyContacts, matrices: &[Affine3A]) -> f32 {
+        let range = self.parts.get(p).map_or(0..0, |(_, r)| r.clone());
         let mut lowest = f32::INFINITY;
-        for (&p, influences) in points.iter().zip(&self.skin) {
-            let p = Vec3::from(p);
+        for (&point, influences) in body.points[range.clone()].iter().zip(&self.skin[range]) {
+            let point = Vec3::from(point);
             let mut y = 0.0;
             for (&bone, &w) in influences.bones.iter().zip(&influences.weights) {
                 if w != 0.0 {
                     let m = &matrices[usize::from(bone)];
-                    y += w * (m.matrix3.row(1).dot(p.into()) + m.translation.y);
+                    y += w * (m.matrix3.row(1).dot(point.into()) + m.translation.y);
                 }
             }
             lowest = lowest.min(y);
@@ -175,9 +262,9 @@ impl ContactPoints {
         pose: &Pose,
         matrices: &mut [Affine3A],
     ) -> f32 {
-        let mean = self.lowest(rig, &self.mean_rest, &self.mean.points, pose, matrices)
-            - self.mean.rest_lowest;
-        let own = self.lowest(rig, rest, &body.points, pose, matrices) - body.rest_lowest;
+        let mean =
+            self.lowest(rig, &self.mean_rest, &self.mean, pose, matrices) - self.mean.rest_lowest;
+        let own = self.lowest(rig, rest, body, pose, matrices) - body.rest_lowest;
         let scale = if self.mean_rest.hip_height > 0.0 {
             rest.hip_height / self.mean_rest.hip_height
         } else {
@@ -193,11 +280,24 @@ impl ContactPoints {
 pub struct BodyContacts {
     /// Rest positions, `[contact points]`, model units.
     points: Vec<[f32; 3]>,
+    /// Each part's bounding sphere at rest (centre, radius), `[parts]`.
+    spheres: Vec<(Vec3, f32)>,
+    /// The inverse of each bone's rest world transform, `[b]` (so a pose's skinning matrices
+    /// need no inverse).
+    rest_inverse: Vec<Affine3A>,
     /// The lowest of them at rest, y.
     rest_lowest: f32,
 }
 
 impl BodyContacts {
+    /// `rest.skinning_matrices` with the stored inverses.
+    fn skinning_matrices(&self, rig: &Rig, rest: &RestSkeleton, pose: &Pose, out: &mut [Affine3A]) {
+        rest.posed_world(rig, pose, out);
+        for (m, inverse) in out.iter_mut().zip(&self.rest_inverse) {
+            *m *= *inverse;
+        }
+    }
+
     /// The body's rest positions at the contact points, `[contact points]`, model units.
     #[must_use]
     pub fn points(&self) -> &[[f32; 3]] {
