@@ -381,10 +381,11 @@ fn every_shipped_clip_keeps_bone_lengths_and_the_ground_on_random_bodies() {
             .map(|i| rest.heads[i].distance(rest.tails[i]))
             .collect();
         let offsets: Vec<f32> = rest.local_translation.iter().map(|t| t.length()).collect();
-        let body = contacts.body(rig, coefficients, &rest).unwrap();
+        let body = contacts.body(coefficients, &rest).unwrap();
         // at rest a body is not moved
         let still = Pose::rest(rig.bones.len());
-        assert_eq!(contacts.lift(rig, &rest, &body, &still, &mut matrices), 0.0);
+        let lift = contacts.lift(rig, &rest, &body, &still, &mut matrices);
+        assert!(lift.abs() <= 1e-6, "moved by {lift} m at rest");
         let scale = rest.hip_height / mean_rest.hip_height;
         for (c, (path, clip, mean_lowest)) in clips.iter().enumerate() {
             let keys = model
@@ -461,7 +462,7 @@ fn glb_chunks(glb: &[u8]) -> (serde_json::Value, Vec<u8>) {
 /// A GLB of `json` and `bin`.
 fn glb_of(json: &serde_json::Value, bin: &[u8]) -> Vec<u8> {
     let mut document = serde_json::to_vec(json).unwrap();
-    while document.len() % 4 != 0 {
+    while !document.len().is_multiple_of(4) {
         document.push(b' ');
     }
     let total = 12 + 8 + document.len() + 8 + bin.len();
@@ -665,7 +666,7 @@ fn the_pruned_contact_search_is_the_exhaustive_one_in_wild_poses() {
     let mut matrices = vec![glam::Affine3A::IDENTITY; rig.bones.len()];
     for coefficients in model.sample(3, 20, Some(3.0)).unwrap() {
         let rest = model.rest_skeleton(&coefficients).unwrap();
-        let body = contacts.body(rig, &coefficients, &rest).unwrap();
+        let body = contacts.body(&coefficients, &rest).unwrap();
         for _ in 0..50 {
             let mut pose = Pose::rest(rig.bones.len());
             for q in &mut pose.rotations {

@@ -514,7 +514,8 @@ pub fn export_dressed_gltf(
             components: m,
         });
     }
-    if !(options.clips.is_empty() && options.animations.is_empty()) && !options.skin {
+    let animated = !options.clips.is_empty() || !options.animations.is_empty();
+    if animated && !options.skin {
         return Err(GltfExportError::ClipsWithoutSkin);
     }
     let rig = match options.skin {

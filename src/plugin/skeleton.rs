@@ -18,7 +18,7 @@ use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
 use bevy::reflect::{Reflect, std_traits::ReflectDefault};
 use bevy::transform::components::Transform;
 
-use crate::model::{BodyModel, Rig};
+use crate::model::BodyModel;
 use crate::rig::{BodyContacts, Pose, RestSkeleton};
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
@@ -265,7 +265,7 @@ pub(super) fn attach_skeletons(
                 names: skin.names.clone(),
                 parents: skin.parents.clone(),
                 inverse_bindposes: inverse,
-                ground: Ground::new(body_contacts(layout, rig, &shape.coefficients, &rest)),
+                ground: Ground::new(body_contacts(layout, &shape.coefficients, &rest)),
                 rest,
                 model: id,
             },
@@ -363,7 +363,16 @@ pub(super) fn update_skeletons(
                 message.entity
             );
         }
-        skeleton.ground = Ground::new(body_contacts(layout, rig, &shape.coefficients, &rest));
+        // (into the buffers it has: a reshape allocates nothing body-sized)
+        let ground = &mut skeleton.ground;
+        let updated = layout
+            .contacts
+            .as_ref()
+            .map(|c| c.update_body(&shape.coefficients, &rest, &mut ground.contacts));
+        if updated.is_some_and(|u| u.is_err()) {
+            ground.contacts = BodyContacts::default();
+        }
+        ground.pose.rotations.clear(); // found again for the new shape
         skeleton.rest = rest;
         skeleton.model = id;
     }
@@ -372,11 +381,10 @@ pub(super) fn update_skeletons(
 /// A body at its model's contact points (none for a model without them).
 fn body_contacts(
     layout: &ModelLayout,
-    rig: &Rig,
     coefficients: &[f32],
     rest: &RestSkeleton,
 ) -> Option<BodyContacts> {
-    layout.contacts.as_ref()?.body(rig, coefficients, rest).ok()
+    layout.contacts.as_ref()?.body(coefficients, rest).ok()
 }
 
 /// Finds each skeleton's lift onto the ground after animation: the body's lowest point where the

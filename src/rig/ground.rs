@@ -59,6 +59,9 @@ impl ContactPoints {
     ///
     /// # Errors
     /// [`SkeletonError::NoRig`] for a model without a rig.
+    ///
+    /// # Panics
+    /// Never: the contact vertices are the model's own.
     pub fn new(model: &BodyModel) -> Result<Self, SkeletonError> {
         let rig = model.rig().ok_or(SkeletonError::NoRig)?;
         let mean = model.mean();
@@ -114,7 +117,7 @@ impl ContactPoints {
             mean: BodyContacts::default(),
             mean_rest: model.rest_skeleton(&[])?,
         };
-        contacts.mean = contacts.body(rig, &[], &contacts.mean_rest)?;
+        contacts.mean = contacts.body(&[], &contacts.mean_rest)?;
         Ok(contacts)
     }
 
@@ -130,35 +133,50 @@ impl ContactPoints {
     /// As [`BodyModel::evaluate`].
     pub fn body(
         &self,
-        rig: &Rig,
         coefficients: &[f32],
         rest: &RestSkeleton,
     ) -> Result<BodyContacts, SkeletonError> {
-        let mut points = vec![[0.0; 3]; self.subset.vertex_count()];
-        self.subset.evaluate(coefficients, &mut points)?;
-        let spheres = self
-            .parts
-            .iter()
-            .map(|(_, range)| {
-                let part = &points[range.clone()];
-                let centre = part.iter().map(|&p| Vec3::from(p)).sum::<Vec3>() / part.len() as f32;
-                let radius = part
-                    .iter()
-                    .map(|&p| centre.distance(p.into()))
-                    .fold(0.0, f32::max);
-                (centre, radius)
-            })
-            .collect();
-        let mut body = BodyContacts {
-            points,
-            spheres,
-            rest_inverse: rest.world.iter().map(|w| w.inverse()).collect(),
-            rest_lowest: 0.0,
-        };
-        let mut matrices = vec![Affine3A::IDENTITY; rig.bones.len()];
-        let rest_pose = Pose::rest(rig.bones.len());
-        body.rest_lowest = self.lowest(rig, rest, &body, &rest_pose, &mut matrices);
+        let mut body = BodyContacts::default();
+        self.update_body(coefficients, rest, &mut body)?;
         Ok(body)
+    }
+
+    /// [`Self::body`] into `body`, reusing its buffers (a reshape allocates nothing).
+    ///
+    /// # Errors
+    /// As [`BodyModel::evaluate`]; `body` is then left as it was.
+    pub fn update_body(
+        &self,
+        coefficients: &[f32],
+        rest: &RestSkeleton,
+        body: &mut BodyContacts,
+    ) -> Result<(), SkeletonError> {
+        let n = self.subset.vertex_count();
+        if body.points.len() != n {
+            body.points.resize(n, [0.0; 3]);
+        }
+        self.subset.evaluate(coefficients, &mut body.points)?;
+        body.spheres.clear();
+        for (_, range) in &self.parts {
+            let part = &body.points[range.clone()];
+            let centre = part.iter().map(|&p| Vec3::from(p)).sum::<Vec3>() / part.len() as f32;
+            let radius = part
+                .iter()
+                .map(|&p| centre.distance(p.into()))
+                .fold(0.0, f32::max);
+            body.spheres.push((centre, radius));
+        }
+        body.rest_inverse.clear();
+        body.rest_inverse
+            .extend(rest.world.iter().map(Affine3A::inverse));
+        // at rest every skinning matrix is the move onto the ground: the points lifted by it
+        body.rest_lowest = body
+            .points
+            .iter()
+            .map(|p| p[1])
+            .fold(f32::INFINITY, f32::min)
+            + rest.ground_offset;
+        Ok(())
     }
 
     /// The lowest y of a body's contact points (`rest`: its rest skeleton) posed in `pose`;
@@ -249,7 +267,7 @@ impl ContactPoints {
     /// How far to move the root of `body` (its rest skeleton `rest`) up under `pose`, model
     /// units, so that its lowest point is at the mean body's under `pose` scaled by the two hip
     /// heights (see the module docs). Measured from each body's own lowest point at rest, so it
-    /// is 0 at rest. Allocates nothing.
+    /// is 0 at rest (to rounding). Allocates nothing.
     ///
     /// # Panics
     /// As [`Self::lowest`].
@@ -348,7 +366,7 @@ impl BodyModel {
     ) -> Result<Vec<Pose>, SkeletonError> {
         let rig = self.rig().ok_or(SkeletonError::NoRig)?;
         let rest = self.rest_skeleton(coefficients)?;
-        let body = contacts.body(rig, coefficients, &rest)?;
+        let body = contacts.body(coefficients, &rest)?;
         let mut matrices = vec![Affine3A::IDENTITY; rig.bones.len()];
         keys.iter()
             .map(|key| {
