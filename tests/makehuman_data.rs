@@ -81,6 +81,7 @@ fn bodies_are_predicted_from_their_measurements_leave_one_out() {
     let options = BuildOptions::default().components(ComponentSelection::Count(20));
     let model = build_model(&set, &options, &mut |_| {}).unwrap();
     let measurer = model.measurer().unwrap();
+    let projector = model.projector().unwrap();
     let mut features = Vec::new();
     let mut coefficients = Vec::new();
     for (b, body) in set.bodies.iter().enumerate() {
@@ -93,7 +94,7 @@ fn bodies_are_predicted_from_their_measurements_leave_one_out() {
             .collect();
         row.push(gender[b]);
         features.push(row);
-        let c = model.project(body).unwrap().coefficients;
+        let c = projector.project(body).unwrap().coefficients;
         coefficients.push(c.iter().map(|&v| f64::from(v)).collect::<Vec<f64>>());
     }
     let names: Vec<String> = [
@@ -230,8 +231,10 @@ fn explained_variance_matches_the_svd_reference() {
         }
     }
     assert!(worst < 1e-5, "|UᵀU − I| = {worst}");
+    // (one projector for all: `BodyModel::project` makes one a call, a 119-column solve)
+    let projector = model.projector().unwrap();
     for body in &set.bodies {
-        let projection = model.project(body).unwrap();
+        let projection = projector.project(body).unwrap();
         assert!(
             projection.max_error < 1e-5,
             "all components reconstruct: {}",
