@@ -685,3 +685,35 @@ fn the_pruned_contact_search_is_the_exhaustive_one_in_wild_poses() {
         }
     }
 }
+
+#[test]
+fn a_walk_round_tripped_through_blenders_exporter_plays_the_same_joints() {
+    // our walk, imported into Blender and exported by Blender's own glTF exporter (its bone
+    // axes, an Armature node, resampled at 24 frames a second): read back and retargeted, it
+    // plays the walk's joints at Blender's frame times
+    let model = model();
+    let rig = model.rig().unwrap();
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/tests/data/blender_walk.glb");
+    let sources = read_gltf_clips(path.as_ref()).unwrap();
+    assert_eq!(sources.len(), 1);
+    let source = &sources[0];
+    assert_eq!((source.name.as_str(), source.frames.len()), ("walk", 27));
+    assert!((source.frame_time - 1.0 / 24.0).abs() < 1e-6);
+    let (clip, report) = retarget(&model, source, &exact(source, SourceReference::Rest)).unwrap();
+    assert!(report.unmapped_bones.is_empty(), "{report:?}");
+    let walk = Motion::Walk.clip(&model).unwrap();
+    let rest = model.rest_skeleton(&[]).unwrap();
+    let mut worst = 0f32;
+    for (k, key) in clip.keys().iter().enumerate() {
+        let ours = walk.sample(k as f32 * source.frame_time);
+        let (a, _) = rest.posed_joints(rig, key);
+        let (b, _) = rest.posed_joints(rig, &ours);
+        worst = a
+            .iter()
+            .zip(&b)
+            .map(|(p, q)| p.distance(*q))
+            .fold(worst, f32::max);
+    }
+    println!("the walk through Blender: joints within {worst:e} m");
+    assert!(worst <= 2e-5, "a joint is {worst} m off");
+}
