@@ -717,3 +717,75 @@ fn a_walk_round_tripped_through_blenders_exporter_plays_the_same_joints() {
     println!("the walk through Blender: joints within {worst:e} m");
     assert!(worst <= 2e-5, "a joint is {worst} m off");
 }
+
+#[test]
+fn damaged_glb_clips_are_refused_or_read_never_a_panic() {
+    // 600 damaged copies of a walk GLB: bytes flipped anywhere, floats of any size written
+    // into the binary chunk, the JSON's numbers changed; each is refused with a typed error
+    // or read, and what is read retargets or is refused, never a panic or a non-finite key
+    let model = model();
+    let glb = export_gltf(
+        &model,
+        &[],
+        &GltfExportOptions::default()
+            .shape_keys(0)
+            .clips(vec![Motion::Walk]),
+    )
+    .unwrap();
+    let (json, bin) = glb_chunks(&glb);
+    let text = serde_json::to_string(&json).unwrap();
+    let digits: Vec<usize> = text
+        .char_indices()
+        .filter(|(_, c)| c.is_ascii_digit())
+        .map(|(i, _)| i)
+        .collect();
+    let mut rng = NormalRng::new(77);
+    let mut pick = |n: usize| (rng.next_u64() % n as u64) as usize;
+    let (mut refused, mut read) = (0, 0);
+    for case in 0..600 {
+        let damaged = match case % 3 {
+            0 => {
+                let mut bytes = glb.clone();
+                for _ in 0..1 + pick(4) {
+                    let at = pick(bytes.len());
+                    bytes[at] ^= 1 << pick(8);
+                }
+                bytes
+            }
+            1 => {
+                let mut bin = bin.clone();
+                let at = pick(bin.len() - 4);
+                let value = [f32::NAN, f32::MAX, -1e30, 0.0, 1e-40, 3.0][pick(6)];
+                bin[at..at + 4].copy_from_slice(&value.to_le_bytes());
+                glb_of(&json, &bin)
+            }
+            _ => {
+                let mut edited = text.clone().into_bytes();
+                let at = digits[pick(digits.len())];
+                edited[at] = b"0123456789"[pick(10)];
+                match serde_json::from_slice::<serde_json::Value>(&edited) {
+                    Ok(v) => glb_of(&v, &bin),
+                    Err(_) => continue,
+                }
+            }
+        };
+        match parse_gltf_clips(&damaged, "damaged.glb", "damaged") {
+            Err(err) => {
+                assert!(err.to_string().starts_with("damaged.glb: "), "{err}");
+                refused += 1;
+            }
+            Ok(sources) => {
+                read += 1;
+                for source in &sources {
+                    if let Ok((clip, _)) = retarget(&model, source, &RetargetOptions::default()) {
+                        for key in clip.keys() {
+                            assert!(key.check(model.rig().unwrap().bones.len()).is_ok());
+                        }
+                    }
+                }
+            }
+        }
+    }
+    println!("damaged GLB clips: {refused} refused, {read} read");
+    assert!(refused > 20 && read > 100, "{refused} refused, {read} read");
+}
