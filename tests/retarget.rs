@@ -12,7 +12,7 @@ use bevy_pca_body::io::{
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::rig::{
     BoneMap, BonePreset, Clip, ContactPoints, Motion, Pose, RetargetOptions, SourceClip,
-    SourceReference, lowest_y, retarget,
+    SourceReference, SourceUp, lowest_y, retarget,
 };
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use glam::{Quat, Vec3};
@@ -788,4 +788,21 @@ fn damaged_glb_clips_are_refused_or_read_never_a_panic() {
     }
     println!("damaged GLB clips: {refused} refused, {read} read");
     assert!(refused > 20 && read > 100, "{refused} refused, {read} read");
+}
+
+#[test]
+fn a_given_up_axis_overrides_the_found_one() {
+    // MakeHuman's poses are Z up: found so, or given so, the same clip; given Y, another
+    let model = model();
+    let source = read_bvh(&motion("makehuman_standing01.bvh")).unwrap();
+    let options = RetargetOptions::default().ground(false).feet(false);
+    let (found, report) = retarget(&model, &source, &options).unwrap();
+    assert_eq!(report.up, "+Z");
+    let (given, _) = retarget(&model, &source, &options.clone().up(Some(SourceUp::Z))).unwrap();
+    let (wrong, report) = retarget(&model, &source, &options.up(Some(SourceUp::Y))).unwrap();
+    assert_eq!(report.up, "+Y");
+    assert_eq!(found.keys(), given.keys());
+    let d = joint_distance(&model, &[], &found.keys()[0], &wrong.keys()[0]);
+    assert!(d > 0.1, "a Z-up pose read as Y up moves a joint only {d} m");
+    assert!(SourceUp::from_name("x").is_err());
 }

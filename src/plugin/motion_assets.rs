@@ -37,7 +37,8 @@ use thiserror::Error;
 use crate::io::{BvhError, from_bytes, parse_bvh};
 use crate::model::BodyModel;
 use crate::rig::{
-    BoneMap, BonePreset, RetargetError, RetargetOptions, SkeletonError, SourceClip, SourceReference,
+    BoneMap, BonePreset, RetargetError, RetargetOptions, SkeletonError, SourceClip,
+    SourceReference, SourceUp,
 };
 
 use super::animation::animation_clip;
@@ -63,6 +64,8 @@ pub struct RetargetSettings {
     pub feet: bool,
     /// Walk on the spot: the root's travel taken out (default `false`).
     pub in_place: bool,
+    /// The source's up axis, `y` or `z`; `None`: found from its rest pose.
+    pub up: Option<String>,
 }
 
 impl Default for RetargetSettings {
@@ -76,6 +79,7 @@ impl Default for RetargetSettings {
             ground: options.ground,
             feet: options.feet,
             in_place: options.in_place,
+            up: None,
         }
     }
 }
@@ -129,7 +133,8 @@ impl RetargetSettings {
             .rate(self.rate)
             .ground(self.ground)
             .feet(self.feet)
-            .in_place(self.in_place))
+            .in_place(self.in_place)
+            .up(self.up.as_deref().map(SourceUp::from_name).transpose()?))
     }
 
     /// The model the settings name, read (not loaded as an asset: no meshes are made for it).

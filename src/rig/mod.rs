@@ -21,7 +21,7 @@ pub use motion::{Clip, Motion, StillPose};
 pub use pose::Pose;
 pub use retarget::{
     BoneMap, BonePreset, RetargetError, RetargetOptions, RetargetReport, SourceClip, SourceFrame,
-    SourceReference, SourceSkeleton, retarget,
+    SourceReference, SourceSkeleton, SourceUp, retarget,
 };
 pub use skeleton::{RestSkeleton, SkeletonError, bone_rest_rotation, lowest_y};
 pub use skinning::skin_vertices;

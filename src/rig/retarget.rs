@@ -426,6 +426,27 @@ pub enum SourceReference {
     FirstFrame,
 }
 
+/// A source's up axis, when it is given rather than found ([`RetargetOptions::up`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum SourceUp {
+    /// +Y up (BVH's usual, glTF's).
+    Y,
+    /// +Z up (Blender's, 3ds Max's, MakeHuman's poses).
+    Z,
+}
+
+impl SourceUp {
+    /// The axis called `name`: `y` or `z`.
+    pub fn from_name(name: &str) -> Result<Self, crate::core::UnknownName> {
+        crate::core::parse_name(
+            "up axis",
+            name,
+            &[("y", Self::Y), ("z", Self::Z)],
+            &["y", "z"],
+        )
+    }
+}
+
 /// Options of [`retarget`].
 #[derive(Clone, Debug, PartialEq)]
 pub struct RetargetOptions {
@@ -445,6 +466,9 @@ pub struct RetargetOptions {
     /// Take the root's travel out (after the foot pass): the clip walks on the spot, with its
     /// sway, for bodies a game moves itself (default `false`).
     pub in_place: bool,
+    /// The source's up axis; `None` (the default): found from its reference pose (hips → head),
+    /// which a source without a head joint the map names cannot tell (then +Y).
+    pub up: Option<SourceUp>,
 }
 
 crate::core::setters!(RetargetOptions {
@@ -455,6 +479,7 @@ crate::core::setters!(RetargetOptions {
     ground: bool,
     feet: bool,
     in_place: bool,
+    up: Option<SourceUp>,
 });
 
 impl Default for RetargetOptions {
@@ -467,6 +492,7 @@ impl Default for RetargetOptions {
             ground: true,
             feet: true,
             in_place: false,
+            up: None,
         }
     }
 }
@@ -656,7 +682,10 @@ pub fn retarget(
         Some(h) => ref_position[h] - ref_position[joint_of("pelvis")],
         None => Vec3::Y,
     };
-    let z_up = up_vector.z.abs() > up_vector.y.abs();
+    let z_up = match options.up {
+        Some(given) => given == SourceUp::Z,
+        None => up_vector.z.abs() > up_vector.y.abs(),
+    };
     let to_model = if z_up {
         Quat::from_rotation_x(-core::f32::consts::FRAC_PI_2) // (x, y, z) ↦ (x, z, −y)
     } else {

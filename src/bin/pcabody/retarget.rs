@@ -8,7 +8,7 @@ use bevy_pca_body::io::{GltfExportOptions, read_bvh, read_gltf_clips, save_bvh, 
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::rig::{
     BoneMap, BonePreset, Clip, RetargetOptions, RetargetReport, SourceClip, SourceReference,
-    retarget,
+    SourceUp, retarget,
 };
 
 use crate::common::{
@@ -36,6 +36,9 @@ pub(crate) struct Args {
     /// Take the root's travel out: the clip walks on the spot.
     #[arg(long)]
     in_place: bool,
+    /// The source's up axis, `y` or `z` (default: found from its rest pose).
+    #[arg(long)]
+    up: Option<String>,
     /// Write the result: `.bvh` on the model's skeleton (the mean body's bone lengths), `.glb`
     /// the mean body playing it, `.json` its keys (per key a local rotation `[x, y, z, w]` per
     /// bone, relative to its rest, and the root translation in hip heights).
@@ -136,7 +139,13 @@ pub(crate) fn run(args: Args) -> CliResult {
         .reference(reference)
         .rate(args.rate)
         .ground(!args.no_ground)
-        .in_place(args.in_place);
+        .in_place(args.in_place)
+        .up(args
+            .up
+            .as_deref()
+            .map(SourceUp::from_name)
+            .transpose()
+            .map_err(err)?);
     let model = read_model_named(&args.model)?;
     let (clip, report) = retarget_file(&model, &args.clip, &options)?;
     if let Some(out) = &args.output {
