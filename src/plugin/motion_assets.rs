@@ -199,7 +199,9 @@ impl AssetLoader for BvhClipLoader {
 }
 
 /// The animations of a `.glb` file, each retargeted onto a model's rig (see the module docs):
-/// what [`GltfClipsLoader`] makes. Its clips are also labelled sub-assets `Clip{i}`.
+/// what [`GltfClipsLoader`] makes. Its clips are sub-assets of it (labels `Clip0`, `Clip1`, …);
+/// reach them through these handles, since a labelled path (`x.glb#Clip0`) goes to Bevy's glTF
+/// loader, which owns the extension.
 #[derive(Asset, TypePath, Debug)]
 pub struct GltfClips {
     /// The clips, in the file's order.
