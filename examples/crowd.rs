@@ -12,9 +12,12 @@
 //! `--animate`: every body gets a skeleton and walks or idles in place with its own phase and
 //! speed: the built-in walk and idle, and the CMU capture's walk (`assets/motion`, retargeted at
 //! load and walking on the spot); the same rotation-only clips on every body's own bone lengths.
-//! `--clip motion/FILE.bvh[,…]`: every body plays those clips instead (a pose file holds its
-//! pose), all at one phase (`--phase 0.3`, of each clip's duration). `--heights 1.5,1.95`: one body of each stature, side by side, instead
-//! of the variety sampler's.
+//! They play on the crowd animation path (`BodyClipPlayer`: the joints written in bulk, far
+//! bodies sampled less often); `--joint-entities` plays them through Bevy's `AnimationPlayer`
+//! instead. `--clip motion/FILE.bvh[,…]`: every body plays those clips instead (a pose file holds
+//! its pose), all at one phase (`--phase 0.3`, of each clip's duration; `--hold` keeps them
+//! there). `--heights 1.5,1.95`: one body of each stature, side by side, instead of the variety
+//! sampler's.
 //!
 //! `--dress`: every body wears a seeded outfit of the shipped items (a suit and shoes, or the sport
 //! suit; short or long hair, sometimes a hat; brows, lashes and eyes), in colours of its own. On
@@ -26,13 +29,19 @@
 //! hides the on-screen line (for comparing screenshots of the two paths).
 //!
 //! `--time-frames N`: once every body is built, times N frames (wall clock, and this crate's
-//! systems) and prints the mean and the slowest, then exits (`benches/gpu_crowd.sh` runs it).
+//! systems) and prints the mean and the slowest, then, as its last line, `median X ms a frame
+//! over N frames`, and exits (`benches/gpu_crowd.sh` runs it).
+//!
+//! `--headless`: the same scene without a window or renderer (the camera is still there, for the
+//! levels of detail and the animation's), both cores for compute: with `--time-frames N` the
+//! median is the main world's update.
 //!
 //! Keys: R re-draws every body; Space (held) re-draws one random body per frame, which costs one
 //! body's update, not N. `--screenshot PATH [--frames N]` saves a PNG and exits.
 
 mod common;
 
+use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use bevy::camera::visibility::ViewVisibility;
@@ -42,9 +51,10 @@ use bevy_pca_body::core::NormalRng;
 use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BodyItem, BodyLod, BodyLodMeshes, BodyModelPlugin, BodyOutfit, BodyRender, BodyReshapeBacklog,
-    BodyShape, BodyShapeMesh, BodySkeleton, BodyVariety, BodyVarietyReady, BodyVarietyRequest,
-    ReshapeBudget, RetargetSettings, animation_clip,
+    BODY_CLIP_LABEL, BodyClip, BodyClipPlayer, BodyItem, BodyLod, BodyLodMeshes, BodyModelPlugin,
+    BodyOutfit, BodyRender, BodyReshapeBacklog, BodyShape, BodyShapeMesh, BodySkeleton,
+    BodyVariety, BodyVarietyReady, BodyVarietyRequest, CrowdAnimationStats, ReshapeBudget,
+    RetargetSettings, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use bevy_pca_body::semantic::VarietyOptions;
@@ -95,24 +105,57 @@ fn main() -> AppExit {
         false => BodyRender::OwnMesh,
     };
     let show_status = !std::env::args().any(|a| a == "--no-status");
+    let headless = std::env::args().any(|a| a == "--headless");
     let budget: usize = common::flag("--budget")
         .and_then(|b| b.parse().ok())
         .unwrap_or(400);
+    let bodies = BodyModelPlugin::default()
+        .with_reshape_budget(ReshapeBudget::Bodies(budget))
+        .with_render(render);
     let mut app = App::new();
-    app.add_plugins(common::default_plugins(
-        "bevy_pca_body: crowd",
-        screenshot.is_some(),
-    ))
-    .add_plugins((
-        EguiPlugin::default(),
-        BodyModelPlugin::default()
-            .with_reshape_budget(ReshapeBudget::Bodies(budget))
-            .with_render(render),
-    ))
-    .add_observer(common::wardrobe::colour_items)
-    .insert_resource(Crowd {
+    if headless {
+        app.add_plugins((
+            MinimalPlugins.set(bevy::app::TaskPoolPlugin {
+                // (Bevy leaves one compute thread on 2 cores; the body systems are compute work)
+                task_pool_options: {
+                    let mut options = bevy::app::TaskPoolOptions::default();
+                    options.compute.min_threads = 2;
+                    options
+                },
+            }),
+            common::asset_plugin(),
+            bevy::mesh::MeshPlugin,
+            TransformPlugin,
+            bevy::animation::AnimationPlugin,
+            bevy::camera::CameraPlugin,
+            bodies,
+        ));
+    } else {
+        app.add_plugins(common::default_plugins(
+            "bevy_pca_body: crowd",
+            screenshot.is_some(),
+        ))
+        .add_plugins((EguiPlugin::default(), bodies))
+        .add_observer(common::wardrobe::colour_items)
+        .add_systems(
+            Update,
+            (
+                common::orbit_camera,
+                redraw,
+                (
+                    common::exit_if_a_model_failed,
+                    common::screenshot_when_ready,
+                ),
+            ),
+        )
+        .add_systems(EguiPrimaryContextPass, status.run_if(move || show_status));
+        add_skin_extraction_timing(&mut app);
+    }
+    app.insert_resource(Crowd {
         count,
         animate,
+        joint_entities: std::env::args().any(|a| a == "--joint-entities"),
+        hold: std::env::args().any(|a| a == "--hold"),
         one_phase: !captured.is_empty(),
         phase: common::flag("--phase")
             .and_then(|p| p.parse().ok())
@@ -136,20 +179,8 @@ fn main() -> AppExit {
     .add_systems(Startup, setup)
     .add_systems(
         Update,
-        (
-            common::orbit_camera,
-            redraw,
-            spawn_heights,
-            first_frame,
-            time_frames,
-            start_animations,
-            (
-                common::exit_if_a_model_failed,
-                common::screenshot_when_ready,
-            ),
-        ),
-    )
-    .add_systems(EguiPrimaryContextPass, status.run_if(move || show_status));
+        (spawn_heights, first_frame, time_frames, start_animations),
+    );
     common::add_update_timing(&mut app);
     app.world_mut().resource_mut::<Crowd>().screenshot = screenshot;
     app.run()
@@ -160,13 +191,18 @@ struct Crowd {
     count: usize,
     /// Skeletons and clips (`--animate`, `--clip`).
     animate: bool,
+    /// Through Bevy's `AnimationPlayer` instead of the crowd path (`--joint-entities`).
+    joint_entities: bool,
+    /// The clips held at their phase (`--hold`).
+    hold: bool,
     /// Clip files every body plays (`--clip`), all at one phase; else the CMU walk among the
     /// built-in clips.
     captured: Vec<String>,
     one_phase: bool,
     /// That phase (`--phase`, a fraction of each clip's duration; default 0.3).
     phase: f32,
-    captured_clips: Vec<Handle<AnimationClip>>,
+    /// The captured clips, for each path.
+    captured_clips: Vec<(Handle<AnimationClip>, Handle<BodyClip>)>,
     /// One body of each stature (`--heights`), metres.
     heights: Vec<f32>,
     /// Outfits (`--dress`).
@@ -188,8 +224,8 @@ struct Crowd {
     tones: Vec<Handle<StandardMaterial>>,
     /// Frames to time once every body is built (`--time-frames`).
     time_frames: Option<usize>,
-    /// (frame, body systems) times so far.
-    frame_times: Vec<(Duration, Duration)>,
+    /// (frame, body systems, crowd animation, skin extraction) times so far.
+    frame_times: Vec<(Duration, Duration, Duration, Duration)>,
 }
 
 /// The CMU capture's walk, in the crowd's mix.
@@ -221,7 +257,7 @@ fn setup(
     mut crowd: ResMut<Crowd>,
     asset_server: Res<AssetServer>,
     mut meshes: ResMut<Assets<Mesh>>,
-    mut materials: ResMut<Assets<StandardMaterial>>,
+    materials: Option<ResMut<Assets<StandardMaterial>>>,
 ) {
     crowd.model = asset_server.load("bodies/makehuman.pcabody");
     if crowd.animate {
@@ -231,16 +267,24 @@ fn setup(
             true => (vec![CMU_WALK.to_string()], true),
             false => (crowd.captured.clone(), false),
         };
+        let settings = move |s: &mut RetargetSettings| {
+            s.model = "bodies/makehuman.pcabody".into();
+            s.in_place = in_place;
+        };
+        // (one load: the Bevy clip and the crowd path's clip are the same file's)
         crowd.captured_clips = files
             .iter()
             .map(|file| {
-                asset_server
-                    .load_builder()
-                    .with_settings(move |s: &mut RetargetSettings| {
-                        s.model = "bodies/makehuman.pcabody".into();
-                        s.in_place = in_place;
-                    })
-                    .load(file.clone())
+                (
+                    asset_server
+                        .load_builder()
+                        .with_settings(settings)
+                        .load(file.clone()),
+                    asset_server
+                        .load_builder()
+                        .with_settings(settings)
+                        .load(format!("{file}#{BODY_CLIP_LABEL}")),
+                )
             })
             .collect();
     }
@@ -259,16 +303,18 @@ fn setup(
     }
     let count = crowd.count;
     let rows = count.div_ceil((count as f32).sqrt().ceil().max(1.0) as usize * 2);
-    common::spawn_stage(
-        &mut commands,
-        &mut meshes,
-        &mut materials,
-        60.0 + 2.5 * rows as f32,
-    );
-    let tones: Vec<Handle<StandardMaterial>> = (0..12)
-        .map(|t| materials.add(common::skin_material(t as f32 / 11.0)))
-        .collect();
-    crowd.tones = tones.clone();
+    if let Some(mut materials) = materials {
+        // (headless: nothing is drawn)
+        common::spawn_stage(
+            &mut commands,
+            &mut meshes,
+            &mut materials,
+            60.0 + 2.5 * rows as f32,
+        );
+        crowd.tones = (0..12)
+            .map(|t| materials.add(common::skin_material(t as f32 / 11.0)))
+            .collect();
+    }
     let depth = rows as f32 * 1.1;
     let orbit = OrbitCamera {
         focus: Vec3::new(0.0, 0.6, -depth * 0.35),
@@ -323,13 +369,16 @@ fn spawn_heights(mut commands: Commands, mut crowd: ResMut<Crowd>, models: Res<A
                 std::process::exit(2);
             }
         };
-        let tone = crowd.tones[(3 + 5 * i) % crowd.tones.len()].clone();
         let mut body = commands.spawn((
             BodyShape::new(crowd.model.clone(), coefficients),
-            MeshMaterial3d(tone),
             Transform::from_translation(place(i, count)),
             BodyLod::default(),
         ));
+        if !crowd.tones.is_empty() {
+            body.insert(MeshMaterial3d(
+                crowd.tones[(3 + 5 * i) % crowd.tones.len()].clone(),
+            ));
+        }
         if crowd.animate {
             body.insert(BodySkeleton);
         }
@@ -367,13 +416,14 @@ fn spawn_variety(
     );
     crowd.count = variety.bodies.len();
     for (i, coefficients) in variety.bodies.into_iter().enumerate() {
-        let pick = (crowd.rng.next_u64() % crowd.tones.len() as u64) as usize;
-        let tone = crowd.tones[pick].clone();
+        let pick = (crowd.rng.next_u64() % crowd.tones.len().max(1) as u64) as usize;
         let mut body = commands.spawn((
             BodyShape::new(crowd.model.clone(), coefficients),
-            MeshMaterial3d(tone),
             Transform::from_translation(place(i, options.count)),
         ));
+        if let Some(tone) = crowd.tones.get(pick) {
+            body.insert(MeshMaterial3d(tone.clone()));
+        }
         if crowd.lod {
             body.insert(match row(i, options.count) < FULL_DETAIL_ROWS {
                 true => BodyLod::default(),
@@ -416,20 +466,37 @@ fn outfit(items: &[Handle<BodyItem>], draws: [u64; 4]) -> (BodyOutfit, ItemColou
     )
 }
 
-/// The crowd's animation graph and its (node, clip duration) per motion.
-type CrowdClips = (Handle<AnimationGraph>, Vec<(AnimationNodeIndex, f32)>);
+/// The crowd's clips, once made: the animation graph and, per motion, its node, its crowd-path
+/// clip and its duration.
+struct CrowdClips {
+    graph: Handle<AnimationGraph>,
+    motions: Vec<(AnimationNodeIndex, Handle<BodyClip>, f32)>,
+}
 
-/// Once the model and the captured clips have loaded: a player on every body. The mix: the
-/// built-in walk (two in five), the captured walk (two in five) and the idle, each body with its
-/// own speed and phase; with `--clip`, those clips in turn, at one phase and speed.
+/// Bodies that play nothing yet.
+type Unplaying = (
+    With<BodySkeleton>,
+    Without<AnimationPlayer>,
+    Without<BodyClipPlayer>,
+);
+
+/// Once the model and the captured clips have loaded: a player on every body (a `BodyClipPlayer`,
+/// or with `--joint-entities` an `AnimationPlayer`). The mix: the built-in walk (two in five),
+/// the captured walk (two in five) and the idle, each body with its own speed and phase; with
+/// `--clip`, those clips in turn, at one phase and speed.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system's parameters are its data access"
+)]
 fn start_animations(
     mut commands: Commands,
     mut crowd: ResMut<Crowd>,
     models: Res<Assets<BodyModel>>,
     mut clips: ResMut<Assets<AnimationClip>>,
+    mut body_clips: ResMut<Assets<BodyClip>>,
     mut graphs: ResMut<Assets<AnimationGraph>>,
-    bodies: Query<Entity, (With<BodySkeleton>, Without<AnimationPlayer>)>,
-    mut nodes: Local<Option<CrowdClips>>,
+    bodies: Query<Entity, Unplaying>,
+    mut made: Local<Option<CrowdClips>>,
 ) {
     if !crowd.animate || bodies.is_empty() {
         return;
@@ -437,10 +504,14 @@ fn start_animations(
     let Some(model) = models.get(&crowd.model) else {
         return;
     };
-    let captured: Option<Vec<(Handle<AnimationClip>, f32)>> = crowd
+    let captured: Option<Vec<(Handle<AnimationClip>, Handle<BodyClip>, f32)>> = crowd
         .captured_clips
         .iter()
-        .map(|h| Some((h.clone(), clips.get(h)?.duration())))
+        .map(|(clip, body_clip)| {
+            clips.get(clip)?;
+            let duration = body_clips.get(body_clip)?.clip().duration();
+            Some((clip.clone(), body_clip.clone(), duration))
+        })
         .collect();
     let Some(captured) = captured else {
         return; // (a clip that fails to load stops the example: see exit_if_a_model_failed)
@@ -450,45 +521,59 @@ fn start_animations(
     } else {
         &[Motion::Walk, Motion::Idle][..]
     };
-    let (graph, motions) = nodes.get_or_insert_with(|| {
-        let mut made: Vec<(Handle<AnimationClip>, f32)> = built_in
+    let made = made.get_or_insert_with(|| {
+        let mut all: Vec<(Handle<AnimationClip>, Handle<BodyClip>, f32)> = built_in
             .iter()
             .map(|motion| {
                 let clip = motion.clip(model).expect("the shipped model has a rig");
                 let duration = clip.duration();
                 (
                     clips.add(animation_clip(model, &clip).expect("a valid clip")),
+                    body_clips.add(BodyClip::new(clip)),
                     duration,
                 )
             })
             .collect();
-        made.extend(captured);
-        let (graph, indices) = AnimationGraph::from_clips(made.iter().map(|(h, _)| h.clone()));
+        all.extend(captured);
+        let (graph, indices) = AnimationGraph::from_clips(all.iter().map(|(h, ..)| h.clone()));
         let motions = indices
             .into_iter()
-            .zip(made.iter().map(|(_, d)| *d))
+            .zip(all)
+            .map(|(node, (_, body_clip, duration))| (node, body_clip, duration))
             .collect();
-        (graphs.add(graph), motions)
+        CrowdClips {
+            graph: graphs.add(graph),
+            motions,
+        }
     });
     for (i, entity) in bodies.iter().enumerate() {
         let (pick, speed, phase) = if crowd.one_phase {
-            (i % motions.len(), 1.0, crowd.phase)
+            let speed = if crowd.hold { 0.0 } else { 1.0 };
+            (i % made.motions.len(), speed, crowd.phase)
         } else {
             // 0 walk, 1 idle, 2 the captured walk
             let pick = [0, 0, 2, 2, 1][(crowd.rng.next_u64() % 5) as usize];
             let speed = 0.85 + 0.3 * (crowd.rng.next_u64() % 1000) as f32 / 1000.0;
             (pick, speed, (crowd.rng.next_u64() % 1000) as f32 / 1000.0)
         };
-        let (node, duration) = motions[pick];
-        let mut player = AnimationPlayer::default();
-        player
-            .play(node)
-            .repeat()
-            .set_speed(speed)
-            .seek_to(phase * duration);
-        commands
-            .entity(entity)
-            .insert((player, AnimationGraphHandle(graph.clone())));
+        let (node, body_clip, duration) = &made.motions[pick];
+        if crowd.joint_entities {
+            let mut player = AnimationPlayer::default();
+            player
+                .play(*node)
+                .repeat()
+                .set_speed(speed)
+                .seek_to(phase * duration);
+            commands
+                .entity(entity)
+                .insert((player, AnimationGraphHandle(made.graph.clone())));
+        } else {
+            commands.entity(entity).insert(
+                BodyClipPlayer::new(body_clip.clone())
+                    .at(phase * duration)
+                    .with_speed(speed),
+            );
+        }
     }
 }
 
@@ -499,7 +584,7 @@ fn first_frame(
     mut crowd: ResMut<Crowd>,
     built: Query<(), With<BodyShapeMesh>>,
     backlog: Res<BodyReshapeBacklog>,
-    still: Query<(), (With<BodyShape>, Without<AnimationPlayer>)>,
+    still: Query<(), (With<BodyShape>, Without<AnimationPlayer>, Without<BodyClipPlayer>)>,
 ) {
     if crowd.first_frame.is_none()
         && crowd.variety.is_none()
@@ -525,6 +610,8 @@ fn time_frames(
     mut crowd: ResMut<Crowd>,
     time: Res<Time<Real>>,
     timing: Res<common::UpdateTiming>,
+    animation: Res<CrowdAnimationStats>,
+    extraction: Option<Res<SkinExtraction>>,
     mut exit: MessageWriter<AppExit>,
 ) {
     let Some(frames) = crowd.time_frames else {
@@ -533,26 +620,85 @@ fn time_frames(
     if crowd.first_frame.is_none() {
         return;
     }
-    crowd.frame_times.push((time.delta(), timing.frame));
+    let skins = extraction.map_or(Duration::ZERO, |e| e.last());
+    crowd
+        .frame_times
+        .push((time.delta(), timing.frame, animation.cost, skins));
     if crowd.frame_times.len() <= frames {
         return; // (the first delta ends the first full frame: left out below)
     }
     let times = &crowd.frame_times[1..];
     let ms = |d: Duration| d.as_secs_f64() * 1e3;
-    let mean = |f: fn(&(Duration, Duration)) -> Duration| {
+    let mean = |f: fn(&(Duration, Duration, Duration, Duration)) -> Duration| {
         times.iter().map(|t| ms(f(t))).sum::<f64>() / times.len() as f64
     };
     let slowest = times.iter().map(|t| ms(t.0)).fold(0.0, f64::max);
+    let mut sorted: Vec<f64> = times.iter().map(|t| ms(t.0)).collect();
+    sorted.sort_by(f64::total_cmp);
+    let median = sorted[sorted.len() / 2];
     println!(
-        "{} bodies, {} frames: frame {:.2} ms mean, {:.2} ms slowest; body systems {:.3} ms mean; startup to first full frame {:.2} s",
+        "{} bodies, {} frames: frame {:.2} ms mean, {:.2} ms slowest; body systems {:.3} ms mean; crowd animation {:.3} ms mean ({}); skin extraction {:.3} ms mean; startup to first full frame {:.2} s",
         crowd.count,
         times.len(),
         mean(|t| t.0),
         slowest,
         mean(|t| t.1),
+        mean(|t| t.2),
+        update_rates(&animation),
+        mean(|t| t.3),
         crowd.first_frame.unwrap_or_default().as_secs_f64()
     );
+    println!("median {median:.2} ms a frame over {} frames", times.len());
     exit.write(AppExit::Success);
+}
+
+/// The render world's skin extraction this frame (Bevy's `extract_skins`: per visible skin,
+/// its changed joints' `GlobalTransform` × inverse bind pose), timed there and read here.
+#[derive(Resource, Clone, Default)]
+struct SkinExtraction(Arc<Mutex<(Option<Instant>, Duration)>>);
+
+impl SkinExtraction {
+    fn last(&self) -> Duration {
+        self.0.lock().map_or(Duration::ZERO, |t| t.1)
+    }
+}
+
+/// Times `extract_skins` in the render app into a [`SkinExtraction`] both worlds hold.
+fn add_skin_extraction_timing(app: &mut App) {
+    use bevy::render::{ExtractSchedule, RenderApp};
+    fn start(timing: Res<SkinExtraction>) {
+        if let Ok(mut t) = timing.0.lock() {
+            t.0 = Some(Instant::now());
+        }
+    }
+    fn stop(timing: Res<SkinExtraction>) {
+        if let Ok(mut t) = timing.0.lock() {
+            t.1 = t.0.take().map_or(Duration::ZERO, |s| s.elapsed());
+        }
+    }
+    let timing = SkinExtraction::default();
+    app.insert_resource(timing.clone());
+    if let Some(render) = app.get_sub_app_mut(RenderApp) {
+        render.insert_resource(timing).add_systems(
+            ExtractSchedule,
+            (
+                start.before(bevy::pbr::extract_skins),
+                stop.after(bevy::pbr::extract_skins),
+            ),
+        );
+    }
+}
+
+/// The share of crowd-path bodies at each update rate, e.g. `every frame 20 %, 2nd 30 %, …`.
+fn update_rates(stats: &CrowdAnimationStats) -> String {
+    let total = stats.by_interval.iter().sum::<usize>().max(1) as f32;
+    ["every frame", "2nd", "4th", "8th", "16th+"]
+        .iter()
+        .zip(stats.by_interval)
+        .filter(|(_, n)| *n > 0)
+        .map(|(rate, n)| format!("{rate} {:.0} %", 100.0 * n as f32 / total))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The on-screen line: count, startup time, the share drawn at each level of detail, the
@@ -564,6 +710,8 @@ fn status(
     seen: Query<&ViewVisibility>,
     backlog: Res<BodyReshapeBacklog>,
     timing: Res<common::UpdateTiming>,
+    animation: Res<CrowdAnimationStats>,
+    extraction: Res<SkinExtraction>,
 ) -> Result {
     let ctx = contexts.ctx_mut()?;
     // bodies drawn at each level (a body in a cross-fade counts at both)
@@ -589,8 +737,18 @@ fn status(
         true => "shared mesh (GPU morph)",
         false => "own meshes",
     };
+    let walking = match animation.bodies {
+        0 => String::new(),
+        n => format!(
+            " · animation {:.2} ms for {n} ({} sampled; {}), skin extraction {:.2} ms",
+            animation.cost.as_secs_f64() * 1e3,
+            animation.sampled,
+            update_rates(&animation),
+            extraction.last().as_secs_f64() * 1e3
+        ),
+    };
     let line = format!(
-        "{} bodies, {path} ({} built, {} waiting) · {share} · startup to first frame {} · body update this frame {:.2} ms · R: redraw all · Space: one per frame",
+        "{} bodies, {path} ({} built, {} waiting) · {share} · startup to first frame {} · body update this frame {:.2} ms{walking} · R: redraw all · Space: one per frame",
         crowd.count,
         built.iter().count(),
         backlog.waiting,

@@ -117,10 +117,11 @@ pub mod prelude {
     pub use crate::model::{BodyModel, BodyModelError, BodyModelScratch, ShapeCode};
     #[cfg(feature = "bevy")]
     pub use crate::plugin::{
-        BodyBuilt, BodyDressed, BodyItem, BodyLod, BodyModelAssetLabel, BodyModelFailed,
-        BodyModelPlugin, BodyModelSettings, BodyOutfit, BodyRender, BodyReshapeBacklog, BodyShape,
-        BodyShapeMesh, BodyShapeSystems, BodySkeleton, BodySkeletonJoints, BodySkeletonReady,
-        BodySolve, BodySolved, BodySystems, DEFAULT_MODEL, ReshapeBudget, animation_clip,
+        BodyBuilt, BodyClip, BodyClipPlayer, BodyDressed, BodyItem, BodyLod, BodyModelAssetLabel,
+        BodyModelFailed, BodyModelPlugin, BodyModelSettings, BodyOutfit, BodyRender,
+        BodyReshapeBacklog, BodyShape, BodyShapeMesh, BodyShapeSystems, BodySkeleton,
+        BodySkeletonJoints, BodySkeletonReady, BodySolve, BodySolved, BodySystems,
+        CrowdAnimationSettings, DEFAULT_MODEL, ReshapeBudget, animation_clip,
     };
     pub use crate::rig::{Motion, Pose, StillPose};
     pub use crate::semantic::{Target, TargetOptions};

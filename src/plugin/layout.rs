@@ -90,6 +90,45 @@ pub(super) struct SkinLayout {
     pub(super) joint_indices: Vec<[u16; 4]>,
     /// `JOINT_WEIGHT` per render vertex.
     pub(super) joint_weights: Vec<[f32; 4]>,
+    /// Per bone: the hand it lies below (a finger bone), else itself. From level
+    /// [`FROZEN_FINGERS_LEVEL`] on, the meshes are skinned to the hands instead of the fingers.
+    pub(super) hand_of: Vec<u16>,
+}
+
+/// The coarsest levels of detail, from this one on, draw the fingers rigid on their hands (at
+/// rest): their skin is moved from the finger bones to the hand, so the crowd path need not
+/// animate the 30 bones below the hands there (at a level-2 distance a finger is under a pixel).
+pub const FROZEN_FINGERS_LEVEL: usize = 2;
+
+/// The bones called `hand_l` and `hand_r` (the shipped rig's names).
+const HANDS: [&str; 2] = ["hand_l", "hand_r"];
+
+/// Per bone of a rig (`names`, `parents` in the rig's order, parents first): the hand it lies
+/// below, else itself.
+fn hands_of(names: &[String], parents: &[Option<u16>]) -> Vec<u16> {
+    let mut hand_of: Vec<u16> = (0..names.len() as u16).collect();
+    for b in 0..names.len() {
+        if let Some(p) = parents[b] {
+            let p = usize::from(p);
+            if HANDS.contains(&names[p].as_str()) {
+                hand_of[b] = p as u16;
+            } else if hand_of[p] as usize != p {
+                hand_of[b] = hand_of[p];
+            }
+        }
+    }
+    hand_of
+}
+
+impl SkinLayout {
+    /// Per bone: whether it lies below a hand (a finger bone).
+    pub(super) fn fingers(&self) -> Vec<bool> {
+        self.hand_of
+            .iter()
+            .enumerate()
+            .map(|(b, &h)| usize::from(h) != b)
+            .collect()
+    }
 }
 
 /// A coarser level of detail: its mesh layout and the model baked at its vertices.
@@ -109,6 +148,10 @@ impl ModelLayout {
             rest_rotations: rig.rest_rotations(),
             names: rig.bones.iter().map(|b| b.name.clone()).collect(),
             parents: rig.bones.iter().map(|b| b.parent).collect(),
+            hand_of: hands_of(
+                &rig.bones.iter().map(|b| b.name.clone()).collect::<Vec<_>>(),
+                &rig.bones.iter().map(|b| b.parent).collect::<Vec<_>>(),
+            ),
             joint_indices: render
                 .render_to_model
                 .iter()
@@ -217,7 +260,7 @@ impl ModelLayout {
         let Some(skin) = &self.skin else {
             return;
         };
-        let (indices, weights) = match level {
+        let (mut indices, weights): (Vec<[u16; 4]>, Vec<[f32; 4]>) = match level {
             0 => (skin.joint_indices.clone(), skin.joint_weights.clone()),
             k => {
                 let full = &self.levels[k - 1].mesh.full_render_vertices;
@@ -231,6 +274,14 @@ impl ModelLayout {
                 )
             }
         };
+        if level >= FROZEN_FINGERS_LEVEL {
+            // the fingers ride on their hands, at rest
+            for bones in &mut indices {
+                for b in bones {
+                    *b = skin.hand_of[usize::from(*b)];
+                }
+            }
+        }
         mesh.insert_attribute(
             Mesh::ATTRIBUTE_JOINT_INDEX,
             VertexAttributeValues::Uint16x4(indices),

@@ -96,6 +96,19 @@ impl BodyLod {
     }
 }
 
+impl BodyLod {
+    /// The finest level drawn at camera `distance` (metres) for a model of `available` levels
+    /// (at least 1): the one the distance falls in, or the finer of two in a cross-fade.
+    #[must_use]
+    pub fn finest_drawn(&self, distance: f32, available: usize) -> usize {
+        let coarsest = available.saturating_sub(1);
+        let first = self.first.min(coarsest);
+        let fade = self.fade.max(0.0) / 2.0;
+        let passed = self.switch.iter().filter(|&&d| distance > d + fade).count();
+        (first + passed).min(coarsest)
+    }
+}
+
 /// Written by the plugin on a body with [`BodyLod`] that draws more than one level: the child
 /// entities of its coarser levels, each with its own mesh.
 #[derive(Component, Debug, Default)]

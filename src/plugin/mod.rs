@@ -27,7 +27,10 @@
 //!    [`BodySystems::Skeleton`]);
 //! 7. after animation ([`AnimationSystems`]), each root joint's translation is set from the
 //!    body's ground offset, its [`BodyRootMotion`] and its lift onto the ground, found in
-//!    parallel for the bodies whose pose changed ([`BodySystems::RootMotion`]).
+//!    parallel for the bodies whose pose changed ([`BodySystems::RootMotion`]);
+//! 8. after transform propagation, bodies with a [`BodyClipPlayer`] (the crowd animation path)
+//!    are sampled at their own times and their joints' `GlobalTransform`s written directly, in
+//!    parallel and at their animation levels of detail ([`BodySystems::CrowdAnimation`]).
 
 use bevy::app::{AnimationSystems, App, Plugin, PostUpdate};
 use bevy::asset::{AssetApp, AssetEventSystems, RenderAssetUsages};
@@ -41,6 +44,7 @@ use crate::model::BodyModel;
 mod animation;
 mod budget;
 mod components;
+mod crowd;
 mod dress;
 mod events;
 mod items;
@@ -50,6 +54,7 @@ mod lod;
 mod motion_assets;
 mod outfit;
 mod render;
+mod root_motion;
 mod sets;
 mod settings;
 mod shared;
@@ -60,6 +65,9 @@ mod systems;
 pub use animation::animation_clip;
 pub use budget::{BodyReshapeBacklog, UNSEEN_DELAY_FRAMES};
 pub use components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt, SavedBodyShape};
+pub use crowd::{
+    BodyClipPlayer, BodyCrowdPose, CrowdAnimationSettings, CrowdAnimationStats, FollowsBodyJoint,
+};
 pub use events::{BodyBuilt, BodyDressed, BodyModelFailed, BodySkeletonReady};
 pub use items::{BodyItem, BodyItemLoader, BodyItemLoaderError};
 pub use loader::{
@@ -71,25 +79,33 @@ pub use lod::BodyLodMaterialPlugin;
 pub use lod::{BodyLod, BodyLodMeshes};
 #[cfg(feature = "gltf")]
 pub use motion_assets::GltfClipsLoader;
-pub use motion_assets::{BvhClipLoader, ClipLoaderError, GltfClips, RetargetSettings};
+pub use layout::FROZEN_FINGERS_LEVEL;
+pub use motion_assets::{
+    BODY_CLIP_LABEL, BodyClip, BvhClipLoader, ClipLoaderError, GltfClips, RetargetSettings,
+};
 pub use outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes, DEFAULT_PUSH_OUT};
 pub use render::BodyRender;
 pub use sets::{BodySchedule, BodyShapeSystems, BodySystems};
 pub use settings::{BodyModelSettings, ReshapeBudget};
 pub use shared::{MAX_MORPH_BYTES, SharedMeshError};
-pub use skeleton::{BodyRootMotion, BodySkeleton, BodySkeletonJoints};
+pub use skeleton::{BodyJoint, BodyRootMotion, BodySkeleton, BodySkeletonJoints};
 pub use solve::{
     BodySolve, BodySolved, BodySolving, BodyVariety, BodyVarietyDrawing, BodyVarietyReady,
     BodyVarietyRequest,
 };
 
 use budget::{ReshapeQueue, measure_reshapes, queue_reshapes};
+use crowd::{
+    CrowdClock, follow_crowd_joints, mark_joint_attachments, sample_crowd,
+    switch_animation_paths, write_crowd_joints,
+};
 use dress::{dress_bodies, shape_outfits, skin_outfits};
 use layout::BodyModelLayouts;
 use loader::{ClipAssets, LoadedLayouts};
 use lod::reset_changed_lods;
 use shared::{SharedBodyMeshes, reset_changed_render};
-use skeleton::{apply_root_motion, attach_skeletons, ground_bodies, update_skeletons};
+use root_motion::{apply_root_motion, ground_bodies};
+use skeleton::{attach_skeletons, update_skeletons};
 use solve::{TaskModels, finish_solves, forget_task_models, start_solves};
 use systems::{
     attach_body_meshes, compute_body_shapes, lend_mesh_buffers, refresh_layouts,
@@ -201,6 +217,7 @@ impl Plugin for BodyModelPlugin {
         let layouts = LoadedLayouts::default();
         app.init_asset::<BodyModel>()
             .init_asset::<BodyItem>()
+            .init_asset::<BodyClip>()
             .init_asset_loader::<BodyItemLoader>()
             .register_asset_loader(BodyModelLoader::new(
                 self.lod_ratios.clone(),
@@ -219,6 +236,11 @@ impl Plugin for BodyModelPlugin {
             .register_type::<BodyModelSettings>()
             .register_type::<SavedBodyShape>()
             .register_type::<BodyOutfit>()
+            .register_type::<BodyClipPlayer>()
+            .register_type::<CrowdAnimationSettings>()
+            .init_resource::<CrowdAnimationSettings>()
+            .init_resource::<CrowdAnimationStats>()
+            .init_resource::<CrowdClock>()
             .add_message::<BodyShapeMeshRebuilt>()
             .insert_resource(BodyModelSettings {
                 normals: self.normals,
@@ -257,6 +279,13 @@ impl Plugin for BodyModelPlugin {
                 .after(AnimationSystems)
                 .after(BodyShapeSystems)
                 .before(TransformSystems::Propagate),
+        )
+        .configure_sets(
+            schedule,
+            BodySystems::CrowdAnimation
+                .after(TransformSystems::Propagate)
+                .after(BodySystems::RootMotion)
+                .before(bevy::camera::visibility::VisibilitySystems::CalculateBounds),
         )
         .configure_sets(schedule, BodySystems::LodMaterials.after(BodyShapeSystems))
         .add_systems(
@@ -298,6 +327,18 @@ impl Plugin for BodyModelPlugin {
             (ground_bodies, apply_root_motion)
                 .chain()
                 .in_set(BodySystems::RootMotion),
+        )
+        .add_systems(
+            schedule,
+            (
+                switch_animation_paths,
+                sample_crowd,
+                write_crowd_joints,
+                mark_joint_attachments,
+                follow_crowd_joints,
+            )
+                .chain()
+                .in_set(BodySystems::CrowdAnimation),
         );
         #[cfg(feature = "pbr")]
         app.add_plugins(BodyLodMaterialPlugin::<bevy::pbr::StandardMaterial>::default())

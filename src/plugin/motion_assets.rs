@@ -3,7 +3,8 @@
 //! keeps the `.glb` extension: ask for `GltfClips` by type). Each clip is retargeted onto the
 //! model's rig once, on the asset loader's thread (see [`crate::rig::retarget`]), and played
 //! like the built-in clips by any body of that model with a [`super::BodySkeleton`], on both
-//! render paths.
+//! render paths. Each load also holds the clip as a [`BodyClip`] for the crowd animation path
+//! ([`super::BodyClipPlayer`]): a `.bvh` file's `#BodyClip`, [`GltfClips::body_clips`].
 //!
 //! ```no_run
 //! # use bevy::prelude::*;
@@ -37,7 +38,7 @@ use thiserror::Error;
 use crate::io::{BvhError, from_bytes, parse_bvh};
 use crate::model::BodyModel;
 use crate::rig::{
-    BoneMap, BonePreset, RetargetError, RetargetOptions, SkeletonError, SourceClip,
+    BoneMap, BonePreset, Clip, RetargetError, RetargetOptions, SkeletonError, SourceClip,
     SourceReference, SourceUp,
 };
 
@@ -150,14 +151,14 @@ impl RetargetSettings {
         from_bytes(&bytes).map_err(|e| model_error(e.to_string()))
     }
 
-    /// `source` retargeted onto `model` as a Bevy clip.
+    /// `source` retargeted onto `model`, as a Bevy clip and as itself.
     fn clip(
         &self,
         model: &BodyModel,
         source: &SourceClip,
-    ) -> Result<AnimationClip, ClipLoaderError> {
+    ) -> Result<(AnimationClip, BodyClip), ClipLoaderError> {
         let (clip, _) = crate::rig::retarget(model, source, &self.options()?)?;
-        Ok(animation_clip(model, &clip)?)
+        Ok((animation_clip(model, &clip)?, BodyClip(clip)))
     }
 }
 
@@ -190,7 +191,9 @@ impl AssetLoader for BvhClipLoader {
         let text = String::from_utf8_lossy(&bytes);
         let source = parse_bvh(&text, &ctx.path().to_string(), &file_stem(ctx))?;
         let model = settings.model(ctx).await?;
-        settings.clip(&model, &source)
+        let (clip, body_clip) = settings.clip(&model, &source)?;
+        ctx.add_labeled_asset(BODY_CLIP_LABEL.to_string(), body_clip);
+        Ok(clip)
     }
 
     fn extensions(&self) -> &[&str] {
@@ -199,16 +202,42 @@ impl AssetLoader for BvhClipLoader {
 }
 
 /// The animations of a `.glb` file, each retargeted onto a model's rig (see the module docs):
-/// what [`GltfClipsLoader`] makes. Its clips are sub-assets of it (labels `Clip0`, `Clip1`, …);
-/// reach them through these handles, since a labelled path (`x.glb#Clip0`) goes to Bevy's glTF
-/// loader, which owns the extension.
+/// what [`GltfClipsLoader`] makes. Its clips are sub-assets of it (labels `Clip0`, `Clip1`, …,
+/// and `BodyClip0`, … for the crowd path); reach them through these handles, since a labelled
+/// path (`x.glb#Clip0`) goes to Bevy's glTF loader, which owns the extension.
 #[derive(Asset, TypePath, Debug)]
 pub struct GltfClips {
     /// The clips, in the file's order.
     pub clips: Vec<Handle<AnimationClip>>,
     /// The clips by their animation's name.
     pub named: HashMap<String, Handle<AnimationClip>>,
+    /// The same clips for the crowd path ([`super::BodyClipPlayer`]), in the file's order.
+    pub body_clips: Vec<Handle<BodyClip>>,
 }
+
+/// A clip retargeted onto a model's rig, for bodies on the crowd path
+/// ([`super::BodyClipPlayer`]): a `.bvh` file's sub-asset `#BodyClip`
+/// (`assets.load("motion/walk.bvh#BodyClip")`), [`GltfClips::body_clips`], or any
+/// [`Clip`] of the model's bone count added by hand (a built-in [`crate::rig::Motion`]'s).
+#[derive(Asset, TypePath, Clone, Debug, PartialEq)]
+pub struct BodyClip(Clip);
+
+impl BodyClip {
+    /// `clip` as an asset (for a model of its bone count).
+    #[must_use]
+    pub fn new(clip: Clip) -> Self {
+        Self(clip)
+    }
+
+    /// The clip.
+    #[must_use]
+    pub fn clip(&self) -> &Clip {
+        &self.0
+    }
+}
+
+/// The label of a `.bvh` file's [`BodyClip`].
+pub const BODY_CLIP_LABEL: &str = "BodyClip";
 
 /// Loads a `.glb` file's animations as [`GltfClips`] retargeted onto a model's rig (registered
 /// by [`BodyModelPlugin`](super::BodyModelPlugin) when the app has `AnimationClip` assets).
@@ -236,15 +265,22 @@ impl AssetLoader for GltfClipsLoader {
             crate::io::parse_gltf_clips(&bytes, &ctx.path().to_string(), &file_stem(ctx))?;
         let model = settings.model(ctx).await?;
         let mut clips = Vec::with_capacity(sources.len());
+        let mut body_clips = Vec::with_capacity(sources.len());
         let mut named = HashMap::new();
         for (i, source) in sources.iter().enumerate() {
-            let clip = ctx.add_labeled_asset(format!("Clip{i}"), settings.clip(&model, source)?);
+            let (clip, body_clip) = settings.clip(&model, source)?;
+            body_clips.push(ctx.add_labeled_asset(format!("{BODY_CLIP_LABEL}{i}"), body_clip));
+            let clip = ctx.add_labeled_asset(format!("Clip{i}"), clip);
             named
                 .entry(source.name.clone())
                 .or_insert_with(|| clip.clone());
             clips.push(clip);
         }
-        Ok(GltfClips { clips, named })
+        Ok(GltfClips {
+            clips,
+            named,
+            body_clips,
+        })
     }
 
     fn extensions(&self) -> &[&str] {

@@ -30,6 +30,10 @@ pub enum BodySystems {
     /// offset, its [`BodyRootMotion`](super::BodyRootMotion) and its lift onto the ground (the
     /// body's lowest point where the pose puts the mean body's: [`crate::rig::ContactPoints`]).
     RootMotion,
+    /// After transform propagation: bodies with a [`BodyClipPlayer`](super::BodyClipPlayer) sampled
+    /// and their joints' `GlobalTransform`s written (the crowd animation path), and what hangs on
+    /// those joints moved with them.
+    CrowdAnimation,
     /// After [`BodyShapeSystems`]: each body's material copied to its level-of-detail entities
     /// ([`BodyLodMaterialPlugin`](super::BodyLodMaterialPlugin)).
     LodMaterials,

@@ -2,7 +2,8 @@
 //! entities that Bevy's animation drives, skin weights on its mesh and a `SkinnedMesh` with its own
 //! inverse bind poses; [`BodySkeletonJoints`] (written by the plugin) keeps them; the systems move
 //! the joints' rest translations and the inverse bind poses when the shape changes, in the same
-//! frame, and apply [`BodyRootMotion`] after animation.
+//! frame ([`BodyRootMotion`] is applied after animation by `root_motion.rs`; the crowd path
+//! writes the joints itself: `crowd.rs`).
 
 use std::sync::Arc;
 
@@ -11,7 +12,7 @@ use bevy::asset::{AssetId, Assets, Handle};
 use bevy::ecs::name::Name;
 use bevy::ecs::prelude::*;
 use bevy::log::warn;
-use bevy::math::{Affine3A, Mat4, Quat, Vec3};
+use bevy::math::{Affine3A, Mat4, Vec3};
 use bevy::mesh::Mesh;
 use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::reflect::prelude::{ReflectDeserialize, ReflectSerialize};
@@ -50,24 +51,26 @@ pub struct BodySkeleton;
 /// skeleton (this body's bone offsets). Find a joint to parent things to with [`Self::joint`].
 #[derive(Component, Debug)]
 pub struct BodySkeletonJoints {
-    joints: Vec<Entity>,
+    pub(super) joints: Vec<Entity>,
     names: Arc<[String]>,
     parents: Arc<[Option<u16>]>,
     inverse_bindposes: Handle<SkinnedMeshInverseBindposes>,
-    rest: RestSkeleton,
-    model: AssetId<BodyModel>,
+    pub(super) rest: RestSkeleton,
+    pub(super) model: AssetId<BodyModel>,
+    /// Per bone: whether it lies below a hand (a finger bone).
+    pub(super) fingers: Arc<[bool]>,
     /// This body at its model's contact points, and the pose its lift was last found for.
-    ground: Ground,
+    pub(super) ground: Ground,
 }
 
 /// What keeps a body on the ground ([`crate::rig::ContactPoints`]): its contact points, the
 /// pose its root's lift was found for, that lift (model units), and scratch matrices.
 #[derive(Debug)]
-struct Ground {
-    contacts: BodyContacts,
-    pose: Pose,
-    lift: f32,
-    matrices: Vec<Affine3A>,
+pub(super) struct Ground {
+    pub(super) contacts: BodyContacts,
+    pub(super) pose: Pose,
+    pub(super) lift: f32,
+    pub(super) matrices: Vec<Affine3A>,
 }
 
 impl Ground {
@@ -114,6 +117,15 @@ impl BodySkeletonJoints {
     fn is_rig(&self, skin: &SkinLayout) -> bool {
         self.names == skin.names && self.parents == skin.parents
     }
+}
+
+/// On every joint entity of a body's skeleton: its body and its bone index.
+#[derive(Component, Clone, Copy, Debug, PartialEq, Eq)]
+pub struct BodyJoint {
+    /// The body entity.
+    pub body: Entity,
+    /// The bone, in the rig's order.
+    pub bone: u16,
 }
 
 /// On the root joint: root motion in hip heights (see [`crate::rig::Pose::root_translation`]),
@@ -226,6 +238,10 @@ pub(super) fn attach_skeletons(
                         Name::new(bone.name.clone()),
                         transform,
                         AnimationTargetId::from_iter(rig.bone_path(b)),
+                        BodyJoint {
+                            body: entity,
+                            bone: b as u16,
+                        },
                         AnimatedBy(entity),
                         ChildOf(parent),
                     ));
@@ -265,6 +281,7 @@ pub(super) fn attach_skeletons(
                 names: skin.names.clone(),
                 parents: skin.parents.clone(),
                 inverse_bindposes: inverse,
+                fingers: skin.fingers().into(),
                 ground: Ground::new(body_contacts(layout, &shape.coefficients, &rest)),
                 rest,
                 model: id,
@@ -385,83 +402,4 @@ fn body_contacts(
     rest: &RestSkeleton,
 ) -> Option<BodyContacts> {
     layout.contacts.as_ref()?.body(coefficients, rest).ok()
-}
-
-/// Finds each skeleton's lift onto the ground after animation: the body's lowest point where the
-/// pose puts the mean body's ([`crate::rig::ContactPoints`]), found again only when its joints'
-/// rotations or root motion changed; bodies in parallel.
-pub(super) fn ground_bodies(
-    mut skeletons: Query<&mut BodySkeletonJoints>,
-    transforms: Query<&Transform>,
-    motions: Query<&BodyRootMotion>,
-    models: Res<Assets<BodyModel>>,
-    layouts: Res<BodyModelLayouts>,
-) {
-    skeletons.par_iter_mut().for_each(|mut skeleton| {
-        let skeleton = &mut *skeleton;
-        let Some(motion) = skeleton.joints.first().and_then(|&r| motions.get(r).ok()) else {
-            return;
-        };
-        let contacts = models.get(skeleton.model).and_then(|model| {
-            Some((
-                model.rig()?,
-                layouts.get(skeleton.model)?.contacts.as_ref()?,
-            ))
-        });
-        let (rest, ground) = (&skeleton.rest, &mut skeleton.ground);
-        let bones = skeleton.joints.len();
-        let Some((rig, contacts)) = contacts.filter(|(rig, contacts)| {
-            rig.bones.len() == bones && ground.contacts.points().len() == contacts.vertices().len()
-        }) else {
-            ground.lift = 0.0;
-            return;
-        };
-        // the pose as animation left it: each joint's rotation relative to its rest
-        let mut changed =
-            ground.pose.rotations.len() != bones || ground.pose.root_translation != motion.offset;
-        ground.pose.rotations.resize(bones, Quat::IDENTITY);
-        for (b, &joint) in skeleton.joints.iter().enumerate() {
-            if let Ok(transform) = transforms.get(joint) {
-                let rotation = (rest.local_rotation[b].inverse() * transform.rotation).normalize();
-                if rotation != ground.pose.rotations[b] {
-                    ground.pose.rotations[b] = rotation;
-                    changed = true;
-                }
-            }
-        }
-        ground.pose.root_translation = motion.offset;
-        if changed {
-            ground.matrices.resize(bones, Affine3A::IDENTITY);
-            ground.lift = contacts.lift(
-                rig,
-                rest,
-                &ground.contacts,
-                &ground.pose,
-                &mut ground.matrices,
-            );
-        }
-    });
-}
-
-/// Sets each root joint's translation from its rest offset, the body's ground offset, its
-/// [`BodyRootMotion`] (after animation wrote it) and its lift onto the ground
-/// ([`ground_bodies`]).
-pub(super) fn apply_root_motion(
-    skeletons: Query<&BodySkeletonJoints>,
-    mut roots: Query<(&BodyRootMotion, &mut Transform)>,
-) {
-    for skeleton in &skeletons {
-        let Some(&root) = skeleton.joints.first() else {
-            continue;
-        };
-        if let Ok((motion, mut transform)) = roots.get_mut(root) {
-            let rest = &skeleton.rest;
-            let translation = rest.local_translation[0]
-                + rest.root_offset(motion.offset)
-                + Vec3::Y * skeleton.ground.lift;
-            if transform.translation != translation {
-                transform.translation = translation;
-            }
-        }
-    }
 }

@@ -200,6 +200,11 @@ impl ContactPoints {
             "one point per contact vertex"
         );
         body.skinning_matrices(rig, rest, pose, matrices);
+        self.lowest_skinned(body, matrices)
+    }
+
+    /// The lowest y of `body`'s contact points under the skinning `matrices`, pruned.
+    fn lowest_skinned(&self, body: &BodyContacts, matrices: &[Affine3A]) -> f32 {
         let bound = |p: usize| {
             let (centre, radius) = body.spheres[p];
             matrices[usize::from(self.parts[p].0)]
@@ -280,9 +285,44 @@ impl ContactPoints {
         pose: &Pose,
         matrices: &mut [Affine3A],
     ) -> f32 {
-        let mean =
-            self.lowest(rig, &self.mean_rest, &self.mean, pose, matrices) - self.mean.rest_lowest;
-        let own = self.lowest(rig, rest, body, pose, matrices) - body.rest_lowest;
+        let mean = self.lowest(rig, &self.mean_rest, &self.mean, pose, matrices);
+        let own = self.lowest(rig, rest, body, pose, matrices);
+        self.lift_between(rest, body, mean, own)
+    }
+
+    /// [`Self::lift`] for a body whose bones' world transforms under `pose` are already known
+    /// (`world`, from [`RestSkeleton::posed_world`]): its own posing is not done again.
+    /// `matrices` is scratch of the rig's bone count. Allocates nothing.
+    ///
+    /// # Panics
+    /// As [`Self::lowest`], and if `world` is not for the rig.
+    #[must_use]
+    pub fn lift_posed(
+        &self,
+        rig: &Rig,
+        rest: &RestSkeleton,
+        body: &BodyContacts,
+        pose: &Pose,
+        world: &[Affine3A],
+        matrices: &mut [Affine3A],
+    ) -> f32 {
+        let mean = self.lowest(rig, &self.mean_rest, &self.mean, pose, matrices);
+        assert_eq!(
+            body.points.len(),
+            self.skin.len(),
+            "one point per contact vertex"
+        );
+        for ((m, w), inverse) in matrices.iter_mut().zip(world).zip(&body.rest_inverse) {
+            *m = *w * *inverse;
+        }
+        let own = self.lowest_skinned(body, matrices);
+        self.lift_between(rest, body, mean, own)
+    }
+
+    /// The lift that puts a body whose lowest posed point is `own` where the mean body's,
+    /// `mean`, says (both before their rest lowest is taken off).
+    fn lift_between(&self, rest: &RestSkeleton, body: &BodyContacts, mean: f32, own: f32) -> f32 {
+        let (mean, own) = (mean - self.mean.rest_lowest, own - body.rest_lowest);
         let scale = if self.mean_rest.hip_height > 0.0 {
             rest.hip_height / self.mean_rest.hip_height
         } else {

@@ -84,10 +84,47 @@ impl Clip {
     /// The pose at `time` seconds (looping), interpolated between keys.
     #[must_use]
     pub fn sample(&self, time: f32) -> Pose {
+        let (i, j, t) = self.segment(time);
+        self.keys[i].lerp(&self.keys[j], t)
+    }
+
+    /// [`Self::sample`] into `out`, allocating nothing once `out` has the clip's bone count; the
+    /// bones `frozen[b]` says keep their rest (identity) and cost no interpolation.
+    pub fn sample_into(&self, time: f32, frozen: &[bool], out: &mut Pose) {
+        let (i, j, t) = self.segment(time);
+        let (a, b) = (&self.keys[i], &self.keys[j]);
+        out.rotations.clear();
+        out.rotations.extend(
+            a.rotations
+                .iter()
+                .zip(&b.rotations)
+                .enumerate()
+                .map(|(bone, (a, b))| match frozen.get(bone) {
+                    Some(true) => Quat::IDENTITY,
+                    _ => a.slerp(*b, t),
+                }),
+        );
+        out.root_translation = a.root_translation.lerp(b.root_translation, t);
+    }
+
+    /// The keys around `time` (looping) and how far between them it is, `(i, j, t ∈ [0, 1])`:
+    /// from the key times `duration × i / keys` as a Bevy curve of the clip has them
+    /// (the plugin's `animation_clip`), so both sample alike.
+    fn segment(&self, time: f32) -> (usize, usize, f32) {
         let k = self.keys.len();
-        let at = (time / self.duration).rem_euclid(1.0) * k as f32;
-        let i = (at.floor() as usize).min(k - 1);
-        self.keys[i].lerp(&self.keys[(i + 1) % k], at - i as f32)
+        let time = time.rem_euclid(self.duration);
+        let key_time = |i: usize| self.duration * i as f32 / k as f32;
+        let mut i = ((time / self.duration) * k as f32).floor() as usize;
+        i = i.min(k - 1);
+        // (the division may round across a key)
+        if time < key_time(i) && i > 0 {
+            i -= 1;
+        } else if i + 1 < k && time >= key_time(i + 1) {
+            i += 1;
+        }
+        let (a, b) = (key_time(i), key_time(i + 1));
+        let t = ((time - a) / (b - a)).clamp(0.0, 1.0);
+        (i, (i + 1) % k, t)
     }
 
     /// The pose at `phase` ∈ [0, 1) of the loop.

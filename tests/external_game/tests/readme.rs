@@ -152,6 +152,25 @@ fn shared_mesh(
     Ok(plugin)
 }
 
+/// The "crowd animation path" block.
+#[rustfmt::skip]
+#[allow(dead_code, unused_variables, reason = "compiled, not run")]
+fn crowd_path(
+    mut commands: Commands,
+    assets: Res<AssetServer>,
+    mut clips: ResMut<Assets<BodyClip>>,
+    handle: Handle<BodyModel>,
+    model: BodyModel,
+) -> Result {
+    // a clip for the crowd path: a .bvh file's #BodyClip (retargeted at load), or a built-in motion
+    let run: Handle<BodyClip> = assets.load("motion/cmu_131_01_walk.bvh#BodyClip");
+    let walk = clips.add(BodyClip::new(Motion::Walk.clip(&model)?));
+    commands.spawn((BodyShape::sample(handle.clone(), 7, 20, Some(3.0))?, BodyRender::SharedMesh, BodyLod::default(), BodySkeleton, BodyClipPlayer::new(walk).at(0.4).with_speed(1.1)));
+    // far bodies sampled less often (the default), or every body every frame
+    commands.insert_resource(CrowdAnimationSettings::default());
+    Ok(())
+}
+
 /// The "library without Bevy" block, run.
 #[rustfmt::skip]
 #[test]

@@ -1,0 +1,538 @@
+//! The crowd animation path: a body with a [`BodyClipPlayer`] plays a [`BodyClip`] without Bevy's
+//! animation graph or transform propagation touching its 53 joint entities.
+//!
+//! Bevy's skinning reads each joint entity's `GlobalTransform` (its `SkinnedMesh` lists them), so
+//! the joints stay: what changes is who writes them. After transform propagation the plugin samples
+//! each body's clip at its own time, composes its bones in hierarchy order with its own bone
+//! offsets and lifts it onto the ground ([`crate::rig::ContactPoints::lift_posed`]), bodies in
+//! parallel, into a [`BodyCrowdPose`] (bone transforms relative to the body); then every joint's
+//! `GlobalTransform` is written from it, joints in parallel, and what a game hung on a joint (a
+//! sword in the hand) follows it. A joint's `Transform` is not touched, so propagation skips the
+//! body's tree unless something in it moved, and a joint propagation did write is written again.
+//!
+//! **Levels of detail** ([`CrowdAnimationSettings`]): a body is sampled every frame near the
+//! camera and every 2nd or 4th frame at the coarse levels (each body on its own phase, so the
+//! cost is flat), every 8th when no camera saw it last frame; from [`FROZEN_FINGERS_LEVEL`] on its
+//! meshes are skinned to the hands instead of the 30 finger bones, which are then not written at
+//! all (on an undressed body: a garment keeps its own skin). A budget caps the bodies sampled in a
+//! frame; one overdue twice its interval is sampled whatever the budget.
+//!
+//! The joint-entity path (an `AnimationPlayer` on the body) stays for bodies that blend clips in
+//! an `AnimationGraph`, drive bones themselves or need each joint's `Transform`: inserting a
+//! [`BodyClipPlayer`] takes the body's joints off its player, removing it gives them back; no
+//! respawn either way.
+
+use std::sync::atomic::{AtomicUsize, Ordering};
+use std::time::{Duration, Instant};
+
+use bevy::animation::AnimatedBy;
+use bevy::asset::{Assets, Handle};
+use bevy::camera::Camera;
+use bevy::camera::visibility::{ViewVisibility, VisibleEntityRanges};
+use bevy::ecs::prelude::*;
+use bevy::math::{Affine3A, Vec3};
+use bevy::reflect::Reflect;
+use bevy::time::Time;
+use bevy::transform::components::{GlobalTransform, Transform};
+
+use crate::model::BodyModel;
+use crate::rig::Pose;
+
+use super::components::BodyShapeMesh;
+use super::layout::{BodyModelLayouts, FROZEN_FINGERS_LEVEL};
+use super::lod::{BodyLod, BodyLodMeshes};
+use super::motion_assets::BodyClip;
+use super::outfit::BodyOutfit;
+use super::skeleton::{BodyJoint, BodySkeletonJoints};
+
+/// Opt-in, next to a [`BodySkeleton`](super::BodySkeleton): the body plays `clip` on the crowd
+/// path (see the module docs), looping, at its own time and speed.
+#[derive(Component, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Component)]
+pub struct BodyClipPlayer {
+    /// The clip (retargeted onto the body's model: a `.bvh` file's `#BodyClip`, a
+    /// [`GltfClips::body_clips`](super::GltfClips::body_clips) entry, or a built-in
+    /// [`crate::rig::Motion`] added with [`BodyClip::new`]).
+    pub clip: Handle<BodyClip>,
+    /// Seconds into the clip (looping). The plugin advances it by the frame's time × `speed`
+    /// (without marking the component changed); set it to seek.
+    pub time: f32,
+    /// Playback rate (1: as recorded; 0: held).
+    pub speed: f32,
+}
+
+impl BodyClipPlayer {
+    /// `clip` from its start at normal speed.
+    #[must_use]
+    pub fn new(clip: Handle<BodyClip>) -> Self {
+        Self {
+            clip,
+            time: 0.0,
+            speed: 1.0,
+        }
+    }
+
+    /// Starting `time` seconds in.
+    #[must_use]
+    pub fn at(mut self, time: f32) -> Self {
+        self.time = time;
+        self
+    }
+
+    /// At playback rate `speed`.
+    #[must_use]
+    pub fn with_speed(mut self, speed: f32) -> Self {
+        self.speed = speed;
+        self
+    }
+}
+
+/// How often the crowd path samples a body (a resource; [`Default`]: the levels of detail of the
+/// module docs). A body's interval is that of the finest level of detail it is drawn at, or
+/// `unseen` when no camera saw it last frame.
+#[derive(Resource, Reflect, Clone, Debug, PartialEq)]
+#[reflect(Resource)]
+pub struct CrowdAnimationSettings {
+    /// Frames between samples of a body whose finest drawn level is `k`: `intervals[k]` (the
+    /// last entry for coarser levels; 0 counts as 1). Default `[1, 1, 2, 4]`.
+    pub intervals: Vec<u32>,
+    /// Frames between samples of a body no camera saw last frame (default 8).
+    pub unseen: u32,
+    /// Leave the finger bones of undressed bodies at the coarse levels unwritten (default `true`).
+    pub freeze_fingers: bool,
+    /// At most this many bodies sampled a frame (default `None`: all that are due); a body
+    /// overdue by twice its interval is sampled whatever the budget.
+    pub budget: Option<usize>,
+}
+
+impl Default for CrowdAnimationSettings {
+    fn default() -> Self {
+        Self {
+            intervals: vec![1, 1, 2, 4],
+            unseen: 8,
+            freeze_fingers: true,
+            budget: None,
+        }
+    }
+}
+
+impl CrowdAnimationSettings {
+    /// No levels of detail: every body sampled every frame, every bone written.
+    #[must_use]
+    pub fn every_frame() -> Self {
+        Self {
+            intervals: vec![1],
+            unseen: 1,
+            freeze_fingers: false,
+            budget: None,
+        }
+    }
+
+    /// The interval of a body drawn at `level` at the finest, or unseen.
+    fn interval(&self, level: usize, seen: bool) -> u32 {
+        let interval = match seen {
+            false => self.unseen,
+            true => self
+                .intervals
+                .get(level)
+                .or(self.intervals.last())
+                .copied()
+                .unwrap_or(1),
+        };
+        interval.max(1)
+    }
+}
+
+/// What the crowd path did last frame (a resource written by the plugin).
+#[derive(Resource, Clone, Debug, Default, PartialEq)]
+pub struct CrowdAnimationStats {
+    /// Bodies on the crowd path.
+    pub bodies: usize,
+    /// Of them, sampled this frame.
+    pub sampled: usize,
+    /// Bodies by their interval: every frame, every 2nd, 4th, 8th, and 16th or rarer.
+    pub by_interval: [usize; 5],
+    /// Bodies whose finger bones are left unwritten (undressed, drawn from
+    /// [`FROZEN_FINGERS_LEVEL`] on).
+    pub frozen_fingers: usize,
+    /// Wall time of the crowd path's systems this frame.
+    pub cost: Duration,
+}
+
+/// Written by the plugin on a body with a [`BodyClipPlayer`] and joints: its pose as last
+/// sampled, and its bones there relative to the body entity.
+#[derive(Component, Debug)]
+pub struct BodyCrowdPose {
+    pose: Pose,
+    /// Bone `b`'s transform relative to the body entity, `[b]`, model units.
+    bones: Vec<Affine3A>,
+    /// Scratch for the lift onto the ground.
+    scratch: Vec<Affine3A>,
+    /// Frames since the last sample.
+    since: u32,
+    /// Which frames of its interval it is sampled on (its entity index: bodies spawned together
+    /// spread evenly over the frames).
+    phase: u32,
+    /// Frames between samples now.
+    interval: u32,
+    /// Sampled this frame.
+    sampled: bool,
+    /// The finger bones are left as they are (a coarse level draws none).
+    frozen: bool,
+    /// The lift onto the ground at the last sample, model units.
+    lift: f32,
+    /// The root joint entity its joints were taken off their player for.
+    root: Option<Entity>,
+}
+
+impl Default for BodyCrowdPose {
+    fn default() -> Self {
+        Self {
+            pose: Pose::rest(0),
+            bones: Vec::new(),
+            scratch: Vec::new(),
+            since: 0,
+            phase: 0,
+            interval: 1,
+            sampled: false,
+            frozen: false,
+            lift: 0.0,
+            root: None,
+        }
+    }
+}
+
+impl BodyCrowdPose {
+    /// The pose as last sampled (rotations relative to each bone's rest; the root's translation
+    /// in hip heights).
+    #[must_use]
+    pub fn pose(&self) -> &Pose {
+        &self.pose
+    }
+
+    /// Bone `b`'s transform relative to the body entity as last sampled (its lift onto the
+    /// ground included): the joint's `GlobalTransform` is the body's times this.
+    #[must_use]
+    pub fn bone(&self, b: usize) -> Option<Affine3A> {
+        self.bones.get(b).copied()
+    }
+
+    /// Frames between this body's samples now (1: every frame).
+    #[must_use]
+    pub fn interval(&self) -> u32 {
+        self.interval
+    }
+}
+
+/// Written by the plugin on what a game parented to a joint (not itself a joint): the crowd path
+/// writes its `GlobalTransform` after its joint's.
+#[derive(Component, Debug, Default)]
+pub struct FollowsBodyJoint;
+
+/// The frame counter and the start of this frame's crowd work.
+#[derive(Resource, Debug)]
+pub(super) struct CrowdClock {
+    frame: u32,
+    started: Instant,
+}
+
+impl Default for CrowdClock {
+    fn default() -> Self {
+        Self {
+            frame: 0,
+            started: Instant::now(),
+        }
+    }
+}
+
+/// Bodies that start playing on the crowd path get a [`BodyCrowdPose`] and their joints leave
+/// their `AnimationPlayer` (again when a rebuild gave them new joints); bodies that stop get
+/// them back.
+#[expect(
+    clippy::type_complexity,
+    reason = "a system's parameters are its data access"
+)]
+pub(super) fn switch_animation_paths(
+    mut commands: Commands,
+    started: Query<(Entity, &BodySkeletonJoints), (With<BodyClipPlayer>, Without<BodyCrowdPose>)>,
+    mut rejointed: Query<(&BodySkeletonJoints, &mut BodyCrowdPose), Changed<BodySkeletonJoints>>,
+    mut stopped: RemovedComponents<BodyClipPlayer>,
+    skeletons: Query<&BodySkeletonJoints, Without<BodyClipPlayer>>,
+    mut clock: ResMut<CrowdClock>,
+) {
+    clock.started = Instant::now();
+    clock.frame = clock.frame.wrapping_add(1);
+    let leave_player = |commands: &mut Commands, skeleton: &BodySkeletonJoints| {
+        for &joint in skeleton.joints() {
+            commands.entity(joint).try_remove::<AnimatedBy>();
+        }
+    };
+    for (entity, skeleton) in &started {
+        leave_player(&mut commands, skeleton);
+        commands.entity(entity).insert(BodyCrowdPose {
+            phase: entity.index_u32(),
+            interval: 1,
+            root: skeleton.joints().first().copied(),
+            ..Default::default()
+        });
+    }
+    for (skeleton, mut state) in &mut rejointed {
+        let root = skeleton.joints().first().copied();
+        if state.root != root {
+            state.root = root;
+            leave_player(&mut commands, skeleton);
+        }
+    }
+    for entity in stopped.read() {
+        if let Ok(skeleton) = skeletons.get(entity) {
+            for &joint in skeleton.joints() {
+                commands.entity(joint).try_insert(AnimatedBy(entity));
+            }
+            commands.entity(entity).try_remove::<BodyCrowdPose>();
+        }
+    }
+}
+
+/// Whether a body or one of its level entities was seen by a camera last frame (always in an
+/// app that does not compute visibility: `computed` false, or a body without `ViewVisibility`).
+fn seen(
+    computed: bool,
+    own: Option<&ViewVisibility>,
+    levels: Option<&BodyLodMeshes>,
+    visibility: &Query<&ViewVisibility>,
+) -> bool {
+    let (Some(own), true) = (own, computed) else {
+        return true;
+    };
+    own.get()
+        || levels.is_some_and(|l| {
+            l.entities()
+                .any(|(_, e)| visibility.get(e).is_ok_and(|v| v.get()))
+        })
+}
+
+/// The bodies sampled by [`sample_crowd`]: their player, skeleton and pose, and what decides
+/// their interval.
+type CrowdBody<'a> = (
+    Entity,
+    &'a mut BodyClipPlayer,
+    Ref<'a, BodySkeletonJoints>,
+    &'a mut BodyCrowdPose,
+    &'a GlobalTransform,
+    (
+        Option<&'a BodyShapeMesh>,
+        Option<&'a BodyLod>,
+        Option<&'a BodyLodMeshes>,
+        Option<&'a ViewVisibility>,
+        Has<BodyOutfit>,
+    ),
+);
+
+/// Advances every crowd body's time, and samples those that are due (see the module docs):
+/// bodies in parallel, nothing allocated once each body has sampled once.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system's parameters are its data access"
+)]
+pub(super) fn sample_crowd(
+    mut bodies: Query<CrowdBody<'_>, Without<BodyJoint>>,
+    visibility: Query<&ViewVisibility>,
+    cameras: Query<(&Camera, &GlobalTransform), Without<BodyJoint>>,
+    clips: Res<Assets<BodyClip>>,
+    models: Res<Assets<BodyModel>>,
+    layouts: Res<BodyModelLayouts>,
+    settings: Res<CrowdAnimationSettings>,
+    time: Res<Time>,
+    clock: Res<CrowdClock>,
+    mut stats: ResMut<CrowdAnimationStats>,
+    ranges: Option<Res<VisibleEntityRanges>>,
+    mut eyes: Local<Vec<Vec3>>,
+) {
+    // (Bevy's visibility systems run: its camera plugin is in)
+    let computed = ranges.is_some();
+    eyes.clear();
+    eyes.extend(
+        cameras
+            .iter()
+            .filter(|(c, _)| c.is_active)
+            .map(|(_, t)| t.translation()),
+    );
+    let delta = time.delta_secs();
+    let asked = AtomicUsize::new(0);
+    let sampled = AtomicUsize::new(0);
+    let frozen = AtomicUsize::new(0);
+    let by_interval: [AtomicUsize; 5] = Default::default();
+    let budget = settings.budget.unwrap_or(usize::MAX);
+    bodies.par_iter_mut().for_each(
+        |(_, mut player, skeleton, mut state, place, (mesh, lod, levels, view, dressed))| {
+            let state = &mut *state;
+            state.sampled = false;
+            let seeked = player.is_changed();
+            let speed = player.speed;
+            let player = player.bypass_change_detection();
+            let (Some(clip), Some(model)) = (clips.get(&player.clip), models.get(skeleton.model))
+            else {
+                return;
+            };
+            // (looping, kept within one loop so that it stays precise)
+            player.time = (player.time + delta * speed).rem_euclid(clip.clip().duration());
+            let (Some(rig), Some(layout)) = (model.rig(), layouts.get(skeleton.model)) else {
+                return;
+            };
+            let bones = skeleton.joints().len();
+            if rig.bones.len() != bones || clip.clip().keys()[0].rotations.len() != bones {
+                return; // another model's clip: left as it is
+            }
+            // the finest level drawn, from the nearest camera
+            let distance = eyes
+                .iter()
+                .map(|e| e.distance(place.translation()))
+                .fold(f32::INFINITY, f32::min);
+            let available = layout.level_count();
+            let level = match (lod, mesh) {
+                (Some(lod), _) if distance.is_finite() => lod.finest_drawn(distance, available),
+                (_, Some(mesh)) => mesh.level(),
+                _ => 0,
+            };
+            let seen = seen(computed, view, levels, &visibility);
+            let interval = settings.interval(level, seen);
+            state.interval = interval;
+            by_interval[(interval.ilog2() as usize).min(4)].fetch_add(1, Ordering::Relaxed);
+            // from the frozen-fingers level on the meshes draw the fingers at rest on the hands
+            let coarse = level >= FROZEN_FINGERS_LEVEL;
+            let frozen_now = coarse && settings.freeze_fingers && !dressed;
+            if frozen_now {
+                frozen.fetch_add(1, Ordering::Relaxed);
+            }
+            state.since = state.since.saturating_add(1);
+            let first = state.bones.len() != bones;
+            // (a body whose fingers thaw is sampled at once: its finer level draws them)
+            let changed = first || seeked || skeleton.is_changed() || frozen_now != state.frozen;
+            let on_phase = clock.frame.wrapping_add(state.phase) % interval == 0;
+            // (a body that missed its frame, held back by the budget, tries again each frame)
+            if !(changed || on_phase || state.since > interval) {
+                return;
+            }
+            let urgent = changed || state.since >= interval.saturating_mul(2);
+            if asked.fetch_add(1, Ordering::Relaxed) >= budget && !urgent {
+                return;
+            }
+            sampled.fetch_add(1, Ordering::Relaxed);
+            let still: &[bool] = if coarse { &skeleton.fingers } else { &[] };
+            clip.clip().sample_into(player.time, still, &mut state.pose);
+            state.bones.resize(bones, Affine3A::IDENTITY);
+            state.scratch.resize(bones, Affine3A::IDENTITY);
+            let rest = skeleton.rest();
+            rest.posed_world(rig, &state.pose, &mut state.bones);
+            let contacts = &skeleton.ground.contacts;
+            state.lift = match layout.contacts.as_ref() {
+                Some(c) if contacts.points().len() == c.vertices().len() => c.lift_posed(
+                    rig,
+                    rest,
+                    contacts,
+                    &state.pose,
+                    &state.bones,
+                    &mut state.scratch,
+                ),
+                _ => 0.0,
+            };
+            for bone in &mut state.bones {
+                bone.translation.y += state.lift;
+            }
+            state.frozen = frozen_now;
+            state.since = 0;
+            state.sampled = true;
+        },
+    );
+    stats.bodies = bodies.iter().len();
+    stats.sampled = sampled.into_inner();
+    stats.frozen_fingers = frozen.into_inner();
+    stats.by_interval = by_interval.map(AtomicUsize::into_inner);
+}
+
+/// Writes every crowd joint's `GlobalTransform` (body × bone) where its body was sampled this
+/// frame, the body moved, or propagation wrote the joint; joints in parallel.
+pub(super) fn write_crowd_joints(
+    mut joints: Query<(&BodyJoint, &mut GlobalTransform)>,
+    bodies: Query<(&BodyCrowdPose, &BodySkeletonJoints, Ref<GlobalTransform>), Without<BodyJoint>>,
+) {
+    joints.par_iter_mut().for_each(|(joint, mut global)| {
+        let Ok((state, skeleton, place)) = bodies.get(joint.body) else {
+            return; // the joint-entity path
+        };
+        let bone = usize::from(joint.bone);
+        let stale = global.is_changed() || place.is_changed();
+        if !(state.sampled || stale) {
+            return;
+        }
+        if state.frozen && !stale && skeleton.fingers.get(bone) == Some(&true) {
+            return;
+        }
+        if let Some(local) = state.bones.get(bone) {
+            *global = GlobalTransform::from(place.affine() * *local);
+        }
+    });
+}
+
+/// Marks what a game parented to a joint (or moved off one): the crowd path writes it after its
+/// joint.
+#[expect(
+    clippy::type_complexity,
+    reason = "a system's parameters are its data access"
+)]
+pub(super) fn mark_joint_attachments(
+    mut commands: Commands,
+    moved: Query<(Entity, &ChildOf, Has<FollowsBodyJoint>), (Changed<ChildOf>, Without<BodyJoint>)>,
+    joints: Query<(), With<BodyJoint>>,
+) {
+    for (entity, parent, marked) in &moved {
+        match (joints.contains(parent.parent()), marked) {
+            (true, false) => {
+                commands.entity(entity).try_insert(FollowsBodyJoint);
+            }
+            (false, true) => {
+                commands.entity(entity).try_remove::<FollowsBodyJoint>();
+            }
+            _ => {}
+        }
+    }
+}
+
+/// What hangs on a joint written this frame follows it, with everything below it.
+#[expect(
+    clippy::type_complexity,
+    reason = "a system's parameters are its data access"
+)]
+pub(super) fn follow_crowd_joints(
+    mut attached: Query<
+        (&ChildOf, &Transform, &mut GlobalTransform, Option<&Children>),
+        (With<FollowsBodyJoint>, Without<BodyJoint>),
+    >,
+    joints: Query<Ref<GlobalTransform>, With<BodyJoint>>,
+    mut below: Query<
+        (&Transform, &mut GlobalTransform, Option<&Children>),
+        (Without<FollowsBodyJoint>, Without<BodyJoint>),
+    >,
+    mut stack: Local<Vec<(Entity, GlobalTransform)>>,
+    clock: Res<CrowdClock>,
+    mut stats: ResMut<CrowdAnimationStats>,
+) {
+    for (parent, transform, mut global, children) in &mut attached {
+        let Ok(joint) = joints.get(parent.parent()) else {
+            continue;
+        };
+        if !joint.is_changed() {
+            continue;
+        }
+        *global = joint.mul_transform(*transform);
+        stack.clear();
+        stack.extend(children.into_iter().flatten().map(|&c| (c, *global)));
+        while let Some((entity, parent_global)) = stack.pop() {
+            if let Ok((transform, mut global, children)) = below.get_mut(entity) {
+                *global = parent_global.mul_transform(*transform);
+                stack.extend(children.into_iter().flatten().map(|&c| (c, *global)));
+            }
+        }
+    }
+    stats.cost = clock.started.elapsed();
+}
