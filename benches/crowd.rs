@@ -76,8 +76,10 @@ fn walking_crowd(count: usize, path: Path) -> App {
     let focus = Vec3::new(0.0, 0.6, -depth * 0.35);
     let distance = 4.0 + depth * 0.9 + (count as f32).sqrt() * 0.35;
     let eye = focus + Vec3::new(0.0, 0.32f32.sin(), 0.32f32.cos()) * distance;
-    app.world_mut()
-        .spawn((Camera3d::default(), Transform::from_translation(eye).looking_at(focus, Vec3::Y)));
+    app.world_mut().spawn((
+        Camera3d::default(),
+        Transform::from_translation(eye).looking_at(focus, Vec3::Y),
+    ));
     for i in 0..count {
         let (row, column) = (i / per_row, i % per_row);
         let width = (per_row - 1) as f32 * 0.75;
@@ -111,7 +113,10 @@ fn walking_crowd(count: usize, path: Path) -> App {
     }
     let world = app.world_mut();
     assert_eq!(world.query::<&BodyShapeMesh>().iter(world).count(), count);
-    assert_eq!(world.query::<&BodySkeletonJoints>().iter(world).count(), count);
+    assert_eq!(
+        world.query::<&BodySkeletonJoints>().iter(world).count(),
+        count
+    );
     if matches!(path, Path::Crowd { .. }) {
         assert_eq!(world.resource::<CrowdAnimationStats>().bodies, count);
     }

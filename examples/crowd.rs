@@ -33,8 +33,8 @@
 //! over N frames`, and exits (`benches/gpu_crowd.sh` runs it).
 //!
 //! `--headless`: the same scene without a window or renderer (the camera is still there, for the
-//! levels of detail and the animation's), both cores for compute: with `--time-frames N` the
-//! median is the main world's update.
+//! levels of detail and the animation's; nothing computes visibility, so every body counts as
+//! seen), both cores for compute: with `--time-frames N` the median is the main world's update.
 //!
 //! Keys: R re-draws every body; Space (held) re-draws one random body per frame, which costs one
 //! body's update, not N. `--screenshot PATH [--frames N]` saves a PNG and exits.
@@ -127,7 +127,6 @@ fn main() -> AppExit {
             bevy::mesh::MeshPlugin,
             TransformPlugin,
             bevy::animation::AnimationPlugin,
-            bevy::camera::CameraPlugin,
             bodies,
         ));
     } else {
@@ -584,7 +583,14 @@ fn first_frame(
     mut crowd: ResMut<Crowd>,
     built: Query<(), With<BodyShapeMesh>>,
     backlog: Res<BodyReshapeBacklog>,
-    still: Query<(), (With<BodyShape>, Without<AnimationPlayer>, Without<BodyClipPlayer>)>,
+    still: Query<
+        (),
+        (
+            With<BodyShape>,
+            Without<AnimationPlayer>,
+            Without<BodyClipPlayer>,
+        ),
+    >,
 ) {
     if crowd.first_frame.is_none()
         && crowd.variety.is_none()

@@ -11,9 +11,9 @@ use bevy::mesh::skinning::{SkinnedMesh, SkinnedMeshInverseBindposes};
 use bevy::prelude::*;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BODY_CLIP_LABEL, BodyClip, BodyClipPlayer, BodyCrowdPose, BodyLod, BodyModelPlugin,
-    BodyRender, BodyShape, BodySkeleton, BodySkeletonJoints, CrowdAnimationSettings,
-    CrowdAnimationStats, FROZEN_FINGERS_LEVEL, RetargetSettings, animation_clip,
+    BODY_CLIP_LABEL, BodyClip, BodyClipPlayer, BodyCrowdPose, BodyLod, BodyModelPlugin, BodyRender,
+    BodyShape, BodySkeleton, BodySkeletonJoints, CrowdAnimationSettings, CrowdAnimationStats,
+    FROZEN_FINGERS_LEVEL, RetargetSettings, animation_clip,
 };
 use bevy_pca_body::rig::Motion;
 use common::{ASSETS, headless_app, load_model, model_of, update_until};
@@ -75,14 +75,28 @@ fn worst_difference(a: &[Mat4], b: &[Mat4]) -> f32 {
     assert_eq!(a.len(), b.len());
     a.iter()
         .zip(b)
-        .map(|(a, b)| (*a - *b).abs().to_cols_array().into_iter().fold(0.0, f32::max))
+        .map(|(a, b)| {
+            (*a - *b)
+                .abs()
+                .to_cols_array()
+                .into_iter()
+                .fold(0.0, f32::max)
+        })
         .fold(0.0, f32::max)
 }
 
 /// Sets the joint-entity body's player to `time` and the crowd body's clip time to it, and runs
 /// a frame.
-fn seek_both(app: &mut App, (entities, node): (Entity, AnimationNodeIndex), crowd: Entity, time: f32) {
-    let mut player = app.world_mut().get_mut::<AnimationPlayer>(entities).unwrap();
+fn seek_both(
+    app: &mut App,
+    (entities, node): (Entity, AnimationNodeIndex),
+    crowd: Entity,
+    time: f32,
+) {
+    let mut player = app
+        .world_mut()
+        .get_mut::<AnimationPlayer>(entities)
+        .unwrap();
     player.animation_mut(node).unwrap().seek_to(time);
     app.world_mut()
         .get_mut::<BodyClipPlayer>(crowd)
@@ -134,7 +148,13 @@ fn the_crowd_path_skins_as_the_joint_entity_path_on_both_render_paths() {
     update_until(&mut app, 3000, move |app| {
         app.world().resource::<Assets<BodyClip>>().contains(id)
     });
-    let captured_duration = app.world().resource::<Assets<BodyClip>>().get(id).unwrap().clip().duration();
+    let captured_duration = app
+        .world()
+        .resource::<Assets<BodyClip>>()
+        .get(id)
+        .unwrap()
+        .clip()
+        .duration();
     // (a body far from the mean, whose lift onto the ground is centimetres)
     let coefficients = [2.8, -2.5, 2.0, 2.5, -2.2, 1.5];
     for render in [BodyRender::OwnMesh, BodyRender::SharedMesh] {
@@ -191,7 +211,12 @@ fn a_body_switches_between_the_paths_without_a_respawn() {
     let reference = spawn_body(&mut app, &handle, &coefficients, BodyRender::OwnMesh);
     let reference_node = play_entities(&mut app, reference, walk_clip);
     update_until(&mut app, 100, |app| ready(app, &[body, reference]));
-    let joints = app.world().get::<BodySkeletonJoints>(body).unwrap().joints().to_vec();
+    let joints = app
+        .world()
+        .get::<BodySkeletonJoints>(body)
+        .unwrap()
+        .joints()
+        .to_vec();
     let at = |app: &mut App, time: f32| {
         for (b, n) in [(body, node), (reference, reference_node)] {
             let mut player = app.world_mut().get_mut::<AnimationPlayer>(b).unwrap();
@@ -202,9 +227,11 @@ fn a_body_switches_between_the_paths_without_a_respawn() {
     at(&mut app, 0.3);
     assert!(worst_difference(&skinning(&app, body), &skinning(&app, reference)) <= 1e-5);
     // onto the crowd path: the wave, whatever its player says
-    app.world_mut()
-        .entity_mut(body)
-        .insert(BodyClipPlayer::new(wave_clip.clone()).at(0.4).with_speed(0.0));
+    app.world_mut().entity_mut(body).insert(
+        BodyClipPlayer::new(wave_clip.clone())
+            .at(0.4)
+            .with_speed(0.0),
+    );
     at(&mut app, 0.3);
     at(&mut app, 0.5);
     let waving = spawn_body(&mut app, &handle, &coefficients, BodyRender::OwnMesh);
@@ -219,7 +246,9 @@ fn a_body_switches_between_the_paths_without_a_respawn() {
     );
     assert!(worst_difference(&skinning(&app, body), &skinning(&app, reference)) > 0.01);
     assert!(
-        joints.iter().all(|&j| app.world().get::<bevy::animation::AnimatedBy>(j).is_none()),
+        joints
+            .iter()
+            .all(|&j| app.world().get::<bevy::animation::AnimatedBy>(j).is_none()),
         "its joints left the animation player"
     );
     // and back: its player walks it again, with the same joint entities
@@ -227,7 +256,13 @@ fn a_body_switches_between_the_paths_without_a_respawn() {
     at(&mut app, 0.6);
     at(&mut app, 0.7);
     assert!(worst_difference(&skinning(&app, body), &skinning(&app, reference)) <= 1e-5);
-    assert_eq!(app.world().get::<BodySkeletonJoints>(body).unwrap().joints(), &joints[..]);
+    assert_eq!(
+        app.world()
+            .get::<BodySkeletonJoints>(body)
+            .unwrap()
+            .joints(),
+        &joints[..]
+    );
     assert!(app.world().get::<BodyCrowdPose>(body).is_none());
 }
 
@@ -242,7 +277,9 @@ fn what_hangs_on_a_joint_follows_it_on_the_crowd_path() {
         .resource_mut::<Assets<BodyClip>>()
         .add(BodyClip::new(Motion::Walk.clip(&model).unwrap()));
     let body = spawn_body(&mut app, &handle, &[], BodyRender::OwnMesh);
-    app.world_mut().entity_mut(body).insert(BodyClipPlayer::new(walk));
+    app.world_mut()
+        .entity_mut(body)
+        .insert(BodyClipPlayer::new(walk));
     update_until(&mut app, 100, |app| ready(app, &[body]));
     let hand = app
         .world()
@@ -329,7 +366,11 @@ fn far_bodies_are_sampled_less_often_on_staggered_frames() {
     let mut per_frame = Vec::new();
     let mut finger_writes = [0usize; 4];
     let joint_world = |app: &App, body: Entity, bone: usize| {
-        let joint = app.world().get::<BodySkeletonJoints>(body).unwrap().joints()[bone];
+        let joint = app
+            .world()
+            .get::<BodySkeletonJoints>(body)
+            .unwrap()
+            .joints()[bone];
         *app.world().get::<GlobalTransform>(joint).unwrap()
     };
     let mut last_fingers: Vec<Vec<GlobalTransform>> = bodies
@@ -359,7 +400,12 @@ fn far_bodies_are_sampled_less_often_on_staggered_frames() {
     for (i, &(d, b)) in bodies.iter().enumerate() {
         let interval = app.world().get::<BodyCrowdPose>(b).unwrap().interval();
         assert_eq!(interval, [1, 1, 2, 4][d], "body at {} m", distances[d]);
-        assert_eq!(samples[i], 16 / interval as usize, "body at {} m", distances[d]);
+        assert_eq!(
+            samples[i],
+            16 / interval as usize,
+            "body at {} m",
+            distances[d]
+        );
     }
     // staggered: each frame samples 32 near bodies, 8 at level 2 and 4 at level 3
     assert!(
@@ -429,7 +475,11 @@ fn the_budget_caps_the_bodies_sampled_and_none_waits_past_twice_its_interval() {
                 since[i] = 0;
             } else {
                 since[i] += 1;
-                assert!(since[i] < 8, "frame {frame}: body {i} waited {} frames", since[i]);
+                assert!(
+                    since[i] < 8,
+                    "frame {frame}: body {i} waited {} frames",
+                    since[i]
+                );
             }
         }
     }

@@ -687,6 +687,57 @@ fn the_pruned_contact_search_is_the_exhaustive_one_in_wild_poses() {
 }
 
 #[test]
+fn the_crowd_paths_fused_posing_is_posed_world_and_lift() {
+    // the crowd animation path's per-body step (`posed_and_lifted`, the body and the mean body
+    // composed together) against the plain `posed_world` and `lift`, in wild poses with root
+    // motion, on random bodies
+    let model = model();
+    let rig = model.rig().unwrap();
+    let contacts = ContactPoints::new(&model).unwrap();
+    let mut rng = NormalRng::new(12);
+    let n = rig.bones.len();
+    let (mut world, mut scratch, mut reference) = (
+        vec![glam::Affine3A::IDENTITY; n],
+        vec![glam::Affine3A::IDENTITY; n],
+        vec![glam::Affine3A::IDENTITY; n],
+    );
+    let mut worst = (0.0f32, 0.0f32);
+    for coefficients in model.sample(21, 20, Some(3.0)).unwrap() {
+        let rest = model.rest_skeleton(&coefficients).unwrap();
+        let body = contacts.body(&coefficients, &rest).unwrap();
+        for _ in 0..20 {
+            let mut pose = Pose::rest(n);
+            for q in &mut pose.rotations {
+                let axis = Vec3::new(
+                    rng.next_normal() as f32,
+                    rng.next_normal() as f32,
+                    rng.next_normal() as f32,
+                )
+                .normalize_or(Vec3::X);
+                *q = Quat::from_axis_angle(axis, 0.6 * rng.next_normal() as f32);
+            }
+            pose.root_translation = Vec3::new(0.3, -0.2, 0.5) * rng.next_normal() as f32;
+            let lift =
+                contacts.posed_and_lifted(rig, &rest, &body, &pose, &mut world, &mut scratch);
+            let expected = contacts.lift(rig, &rest, &body, &pose, &mut scratch);
+            rest.posed_world(rig, &pose, &mut reference);
+            worst.0 = worst.0.max((lift - expected).abs());
+            for (a, b) in world.iter().zip(&reference) {
+                let b = glam::Affine3A::from_translation(Vec3::Y * expected) * *b;
+                let d = (glam::Mat4::from(*a) - glam::Mat4::from(b))
+                    .abs()
+                    .to_cols_array()
+                    .into_iter()
+                    .fold(0.0, f32::max);
+                worst.1 = worst.1.max(d);
+            }
+        }
+    }
+    assert!(worst.0 <= 1e-6, "lifts {} m apart", worst.0);
+    assert!(worst.1 <= 1e-5, "bone transforms {} apart", worst.1);
+}
+
+#[test]
 fn a_walk_round_tripped_through_blenders_exporter_plays_the_same_joints() {
     // our walk, imported into Blender and exported by Blender's own glTF exporter (its bone
     // axes, an Armature node, resampled at 24 frames a second): read back and retargeted, it

@@ -423,22 +423,21 @@ pub(super) fn sample_crowd(
             state.bones.resize(bones, Affine3A::IDENTITY);
             state.scratch.resize(bones, Affine3A::IDENTITY);
             let rest = skeleton.rest();
-            rest.posed_world(rig, &state.pose, &mut state.bones);
             let contacts = &skeleton.ground.contacts;
             state.lift = match layout.contacts.as_ref() {
-                Some(c) if contacts.points().len() == c.vertices().len() => c.lift_posed(
+                Some(c) if contacts.points().len() == c.vertices().len() => c.posed_and_lifted(
                     rig,
                     rest,
                     contacts,
                     &state.pose,
-                    &state.bones,
+                    &mut state.bones,
                     &mut state.scratch,
                 ),
-                _ => 0.0,
+                _ => {
+                    rest.posed_world(rig, &state.pose, &mut state.bones);
+                    0.0
+                }
             };
-            for bone in &mut state.bones {
-                bone.translation.y += state.lift;
-            }
             state.frozen = frozen_now;
             state.since = 0;
             state.sampled = true;
@@ -505,7 +504,12 @@ pub(super) fn mark_joint_attachments(
 )]
 pub(super) fn follow_crowd_joints(
     mut attached: Query<
-        (&ChildOf, &Transform, &mut GlobalTransform, Option<&Children>),
+        (
+            &ChildOf,
+            &Transform,
+            &mut GlobalTransform,
+            Option<&Children>,
+        ),
         (With<FollowsBodyJoint>, Without<BodyJoint>),
     >,
     joints: Query<Ref<GlobalTransform>, With<BodyJoint>>,

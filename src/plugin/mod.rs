@@ -70,6 +70,7 @@ pub use crowd::{
 };
 pub use events::{BodyBuilt, BodyDressed, BodyModelFailed, BodySkeletonReady};
 pub use items::{BodyItem, BodyItemLoader, BodyItemLoaderError};
+pub use layout::FROZEN_FINGERS_LEVEL;
 pub use loader::{
     BodyModelAssetLabel, BodyModelLoader, BodyModelLoaderError, BodyModelLoaderSettings,
     DEFAULT_MODEL,
@@ -79,7 +80,6 @@ pub use lod::BodyLodMaterialPlugin;
 pub use lod::{BodyLod, BodyLodMeshes};
 #[cfg(feature = "gltf")]
 pub use motion_assets::GltfClipsLoader;
-pub use layout::FROZEN_FINGERS_LEVEL;
 pub use motion_assets::{
     BODY_CLIP_LABEL, BodyClip, BvhClipLoader, ClipLoaderError, GltfClips, RetargetSettings,
 };
@@ -96,15 +96,15 @@ pub use solve::{
 
 use budget::{ReshapeQueue, measure_reshapes, queue_reshapes};
 use crowd::{
-    CrowdClock, follow_crowd_joints, mark_joint_attachments, sample_crowd,
-    switch_animation_paths, write_crowd_joints,
+    CrowdClock, follow_crowd_joints, mark_joint_attachments, sample_crowd, switch_animation_paths,
+    write_crowd_joints,
 };
 use dress::{dress_bodies, shape_outfits, skin_outfits};
 use layout::BodyModelLayouts;
 use loader::{ClipAssets, LoadedLayouts};
 use lod::reset_changed_lods;
-use shared::{SharedBodyMeshes, reset_changed_render};
 use root_motion::{apply_root_motion, ground_bodies};
+use shared::{SharedBodyMeshes, reset_changed_render};
 use skeleton::{attach_skeletons, update_skeletons};
 use solve::{TaskModels, finish_solves, forget_task_models, start_solves};
 use systems::{

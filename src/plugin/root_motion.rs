@@ -3,9 +3,9 @@
 //! placed from its rest offset, its ground offset, its [`BodyRootMotion`] and that lift (bodies on
 //! the crowd path are placed by it: [`super::crowd`]).
 
+use bevy::asset::Assets;
 use bevy::ecs::prelude::*;
 use bevy::math::{Affine3A, Quat, Vec3};
-use bevy::asset::Assets;
 use bevy::transform::components::Transform;
 
 use crate::model::BodyModel;

@@ -18,7 +18,7 @@
 //! points' lowest is within 6 mm of the mesh's, and a grounded body's lowest vertex within 2.1 mm
 //! of where the rule puts it.
 
-use glam::{Affine3A, Vec3};
+use glam::{Affine3A, Mat3A, Vec3, Vec3A};
 
 use crate::model::{BodyModel, Rig, SkinInfluences, SubsetModel};
 
@@ -317,6 +317,77 @@ impl ContactPoints {
         }
         let own = self.lowest_skinned(body, matrices);
         self.lift_between(rest, body, mean, own)
+    }
+
+    /// [`RestSkeleton::posed_world`] of `body` (its rest skeleton `rest`) under `pose` into
+    /// `world`, moved up by [`Self::lift`], which it returns: the bones are composed once for the
+    /// body and once for the mean body, sharing each bone's local rotation (the same for every
+    /// body of a model). `scratch` is of the rig's bone count. Allocates nothing: the crowd
+    /// animation path's per-body step (the tests hold it to `posed_world` and `lift`).
+    ///
+    /// # Panics
+    /// As [`Self::lift_posed`].
+    pub fn posed_and_lifted(
+        &self,
+        rig: &Rig,
+        rest: &RestSkeleton,
+        body: &BodyContacts,
+        pose: &Pose,
+        world: &mut [Affine3A],
+        scratch: &mut [Affine3A],
+    ) -> f32 {
+        let mean_rest = &self.mean_rest;
+        if mean_rest.local_rotation != rest.local_rotation {
+            // (rest frames of their own: composed apart)
+            rest.posed_world(rig, pose, world);
+            let lift = self.lift_posed(rig, rest, body, pose, world, scratch);
+            for bone in world.iter_mut() {
+                bone.translation.y += lift;
+            }
+            return lift;
+        }
+        let (own_root, mean_root) = (
+            rest.root_offset(pose.root_translation),
+            mean_rest.root_offset(pose.root_translation),
+        );
+        for (b, bone) in rig.bones.iter().enumerate() {
+            let rotation =
+                Mat3A::from_quat((rest.local_rotation[b] * pose.rotations[b]).normalize());
+            let (mut own, mut mean) = (
+                Vec3A::from(rest.local_translation[b]),
+                Vec3A::from(mean_rest.local_translation[b]),
+            );
+            if b == 0 {
+                own += Vec3A::from(own_root);
+                mean += Vec3A::from(mean_root);
+            }
+            let (own, mean) = (
+                Affine3A::from_mat3_translation(rotation.into(), own.into()),
+                Affine3A::from_mat3_translation(rotation.into(), mean.into()),
+            );
+            (world[b], scratch[b]) = match bone.parent {
+                None => (own, mean),
+                Some(p) => (world[usize::from(p)] * own, scratch[usize::from(p)] * mean),
+            };
+        }
+        assert_eq!(
+            body.points.len(),
+            self.skin.len(),
+            "one point per contact vertex"
+        );
+        for (m, inverse) in scratch.iter_mut().zip(&self.mean.rest_inverse) {
+            *m *= *inverse;
+        }
+        let mean = self.lowest_skinned(&self.mean, scratch);
+        for ((m, w), inverse) in scratch.iter_mut().zip(&*world).zip(&body.rest_inverse) {
+            *m = *w * *inverse;
+        }
+        let own = self.lowest_skinned(body, scratch);
+        let lift = self.lift_between(rest, body, mean, own);
+        for bone in world.iter_mut() {
+            bone.translation.y += lift;
+        }
+        lift
     }
 
     /// The lift that puts a body whose lowest posed point is `own` where the mean body's,

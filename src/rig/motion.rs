@@ -94,16 +94,17 @@ impl Clip {
         let (i, j, t) = self.segment(time);
         let (a, b) = (&self.keys[i], &self.keys[j]);
         out.rotations.clear();
-        out.rotations.extend(
-            a.rotations
-                .iter()
-                .zip(&b.rotations)
-                .enumerate()
-                .map(|(bone, (a, b))| match frozen.get(bone) {
-                    Some(true) => Quat::IDENTITY,
-                    _ => a.slerp(*b, t),
-                }),
-        );
+        out.rotations
+            .extend(
+                a.rotations
+                    .iter()
+                    .zip(&b.rotations)
+                    .enumerate()
+                    .map(|(bone, (a, b))| match frozen.get(bone) {
+                        Some(true) => Quat::IDENTITY,
+                        _ => a.slerp(*b, t),
+                    }),
+            );
         out.root_translation = a.root_translation.lerp(b.root_translation, t);
     }
 
