@@ -151,6 +151,14 @@ fn crowds(c: &mut Criterion) {
                 );
             }
             group.bench_function(name, |b| b.iter(|| app.update()));
+            if let Path::Crowd { .. } = path {
+                let stats = app.world().resource::<CrowdAnimationStats>();
+                eprintln!(
+                    "{count} bodies, {name}: the crowd path's systems took {:.2} ms of the last frame ({} bodies sampled)",
+                    stats.cost.as_secs_f64() * 1e3,
+                    stats.sampled
+                );
+            }
         }
         group.finish();
     }

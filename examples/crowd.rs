@@ -32,9 +32,9 @@
 //! systems) and prints the mean and the slowest, then, as its last line, `median X ms a frame
 //! over N frames`, and exits (`benches/gpu_crowd.sh` runs it).
 //!
-//! `--headless`: the same scene without a window or renderer (the camera is still there, for the
-//! levels of detail and the animation's; nothing computes visibility, so every body counts as
-//! seen), both cores for compute: with `--time-frames N` the median is the main world's update.
+//! `--headless`: the same scene without a window or renderer (the camera is still there, with
+//! Bevy's visibility and levels of detail, for the animation's), both cores for compute: with
+//! `--time-frames N` the median is the main world's update.
 //!
 //! Keys: R re-draws every body; Space (held) re-draws one random body per frame, which costs one
 //! body's update, not N. `--screenshot PATH [--frames N]` saves a PNG and exits.
@@ -127,6 +127,8 @@ fn main() -> AppExit {
             bevy::mesh::MeshPlugin,
             TransformPlugin,
             bevy::animation::AnimationPlugin,
+            // (visibility and levels of detail from the camera, as in a window)
+            bevy::camera::CameraPlugin,
             bodies,
         ));
     } else {

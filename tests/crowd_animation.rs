@@ -381,12 +381,12 @@ fn far_bodies_are_sampled_less_often_on_staggered_frames() {
         std::thread::sleep(std::time::Duration::from_millis(5));
         let before: Vec<_> = bodies
             .iter()
-            .map(|&(_, b)| app.world().get::<BodyCrowdPose>(b).unwrap().pose().clone())
+            .map(|&(_, b)| app.world().get::<BodyCrowdPose>(b).unwrap().samples())
             .collect();
         app.update();
         per_frame.push(app.world().resource::<CrowdAnimationStats>().sampled);
         for (i, &(d, b)) in bodies.iter().enumerate() {
-            if app.world().get::<BodyCrowdPose>(b).unwrap().pose() != &before[i] {
+            if app.world().get::<BodyCrowdPose>(b).unwrap().samples() != before[i] {
                 samples[i] += 1;
             }
             let now: Vec<_> = fingers.iter().map(|&f| joint_world(&app, b, f)).collect();
@@ -461,7 +461,7 @@ fn the_budget_caps_the_bodies_sampled_and_none_waits_past_twice_its_interval() {
         let overdue = since.iter().filter(|&&s| s >= 7).count();
         let before: Vec<_> = bodies
             .iter()
-            .map(|&b| app.world().get::<BodyCrowdPose>(b).unwrap().pose().clone())
+            .map(|&b| app.world().get::<BodyCrowdPose>(b).unwrap().samples())
             .collect();
         app.update();
         let sampled = app.world().resource::<CrowdAnimationStats>().sampled;
@@ -471,7 +471,16 @@ fn the_budget_caps_the_bodies_sampled_and_none_waits_past_twice_its_interval() {
             "frame {frame}: {sampled} sampled, {overdue} overdue"
         );
         for (i, &b) in bodies.iter().enumerate() {
-            if app.world().get::<BodyCrowdPose>(b).unwrap().pose() != &before[i] {
+            // (few bodies sampled a frame: their joints are written one body after another)
+            let pose = app.world().get::<BodyCrowdPose>(b).unwrap();
+            let place = app.world().get::<GlobalTransform>(b).unwrap().affine();
+            let joints = app.world().get::<BodySkeletonJoints>(b).unwrap().joints();
+            for (bone, &joint) in joints.iter().enumerate() {
+                let written = app.world().get::<GlobalTransform>(joint).unwrap().affine();
+                let expected = place * pose.bone(bone).unwrap();
+                assert!(written.abs_diff_eq(expected, 1e-6), "body {i}, bone {bone}");
+            }
+            if pose.samples() != before[i] {
                 since[i] = 0;
             } else {
                 since[i] += 1;
@@ -482,5 +491,64 @@ fn the_budget_caps_the_bodies_sampled_and_none_waits_past_twice_its_interval() {
                 );
             }
         }
+    }
+}
+
+#[test]
+fn bodies_no_camera_sees_are_sampled_least() {
+    // Bevy's camera plugin computes visibility (frustum culling) in this headless app
+    let mut app = App::new();
+    app.add_plugins((
+        MinimalPlugins,
+        AssetPlugin {
+            file_path: ASSETS.to_string(),
+            ..Default::default()
+        },
+        bevy::mesh::MeshPlugin,
+        TransformPlugin,
+        bevy::animation::AnimationPlugin,
+        bevy::camera::CameraPlugin,
+        BodyModelPlugin::default(),
+    ));
+    app.finish();
+    app.cleanup();
+    let handle = load_model(&mut app, "bodies/makehuman.pcabody");
+    let model = model_of(&app, &handle);
+    let walk = app
+        .world_mut()
+        .resource_mut::<Assets<BodyClip>>()
+        .add(BodyClip::new(Motion::Walk.clip(&model).unwrap()));
+    app.world_mut().spawn((
+        Camera3d::default(),
+        Transform::from_xyz(0.0, 1.0, 0.0).looking_at(Vec3::new(0.0, 1.0, -1.0), Vec3::Y),
+    ));
+    // in front of the camera, and behind it
+    let bodies: Vec<(Entity, bool)> = [(-4.0, true), (4.0, false)]
+        .into_iter()
+        .map(|(z, seen)| {
+            let body = app
+                .world_mut()
+                .spawn((
+                    BodyShape::new(handle.clone(), vec![0.5]),
+                    BodyRender::SharedMesh,
+                    BodySkeleton,
+                    BodyClipPlayer::new(walk.clone()),
+                    Transform::from_xyz(0.0, 0.0, z),
+                ))
+                .id();
+            (body, seen)
+        })
+        .collect();
+    update_until(&mut app, 200, |app| {
+        ready(app, &bodies.iter().map(|b| b.0).collect::<Vec<_>>())
+            && app.world().resource::<CrowdAnimationStats>().bodies == 2
+    });
+    for _ in 0..4 {
+        app.update();
+    }
+    for (body, seen) in bodies {
+        let interval = app.world().get::<BodyCrowdPose>(body).unwrap().interval();
+        let unseen = CrowdAnimationSettings::default().unseen;
+        assert_eq!(interval, if seen { 1 } else { unseen }, "seen: {seen}");
     }
 }

@@ -701,6 +701,14 @@ fn the_crowd_paths_fused_posing_is_posed_world_and_lift() {
         vec![glam::Affine3A::IDENTITY; n],
         vec![glam::Affine3A::IDENTITY; n],
     );
+    // the bones below the hands
+    let mut fingers = vec![false; n];
+    for (b, bone) in rig.bones.iter().enumerate() {
+        if let Some(p) = bone.parent.map(usize::from) {
+            fingers[b] = fingers[p] || rig.bones[p].name.starts_with("hand_");
+        }
+    }
+    assert_eq!(fingers.iter().filter(|f| **f).count(), 30);
     let mut worst = (0.0f32, 0.0f32);
     for coefficients in model.sample(21, 20, Some(3.0)).unwrap() {
         let rest = model.rest_skeleton(&coefficients).unwrap();
@@ -717,12 +725,22 @@ fn the_crowd_paths_fused_posing_is_posed_world_and_lift() {
                 *q = Quat::from_axis_angle(axis, 0.6 * rng.next_normal() as f32);
             }
             pose.root_translation = Vec3::new(0.3, -0.2, 0.5) * rng.next_normal() as f32;
+            // every bone, or the fingers left at rest on the hands (not composed)
+            let skip = if rng.next_normal() > 0.0 {
+                for (q, _) in pose.rotations.iter_mut().zip(&fingers).filter(|(_, f)| **f) {
+                    *q = Quat::IDENTITY;
+                }
+                &fingers[..]
+            } else {
+                &[][..]
+            };
             let lift =
-                contacts.posed_and_lifted(rig, &rest, &body, &pose, &mut world, &mut scratch);
+                contacts.posed_and_lifted(rig, &rest, &body, &pose, skip, &mut world, &mut scratch);
             let expected = contacts.lift(rig, &rest, &body, &pose, &mut scratch);
             rest.posed_world(rig, &pose, &mut reference);
             worst.0 = worst.0.max((lift - expected).abs());
-            for (a, b) in world.iter().zip(&reference) {
+            let composed = (0..n).filter(|&b| !skip.get(b).copied().unwrap_or(false));
+            for (a, b) in composed.map(|b| (&world[b], &reference[b])) {
                 let b = glam::Affine3A::from_translation(Vec3::Y * expected) * *b;
                 let d = (glam::Mat4::from(*a) - glam::Mat4::from(b))
                     .abs()

@@ -4,7 +4,7 @@
 //! Bevy's skinning reads each joint entity's `GlobalTransform` (its `SkinnedMesh` lists them), so
 //! the joints stay: what changes is who writes them. After transform propagation the plugin samples
 //! each body's clip at its own time, composes its bones in hierarchy order with its own bone
-//! offsets and lifts it onto the ground ([`crate::rig::ContactPoints::lift_posed`]), bodies in
+//! offsets and lifts it onto the ground ([`crate::rig::ContactPoints::posed_and_lifted`]), bodies in
 //! parallel, into a [`BodyCrowdPose`] (bone transforms relative to the body); then every joint's
 //! `GlobalTransform` is written from it, joints in parallel, and what a game hung on a joint (a
 //! sword in the hand) follows it. A joint's `Transform` is not touched, so propagation skips the
@@ -26,7 +26,7 @@ use std::sync::atomic::{AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use bevy::animation::AnimatedBy;
-use bevy::asset::{Assets, Handle};
+use bevy::asset::{AssetId, Assets, Handle};
 use bevy::camera::Camera;
 use bevy::camera::visibility::{ViewVisibility, VisibleEntityRanges};
 use bevy::ecs::prelude::*;
@@ -39,7 +39,7 @@ use crate::model::BodyModel;
 use crate::rig::Pose;
 
 use super::components::BodyShapeMesh;
-use super::layout::{BodyModelLayouts, FROZEN_FINGERS_LEVEL};
+use super::layout::{BodyModelLayouts, FROZEN_FINGERS_LEVEL, ModelLayout};
 use super::lod::{BodyLod, BodyLodMeshes};
 use super::motion_assets::BodyClip;
 use super::outfit::BodyOutfit;
@@ -159,15 +159,14 @@ pub struct CrowdAnimationStats {
     pub cost: Duration,
 }
 
-/// Written by the plugin on a body with a [`BodyClipPlayer`] and joints: its pose as last
-/// sampled, and its bones there relative to the body entity.
+/// Written by the plugin on a body with a [`BodyClipPlayer`] and joints: its bones relative to
+/// the body entity as last sampled, and when it is sampled.
 #[derive(Component, Debug)]
 pub struct BodyCrowdPose {
-    pose: Pose,
+    /// Samples so far.
+    samples: u64,
     /// Bone `b`'s transform relative to the body entity, `[b]`, model units.
     bones: Vec<Affine3A>,
-    /// Scratch for the lift onto the ground.
-    scratch: Vec<Affine3A>,
     /// Frames since the last sample.
     since: u32,
     /// Which frames of its interval it is sampled on (its entity index: bodies spawned together
@@ -188,9 +187,8 @@ pub struct BodyCrowdPose {
 impl Default for BodyCrowdPose {
     fn default() -> Self {
         Self {
-            pose: Pose::rest(0),
+            samples: 0,
             bones: Vec::new(),
-            scratch: Vec::new(),
             since: 0,
             phase: 0,
             interval: 1,
@@ -203,11 +201,10 @@ impl Default for BodyCrowdPose {
 }
 
 impl BodyCrowdPose {
-    /// The pose as last sampled (rotations relative to each bone's rest; the root's translation
-    /// in hip heights).
+    /// How many times the body has been sampled.
     #[must_use]
-    pub fn pose(&self) -> &Pose {
-        &self.pose
+    pub fn samples(&self) -> u64 {
+        self.samples
     }
 
     /// Bone `b`'s transform relative to the body entity as last sampled (its lift onto the
@@ -221,6 +218,13 @@ impl BodyCrowdPose {
     #[must_use]
     pub fn interval(&self) -> u32 {
         self.interval
+    }
+
+    /// How far the last sample moved the body up onto the ground, model units
+    /// ([`crate::rig::ContactPoints::lift`]).
+    #[must_use]
+    pub fn lift(&self) -> f32 {
+        self.lift
     }
 }
 
@@ -311,6 +315,26 @@ fn seen(
         })
 }
 
+/// What each thread of [`sample_crowd`] keeps: its scratch, and the clip and model it last
+/// looked up.
+struct Worker<'a> {
+    pose: Pose,
+    scratch: Vec<Affine3A>,
+    clip: Option<(AssetId<BodyClip>, &'a BodyClip)>,
+    model: Option<(AssetId<BodyModel>, &'a BodyModel, &'a ModelLayout)>,
+}
+
+impl Default for Worker<'_> {
+    fn default() -> Self {
+        Self {
+            pose: Pose::rest(0),
+            scratch: Vec::new(),
+            clip: None,
+            model: None,
+        }
+    }
+}
+
 /// The bodies sampled by [`sample_crowd`]: their player, skeleton and pose, and what decides
 /// their interval.
 type CrowdBody<'a> = (
@@ -359,24 +383,36 @@ pub(super) fn sample_crowd(
     );
     let delta = time.delta_secs();
     let asked = AtomicUsize::new(0);
-    let sampled = AtomicUsize::new(0);
-    let frozen = AtomicUsize::new(0);
-    let by_interval: [AtomicUsize; 5] = Default::default();
-    let budget = settings.budget.unwrap_or(usize::MAX);
-    bodies.par_iter_mut().for_each(
-        |(_, mut player, skeleton, mut state, place, (mesh, lod, levels, view, dressed))| {
+    // (each thread's scratch stays in its cache; its last clip and model spare most lookups)
+    bodies.par_iter_mut().for_each_init(
+        Worker::default,
+        |worker,
+         (_, mut player, skeleton, mut state, place, (mesh, lod, levels, view, dressed))| {
             let state = &mut *state;
             state.sampled = false;
             let seeked = player.is_changed();
             let speed = player.speed;
             let player = player.bypass_change_detection();
-            let (Some(clip), Some(model)) = (clips.get(&player.clip), models.get(skeleton.model))
-            else {
-                return;
+            let clip = match worker.clip {
+                Some((id, clip)) if id == player.clip.id() => clip,
+                _ => match clips.get(&player.clip) {
+                    Some(clip) => worker.clip.insert((player.clip.id(), clip)).1,
+                    None => return,
+                },
             };
             // (looping, kept within one loop so that it stays precise)
             player.time = (player.time + delta * speed).rem_euclid(clip.clip().duration());
-            let (Some(rig), Some(layout)) = (model.rig(), layouts.get(skeleton.model)) else {
+            let (model, layout) = match worker.model {
+                Some((id, model, layout)) if id == skeleton.model => (model, layout),
+                _ => match (models.get(skeleton.model), layouts.get(skeleton.model)) {
+                    (Some(model), Some(layout)) => {
+                        worker.model = Some((skeleton.model, model, layout));
+                        (model, layout)
+                    }
+                    _ => return,
+                },
+            };
+            let Some(rig) = model.rig() else {
                 return;
             };
             let bones = skeleton.joints().len();
@@ -397,13 +433,9 @@ pub(super) fn sample_crowd(
             let seen = seen(computed, view, levels, &visibility);
             let interval = settings.interval(level, seen);
             state.interval = interval;
-            by_interval[(interval.ilog2() as usize).min(4)].fetch_add(1, Ordering::Relaxed);
             // from the frozen-fingers level on the meshes draw the fingers at rest on the hands
             let coarse = level >= FROZEN_FINGERS_LEVEL;
             let frozen_now = coarse && settings.freeze_fingers && !dressed;
-            if frozen_now {
-                frozen.fetch_add(1, Ordering::Relaxed);
-            }
             state.since = state.since.saturating_add(1);
             let first = state.bones.len() != bones;
             // (a body whose fingers thaw is sampled at once: its finer level draws them)
@@ -414,63 +446,128 @@ pub(super) fn sample_crowd(
                 return;
             }
             let urgent = changed || state.since >= interval.saturating_mul(2);
-            if asked.fetch_add(1, Ordering::Relaxed) >= budget && !urgent {
+            if let Some(budget) = settings.budget
+                && !urgent
+                && asked.fetch_add(1, Ordering::Relaxed) >= budget
+            {
                 return;
             }
-            sampled.fetch_add(1, Ordering::Relaxed);
             let still: &[bool] = if coarse { &skeleton.fingers } else { &[] };
-            clip.clip().sample_into(player.time, still, &mut state.pose);
+            let (pose, scratch) = (&mut worker.pose, &mut worker.scratch);
+            clip.clip().sample_into(player.time, still, pose);
             state.bones.resize(bones, Affine3A::IDENTITY);
-            state.scratch.resize(bones, Affine3A::IDENTITY);
+            scratch.resize(bones, Affine3A::IDENTITY);
             let rest = skeleton.rest();
             let contacts = &skeleton.ground.contacts;
+            // (fingers that are not written need not be composed)
+            let skip: &[bool] = if frozen_now { &skeleton.fingers } else { &[] };
             state.lift = match layout.contacts.as_ref() {
-                Some(c) if contacts.points().len() == c.vertices().len() => c.posed_and_lifted(
-                    rig,
-                    rest,
-                    contacts,
-                    &state.pose,
-                    &mut state.bones,
-                    &mut state.scratch,
-                ),
+                Some(c) if contacts.points().len() == c.vertices().len() => {
+                    c.posed_and_lifted(rig, rest, contacts, pose, skip, &mut state.bones, scratch)
+                }
                 _ => {
-                    rest.posed_world(rig, &state.pose, &mut state.bones);
+                    rest.posed_world(rig, pose, &mut state.bones);
                     0.0
                 }
             };
             state.frozen = frozen_now;
             state.since = 0;
             state.sampled = true;
+            state.samples += 1;
         },
     );
-    stats.bodies = bodies.iter().len();
-    stats.sampled = sampled.into_inner();
-    stats.frozen_fingers = frozen.into_inner();
-    stats.by_interval = by_interval.map(AtomicUsize::into_inner);
+    // (counted here, not with atomics shared by the threads above)
+    let mut counts = CrowdAnimationStats::default();
+    for (.., state, _, _) in &bodies {
+        counts.bodies += 1;
+        counts.sampled += usize::from(state.sampled);
+        counts.frozen_fingers += usize::from(state.frozen);
+        counts.by_interval[(state.interval.max(1).ilog2() as usize).min(4)] += 1;
+    }
+    counts.cost = stats.cost;
+    *stats = counts;
 }
 
+/// Joints (their body and bone) and their `GlobalTransform`, to write.
+type Joints<'w, 's, F = ()> = Query<'w, 's, (&'static BodyJoint, &'static mut GlobalTransform), F>;
+
+/// Crowd bodies as the joint writer reads them.
+type CrowdBodies<'w, 's> = Query<
+    'w,
+    's,
+    (
+        &'static BodyCrowdPose,
+        &'static BodySkeletonJoints,
+        Ref<'static, GlobalTransform>,
+    ),
+    Without<BodyJoint>,
+>;
+
 /// Writes every crowd joint's `GlobalTransform` (body × bone) where its body was sampled this
-/// frame, the body moved, or propagation wrote the joint; joints in parallel.
+/// frame, the body moved, or something else (propagation) wrote the joint. When a quarter of
+/// the bodies or more were sampled, every joint is visited, in parallel; else the joints someone
+/// else wrote are found by change detection (in parallel) and the sampled bodies' joints are
+/// written one body after another, which visits only those.
 pub(super) fn write_crowd_joints(
-    mut joints: Query<(&BodyJoint, &mut GlobalTransform)>,
-    bodies: Query<(&BodyCrowdPose, &BodySkeletonJoints, Ref<GlobalTransform>), Without<BodyJoint>>,
+    mut joints: ParamSet<(Joints, Joints<Changed<GlobalTransform>>)>,
+    bodies: CrowdBodies,
+    stats: Res<CrowdAnimationStats>,
 ) {
-    joints.par_iter_mut().for_each(|(joint, mut global)| {
-        let Ok((state, skeleton, place)) = bodies.get(joint.body) else {
-            return; // the joint-entity path
-        };
-        let bone = usize::from(joint.bone);
-        let stale = global.is_changed() || place.is_changed();
-        if !(state.sampled || stale) {
-            return;
+    if stats.sampled * 4 >= stats.bodies {
+        visit_joints(&mut joints.p0(), &bodies, true);
+        return;
+    }
+    visit_joints(&mut joints.p1(), &bodies, false);
+    let mut all = joints.p0();
+    for (state, skeleton, place) in &bodies {
+        let moved = place.is_changed();
+        if !(state.sampled || moved) {
+            continue;
         }
-        if state.frozen && !stale && skeleton.fingers.get(bone) == Some(&true) {
-            return;
+        for (bone, &joint) in skeleton.joints().iter().enumerate() {
+            if state.frozen && !moved && skeleton.fingers.get(bone) == Some(&true) {
+                continue;
+            }
+            if let (Ok((_, mut global)), Some(local)) = (all.get_mut(joint), state.bones.get(bone))
+            {
+                *global = GlobalTransform::from(place.affine() * *local);
+            }
         }
-        if let Some(local) = state.bones.get(bone) {
-            *global = GlobalTransform::from(place.affine() * *local);
-        }
-    });
+    }
+}
+
+/// [`write_crowd_joints`] over the joints `query` holds, in parallel: each is written where its
+/// body was sampled or moved or it was written by someone else, or always unless `visit_all`
+/// (a query of the joints someone else wrote).
+fn visit_joints<F: bevy::ecs::query::QueryFilter>(
+    query: &mut Joints<F>,
+    bodies: &CrowdBodies,
+    visit_all: bool,
+) {
+    // (a body's joints are spawned together, so they mostly come in a row: one lookup for them)
+    query.par_iter_mut().for_each_init(
+        || None,
+        |last, (joint, mut global)| {
+            let body = match last {
+                Some((entity, body)) if *entity == joint.body => body,
+                _ => &mut last.insert((joint.body, bodies.get(joint.body))).1,
+            };
+            let Ok((state, skeleton, place)) = body else {
+                return; // the joint-entity path
+            };
+            let bone = usize::from(joint.bone);
+            let stale = !visit_all || global.is_changed() || place.is_changed();
+            if !(state.sampled || stale) {
+                return;
+            }
+            if state.frozen && !stale && skeleton.fingers.get(bone) == Some(&true) {
+                return;
+            }
+            if let Some(local) = state.bones.get(bone) {
+                *global = GlobalTransform::from(place.affine() * *local);
+            }
+        },
+    );
 }
 
 /// Marks what a game parented to a joint (or moved off one): the crowd path writes it after its

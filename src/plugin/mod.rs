@@ -285,6 +285,8 @@ impl Plugin for BodyModelPlugin {
             BodySystems::CrowdAnimation
                 .after(TransformSystems::Propagate)
                 .after(BodySystems::RootMotion)
+                // (before visibility is reset: a body's `ViewVisibility` is last frame's)
+                .before(bevy::camera::visibility::VisibilitySystems::VisibilityPropagate)
                 .before(bevy::camera::visibility::VisibilitySystems::CalculateBounds),
         )
         .configure_sets(schedule, BodySystems::LodMaterials.after(BodyShapeSystems))

@@ -169,6 +169,13 @@ impl ContactPoints {
         body.rest_inverse.clear();
         body.rest_inverse
             .extend(rest.world.iter().map(Affine3A::inverse));
+        // (the mean body's own contacts are made with its rest skeleton: `mean_rest`)
+        body.shares_rest_frames = rest.local_rotation == self.mean_rest.local_rotation
+            && rest
+                .world
+                .iter()
+                .zip(&self.mean_rest.world)
+                .all(|(a, b)| a.matrix3 == b.matrix3);
         // at rest every skinning matrix is the move onto the ground: the points lifted by it
         body.rest_lowest = body
             .points
@@ -205,25 +212,59 @@ impl ContactPoints {
 
     /// The lowest y of `body`'s contact points under the skinning `matrices`, pruned.
     fn lowest_skinned(&self, body: &BodyContacts, matrices: &[Affine3A]) -> f32 {
+        self.lowest_skinned_from(body, matrices, None).0
+    }
+
+    /// [`Self::lowest_skinned`], starting from part `first` when given (else from the part that
+    /// reaches lowest), and the part the lowest point is in: the same lowest whatever the start,
+    /// a good start (the part found for another body in the same pose) saves a pass.
+    fn lowest_skinned_from(
+        &self,
+        body: &BodyContacts,
+        matrices: &[Affine3A],
+        first: Option<usize>,
+    ) -> (f32, usize) {
+        /// Parts whose bounds are kept while searching (more are bounded twice).
+        const KEPT: usize = 64;
+        let parts = self.parts.len();
         let bound = |p: usize| {
             let (centre, radius) = body.spheres[p];
-            matrices[usize::from(self.parts[p].0)]
-                .transform_point3(centre)
-                .y
-                - radius
-                - STRAY
+            y_of(&matrices[usize::from(self.parts[p].0)], centre) - radius - STRAY
         };
-        // the part that reaches lowest first, then every other that could reach below it
-        let first = (0..self.parts.len())
-            .min_by(|&a, &b| bound(a).total_cmp(&bound(b)))
-            .unwrap_or(0);
-        let mut lowest = self.part_lowest(first, body, matrices);
-        for p in 0..self.parts.len() {
-            if p != first && bound(p) < lowest {
-                lowest = lowest.min(self.part_lowest(p, body, matrices));
+        let mut bounds = [f32::INFINITY; KEPT];
+        let first = match first.filter(|&f| f < parts) {
+            Some(first) => first,
+            None => {
+                // the part that reaches lowest first
+                let mut best = (f32::INFINITY, 0);
+                for p in 0..parts {
+                    let b = bound(p);
+                    if let Some(kept) = bounds.get_mut(p) {
+                        *kept = b;
+                    }
+                    if b < best.0 {
+                        best = (b, p);
+                    }
+                }
+                best.1
+            }
+        };
+        // then every other that could reach below the lowest so far (its bound kept from the
+        // first pass when there was one)
+        let (mut lowest, mut at) = (self.part_lowest(first, body, matrices), first);
+        for p in 0..parts {
+            let b = match bounds.get(p) {
+                Some(&b) if b.is_finite() => b,
+                _ => bound(p),
+            };
+            if p != first && b < lowest {
+                let l = self.part_lowest(p, body, matrices);
+                if l < lowest {
+                    (lowest, at) = (l, p);
+                }
             }
         }
-        lowest
+        (lowest, at)
     }
 
     /// [`Self::lowest`] over every contact point, no part skipped: the reference the pruned
@@ -260,8 +301,7 @@ impl ContactPoints {
             let mut y = 0.0;
             for (&bone, &w) in influences.bones.iter().zip(&influences.weights) {
                 if w != 0.0 {
-                    let m = &matrices[usize::from(bone)];
-                    y += w * (m.matrix3.row(1).dot(point.into()) + m.translation.y);
+                    y += w * y_of(&matrices[usize::from(bone)], point);
                 }
             }
             lowest = lowest.min(y);
@@ -320,10 +360,14 @@ impl ContactPoints {
     }
 
     /// [`RestSkeleton::posed_world`] of `body` (its rest skeleton `rest`) under `pose` into
-    /// `world`, moved up by [`Self::lift`], which it returns: the bones are composed once for the
-    /// body and once for the mean body, sharing each bone's local rotation (the same for every
-    /// body of a model). `scratch` is of the rig's bone count. Allocates nothing: the crowd
-    /// animation path's per-body step (the tests hold it to `posed_world` and `lift`).
+    /// `world`, moved up by [`Self::lift`], which it returns; the crowd animation path's per-body
+    /// step. A bone's world rotation, and so its skinning matrix's, is the same for the body and
+    /// the mean body (a model's rest frames are shared), so the bones are composed once with
+    /// both bodies' translations, and only a body's own offsets and heads are read. A bone
+    /// `skip[b]` says to leave at rest on its parent (a finger on a body drawn where its fingers
+    /// are skinned to the hand) is not composed: its skin is its parent's, and its `world` entry is
+    /// left as its parent's. `scratch` is of the rig's bone count. Allocates nothing (the tests
+    /// hold it to `posed_world` and `lift`).
     ///
     /// # Panics
     /// As [`Self::lift_posed`].
@@ -333,12 +377,13 @@ impl ContactPoints {
         rest: &RestSkeleton,
         body: &BodyContacts,
         pose: &Pose,
+        skip: &[bool],
         world: &mut [Affine3A],
         scratch: &mut [Affine3A],
     ) -> f32 {
         let mean_rest = &self.mean_rest;
-        if mean_rest.local_rotation != rest.local_rotation {
-            // (rest frames of their own: composed apart)
+        if !body.shares_rest_frames {
+            // (rest frames of its own: composed apart, every bone)
             rest.posed_world(rig, pose, world);
             let lift = self.lift_posed(rig, rest, body, pose, world, scratch);
             for bone in world.iter_mut() {
@@ -346,43 +391,72 @@ impl ContactPoints {
             }
             return lift;
         }
-        let (own_root, mean_root) = (
-            rest.root_offset(pose.root_translation),
-            mean_rest.root_offset(pose.root_translation),
-        );
-        for (b, bone) in rig.bones.iter().enumerate() {
-            let rotation =
-                Mat3A::from_quat((rest.local_rotation[b] * pose.rotations[b]).normalize());
-            let (mut own, mut mean) = (
-                Vec3A::from(rest.local_translation[b]),
-                Vec3A::from(mean_rest.local_translation[b]),
-            );
-            if b == 0 {
-                own += Vec3A::from(own_root);
-                mean += Vec3A::from(mean_root);
-            }
-            let (own, mean) = (
-                Affine3A::from_mat3_translation(rotation.into(), own.into()),
-                Affine3A::from_mat3_translation(rotation.into(), mean.into()),
-            );
-            (world[b], scratch[b]) = match bone.parent {
-                None => (own, mean),
-                Some(p) => (world[usize::from(p)] * own, scratch[usize::from(p)] * mean),
-            };
-        }
         assert_eq!(
             body.points.len(),
             self.skin.len(),
             "one point per contact vertex"
         );
-        for (m, inverse) in scratch.iter_mut().zip(&self.mean.rest_inverse) {
-            *m *= *inverse;
+        let skipped = |b: usize| skip.get(b).copied().unwrap_or(false);
+        let (own_root, mean_root) = (
+            Vec3A::from(rest.root_offset(pose.root_translation)),
+            Vec3A::from(mean_rest.root_offset(pose.root_translation)),
+        );
+        // `world` gets the body's bones; `scratch` the skinning rotations and, for now, the
+        // mean body's bone translations (the rotations are the mean's, which are every body's)
+        for (b, bone) in rig.bones.iter().enumerate() {
+            if let (true, Some(p)) = (skipped(b), bone.parent) {
+                (world[b], scratch[b]) = (world[usize::from(p)], scratch[usize::from(p)]);
+                continue;
+            }
+            let local =
+                Mat3A::from_quat((mean_rest.local_rotation[b] * pose.rotations[b]).normalize());
+            let (mut own, mut mean) = (
+                Vec3A::from(rest.local_translation[b]),
+                Vec3A::from(mean_rest.local_translation[b]),
+            );
+            if b == 0 {
+                own += own_root;
+                mean += mean_root;
+            }
+            let (rotation, own, mean) = match bone.parent {
+                None => (local, own, mean),
+                Some(p) => {
+                    let (parent, parent_mean) =
+                        (&world[usize::from(p)], scratch[usize::from(p)].translation);
+                    (
+                        parent.matrix3 * local,
+                        parent.matrix3 * own + parent.translation,
+                        parent.matrix3 * mean + parent_mean,
+                    )
+                }
+            };
+            world[b] = Affine3A {
+                matrix3: rotation,
+                translation: own,
+            };
+            scratch[b] = Affine3A {
+                matrix3: rotation * self.mean.rest_inverse[b].matrix3,
+                translation: mean,
+            };
         }
-        let mean = self.lowest_skinned(&self.mean, scratch);
-        for ((m, w), inverse) in scratch.iter_mut().zip(&*world).zip(&body.rest_inverse) {
-            *m = *w * *inverse;
-        }
-        let own = self.lowest_skinned(body, scratch);
+        // skinning translations: a bone's posed translation less its skinning rotation times
+        // its rest head (a skipped bone's are its parent's), the mean body's, then the body's
+        let skin_translations =
+            |scratch: &mut [Affine3A], heads: &[Vec3], posed: Option<&[Affine3A]>| {
+                for (b, bone) in rig.bones.iter().enumerate() {
+                    if let (true, Some(p)) = (skipped(b), bone.parent) {
+                        scratch[b].translation = scratch[usize::from(p)].translation;
+                        continue;
+                    }
+                    let posed = posed.map_or(scratch[b].translation, |w| w[b].translation);
+                    scratch[b].translation = posed - scratch[b].matrix3 * Vec3A::from(heads[b]);
+                }
+            };
+        skin_translations(scratch, &mean_rest.heads, None);
+        let (mean, part) = self.lowest_skinned_from(&self.mean, scratch, None);
+        skin_translations(scratch, &rest.heads, Some(world));
+        // (in the same pose the body's lowest point is most often in the same part)
+        let (own, _) = self.lowest_skinned_from(body, scratch, Some(part));
         let lift = self.lift_between(rest, body, mean, own);
         for bone in world.iter_mut() {
             bone.translation.y += lift;
@@ -404,6 +478,13 @@ impl ContactPoints {
     }
 }
 
+/// The height (y) of `point` moved by `m`.
+#[inline]
+fn y_of(m: &Affine3A, point: Vec3) -> f32 {
+    let r = &m.matrix3;
+    r.x_axis.y * point.x + r.y_axis.y * point.y + r.z_axis.y * point.z + m.translation.y
+}
+
 /// One body at the [`ContactPoints`] of its model: their rest positions and its lowest there.
 #[derive(Clone, Debug, Default, PartialEq)]
 pub struct BodyContacts {
@@ -416,6 +497,9 @@ pub struct BodyContacts {
     rest_inverse: Vec<Affine3A>,
     /// The lowest of them at rest, y.
     rest_lowest: f32,
+    /// The body's rest frames are the mean body's (so [`ContactPoints::posed_and_lifted`] may
+    /// compose them together).
+    shares_rest_frames: bool,
 }
 
 impl BodyContacts {
