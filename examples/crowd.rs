@@ -474,6 +474,9 @@ struct CrowdClips {
     motions: Vec<(AnimationNodeIndex, Handle<BodyClip>, f32)>,
 }
 
+/// A clip for each path, and its duration (seconds).
+type ClipPair = (Handle<AnimationClip>, Handle<BodyClip>, f32);
+
 /// Bodies that play nothing yet.
 type Unplaying = (
     With<BodySkeleton>,
@@ -505,7 +508,7 @@ fn start_animations(
     let Some(model) = models.get(&crowd.model) else {
         return;
     };
-    let captured: Option<Vec<(Handle<AnimationClip>, Handle<BodyClip>, f32)>> = crowd
+    let captured: Option<Vec<ClipPair>> = crowd
         .captured_clips
         .iter()
         .map(|(clip, body_clip)| {
@@ -523,7 +526,7 @@ fn start_animations(
         &[Motion::Walk, Motion::Idle][..]
     };
     let made = made.get_or_insert_with(|| {
-        let mut all: Vec<(Handle<AnimationClip>, Handle<BodyClip>, f32)> = built_in
+        let mut all: Vec<ClipPair> = built_in
             .iter()
             .map(|motion| {
                 let clip = motion.clip(model).expect("the shipped model has a rig");
@@ -585,14 +588,7 @@ fn first_frame(
     mut crowd: ResMut<Crowd>,
     built: Query<(), With<BodyShapeMesh>>,
     backlog: Res<BodyReshapeBacklog>,
-    still: Query<
-        (),
-        (
-            With<BodyShape>,
-            Without<AnimationPlayer>,
-            Without<BodyClipPlayer>,
-        ),
-    >,
+    still: Query<(), Unplaying>,
 ) {
     if crowd.first_frame.is_none()
         && crowd.variety.is_none()
@@ -711,6 +707,10 @@ fn update_rates(stats: &CrowdAnimationStats) -> String {
 
 /// The on-screen line: count, startup time, the share drawn at each level of detail, the
 /// backlog, this frame's body update time.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system's parameters are its data access"
+)]
 fn status(
     mut contexts: EguiContexts,
     crowd: Res<Crowd>,

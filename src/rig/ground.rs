@@ -371,6 +371,10 @@ impl ContactPoints {
     ///
     /// # Panics
     /// As [`Self::lift_posed`].
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "a body's inputs and the two buffers it is posed into, none allocated here"
+    )]
     pub fn posed_and_lifted(
         &self,
         rig: &Rig,
