@@ -513,6 +513,9 @@ pub(super) fn write_crowd_joints(
     bodies: CrowdBodies,
     stats: Res<CrowdAnimationStats>,
 ) {
+    if stats.bodies == 0 {
+        return; // (every joint is on the joint-entity path)
+    }
     if stats.sampled * 4 >= stats.bodies {
         visit_joints(&mut joints.p0(), &bodies, true);
         return;
