@@ -8,9 +8,8 @@
     reason = "criterion_group! defines an undocumented public function"
 )]
 
-use bevy::asset::{AssetServer, Assets, Handle};
+use bevy::asset::Assets;
 use bevy::prelude::*;
-use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
     BodyClip, BodyClipPlayer, BodyLod, BodyRender, BodyShape, BodyShapeMesh, BodySkeleton,
     BodySkeletonJoints, CrowdAnimationSettings, CrowdAnimationStats, animation_clip,
@@ -38,23 +37,7 @@ fn walking_crowd(count: usize, path: Path) -> App {
             false => CrowdAnimationSettings::every_frame(),
         });
     }
-    let handle: Handle<BodyModel> = app
-        .world()
-        .resource::<AssetServer>()
-        .load("bodies/makehuman.pcabody");
-    while !app
-        .world()
-        .resource::<Assets<BodyModel>>()
-        .contains(&handle)
-    {
-        app.update();
-    }
-    let model = app
-        .world()
-        .resource::<Assets<BodyModel>>()
-        .get(&handle)
-        .unwrap()
-        .clone();
+    let (handle, model) = common::load_shipped_model(&mut app);
     let walk = Motion::Walk.clip(&model).unwrap();
     let duration = walk.duration();
     let body_clip = app

@@ -52,23 +52,7 @@ fn crowd_app_of(
     level: Option<usize>,
 ) -> (App, Vec<Entity>) {
     let mut app = common::two_core_app(render);
-    let handle: Handle<BodyModel> = app
-        .world()
-        .resource::<AssetServer>()
-        .load("bodies/makehuman.pcabody");
-    while !app
-        .world()
-        .resource::<Assets<BodyModel>>()
-        .contains(&handle)
-    {
-        app.update();
-    }
-    let model = app
-        .world()
-        .resource::<Assets<BodyModel>>()
-        .get(&handle)
-        .unwrap()
-        .clone();
+    let (handle, model) = common::load_shipped_model(&mut app);
     let clip = animation_clip(&model, &Motion::Walk.clip(&model).unwrap()).unwrap();
     let clip = app
         .world_mut()

@@ -105,6 +105,17 @@ fn seek_both(
     app.update();
 }
 
+/// The shipped model loaded into `app`, and its built-in walk as a crowd-path clip.
+fn model_and_walk(app: &mut App) -> (Handle<BodyModel>, Handle<BodyClip>) {
+    let handle = load_model(app, "bodies/makehuman.pcabody");
+    let model = model_of(app, &handle);
+    let walk = app
+        .world_mut()
+        .resource_mut::<Assets<BodyClip>>()
+        .add(BodyClip::new(Motion::Walk.clip(&model).unwrap()));
+    (handle, walk)
+}
+
 fn ready(app: &App, bodies: &[Entity]) -> bool {
     bodies
         .iter()
@@ -270,12 +281,7 @@ fn a_body_switches_between_the_paths_without_a_respawn() {
 fn what_hangs_on_a_joint_follows_it_on_the_crowd_path() {
     let mut app = headless_app(ASSETS, BodyModelPlugin::default());
     app.insert_resource(CrowdAnimationSettings::every_frame());
-    let handle = load_model(&mut app, "bodies/makehuman.pcabody");
-    let model = model_of(&app, &handle);
-    let walk = app
-        .world_mut()
-        .resource_mut::<Assets<BodyClip>>()
-        .add(BodyClip::new(Motion::Walk.clip(&model).unwrap()));
+    let (handle, walk) = model_and_walk(&mut app);
     let body = spawn_body(&mut app, &handle, &[], BodyRender::OwnMesh);
     app.world_mut()
         .entity_mut(body)
@@ -317,12 +323,7 @@ fn what_hangs_on_a_joint_follows_it_on_the_crowd_path() {
 #[test]
 fn far_bodies_are_sampled_less_often_on_staggered_frames() {
     let mut app = headless_app(ASSETS, BodyModelPlugin::default());
-    let handle = load_model(&mut app, "bodies/makehuman.pcabody");
-    let model = model_of(&app, &handle);
-    let walk = app
-        .world_mut()
-        .resource_mut::<Assets<BodyClip>>()
-        .add(BodyClip::new(Motion::Walk.clip(&model).unwrap()));
+    let (handle, walk) = model_and_walk(&mut app);
     app.world_mut()
         .spawn((Camera3d::default(), Transform::from_xyz(0.0, 1.6, 0.0)));
     // 16 bodies at each of four distances: levels 0, 1, 2 and 3 of the default switch distances
@@ -424,12 +425,7 @@ fn far_bodies_are_sampled_less_often_on_staggered_frames() {
 #[test]
 fn the_budget_caps_the_bodies_sampled_and_none_waits_past_twice_its_interval() {
     let mut app = headless_app(ASSETS, BodyModelPlugin::default());
-    let handle = load_model(&mut app, "bodies/makehuman.pcabody");
-    let model = model_of(&app, &handle);
-    let walk = app
-        .world_mut()
-        .resource_mut::<Assets<BodyClip>>()
-        .add(BodyClip::new(Motion::Walk.clip(&model).unwrap()));
+    let (handle, walk) = model_and_walk(&mut app);
     let bodies: Vec<Entity> = (0..40)
         .map(|k| {
             app.world_mut()
@@ -512,12 +508,7 @@ fn bodies_no_camera_sees_are_sampled_least() {
     ));
     app.finish();
     app.cleanup();
-    let handle = load_model(&mut app, "bodies/makehuman.pcabody");
-    let model = model_of(&app, &handle);
-    let walk = app
-        .world_mut()
-        .resource_mut::<Assets<BodyClip>>()
-        .add(BodyClip::new(Motion::Walk.clip(&model).unwrap()));
+    let (handle, walk) = model_and_walk(&mut app);
     app.world_mut().spawn((
         Camera3d::default(),
         Transform::from_xyz(0.0, 1.0, 0.0).looking_at(Vec3::new(0.0, 1.0, -1.0), Vec3::Y),

@@ -655,6 +655,22 @@ fn an_in_place_walk_keeps_its_sway_but_not_its_travel() {
     assert!(sway > 0.005, "and keeps its sway ({sway} hip heights)");
 }
 
+/// A pose of `bones` bones, each turned about a random axis by a normal angle of σ 0.6 rad
+/// (crouches, twists, lying down: poses no clip has).
+fn wild_pose(rng: &mut NormalRng, bones: usize) -> Pose {
+    let mut pose = Pose::rest(bones);
+    for q in &mut pose.rotations {
+        let axis = Vec3::new(
+            rng.next_normal() as f32,
+            rng.next_normal() as f32,
+            rng.next_normal() as f32,
+        )
+        .normalize_or(Vec3::X);
+        *q = Quat::from_axis_angle(axis, 0.6 * rng.next_normal() as f32);
+    }
+    pose
+}
+
 #[test]
 fn the_pruned_contact_search_is_the_exhaustive_one_in_wild_poses() {
     // every bone turned at random by up to ~70° (poses no clip has: crouches, twists, lying
@@ -668,16 +684,7 @@ fn the_pruned_contact_search_is_the_exhaustive_one_in_wild_poses() {
         let rest = model.rest_skeleton(&coefficients).unwrap();
         let body = contacts.body(&coefficients, &rest).unwrap();
         for _ in 0..50 {
-            let mut pose = Pose::rest(rig.bones.len());
-            for q in &mut pose.rotations {
-                let axis = Vec3::new(
-                    rng.next_normal() as f32,
-                    rng.next_normal() as f32,
-                    rng.next_normal() as f32,
-                )
-                .normalize_or(Vec3::X);
-                *q = Quat::from_axis_angle(axis, 0.6 * rng.next_normal() as f32);
-            }
+            let pose = wild_pose(&mut rng, rig.bones.len());
             assert_eq!(
                 contacts.lowest(rig, &rest, &body, &pose, &mut matrices),
                 contacts.lowest_of_all(rig, &rest, &body, &pose, &mut matrices)
@@ -714,16 +721,7 @@ fn the_crowd_paths_fused_posing_is_posed_world_and_lift() {
         let rest = model.rest_skeleton(&coefficients).unwrap();
         let body = contacts.body(&coefficients, &rest).unwrap();
         for _ in 0..20 {
-            let mut pose = Pose::rest(n);
-            for q in &mut pose.rotations {
-                let axis = Vec3::new(
-                    rng.next_normal() as f32,
-                    rng.next_normal() as f32,
-                    rng.next_normal() as f32,
-                )
-                .normalize_or(Vec3::X);
-                *q = Quat::from_axis_angle(axis, 0.6 * rng.next_normal() as f32);
-            }
+            let mut pose = wild_pose(&mut rng, n);
             pose.root_translation = Vec3::new(0.3, -0.2, 0.5) * rng.next_normal() as f32;
             // every bone, or the fingers left at rest on the hands (not composed)
             let skip = if rng.next_normal() > 0.0 {

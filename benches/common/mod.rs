@@ -32,3 +32,27 @@ pub fn two_core_app(render: BodyRender) -> App {
     app.cleanup();
     app
 }
+
+/// Loads the shipped model into `app`, updating until it is there: its handle and a copy.
+#[allow(
+    dead_code,
+    reason = "the outfit benchmark waits for its model with its items"
+)]
+pub fn load_shipped_model(
+    app: &mut App,
+) -> (
+    Handle<bevy_pca_body::model::BodyModel>,
+    bevy_pca_body::model::BodyModel,
+) {
+    use bevy_pca_body::model::BodyModel;
+    let handle: Handle<BodyModel> = app
+        .world()
+        .resource::<AssetServer>()
+        .load("bodies/makehuman.pcabody");
+    loop {
+        if let Some(model) = app.world().resource::<Assets<BodyModel>>().get(&handle) {
+            return (handle.clone(), model.clone());
+        }
+        app.update();
+    }
+}

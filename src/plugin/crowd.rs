@@ -528,15 +528,32 @@ pub(super) fn write_crowd_joints(
             continue;
         }
         for (bone, &joint) in skeleton.joints().iter().enumerate() {
-            if state.frozen && !moved && skeleton.fingers.get(bone) == Some(&true) {
-                continue;
-            }
-            if let (Ok((_, mut global)), Some(local)) = (all.get_mut(joint), state.bones.get(bone))
-            {
-                *global = GlobalTransform::from(place.affine() * *local);
+            if let (Some(world), Ok((_, mut global))) = (
+                joint_world(state, skeleton, &place, bone, moved),
+                all.get_mut(joint),
+            ) {
+                *global = world;
             }
         }
     }
+}
+
+/// Joint `bone`'s `GlobalTransform` from its body's last sample, when it is to be written: the
+/// body was sampled this frame or the joint is `stale` (the body moved, or someone else wrote
+/// the joint); a frozen finger only when stale.
+fn joint_world(
+    state: &BodyCrowdPose,
+    skeleton: &BodySkeletonJoints,
+    place: &GlobalTransform,
+    bone: usize,
+    stale: bool,
+) -> Option<GlobalTransform> {
+    let frozen = state.frozen && skeleton.fingers.get(bone) == Some(&true);
+    if !stale && (!state.sampled || frozen) {
+        return None;
+    }
+    let local = state.bones.get(bone)?;
+    Some(GlobalTransform::from(place.affine() * *local))
 }
 
 /// [`write_crowd_joints`] over the joints `query` holds, in parallel: each is written where its
@@ -558,16 +575,10 @@ fn visit_joints<F: bevy::ecs::query::QueryFilter>(
             let Ok((state, skeleton, place)) = body else {
                 return; // the joint-entity path
             };
-            let bone = usize::from(joint.bone);
             let stale = !visit_all || global.is_changed() || place.is_changed();
-            if !(state.sampled || stale) {
-                return;
-            }
-            if state.frozen && !stale && skeleton.fingers.get(bone) == Some(&true) {
-                return;
-            }
-            if let Some(local) = state.bones.get(bone) {
-                *global = GlobalTransform::from(place.affine() * *local);
+            if let Some(world) = joint_world(state, skeleton, place, usize::from(joint.bone), stale)
+            {
+                *global = world;
             }
         },
     );

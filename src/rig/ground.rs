@@ -201,13 +201,18 @@ impl ContactPoints {
         pose: &Pose,
         matrices: &mut [Affine3A],
     ) -> f32 {
+        self.check_body(body);
+        body.skinning_matrices(rig, rest, pose, matrices);
+        self.lowest_skinned(body, matrices)
+    }
+
+    /// Panics unless `body` is of these contact points.
+    fn check_body(&self, body: &BodyContacts) {
         assert_eq!(
             body.points.len(),
             self.skin.len(),
             "one point per contact vertex"
         );
-        body.skinning_matrices(rig, rest, pose, matrices);
-        self.lowest_skinned(body, matrices)
     }
 
     /// The lowest y of `body`'s contact points under the skinning `matrices`, pruned.
@@ -281,11 +286,7 @@ impl ContactPoints {
         pose: &Pose,
         matrices: &mut [Affine3A],
     ) -> f32 {
-        assert_eq!(
-            body.points.len(),
-            self.skin.len(),
-            "one point per contact vertex"
-        );
+        self.check_body(body);
         body.skinning_matrices(rig, rest, pose, matrices);
         (0..self.parts.len())
             .map(|p| self.part_lowest(p, body, matrices))
@@ -347,11 +348,7 @@ impl ContactPoints {
         matrices: &mut [Affine3A],
     ) -> f32 {
         let mean = self.lowest(rig, &self.mean_rest, &self.mean, pose, matrices);
-        assert_eq!(
-            body.points.len(),
-            self.skin.len(),
-            "one point per contact vertex"
-        );
+        self.check_body(body);
         for ((m, w), inverse) in matrices.iter_mut().zip(world).zip(&body.rest_inverse) {
             *m = *w * *inverse;
         }
@@ -395,11 +392,7 @@ impl ContactPoints {
             }
             return lift;
         }
-        assert_eq!(
-            body.points.len(),
-            self.skin.len(),
-            "one point per contact vertex"
-        );
+        self.check_body(body);
         let skipped = |b: usize| skip.get(b).copied().unwrap_or(false);
         let (own_root, mean_root) = (
             Vec3A::from(rest.root_offset(pose.root_translation)),
