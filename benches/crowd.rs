@@ -147,5 +147,84 @@ fn crowds(c: &mut Criterion) {
     }
 }
 
-criterion_group!(benches, crowds);
+/// One body's crowd-path sample (the walk sampled, its bones composed and lifted onto the
+/// ground: `Clip::sample_into` and `ContactPoints::posed_and_lifted`), one thread: the same body
+/// over and over (its data in cache) and 10,000 bodies in turn (as in a crowd), all bones or the
+/// fingers left on the hands.
+fn one_body(c: &mut Criterion) {
+    use bevy::math::Affine3A;
+    use bevy_pca_body::rig::{ClipGround, ContactPoints, LiftScratch, Pose};
+    let mut app = common::two_core_app(BodyRender::SharedMesh);
+    let (_, model) = common::load_shipped_model(&mut app);
+    let rig = model.rig().unwrap();
+    let walk = Motion::Walk.clip(&model).unwrap();
+    let contacts = ContactPoints::new(&model).unwrap();
+    let bodies: Vec<_> = model
+        .samples(7, Some(3.0))
+        .unwrap()
+        .take(10_000)
+        .map(|coefficients| {
+            let rest = model.rest_skeleton(&coefficients).unwrap();
+            let body = contacts.body(&coefficients, &rest).unwrap();
+            (rest, body)
+        })
+        .collect();
+    // the bones below the hands
+    let mut fingers = vec![false; rig.bones.len()];
+    for (b, bone) in rig.bones.iter().enumerate() {
+        if let Some(p) = bone.parent.map(usize::from) {
+            fingers[b] = fingers[p] || ["hand_l", "hand_r"].contains(&rig.bones[p].name.as_str());
+        }
+    }
+    // (each body posed into its own bones, as on the crowd path)
+    let mut worlds = vec![vec![Affine3A::IDENTITY; rig.bones.len()]; bodies.len()];
+    let (mut pose, mut scratch) = (Pose::rest(rig.bones.len()), LiftScratch::default());
+    // the mean body's lowest point through the walk, the fingers on the hands
+    let ground = ClipGround::new(&contacts, rig, &walk, &fingers, &mut scratch).unwrap();
+    let mut group = c.benchmark_group("one body's crowd sample (walk)");
+    for (name, skip, count, from_keys) in [
+        ("same body, all bones", &[][..], 1, false),
+        (
+            "10,000 bodies in turn, all bones",
+            &[][..],
+            bodies.len(),
+            false,
+        ),
+        (
+            "10,000 bodies in turn, fingers on the hands",
+            &fingers[..],
+            bodies.len(),
+            false,
+        ),
+        (
+            "10,000 bodies in turn, fingers on the hands, ground from the keys",
+            &fingers[..],
+            bodies.len(),
+            true,
+        ),
+    ] {
+        let (mut i, mut time) = (0, 0.0);
+        group.bench_function(name, |b| {
+            b.iter(|| {
+                let ((rest, body), world) = (&bodies[i % count], &mut worlds[i % count]);
+                (i, time) = (i + 1, (time + 0.013) % walk.duration());
+                walk.sample_into(time, skip, &mut pose);
+                let mean_lowest = from_keys.then(|| ground.at(&walk, time));
+                contacts.posed_and_lifted(
+                    rig,
+                    rest,
+                    body,
+                    &pose,
+                    skip,
+                    mean_lowest,
+                    world,
+                    &mut scratch,
+                )
+            })
+        });
+    }
+    group.finish();
+}
+
+criterion_group!(benches, one_body, crowds);
 criterion_main!(benches);

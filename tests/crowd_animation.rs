@@ -420,6 +420,9 @@ fn far_bodies_are_sampled_less_often_on_staggered_frames() {
     let stats = app.world().resource::<CrowdAnimationStats>().clone();
     assert_eq!(stats.by_interval, [32, 16, 16, 0, 0]);
     assert_eq!(stats.frozen_fingers, 32);
+    // the coarse bodies are lifted from the walk's ground (made once), within millimetres of
+    // their own pose's (`tests/retarget.rs` holds the bound over the shipped clips)
+    assert_eq!(stats.ground_from_keys, 32);
 }
 
 #[test]

@@ -11,8 +11,8 @@ use bevy_pca_body::io::{
 };
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::rig::{
-    BoneMap, BonePreset, Clip, ContactPoints, Motion, Pose, RetargetOptions, SourceClip,
-    SourceReference, SourceUp, lowest_y, retarget,
+    BoneMap, BonePreset, Clip, ClipGround, ContactPoints, LiftScratch, Motion, Pose,
+    RetargetOptions, SourceClip, SourceReference, SourceUp, lowest_y, retarget,
 };
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use glam::{Quat, Vec3};
@@ -703,8 +703,9 @@ fn the_crowd_paths_fused_posing_is_posed_world_and_lift() {
     let contacts = ContactPoints::new(&model).unwrap();
     let mut rng = NormalRng::new(12);
     let n = rig.bones.len();
-    let (mut world, mut scratch, mut reference) = (
+    let (mut world, mut scratch, mut matrices, mut reference) = (
         vec![glam::Affine3A::IDENTITY; n],
+        LiftScratch::default(),
         vec![glam::Affine3A::IDENTITY; n],
         vec![glam::Affine3A::IDENTITY; n],
     );
@@ -732,9 +733,17 @@ fn the_crowd_paths_fused_posing_is_posed_world_and_lift() {
             } else {
                 &[][..]
             };
-            let lift =
-                contacts.posed_and_lifted(rig, &rest, &body, &pose, skip, &mut world, &mut scratch);
-            let expected = contacts.lift(rig, &rest, &body, &pose, &mut scratch);
+            let lift = contacts.posed_and_lifted(
+                rig,
+                &rest,
+                &body,
+                &pose,
+                skip,
+                None,
+                &mut world,
+                &mut scratch,
+            );
+            let expected = contacts.lift(rig, &rest, &body, &pose, &mut matrices);
             rest.posed_world(rig, &pose, &mut reference);
             worst.0 = worst.0.max((lift - expected).abs());
             let composed = (0..n).filter(|&b| !skip.get(b).copied().unwrap_or(false));
@@ -751,6 +760,89 @@ fn the_crowd_paths_fused_posing_is_posed_world_and_lift() {
     }
     assert!(worst.0 <= 1e-6, "lifts {} m apart", worst.0);
     assert!(worst.1 <= 1e-5, "bone transforms {} apart", worst.1);
+}
+
+#[test]
+fn a_coarse_bodys_ground_from_the_clips_keys_is_within_millimetres_of_its_pose() {
+    // the crowd path's animation level of detail: a coarse body (fingers on the hands) takes the
+    // mean body's lowest point from the clip's keys and halfway points (`ClipGround`) instead of
+    // finding it in its pose; at a key it is the same lift, between keys less than 5 mm
+    // off, on random bodies, over the built-in and the shipped captured clips
+    let model = model();
+    let rig = model.rig().unwrap();
+    let contacts = ContactPoints::new(&model).unwrap();
+    let n = rig.bones.len();
+    let mut fingers = vec![false; n];
+    for (b, bone) in rig.bones.iter().enumerate() {
+        if let Some(p) = bone.parent.map(usize::from) {
+            fingers[b] = fingers[p] || rig.bones[p].name.starts_with("hand_");
+        }
+    }
+    let mut clips: Vec<(String, Clip)> = Motion::ALL
+        .iter()
+        .map(|m| (format!("{m:?}"), m.clip(&model).unwrap()))
+        .collect();
+    for name in [
+        "cmu_131_01_walk.bvh",
+        "makehuman_fight01.bvh",
+        "makehuman_sit01.bvh",
+    ] {
+        let source = read_bvh(&motion(name)).unwrap();
+        let (clip, _) = retarget(&model, &source, &RetargetOptions::default()).unwrap();
+        clips.push((name.to_string(), clip));
+    }
+    let (mut scratch, mut world, mut pose) = (
+        LiftScratch::default(),
+        vec![glam::Affine3A::IDENTITY; n],
+        Pose::rest(n),
+    );
+    let bodies: Vec<_> = model
+        .sample(5, 12, Some(3.0))
+        .unwrap()
+        .into_iter()
+        .map(|c| {
+            let rest = model.rest_skeleton(&c).unwrap();
+            let body = contacts.body(&c, &rest).unwrap();
+            (rest, body)
+        })
+        .collect();
+    let mut report = Vec::new();
+    for (name, clip) in &clips {
+        let ground = ClipGround::new(&contacts, rig, clip, &fingers, &mut scratch).unwrap();
+        let (mut at_keys, mut between) = (0f32, 0f32);
+        for (rest, body) in &bodies {
+            let mut lift = |time: f32, from_keys: bool| {
+                clip.sample_into(time, &fingers, &mut pose);
+                let mean = from_keys.then(|| ground.at(clip, time));
+                contacts.posed_and_lifted(
+                    rig,
+                    rest,
+                    body,
+                    &pose,
+                    &fingers,
+                    mean,
+                    &mut world,
+                    &mut scratch,
+                )
+            };
+            let k = clip.keys().len();
+            for i in 0..k.min(40) {
+                let time = clip.duration() * i as f32 / k as f32;
+                at_keys = at_keys.max((lift(time, true) - lift(time, false)).abs());
+            }
+            for i in 0..97 {
+                let time = clip.duration() * (i as f32 + 0.37) / 97.0;
+                between = between.max((lift(time, true) - lift(time, false)).abs());
+            }
+        }
+        report.push(format!("{name}: {:.2} mm", between * 1e3));
+        assert!(at_keys <= 1e-5, "{name}: {at_keys} m off at the keys");
+        assert!(between <= 0.005, "{name}: {between} m off between keys");
+    }
+    eprintln!(
+        "ground from the keys, worst off the pose's: {}",
+        report.join(", ")
+    );
 }
 
 #[test]

@@ -22,11 +22,13 @@
 //! [`BodyClipPlayer`] takes the body's joints off its player, removing it gives them back; no
 //! respawn either way.
 
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::collections::HashMap;
+use std::sync::Arc;
+use std::sync::atomic::{AtomicBool, AtomicUsize, Ordering};
 use std::time::{Duration, Instant};
 
 use bevy::animation::AnimatedBy;
-use bevy::asset::{AssetId, Assets, Handle};
+use bevy::asset::{AssetEvent, AssetId, Assets, Handle};
 use bevy::camera::Camera;
 use bevy::camera::visibility::{ViewVisibility, VisibleEntityRanges};
 use bevy::ecs::prelude::*;
@@ -36,7 +38,7 @@ use bevy::time::Time;
 use bevy::transform::components::{GlobalTransform, Transform};
 
 use crate::model::BodyModel;
-use crate::rig::Pose;
+use crate::rig::{ClipGround, LiftScratch, Pose};
 
 use super::components::BodyShapeMesh;
 use super::layout::{BodyModelLayouts, FROZEN_FINGERS_LEVEL, ModelLayout};
@@ -100,6 +102,11 @@ pub struct CrowdAnimationSettings {
     pub unseen: u32,
     /// Leave the finger bones of undressed bodies at the coarse levels unwritten (default `true`).
     pub freeze_fingers: bool,
+    /// Where the fingers are left so (coarse levels), take the mean body's lowest point, which
+    /// a body's lift onto the ground is measured from, from the clip's keys and halfway points
+    /// ([`ClipGround`], made once per clip) instead of finding it in each body's pose: a fifth
+    /// less work a body, its height off by at most 3 mm on the shipped clips. Default `true`.
+    pub ground_from_keys: bool,
     /// At most this many bodies sampled a frame (default `None`: all that are due); a body
     /// overdue by twice its interval is sampled whatever the budget.
     pub budget: Option<usize>,
@@ -111,19 +118,22 @@ impl Default for CrowdAnimationSettings {
             intervals: vec![1, 1, 2, 4],
             unseen: 8,
             freeze_fingers: true,
+            ground_from_keys: true,
             budget: None,
         }
     }
 }
 
 impl CrowdAnimationSettings {
-    /// No levels of detail: every body sampled every frame, every bone written.
+    /// No levels of detail: every body sampled every frame, every bone written, every lift
+    /// found in the body's pose.
     #[must_use]
     pub fn every_frame() -> Self {
         Self {
             intervals: vec![1],
             unseen: 1,
             freeze_fingers: false,
+            ground_from_keys: false,
             budget: None,
         }
     }
@@ -155,6 +165,9 @@ pub struct CrowdAnimationStats {
     /// Bodies whose finger bones are left unwritten (undressed, drawn from
     /// [`FROZEN_FINGERS_LEVEL`] on).
     pub frozen_fingers: usize,
+    /// Bodies whose last lift was measured from the clip's [`ClipGround`]
+    /// ([`CrowdAnimationSettings::ground_from_keys`]).
+    pub ground_from_keys: usize,
     /// Wall time of the crowd path's systems this frame.
     pub cost: Duration,
 }
@@ -180,6 +193,8 @@ pub struct BodyCrowdPose {
     frozen: bool,
     /// The lift onto the ground at the last sample, model units.
     lift: f32,
+    /// That lift was measured from the clip's [`ClipGround`].
+    ground_from_keys: bool,
     /// The root joint entity its joints were taken off their player for.
     root: Option<Entity>,
 }
@@ -195,6 +210,7 @@ impl Default for BodyCrowdPose {
             sampled: false,
             frozen: false,
             lift: 0.0,
+            ground_from_keys: false,
             root: None,
         }
     }
@@ -315,11 +331,85 @@ fn seen(
         })
 }
 
+/// The mean body's lowest point through each clip played on a model, the fingers on the hands
+/// ([`ClipGround`]; `None`: the clip is not for the model),
+/// for coarse bodies ([`CrowdAnimationSettings::ground_from_keys`]); and whether a body asked for
+/// one not made yet.
+#[derive(Resource, Debug, Default)]
+pub(super) struct CrowdClipGrounds {
+    keys: HashMap<(AssetId<BodyClip>, AssetId<BodyModel>), Option<Arc<ClipGround>>>,
+    missing: AtomicBool,
+}
+
+impl CrowdClipGrounds {
+    /// The mean body's lowest point at `time` into `clip` on `model` ([`ClipGround::at`]);
+    /// `None` when not made yet (asked for) or not for the model.
+    fn at(
+        &self,
+        clip: (AssetId<BodyClip>, &BodyClip),
+        model: AssetId<BodyModel>,
+        time: f32,
+    ) -> Option<f32> {
+        let Some(keys) = self.keys.get(&(clip.0, model)) else {
+            self.missing.store(true, Ordering::Relaxed);
+            return None;
+        };
+        Some(keys.as_deref()?.at(clip.1.clip(), time))
+    }
+}
+
+/// Makes the [`CrowdClipGrounds`] crowd bodies asked for last frame, and forgets those of clips
+/// and models that changed or went.
+pub(super) fn ground_crowd_clips(
+    mut grounds: ResMut<CrowdClipGrounds>,
+    mut clip_events: MessageReader<AssetEvent<BodyClip>>,
+    mut model_events: MessageReader<AssetEvent<BodyModel>>,
+    bodies: Query<(&BodyClipPlayer, &BodySkeletonJoints)>,
+    clips: Res<Assets<BodyClip>>,
+    models: Res<Assets<BodyModel>>,
+    layouts: Res<BodyModelLayouts>,
+    mut scratch: Local<LiftScratch>,
+) {
+    let grounds = &mut *grounds;
+    for event in clip_events.read() {
+        if let AssetEvent::Modified { id } | AssetEvent::Removed { id } = *event {
+            grounds.keys.retain(|(clip, _), _| *clip != id);
+        }
+    }
+    for event in model_events.read() {
+        if let AssetEvent::Modified { id } | AssetEvent::Removed { id } = *event {
+            grounds.keys.retain(|(_, model), _| *model != id);
+        }
+    }
+    if !std::mem::take(grounds.missing.get_mut()) {
+        return;
+    }
+    for (player, skeleton) in &bodies {
+        let key = (player.clip.id(), skeleton.model);
+        if grounds.keys.contains_key(&key) {
+            continue;
+        }
+        let (Some(clip), Some(model), Some(layout)) = (
+            clips.get(&player.clip),
+            models.get(skeleton.model),
+            layouts.get(skeleton.model),
+        ) else {
+            continue; // (asked for again once they are there)
+        };
+        let (Some(rig), Some(contacts)) = (model.rig(), layout.contacts.as_ref()) else {
+            grounds.keys.insert(key, None);
+            continue;
+        };
+        let ground = ClipGround::new(contacts, rig, clip.clip(), &skeleton.fingers, &mut scratch);
+        grounds.keys.insert(key, ground.ok().map(Arc::new));
+    }
+}
+
 /// What each thread of [`sample_crowd`] keeps: its scratch, and the clip and model it last
 /// looked up.
 struct Worker<'a> {
     pose: Pose,
-    scratch: Vec<Affine3A>,
+    scratch: LiftScratch,
     clip: Option<(AssetId<BodyClip>, &'a BodyClip)>,
     model: Option<(AssetId<BodyModel>, &'a BodyModel, &'a ModelLayout)>,
 }
@@ -328,7 +418,7 @@ impl Default for Worker<'_> {
     fn default() -> Self {
         Self {
             pose: Pose::rest(0),
-            scratch: Vec::new(),
+            scratch: LiftScratch::default(),
             clip: None,
             model: None,
         }
@@ -370,6 +460,7 @@ pub(super) fn sample_crowd(
     clock: Res<CrowdClock>,
     mut stats: ResMut<CrowdAnimationStats>,
     ranges: Option<Res<VisibleEntityRanges>>,
+    grounds: Res<CrowdClipGrounds>,
     mut eyes: Local<Vec<Vec3>>,
 ) {
     // (Bevy's visibility systems run: its camera plugin is in)
@@ -393,10 +484,11 @@ pub(super) fn sample_crowd(
             let seeked = player.is_changed();
             let speed = player.speed;
             let player = player.bypass_change_detection();
+            let clip_id = player.clip.id();
             let clip = match worker.clip {
-                Some((id, clip)) if id == player.clip.id() => clip,
+                Some((id, clip)) if id == clip_id => clip,
                 _ => match clips.get(&player.clip) {
-                    Some(clip) => worker.clip.insert((player.clip.id(), clip)).1,
+                    Some(clip) => worker.clip.insert((clip_id, clip)).1,
                     None => return,
                 },
             };
@@ -456,21 +548,33 @@ pub(super) fn sample_crowd(
             let (pose, scratch) = (&mut worker.pose, &mut worker.scratch);
             clip.clip().sample_into(player.time, still, pose);
             state.bones.resize(bones, Affine3A::IDENTITY);
-            scratch.resize(bones, Affine3A::IDENTITY);
             let rest = skeleton.rest();
             let contacts = &skeleton.ground.contacts;
             // (fingers that are not written need not be composed)
             let skip: &[bool] = if frozen_now { &skeleton.fingers } else { &[] };
+            // (a coarse body's mean lowest point from the clip's keys, made with the fingers on
+            // the hands: taken only where they are)
+            let mean_lowest = (frozen_now && settings.ground_from_keys)
+                .then(|| grounds.at((clip_id, clip), skeleton.model, player.time))
+                .flatten();
             state.lift = match layout.contacts.as_ref() {
-                Some(c) if contacts.points().len() == c.vertices().len() => {
-                    c.posed_and_lifted(rig, rest, contacts, pose, skip, &mut state.bones, scratch)
-                }
+                Some(c) if contacts.points().len() == c.vertices().len() => c.posed_and_lifted(
+                    rig,
+                    rest,
+                    contacts,
+                    pose,
+                    skip,
+                    mean_lowest,
+                    &mut state.bones,
+                    scratch,
+                ),
                 _ => {
                     rest.posed_world(rig, pose, &mut state.bones);
                     0.0
                 }
             };
             state.frozen = frozen_now;
+            state.ground_from_keys = mean_lowest.is_some();
             state.since = 0;
             state.sampled = true;
             state.samples += 1;
@@ -482,6 +586,7 @@ pub(super) fn sample_crowd(
         counts.bodies += 1;
         counts.sampled += usize::from(state.sampled);
         counts.frozen_fingers += usize::from(state.frozen);
+        counts.ground_from_keys += usize::from(state.ground_from_keys);
         counts.by_interval[(state.interval.max(1).ilog2() as usize).min(4)] += 1;
     }
     counts.cost = stats.cost;

@@ -96,8 +96,8 @@ pub use solve::{
 
 use budget::{ReshapeQueue, measure_reshapes, queue_reshapes};
 use crowd::{
-    CrowdClock, follow_crowd_joints, mark_joint_attachments, sample_crowd, switch_animation_paths,
-    write_crowd_joints,
+    CrowdClipGrounds, CrowdClock, follow_crowd_joints, ground_crowd_clips, mark_joint_attachments,
+    sample_crowd, switch_animation_paths, write_crowd_joints,
 };
 use dress::{dress_bodies, shape_outfits, skin_outfits};
 use layout::BodyModelLayouts;
@@ -241,6 +241,7 @@ impl Plugin for BodyModelPlugin {
             .init_resource::<CrowdAnimationSettings>()
             .init_resource::<CrowdAnimationStats>()
             .init_resource::<CrowdClock>()
+            .init_resource::<CrowdClipGrounds>()
             .add_message::<BodyShapeMeshRebuilt>()
             .insert_resource(BodyModelSettings {
                 normals: self.normals,
@@ -334,6 +335,7 @@ impl Plugin for BodyModelPlugin {
             schedule,
             (
                 switch_animation_paths,
+                ground_crowd_clips,
                 sample_crowd,
                 write_crowd_joints,
                 mark_joint_attachments,

@@ -18,10 +18,11 @@
 //! points' lowest is within 6 mm of the mesh's, and a grounded body's lowest vertex within 2.1 mm
 //! of where the rule puts it.
 
-use glam::{Affine3A, Mat3A, Vec3, Vec3A};
+use glam::{Affine3A, Mat3A, Quat, Vec3, Vec3A, Vec4};
 
 use crate::model::{BodyModel, Rig, SkinInfluences, SubsetModel};
 
+use super::motion::Clip;
 use super::pose::Pose;
 use super::skeleton::{RestSkeleton, SkeletonError};
 
@@ -52,6 +53,9 @@ pub struct ContactPoints {
     /// The mean body there, and its rest skeleton.
     mean: BodyContacts,
     mean_rest: RestSkeleton,
+    /// The transpose of the rotation of each bone's inverse rest world transform, `[b]`: a
+    /// posed rotation's y row times it is the y row of the bone's skinning rotation.
+    rest_inverse_t: Vec<Mat3A>,
 }
 
 impl ContactPoints {
@@ -116,8 +120,12 @@ impl ContactPoints {
             parts,
             mean: BodyContacts::default(),
             mean_rest: model.rest_skeleton(&[])?,
+            rest_inverse_t: Vec::new(),
         };
         contacts.mean = contacts.body(&[], &contacts.mean_rest)?;
+        contacts.rest_inverse_t = (contacts.mean.rest_inverse.iter())
+            .map(|inverse| inverse.matrix3.transpose())
+            .collect();
         Ok(contacts)
     }
 
@@ -217,16 +225,18 @@ impl ContactPoints {
 
     /// The lowest y of `body`'s contact points under the skinning `matrices`, pruned.
     fn lowest_skinned(&self, body: &BodyContacts, matrices: &[Affine3A]) -> f32 {
-        self.lowest_skinned_from(body, matrices, None).0
+        self.lowest_skinned_from(body, |b| y_row(&matrices[b]), None)
+            .0
     }
 
     /// [`Self::lowest_skinned`], starting from part `first` when given (else from the part that
     /// reaches lowest), and the part the lowest point is in: the same lowest whatever the start,
     /// a good start (the part found for another body in the same pose) saves a pass.
+    /// The skinning matrices are given by their y rows (`row(b)`, see [`y_row`]).
     fn lowest_skinned_from(
         &self,
         body: &BodyContacts,
-        matrices: &[Affine3A],
+        row: impl Fn(usize) -> Vec4 + Copy,
         first: Option<usize>,
     ) -> (f32, usize) {
         /// Parts whose bounds are kept while searching (more are bounded twice).
@@ -234,7 +244,7 @@ impl ContactPoints {
         let parts = self.parts.len();
         let bound = |p: usize| {
             let (centre, radius) = body.spheres[p];
-            y_of(&matrices[usize::from(self.parts[p].0)], centre) - radius - STRAY
+            row(usize::from(self.parts[p].0)).dot(centre.extend(1.0)) - radius - STRAY
         };
         let mut bounds = [f32::INFINITY; KEPT];
         let first = match first.filter(|&f| f < parts) {
@@ -256,14 +266,14 @@ impl ContactPoints {
         };
         // then every other that could reach below the lowest so far (its bound kept from the
         // first pass when there was one)
-        let (mut lowest, mut at) = (self.part_lowest(first, body, matrices), first);
+        let (mut lowest, mut at) = (self.part_lowest(first, body, row), first);
         for p in 0..parts {
             let b = match bounds.get(p) {
                 Some(&b) if b.is_finite() => b,
                 _ => bound(p),
             };
             if p != first && b < lowest {
-                let l = self.part_lowest(p, body, matrices);
+                let l = self.part_lowest(p, body, row);
                 if l < lowest {
                     (lowest, at) = (l, p);
                 }
@@ -289,23 +299,23 @@ impl ContactPoints {
         self.check_body(body);
         body.skinning_matrices(rig, rest, pose, matrices);
         (0..self.parts.len())
-            .map(|p| self.part_lowest(p, body, matrices))
+            .map(|p| self.part_lowest(p, body, |b| y_row(&matrices[b])))
             .fold(f32::INFINITY, f32::min)
     }
 
-    /// The lowest skinned y of part `p`'s points.
-    fn part_lowest(&self, p: usize, body: &BodyContacts, matrices: &[Affine3A]) -> f32 {
+    /// The lowest skinned y of part `p`'s points, the skinning matrices given by their y rows.
+    fn part_lowest(&self, p: usize, body: &BodyContacts, row: impl Fn(usize) -> Vec4) -> f32 {
         let range = self.parts.get(p).map_or(0..0, |(_, r)| r.clone());
         let mut lowest = f32::INFINITY;
         for (&point, influences) in body.points[range.clone()].iter().zip(&self.skin[range]) {
-            let point = Vec3::from(point);
-            let mut y = 0.0;
+            // (the weighted rows, then one dot: the same as the weighted heights)
+            let mut blended = Vec4::ZERO;
             for (&bone, &w) in influences.bones.iter().zip(&influences.weights) {
                 if w != 0.0 {
-                    y += w * y_of(&matrices[usize::from(bone)], point);
+                    blended += w * row(usize::from(bone));
                 }
             }
-            lowest = lowest.min(y);
+            lowest = lowest.min(blended.dot(Vec3::from(point).extend(1.0)));
         }
         lowest
     }
@@ -360,17 +370,20 @@ impl ContactPoints {
     /// `world`, moved up by [`Self::lift`], which it returns; the crowd animation path's per-body
     /// step. A bone's world rotation, and so its skinning matrix's, is the same for the body and
     /// the mean body (a model's rest frames are shared), so the bones are composed once with
-    /// both bodies' translations, and only a body's own offsets and heads are read. A bone
-    /// `skip[b]` says to leave at rest on its parent (a finger on a body drawn where its fingers
-    /// are skinned to the hand) is not composed: its skin is its parent's, and its `world` entry is
-    /// left as its parent's. `scratch` is of the rig's bone count. Allocates nothing (the tests
-    /// hold it to `posed_world` and `lift`).
+    /// both bodies' translations, only a body's own offsets and heads are read, and of the
+    /// skinning matrices only the rows that give a height are made. A bone `skip[b]` says to
+    /// leave at rest on its parent (a finger on a body drawn where its fingers are skinned to the
+    /// hand) is not composed: its skin is its parent's, and its `world` entry is left as it
+    /// was (`skip` holds the bones below each it holds). `mean_lowest`, when given, is taken for the mean body's lowest point under
+    /// `pose` instead of finding it (an animation level of detail: [`Self::mean_lowest`] at a
+    /// clip's keys, interpolated). Allocates nothing once `scratch` has served a body of the rig
+    /// (the tests hold it to `posed_world` and `lift`).
     ///
     /// # Panics
     /// As [`Self::lift_posed`].
     #[expect(
         clippy::too_many_arguments,
-        reason = "a body's inputs and the two buffers it is posed into, none allocated here"
+        reason = "a body's inputs, what it is posed into and the scratch, none allocated here"
     )]
     pub fn posed_and_lifted(
         &self,
@@ -379,51 +392,84 @@ impl ContactPoints {
         body: &BodyContacts,
         pose: &Pose,
         skip: &[bool],
+        mean_lowest: Option<f32>,
         world: &mut [Affine3A],
-        scratch: &mut [Affine3A],
+        scratch: &mut LiftScratch,
     ) -> f32 {
+        self.pose_and_lift(rig, rest, body, pose, skip, mean_lowest, world, scratch)
+            .0
+    }
+
+    /// [`Self::posed_and_lifted`], and the mean body's lowest point it used.
+    #[expect(clippy::too_many_arguments, reason = "as posed_and_lifted")]
+    fn pose_and_lift(
+        &self,
+        rig: &Rig,
+        rest: &RestSkeleton,
+        body: &BodyContacts,
+        pose: &Pose,
+        skip: &[bool],
+        mean_lowest: Option<f32>,
+        world: &mut [Affine3A],
+        scratch: &mut LiftScratch,
+    ) -> (f32, f32) {
         let mean_rest = &self.mean_rest;
+        let bones = rig.bones.len();
         if !body.shares_rest_frames {
             // (rest frames of its own: composed apart, every bone)
             rest.posed_world(rig, pose, world);
-            let lift = self.lift_posed(rig, rest, body, pose, world, scratch);
+            scratch.matrices.resize(bones, Affine3A::IDENTITY);
+            let matrices = &mut scratch.matrices;
+            let mean = match mean_lowest {
+                Some(mean) => mean,
+                None => self.lowest(rig, mean_rest, &self.mean, pose, matrices),
+            };
+            for ((m, w), inverse) in matrices.iter_mut().zip(&*world).zip(&body.rest_inverse) {
+                *m = *w * *inverse;
+            }
+            let own = self.lowest_skinned(body, matrices);
+            let lift = self.lift_between(rest, body, mean, own);
             for bone in world.iter_mut() {
                 bone.translation.y += lift;
             }
-            return lift;
+            return (lift, mean);
         }
         self.check_body(body);
-        let skipped = |b: usize| skip.get(b).copied().unwrap_or(false);
+        assert_eq!(world.len(), bones, "one world transform per bone");
+        let LiftScratch { mean, rows, .. } = scratch;
+        mean.resize(bones, Vec3A::ZERO);
+        rows.resize(bones, Vec4::ZERO);
+        // (the root is always composed)
+        let skipped = |b: usize| b > 0 && skip.get(b).copied().unwrap_or(false);
         let (own_root, mean_root) = (
             Vec3A::from(rest.root_offset(pose.root_translation)),
             Vec3A::from(mean_rest.root_offset(pose.root_translation)),
         );
-        // `world` gets the body's bones; `scratch` the skinning rotations and, for now, the
-        // mean body's bone translations (the rotations are the mean's, which are every body's)
+        // `world` gets the body's bones, `mean` the mean body's bone translations (the rotations
+        // are the mean's, which are every body's) and `rows` the skinning rotations' y rows
         for (b, bone) in rig.bones.iter().enumerate() {
             if let (true, Some(p)) = (skipped(b), bone.parent) {
-                (world[b], scratch[b]) = (world[usize::from(p)], scratch[usize::from(p)]);
+                // (its skin is its parent's; its own transform is not asked for)
+                rows[b] = rows[usize::from(p)];
                 continue;
             }
-            let local =
-                Mat3A::from_quat((mean_rest.local_rotation[b] * pose.rotations[b]).normalize());
-            let (mut own, mut mean) = (
+            let local = Mat3A::from_quat(unit(mean_rest.local_rotation[b] * pose.rotations[b]));
+            let (mut own, mut mean_b) = (
                 Vec3A::from(rest.local_translation[b]),
                 Vec3A::from(mean_rest.local_translation[b]),
             );
             if b == 0 {
                 own += own_root;
-                mean += mean_root;
+                mean_b += mean_root;
             }
-            let (rotation, own, mean) = match bone.parent {
-                None => (local, own, mean),
+            let (rotation, own, mean_b) = match bone.parent {
+                None => (local, own, mean_b),
                 Some(p) => {
-                    let (parent, parent_mean) =
-                        (&world[usize::from(p)], scratch[usize::from(p)].translation);
+                    let (parent, parent_mean) = (&world[usize::from(p)], mean[usize::from(p)]);
                     (
                         parent.matrix3 * local,
                         parent.matrix3 * own + parent.translation,
-                        parent.matrix3 * mean + parent_mean,
+                        parent.matrix3 * mean_b + parent_mean,
                     )
                 }
             };
@@ -431,34 +477,68 @@ impl ContactPoints {
                 matrix3: rotation,
                 translation: own,
             };
-            scratch[b] = Affine3A {
-                matrix3: rotation * self.mean.rest_inverse[b].matrix3,
-                translation: mean,
-            };
+            mean[b] = mean_b;
+            let y = Vec3A::new(rotation.x_axis.y, rotation.y_axis.y, rotation.z_axis.y);
+            rows[b] = (self.rest_inverse_t[b] * y).extend(0.0);
         }
-        // skinning translations: a bone's posed translation less its skinning rotation times
-        // its rest head (a skipped bone's are its parent's), the mean body's, then the body's
-        let skin_translations =
-            |scratch: &mut [Affine3A], heads: &[Vec3], posed: Option<&[Affine3A]>| {
-                for (b, bone) in rig.bones.iter().enumerate() {
-                    if let (true, Some(p)) = (skipped(b), bone.parent) {
-                        scratch[b].translation = scratch[usize::from(p)].translation;
-                        continue;
-                    }
-                    let posed = posed.map_or(scratch[b].translation, |w| w[b].translation);
-                    scratch[b].translation = posed - scratch[b].matrix3 * Vec3A::from(heads[b]);
-                }
-            };
-        skin_translations(scratch, &mean_rest.heads, None);
-        let (mean, part) = self.lowest_skinned_from(&self.mean, scratch, None);
-        skin_translations(scratch, &rest.heads, Some(world));
+        // a skinning matrix's height: its posed translation less its rotation times its rest
+        // head (a skipped bone's are its parent's), the mean body's, then the body's
+        fn heights(
+            rig: &Rig,
+            skipped: impl Fn(usize) -> bool,
+            rows: &mut [Vec4],
+            heads: &[Vec3],
+            posed: impl Fn(usize) -> f32,
+        ) {
+            for (b, bone) in rig.bones.iter().enumerate() {
+                rows[b].w = match (skipped(b), bone.parent) {
+                    (true, Some(p)) => rows[usize::from(p)].w,
+                    _ => posed(b) - rows[b].truncate().dot(heads[b]),
+                };
+            }
+        }
+        let (lowest_mean, part) = match mean_lowest {
+            Some(lowest) => (lowest, None),
+            None => {
+                heights(rig, skipped, rows, &mean_rest.heads, |b| mean[b].y);
+                let (lowest, part) = self.lowest_skinned_from(&self.mean, |b| rows[b], None);
+                (lowest, Some(part))
+            }
+        };
+        heights(rig, skipped, rows, &rest.heads, |b| world[b].translation.y);
         // (in the same pose the body's lowest point is most often in the same part)
-        let (own, _) = self.lowest_skinned_from(body, scratch, Some(part));
-        let lift = self.lift_between(rest, body, mean, own);
-        for bone in world.iter_mut() {
-            bone.translation.y += lift;
+        let (own, _) = self.lowest_skinned_from(body, |b| rows[b], part);
+        let lift = self.lift_between(rest, body, lowest_mean, own);
+        for (b, bone) in world.iter_mut().enumerate() {
+            if !skipped(b) {
+                bone.translation.y += lift;
+            }
         }
-        lift
+        (lift, lowest_mean)
+    }
+
+    /// The mean body's lowest point under `pose`, the bones `skip[b]` says left at rest on their
+    /// parents (as [`Self::posed_and_lifted`] leaves them), model units: what
+    /// `posed_and_lifted` may be given for it. `scratch` as there.
+    ///
+    /// # Panics
+    /// If `pose` is not for the rig.
+    #[must_use]
+    pub fn mean_lowest(
+        &self,
+        rig: &Rig,
+        pose: &Pose,
+        skip: &[bool],
+        scratch: &mut LiftScratch,
+    ) -> f32 {
+        // (posed as a body of its own, which finds the mean's lowest point first)
+        let mut world = std::mem::take(&mut scratch.world);
+        world.resize(rig.bones.len(), Affine3A::IDENTITY);
+        let (mean, rest) = (&self.mean, &self.mean_rest);
+        let (_, lowest) =
+            self.pose_and_lift(rig, rest, mean, pose, skip, None, &mut world, scratch);
+        scratch.world = world;
+        lowest
     }
 
     /// The lift that puts a body whose lowest posed point is `own` where the mean body's,
@@ -475,11 +555,99 @@ impl ContactPoints {
     }
 }
 
-/// The height (y) of `point` moved by `m`.
+/// The y row of `m` (x, y, z: of its rotation; w: its translation's y): the height of a point
+/// `p` moved by `m` is `row · (p, 1)`.
 #[inline]
-fn y_of(m: &Affine3A, point: Vec3) -> f32 {
+fn y_row(m: &Affine3A) -> Vec4 {
     let r = &m.matrix3;
-    r.x_axis.y * point.x + r.y_axis.y * point.y + r.z_axis.y * point.z + m.translation.y
+    Vec4::new(r.x_axis.y, r.y_axis.y, r.z_axis.y, m.translation.y)
+}
+
+/// `q` made unit again after a product of unit quaternions (off by rounding): a Newton step for
+/// the inverse length, no square root or division; one far from unit is normalised.
+#[inline]
+fn unit(q: Quat) -> Quat {
+    let squared = q.length_squared();
+    if (squared - 1.0).abs() < 1e-3 {
+        q * (1.5 - 0.5 * squared)
+    } else {
+        q.normalize()
+    }
+}
+
+/// The mean body's lowest point through a clip, at each key and halfway to the next
+/// ([`ContactPoints::mean_lowest`], some bones left on their parents), made once per clip and
+/// model: what [`ContactPoints::posed_and_lifted`] may take for it at a coarse level of detail
+/// instead of finding it in each body's pose. Interpolated, it is off the pose's own by at most
+/// 3 mm on the shipped clips (the CMU walk; at the keys, not at all).
+#[derive(Clone, Debug, PartialEq)]
+pub struct ClipGround {
+    /// `[2 × keys]`: key `i` at `2i`, halfway to the next at `2i + 1`, model units.
+    lowest: Vec<f32>,
+}
+
+impl ClipGround {
+    /// Of `clip` on the model of `contacts` (its `rig`), the bones `skip[b]` says left at rest on
+    /// their parents.
+    ///
+    /// # Errors
+    /// [`SkeletonError::PoseLength`] when the clip's keys are not for the rig.
+    pub fn new(
+        contacts: &ContactPoints,
+        rig: &Rig,
+        clip: &Clip,
+        skip: &[bool],
+        scratch: &mut LiftScratch,
+    ) -> Result<Self, SkeletonError> {
+        let keys = clip.keys();
+        let expected = rig.bones.len();
+        if let Some(key) = keys.iter().find(|k| k.rotations.len() != expected) {
+            let found = key.rotations.len();
+            return Err(SkeletonError::PoseLength { expected, found });
+        }
+        let step = clip.duration() / keys.len() as f32;
+        let lowest = (0..2 * keys.len())
+            .map(|h| {
+                let halfway;
+                let pose = match h % 2 {
+                    0 => &keys[h / 2],
+                    _ => {
+                        halfway = clip.sample(step * h as f32 / 2.0);
+                        &halfway
+                    }
+                };
+                contacts.mean_lowest(rig, pose, skip, scratch)
+            })
+            .collect();
+        Ok(Self { lowest })
+    }
+
+    /// The mean body's lowest point `time` seconds into the clip it was made of (looping),
+    /// interpolated between the keys and halfway points, model units.
+    #[must_use]
+    pub fn at(&self, clip: &Clip, time: f32) -> f32 {
+        let (i, j, t) = clip.segment(time);
+        let (a, b, t) = match t < 0.5 {
+            true => (2 * i, 2 * i + 1, 2.0 * t),
+            false => (2 * i + 1, 2 * j, 2.0 * t - 1.0),
+        };
+        let at = |h: usize| self.lowest.get(h).copied().unwrap_or(f32::NAN);
+        at(a) * (1.0 - t) + at(b) * t
+    }
+}
+
+/// What [`ContactPoints::posed_and_lifted`] works in, kept between bodies so that posing one
+/// allocates nothing ([`Default`]: empty, sized at the first body).
+#[derive(Clone, Debug, Default)]
+pub struct LiftScratch {
+    /// Skinning matrices, `[b]` (for a body with rest frames of its own).
+    matrices: Vec<Affine3A>,
+    /// The mean body's bones, `[b]` (for [`ContactPoints::mean_lowest`]).
+    world: Vec<Affine3A>,
+    /// The mean body's posed bone translations, `[b]`.
+    mean: Vec<Vec3A>,
+    /// The y rows of the skinning matrices, `[b]` (see [`y_row`]).
+    rows: Vec<Vec4>,
 }
 
 /// One body at the [`ContactPoints`] of its model: their rest positions and its lowest there.

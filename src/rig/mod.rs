@@ -16,7 +16,7 @@ pub use feet::{CONTACT_HEIGHT, CONTACT_SPEED, FootReport, plant_feet};
 pub use fit::{
     BoneSource, JointRule, RigFitError, RigSource, TrainingJoints, fit_rig, skin_influences,
 };
-pub use ground::{BodyContacts, ContactPoints, DIRECTIONS};
+pub use ground::{BodyContacts, ClipGround, ContactPoints, DIRECTIONS, LiftScratch};
 pub use motion::{Clip, Motion, StillPose};
 pub use pose::Pose;
 pub use retarget::{

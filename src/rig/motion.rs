@@ -111,7 +111,8 @@ impl Clip {
     /// The keys around `time` (looping) and how far between them it is, `(i, j, t ∈ [0, 1])`:
     /// from the key times `duration × i / keys` as a Bevy curve of the clip has them
     /// (the plugin's `animation_clip`), so both sample alike.
-    fn segment(&self, time: f32) -> (usize, usize, f32) {
+    #[must_use]
+    pub fn segment(&self, time: f32) -> (usize, usize, f32) {
         let k = self.keys.len();
         let time = time.rem_euclid(self.duration);
         let key_time = |i: usize| self.duration * i as f32 / k as f32;
