@@ -224,7 +224,8 @@ impl BodyCrowdPose {
     }
 
     /// Bone `b`'s transform relative to the body entity as last sampled (its lift onto the
-    /// ground included): the joint's `GlobalTransform` is the body's times this.
+    /// ground included): the joint's `GlobalTransform` is the body's times this. A finger bone
+    /// left unwritten at a coarse level keeps what it had, as its joint does.
     #[must_use]
     pub fn bone(&self, b: usize) -> Option<Affine3A> {
         self.bones.get(b).copied()
@@ -331,30 +332,28 @@ fn seen(
         })
 }
 
+/// A clip played on a model.
+type GroundKey = (AssetId<BodyClip>, AssetId<BodyModel>);
+
 /// The mean body's lowest point through each clip played on a model, the fingers on the hands
 /// ([`ClipGround`]; `None`: the clip is not for the model),
 /// for coarse bodies ([`CrowdAnimationSettings::ground_from_keys`]); and whether a body asked for
 /// one not made yet.
 #[derive(Resource, Debug, Default)]
 pub(super) struct CrowdClipGrounds {
-    keys: HashMap<(AssetId<BodyClip>, AssetId<BodyModel>), Option<Arc<ClipGround>>>,
+    keys: HashMap<GroundKey, Option<Arc<ClipGround>>>,
     missing: AtomicBool,
 }
 
 impl CrowdClipGrounds {
-    /// The mean body's lowest point at `time` into `clip` on `model` ([`ClipGround::at`]);
-    /// `None` when not made yet (asked for) or not for the model.
-    fn at(
-        &self,
-        clip: (AssetId<BodyClip>, &BodyClip),
-        model: AssetId<BodyModel>,
-        time: f32,
-    ) -> Option<f32> {
-        let Some(keys) = self.keys.get(&(clip.0, model)) else {
+    /// The ground of `clip` on `model`; `None` when not made yet (asked for) or not for the
+    /// model.
+    fn get(&self, clip: AssetId<BodyClip>, model: AssetId<BodyModel>) -> Option<&ClipGround> {
+        let Some(ground) = self.keys.get(&(clip, model)) else {
             self.missing.store(true, Ordering::Relaxed);
             return None;
         };
-        Some(keys.as_deref()?.at(clip.1.clip(), time))
+        ground.as_deref()
     }
 }
 
@@ -411,6 +410,7 @@ struct Worker<'a> {
     pose: Pose,
     scratch: LiftScratch,
     clip: Option<(AssetId<BodyClip>, &'a BodyClip)>,
+    ground: Option<(GroundKey, Option<&'a ClipGround>)>,
     model: Option<(AssetId<BodyModel>, &'a BodyModel, &'a ModelLayout)>,
 }
 
@@ -420,6 +420,7 @@ impl Default for Worker<'_> {
             pose: Pose::rest(0),
             scratch: LiftScratch::default(),
             clip: None,
+            ground: None,
             model: None,
         }
     }
@@ -555,7 +556,14 @@ pub(super) fn sample_crowd(
             // (a coarse body's mean lowest point from the clip's keys, made with the fingers on
             // the hands: taken only where they are)
             let mean_lowest = (frozen_now && settings.ground_from_keys)
-                .then(|| grounds.at((clip_id, clip), skeleton.model, player.time))
+                .then(|| {
+                    let key = (clip_id, skeleton.model);
+                    let ground = match worker.ground {
+                        Some((k, ground)) if k == key => ground,
+                        _ => worker.ground.insert((key, grounds.get(key.0, key.1))).1,
+                    };
+                    ground.map(|g| g.at(clip.clip(), player.time))
+                })
                 .flatten();
             state.lift = match layout.contacts.as_ref() {
                 Some(c) if contacts.points().len() == c.vertices().len() => c.posed_and_lifted(
