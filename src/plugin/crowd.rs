@@ -359,6 +359,10 @@ impl CrowdClipGrounds {
 
 /// Makes the [`CrowdClipGrounds`] crowd bodies asked for last frame, and forgets those of clips
 /// and models that changed or went.
+#[expect(
+    clippy::too_many_arguments,
+    reason = "a system's parameters are its data access"
+)]
 pub(super) fn ground_crowd_clips(
     mut grounds: ResMut<CrowdClipGrounds>,
     mut clip_events: MessageReader<AssetEvent<BodyClip>>,
