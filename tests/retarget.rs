@@ -12,7 +12,7 @@ use bevy_pca_body::io::{
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::rig::{
     BoneMap, BonePreset, Clip, ClipGround, ContactPoints, LiftScratch, Motion, Pose,
-    RetargetOptions, SourceClip, SourceReference, SourceUp, lowest_y, retarget,
+    RetargetOptions, SkeletonError, SourceClip, SourceReference, SourceUp, lowest_y, retarget,
 };
 use bevy_pca_body::semantic::{Target, TargetOptions};
 use glam::{Quat, Vec3};
@@ -842,6 +842,20 @@ fn a_coarse_bodys_ground_from_the_clips_keys_is_within_millimetres_of_its_pose()
     eprintln!(
         "ground from the keys, worst off the pose's: {}",
         report.join(", ")
+    );
+}
+
+#[test]
+fn a_clip_ground_of_another_rigs_clip_is_a_typed_error() {
+    let model = model();
+    let rig = model.rig().unwrap();
+    let contacts = ContactPoints::new(&model).unwrap();
+    let clip = Clip::new("three bones", 1.0, vec![Pose::rest(3); 4]).unwrap();
+    let error = ClipGround::new(&contacts, rig, &clip, &[], &mut LiftScratch::default())
+        .expect_err("a clip of 3 bones on a rig of 53");
+    assert!(
+        matches!(error, SkeletonError::PoseLength { found: 3, expected } if expected == rig.bones.len()),
+        "{error}"
     );
 }
 
