@@ -496,21 +496,10 @@ fn the_budget_caps_the_bodies_sampled_and_none_waits_past_twice_its_interval() {
 #[test]
 fn bodies_no_camera_sees_are_sampled_least() {
     // Bevy's camera plugin computes visibility (frustum culling) in this headless app
-    let mut app = App::new();
-    app.add_plugins((
-        MinimalPlugins,
-        AssetPlugin {
-            file_path: ASSETS.to_string(),
-            ..Default::default()
-        },
-        bevy::mesh::MeshPlugin,
-        TransformPlugin,
-        bevy::animation::AnimationPlugin,
-        bevy::camera::CameraPlugin,
-        BodyModelPlugin::default(),
-    ));
-    app.finish();
-    app.cleanup();
+    let mut app = headless_app(
+        ASSETS,
+        (bevy::camera::CameraPlugin, BodyModelPlugin::default()),
+    );
     let (handle, walk) = model_and_walk(&mut app);
     app.world_mut().spawn((
         Camera3d::default(),

@@ -358,12 +358,23 @@ impl ContactPoints {
         matrices: &mut [Affine3A],
     ) -> f32 {
         let mean = self.lowest(rig, &self.mean_rest, &self.mean, pose, matrices);
+        let own = self.lowest_posed(body, world, matrices);
+        self.lift_between(rest, body, mean, own)
+    }
+
+    /// The lowest y of `body`'s contact points, its bones' posed world transforms `world`;
+    /// `matrices` is scratch of the rig's bone count.
+    fn lowest_posed(
+        &self,
+        body: &BodyContacts,
+        world: &[Affine3A],
+        matrices: &mut [Affine3A],
+    ) -> f32 {
         self.check_body(body);
         for ((m, w), inverse) in matrices.iter_mut().zip(world).zip(&body.rest_inverse) {
             *m = *w * *inverse;
         }
-        let own = self.lowest_skinned(body, matrices);
-        self.lift_between(rest, body, mean, own)
+        self.lowest_skinned(body, matrices)
     }
 
     /// [`RestSkeleton::posed_world`] of `body` (its rest skeleton `rest`) under `pose` into
@@ -374,9 +385,9 @@ impl ContactPoints {
     /// skinning matrices only the rows that give a height are made. A bone `skip[b]` says to
     /// leave at rest on its parent (a finger on a body drawn where its fingers are skinned to the
     /// hand) is not composed: its skin is its parent's, and its `world` entry is left as it
-    /// was (`skip` holds the bones below each it holds). `mean_lowest`, when given, is taken for the mean body's lowest point under
-    /// `pose` instead of finding it (an animation level of detail: [`Self::mean_lowest`] at a
-    /// clip's keys, interpolated). Allocates nothing once `scratch` has served a body of the rig
+    /// was (`skip` holds the bones below each it holds). `mean_lowest`, when given, is taken for
+    /// the mean body's lowest point under `pose` instead of finding it (an animation level of
+    /// detail: a [`ClipGround`]). Allocates nothing once `scratch` has served a body of the rig
     /// (the tests hold it to `posed_world` and `lift`).
     ///
     /// # Panics
@@ -424,10 +435,7 @@ impl ContactPoints {
                 Some(mean) => mean,
                 None => self.lowest(rig, mean_rest, &self.mean, pose, matrices),
             };
-            for ((m, w), inverse) in matrices.iter_mut().zip(&*world).zip(&body.rest_inverse) {
-                *m = *w * *inverse;
-            }
-            let own = self.lowest_skinned(body, matrices);
+            let own = self.lowest_posed(body, world, matrices);
             let lift = self.lift_between(rest, body, mean, own);
             for bone in world.iter_mut() {
                 bone.translation.y += lift;

@@ -145,8 +145,8 @@ pub fn update_until(
 pub const ASSETS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets");
 
 /// A headless app (no window, no renderer): assets under `root`, meshes, transforms, animation
-/// and `plugin`, finished and ready to update.
-pub fn headless_app(root: &str, plugin: bevy_pca_body::plugin::BodyModelPlugin) -> bevy::app::App {
+/// and `plugins` (the body plugin, after any it needs), finished and ready to update.
+pub fn headless_app<M>(root: &str, plugins: impl bevy::app::Plugins<M>) -> bevy::app::App {
     use bevy::prelude::*;
     let mut app = App::new();
     app.add_plugins((
@@ -158,7 +158,7 @@ pub fn headless_app(root: &str, plugin: bevy_pca_body::plugin::BodyModelPlugin) 
         bevy::mesh::MeshPlugin,
         TransformPlugin,
         bevy::animation::AnimationPlugin,
-        plugin,
+        plugins,
     ));
     app.finish();
     app.cleanup();
