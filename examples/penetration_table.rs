@@ -3,12 +3,19 @@
 //! items do not hide: skin that would show through), at rest over random bodies within ±3 σ and
 //! over a whole walk cycle on a 1.50 m and a 1.95 m body. Each item is worn with the outfit it
 //! belongs to (the suits with the shoes, the rest alone), as MakeHuman hides the body under it.
+//! Four treatments side by side: MakeHuman's fit and hiding; the garments pushed out of the
+//! drawn skin at rest; that push plus the skin the garments cover hidden too (the plugin's
+//! defaults, `BodyOutfit::push_out` and `hide_covered`) on a body with its own mesh; the same on
+//! the shared-mesh path, where every body carries one correction made over a set of bodies.
 //!
 //! `cargo run --release --example penetration_table -- [BODIES] [PHASES]` (default 200, 64)
 
 use bevy_pca_body::geometry::Measurement;
 use bevy_pca_body::io::{read_model, read_proxy};
-use bevy_pca_body::proxy::{BodySurface, Proxy, PushOut, base_skin, outfit_mask, surface_skin};
+use bevy_pca_body::model::SkinInfluences;
+use bevy_pca_body::proxy::{
+    BodySurface, CoverBand, Proxy, PushOut, base_skin, covered_skin, outfit_mask_with,
+};
 use bevy_pca_body::rig::{Motion, skin_vertices};
 use bevy_pca_body::semantic::{Target, TargetOptions};
 
@@ -38,18 +45,18 @@ const TOLERANCE: f32 = 1e-4;
 /// How far in front of the drawn skin the push-out puts what was behind it (model units).
 const MARGIN: f32 = 0.002;
 
-fn item(relative: &str) -> Proxy {
+fn shipped(relative: &str) -> Proxy {
     read_proxy(&std::path::Path::new(ASSETS).join("items").join(relative)).expect("a shipped item")
 }
 
-/// (inside the whole body, inside a drawn face, deepest inside a drawn face) summed over bodies.
-#[derive(Default)]
+/// Item vertices inside the body, summed over bodies (or phases).
+#[derive(Default, Clone)]
 struct Tally {
     vertices: usize,
     inside: usize,
     inside_drawn: usize,
     deepest: f32,
-    bodies_with_skin_through: usize,
+    with_skin_through: usize,
 }
 
 impl Tally {
@@ -59,18 +66,73 @@ impl Tally {
         self.inside += p.inside;
         self.inside_drawn += p.inside_drawn;
         self.deepest = self.deepest.max(p.deepest_drawn);
-        self.bodies_with_skin_through += usize::from(p.inside_drawn > 0);
+        self.with_skin_through += usize::from(p.inside_drawn > 0);
     }
 
-    fn row(&self, name: &str, bodies: usize) -> String {
-        let share = |n: usize| 100.0 * n as f64 / self.vertices.max(1) as f64;
-        format!(
-            "| `{name}` | {:.2} % | {:.3} % | {:.1} | {} of {bodies} |",
-            share(self.inside),
-            share(self.inside_drawn),
-            1e3 * self.deepest,
-            self.bodies_with_skin_through
-        )
+    fn share(&self, n: usize) -> f64 {
+        100.0 * n as f64 / self.vertices.max(1) as f64
+    }
+}
+
+/// The four treatments compared.
+const TREATMENTS: usize = 4;
+
+/// How one item is drawn under each treatment: the body faces drawn, and how its fit is pushed.
+struct Worn {
+    item: Proxy,
+    /// Body faces drawn: MakeHuman's hiding, and with the covered skin hidden too.
+    drawn: Vec<bool>,
+    drawn_covered: Vec<bool>,
+    /// The garment's push-out binding (`None` for items that hide no skin).
+    push: Option<PushOut>,
+    /// The shared path's correction ([`PushOut::shared_correction`]).
+    shared_shift: Vec<[f32; 3]>,
+    weights: Vec<SkinInfluences>,
+}
+
+impl Worn {
+    /// The item on `base` (`[n + h]`) as treatment `t` draws it at rest, and the faces drawn.
+    fn fit(&self, base: &[[f32; 3]], n: usize, t: usize) -> (Vec<[f32; 3]>, &[bool]) {
+        let mut fit = self.item.evaluate_to_vec(base).expect("fits");
+        let drawn = if t < 2 {
+            &self.drawn
+        } else {
+            &self.drawn_covered
+        };
+        match (t, &self.push) {
+            (1 | 2, Some(push)) => {
+                push.apply(&base[..n], drawn, &mut fit, MARGIN);
+            }
+            (3, _) => {
+                for (p, d) in fit.iter_mut().zip(&self.shared_shift) {
+                    *p = std::array::from_fn(|a| p[a] + d[a]);
+                }
+            }
+            _ => {}
+        }
+        (fit, drawn)
+    }
+}
+
+fn table(title: &str, counted: &str, names: &[&str], tallies: &[[Tally; TREATMENTS]], of: usize) {
+    println!("\n{title}:\n");
+    println!(
+        "| item | inside the body | inside a drawn face: MakeHuman | pushed out | covered skin hidden + pushed (own mesh) | the same, shared mesh | deepest there, own / shared (mm) | {counted} with skin through, own / shared |"
+    );
+    println!("| --- | ---: | ---: | ---: | ---: | ---: | ---: | ---: |");
+    for (name, t) in names.iter().zip(tallies) {
+        println!(
+            "| `{name}` | {:.2} % | {:.3} % | {:.3} % | {:.3} % | {:.3} % | {:.1} / {:.1} | {} / {} of {of} |",
+            t[0].share(t[0].inside),
+            t[0].share(t[0].inside_drawn),
+            t[1].share(t[1].inside_drawn),
+            t[2].share(t[2].inside_drawn),
+            t[3].share(t[3].inside_drawn),
+            1e3 * t[2].deepest,
+            1e3 * t[3].deepest,
+            t[2].with_skin_through,
+            t[3].with_skin_through,
+        );
     }
 }
 
@@ -84,66 +146,77 @@ fn main() {
         .map_or(64, |n| n.parse().expect("a phase count"));
     let model = read_model(&std::path::Path::new(ASSETS).join("bodies/makehuman.pcabody"))
         .expect("the shipped model");
+    let n = model.vertex_count();
     let skin = base_skin(&model).expect("the shipped model has a rig");
-    let outfits: Vec<(Proxy, Vec<Proxy>)> = OUTFITS
-        .iter()
-        .map(|(name, with)| (item(name), with.iter().map(|w| item(w)).collect()))
-        .collect();
-    let masks: Vec<Vec<bool>> = outfits
-        .iter()
-        .map(|(item, with)| {
-            let mut worn: Vec<&Proxy> = vec![item];
-            worn.extend(with);
-            outfit_mask(model.topology(), model.base_vertex_count(), &worn).body_faces
-        })
-        .collect();
-    // the plugin's push-out: each garment vertex bound to its body triangle on the mean body
     let mean = model.evaluate_base(&[]).expect("the mean body");
-    let pushes: Vec<Option<PushOut>> = outfits
-        .iter()
-        .map(|(item, _)| {
-            (!item.delete_verts().is_empty()).then(|| {
+    let garment = |item: &Proxy| !item.delete_verts().is_empty();
+    let cover = |item: &Proxy| -> Vec<u32> {
+        match garment(item) {
+            true => {
                 let fit = item.evaluate_to_vec(&mean).expect("fits");
-                PushOut::new(model.mean(), model.topology(), &fit)
-            })
+                covered_skin(model.mean(), &fit, item.topology(), CoverBand::GARMENT)
+            }
+            false => Vec::new(),
+        }
+    };
+    let body_faces = |worn: &[&Proxy], covered: bool| {
+        let covers: Vec<Vec<u32>> = worn
+            .iter()
+            .map(|w| if covered { cover(w) } else { Vec::new() })
+            .collect();
+        let covers: Vec<&[u32]> = covers.iter().map(Vec::as_slice).collect();
+        outfit_mask_with(model.topology(), model.base_vertex_count(), worn, &covers).body_faces
+    };
+    let outfits: Vec<Worn> = OUTFITS
+        .iter()
+        .map(|(name, with)| {
+            let item = shipped(name);
+            let with: Vec<Proxy> = with.iter().map(|w| shipped(w)).collect();
+            let mut worn: Vec<&Proxy> = vec![&item];
+            worn.extend(&with);
+            let on_mean = item.evaluate_to_vec(&mean).expect("fits");
+            let push =
+                garment(&item).then(|| PushOut::new(model.mean(), model.topology(), &on_mean));
+            // the shared path pushes the mean body's fit out of the skin the item alone leaves
+            // the shared path's one correction, made over a set of bodies
+            let shift = match &push {
+                Some(push) => push
+                    .shared_correction(&item, &model, &body_faces(&[&item], true), MARGIN)
+                    .expect("fits"),
+                None => vec![[0.0; 3]; on_mean.len()],
+            };
+            Worn {
+                drawn: body_faces(&worn, false),
+                drawn_covered: body_faces(&worn, true),
+                shared_shift: shift,
+                push,
+                weights: item.skin(&skin).expect("fits"),
+                item,
+            }
         })
         .collect();
-    println!("At rest, {bodies} random bodies within ±3 σ (seed 1):\n");
-    println!(
-        "| item | inside the body | inside a drawn face | deepest there (mm) | bodies with skin through |"
-    );
-    println!("| --- | ---: | ---: | ---: | ---: |");
-    let mut tallies: Vec<Tally> = outfits.iter().map(|_| Tally::default()).collect();
-    let mut pushed: Vec<Tally> = outfits.iter().map(|_| Tally::default()).collect();
-    let coefficients = model.sample(1, bodies, Some(3.0)).expect("bodies");
-    for c in &coefficients {
+    let names: Vec<&str> = OUTFITS.iter().map(|(name, _)| *name).collect();
+    let fresh =
+        || vec![std::array::from_fn::<Tally, TREATMENTS, _>(|_| Tally::default()); outfits.len()];
+    let mut rest = fresh();
+    for c in &model.sample(1, bodies, Some(3.0)).expect("bodies") {
         let base = model.evaluate_base(c).expect("a body");
-        let body = &base[..model.vertex_count()];
-        for (k, (item, _)) in outfits.iter().enumerate() {
-            let surface = BodySurface::new(body, model.topology(), &masks[k]);
-            let mut fitted = item.evaluate_to_vec(&base).expect("fits");
-            tallies[k].add(&surface, &fitted);
-            if let Some(push) = &pushes[k] {
-                push.apply(body, &masks[k], &mut fitted, MARGIN);
+        for (worn, tally) in outfits.iter().zip(&mut rest) {
+            for (t, tally) in tally.iter_mut().enumerate() {
+                let (fit, drawn) = worn.fit(&base, n, t);
+                tally.add(&BodySurface::new(&base[..n], model.topology(), drawn), &fit);
             }
-            pushed[k].add(&surface, &fitted);
         }
     }
-    for ((name, _), tally) in OUTFITS.iter().zip(&tallies) {
-        println!("{}", tally.row(name, bodies));
-    }
-    println!(
-        "\nThe same after the push-out of the garments (the items that hide skin; {:.0} mm in front of the drawn skin):\n",
-        1e3 * MARGIN
+    table(
+        &format!("At rest, {bodies} random bodies within ±3 σ (seed 1)"),
+        "bodies",
+        &names,
+        &rest,
+        bodies,
     );
-    println!(
-        "| item | inside the body | inside a drawn face | deepest there (mm) | bodies with skin through |"
-    );
-    println!("| --- | ---: | ---: | ---: | ---: |");
-    for ((name, _), tally) in OUTFITS.iter().zip(&pushed) {
-        println!("{}", tally.row(name, bodies));
-    }
     let walk = Motion::Walk.clip(&model).expect("the walk clip");
+    let body_skin = &model.rig().expect("rig").skin;
     for stature in [1.50f32, 1.95] {
         let c = model
             .fit_targets(
@@ -153,81 +226,34 @@ fn main() {
             )
             .expect("a body of that stature");
         let base = model.evaluate_base(&c).expect("a body");
-        let rest = &base[..model.vertex_count()];
-        let items: Vec<Vec<[f32; 3]>> = outfits
+        let at_rest = &base[..n];
+        let fits: Vec<Vec<(Vec<[f32; 3]>, &[bool])>> = outfits
             .iter()
-            .map(|(item, _)| item.evaluate_to_vec(&base).expect("fits"))
+            .map(|w| (0..TREATMENTS).map(|t| w.fit(&base, n, t)).collect())
             .collect();
-        let pushed_items: Vec<Vec<[f32; 3]>> = items
-            .iter()
-            .zip(&masks)
-            .zip(&pushes)
-            .map(|((item, drawn), push)| {
-                let mut item = item.clone();
-                if let Some(push) = push {
-                    push.apply(rest, drawn, &mut item, MARGIN);
-                }
-                item
-            })
-            .collect();
-        let weights: Vec<_> = outfits
-            .iter()
-            .map(|(item, _)| item.skin(&skin).expect("fits"))
-            .collect();
-        let body_skin = &model.rig().expect("rig").skin;
-        let surface_weights: Vec<_> = pushed_items
-            .iter()
-            .zip(&outfits)
-            .zip(&weights)
-            .map(
-                |((item, (proxy, _)), own)| match proxy.delete_verts().is_empty() {
-                    true => own.clone(),
-                    false => surface_skin(rest, model.topology(), body_skin, item),
-                },
-            )
-            .collect();
-        let mut tallies: Vec<Tally> = outfits.iter().map(|_| Tally::default()).collect();
-        let mut pushed: Vec<Tally> = outfits.iter().map(|_| Tally::default()).collect();
-        let mut surface_skinned: Vec<Tally> = outfits.iter().map(|_| Tally::default()).collect();
-        let mut posed_body = vec![[0.0; 3]; rest.len()];
+        let mut walking = fresh();
+        let mut posed_body = vec![[0.0; 3]; n];
         for phase in 0..phases {
             let pose = walk.at_phase(phase as f32 / phases as f32);
-            let matrices = model.skinning_matrices(&c, rest, &pose).expect("a pose");
-            skin_vertices(
-                rest,
-                &model.rig().expect("rig").skin,
-                &matrices,
-                &mut posed_body,
-            );
-            for k in 0..outfits.len() {
-                let surface = BodySurface::new(&posed_body, model.topology(), &masks[k]);
-                let mut posed = vec![[0.0; 3]; items[k].len()];
-                skin_vertices(&items[k], &weights[k], &matrices, &mut posed);
-                tallies[k].add(&surface, &posed);
-                skin_vertices(&pushed_items[k], &weights[k], &matrices, &mut posed);
-                pushed[k].add(&surface, &posed);
-                skin_vertices(&pushed_items[k], &surface_weights[k], &matrices, &mut posed);
-                surface_skinned[k].add(&surface, &posed);
+            let matrices = model.skinning_matrices(&c, at_rest, &pose).expect("a pose");
+            skin_vertices(at_rest, body_skin, &matrices, &mut posed_body);
+            for ((worn, fits), tally) in outfits.iter().zip(&fits).zip(&mut walking) {
+                for ((fit, drawn), tally) in fits.iter().zip(tally.iter_mut()) {
+                    let surface = BodySurface::new(&posed_body, model.topology(), drawn);
+                    let mut posed = vec![[0.0; 3]; fit.len()];
+                    skin_vertices(fit, &worn.weights, &matrices, &mut posed);
+                    tally.add(&surface, &posed);
+                }
             }
         }
-        for (label, tallies) in [
-            (", MakeHuman's weights", &tallies),
-            (", garments pushed out at rest", &pushed),
-            (
-                ", garments pushed out at rest and skinned as the skin under them",
-                &surface_skinned,
+        table(
+            &format!(
+                "Walking, {phases} phases of the walk cycle on a {stature:.2} m body, MakeHuman's weights"
             ),
-        ] {
-            println!(
-                "\nWalking, {phases} phases of the walk cycle on a {stature:.2} m body{label}:\n"
-            );
-            println!(
-                "| item | inside the body | inside a drawn face | deepest there (mm) | phases with skin through |"
-            );
-            println!("| --- | ---: | ---: | ---: | ---: |");
-            for ((name, _), tally) in OUTFITS.iter().zip(tallies) {
-                println!("{}", tally.row(name, phases));
-            }
-        }
+            "phases",
+            &names,
+            &walking,
+            phases,
+        );
     }
 }

@@ -12,7 +12,7 @@ use bevy_pca_body::plugin::{
     BodyItem, BodyItemOf, BodyLod, BodyModelPlugin, BodyOutfit, BodyOutfitMeshes, BodyShape,
     BodyShapeMesh, BodySkeleton,
 };
-use bevy_pca_body::proxy::outfit_mask;
+use bevy_pca_body::proxy::{CoverBand, PushOut, covered_skin, outfit_mask, outfit_mask_with};
 
 use common::{ASSETS, headless_app, load_model, model_of, settle, update_until};
 
@@ -92,8 +92,11 @@ fn items_follow_every_reshape_in_the_same_frame_and_hide_the_body_under_them() {
         .world_mut()
         .spawn((
             BodyShape::new(model.clone(), vec![1.0, -0.5]),
-            // MakeHuman's fit exactly (no push-out), to compare with the plain formula
-            BodyOutfit::new([suit.clone(), hair.clone()]).with_push_out(None),
+            // MakeHuman's fit and hiding exactly (no push-out, only the items' own
+            // `delete_verts` hidden), to compare with the plain formula
+            BodyOutfit::new([suit.clone(), hair.clone()])
+                .with_push_out(None)
+                .with_hide_covered(false),
         ))
         .id();
     settle(&mut app);
@@ -275,7 +278,24 @@ fn shared_mesh_bodies_wear_shared_item_meshes_weighted_by_the_body() {
         .unwrap()
         .proxy()
         .clone();
-    let mask = outfit_mask(m.topology(), m.base_vertex_count(), &[&suit_item]);
+    // (the suit hides its `delete_verts` and the skin it covers closely, the default)
+    let mean = m.evaluate_base(&[]).unwrap();
+    let cover = covered_skin(
+        m.mean(),
+        &suit_item.evaluate_to_vec(&mean).unwrap(),
+        suit_item.topology(),
+        CoverBand::GARMENT,
+    );
+    let mask = outfit_mask_with(
+        m.topology(),
+        m.base_vertex_count(),
+        &[&suit_item],
+        &[&cover],
+    );
+    assert!(
+        mask.hidden_body_faces()
+            > outfit_mask(m.topology(), m.base_vertex_count(), &[&suit_item]).hidden_body_faces()
+    );
     let drawn_triangles: usize = m
         .topology()
         .faces()
@@ -409,16 +429,63 @@ fn garments_are_pushed_out_of_the_drawn_skin_and_nothing_else_moves() {
             BodyOutfit::new([suit.clone(), hair.clone()]),
         ))
         .id();
+    let shared_body = app
+        .world_mut()
+        .spawn((
+            BodyShape::new(model.clone(), coefficients.clone()),
+            bevy_pca_body::plugin::BodyRender::SharedMesh,
+            BodyOutfit::new([suit.clone()]),
+        ))
+        .id();
     settle(&mut app);
     let m = model_of(&app, &model);
+    let n = m.vertex_count();
     let base = m.evaluate_base(&coefficients).unwrap();
+    let mean = m.evaluate_base(&[]).unwrap();
     let items = app.world().resource::<Assets<BodyItem>>();
     let (suit_item, hair_item) = (items.get(&suit).unwrap(), items.get(&hair).unwrap());
-    let mask = outfit_mask(
+    // the suit hides the skin it covers closely too (hair hides nothing)
+    let suit_on_mean = suit_item.proxy().evaluate_to_vec(&mean).unwrap();
+    let cover = covered_skin(
+        m.mean(),
+        &suit_on_mean,
+        suit_item.proxy().topology(),
+        CoverBand::GARMENT,
+    );
+    let mask = outfit_mask_with(
         m.topology(),
         m.base_vertex_count(),
         &[suit_item.proxy(), hair_item.proxy()],
+        &[&cover, &[]],
     );
+    // the own mesh: pushed in its own shape, exactly as `PushOut` does it
+    let push = PushOut::new(m.mean(), m.topology(), &suit_on_mean);
+    let mut expected = suit_item.proxy().evaluate_to_vec(&base).unwrap();
+    push.apply(&base[..n], &mask.body_faces, &mut expected, 0.002);
+    let own = positions(&app, &worn(&app, body)[0].1);
+    for (p, &v) in own.iter().zip(suit_item.render_vertices()) {
+        let e = expected[v as usize];
+        assert!(
+            (0..3).all(|k| (p[k] - e[k]).abs() < 1e-6),
+            "{p:?} against {e:?}"
+        );
+    }
+    // the shared mesh: the mean body's fit plus the one correction made over a set of bodies
+    let alone = outfit_mask_with(
+        m.topology(),
+        m.base_vertex_count(),
+        &[suit_item.proxy()],
+        &[&cover],
+    );
+    let correction = push
+        .shared_correction(suit_item.proxy(), &m, &alone.body_faces, 0.002)
+        .unwrap();
+    assert!(correction.iter().any(|d| d != &[0.0; 3]));
+    let shared = positions(&app, &worn(&app, shared_body)[0].1);
+    for (p, &v) in shared.iter().zip(suit_item.render_vertices()) {
+        let (a, d) = (suit_on_mean[v as usize], correction[v as usize]);
+        assert!((0..3).all(|k| (p[k] - a[k] - d[k]).abs() < 1e-6), "{p:?}");
+    }
     let surface = BodySurface::new(&base[..m.vertex_count()], m.topology(), &mask.body_faces);
     let fit = suit_item.proxy().evaluate_to_vec(&base).unwrap();
     let before = surface.penetration(&fit, 1e-4);

@@ -6,7 +6,10 @@ use std::path::{Path, PathBuf};
 
 use bevy_pca_body::io::{read_model, read_obj, read_proxy, write_obj, write_proxy};
 use bevy_pca_body::model::BodyModel;
-use bevy_pca_body::proxy::{BindOptions, Proxy, ProxyError, base_skin, bind, outfit_mask};
+use bevy_pca_body::proxy::{
+    BindOptions, BodySurface, CoverBand, Proxy, ProxyError, PushOut, base_skin, bind, covered_skin,
+    outfit_mask, outfit_mask_with,
+};
 
 const ASSETS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/assets");
 
@@ -380,6 +383,175 @@ fn items_as_morph_targets_of_the_components_give_the_same_item_on_every_body() {
                 .collect();
             let worst = worst_distance(&fitted, &morphed);
             assert!(worst <= 1e-5, "{relative}: {worst} m between the paths");
+        }
+    }
+}
+
+/// A flat 1 m × 1 m patch in z = 0 facing +z, 10 × 10 quads.
+fn patch() -> (Vec<[f32; 3]>, bevy_pca_body::core::MeshTopology) {
+    let k = 10;
+    let positions = (0..=k)
+        .flat_map(|j| (0..=k).map(move |i| [i as f32 / k as f32, j as f32 / k as f32, 0.0]))
+        .collect();
+    let at = |i: u32, j: u32| j * (k + 1) + i;
+    let indices = (0..k)
+        .flat_map(|j| {
+            (0..k).flat_map(move |i| [at(i, j), at(i + 1, j), at(i + 1, j + 1), at(i, j + 1)])
+        })
+        .collect();
+    let topology = bevy_pca_body::core::MeshTopology {
+        face_arities: vec![4; (k * k) as usize],
+        indices,
+        ..Default::default()
+    };
+    (positions, topology)
+}
+
+/// The skin an item covers is what lies within the band behind or in front of it, judged at an
+/// inner point of the item: past its border (a cuff, a collar) nothing is covered.
+#[test]
+fn an_item_covers_the_skin_close_behind_and_just_in_front_of_it_but_not_past_its_border() {
+    let (item, topology) = patch();
+    let band = CoverBand {
+        behind: 0.02,
+        in_front: 0.01,
+    };
+    let body = [
+        [0.5, 0.5, -0.015], // behind, within the band
+        [0.5, 0.5, -0.025], // too far behind
+        [0.3, 0.7, 0.008],  // in front, within the band
+        [0.3, 0.7, 0.012],  // too far in front
+        [1.01, 0.5, -0.01], // past the border
+        [0.5, -0.005, -0.01],
+        [0.05, 0.95, -0.001], // close to the border, still under the patch
+    ];
+    assert_eq!(covered_skin(&body, &item, &topology, band), vec![0, 2, 6]);
+    // behind only (what `bind` hides)
+    let behind = CoverBand {
+        behind: 0.02,
+        in_front: 0.0,
+    };
+    assert_eq!(covered_skin(&body, &item, &topology, behind), vec![0, 6]);
+    // an item that indexes past its positions covers nothing (its validation says why)
+    assert!(covered_skin(&body, &item[..5], &topology, band).is_empty());
+}
+
+/// The aim for garments: under 0.5 % of a suit's vertices inside the skin that is drawn on a
+/// walking body (and far fewer at rest over random bodies), with the plugin's defaults — the skin a garment covers closely hidden as well
+/// as its `delete_verts`, the garment pushed 2 mm out of the skin still drawn at rest (own mesh)
+/// or carrying one correction made over a set of bodies (shared mesh). MakeHuman's hiding alone
+/// leaves 3–4 % of the sport suit inside (docs/results.md, "Skin through clothes").
+#[test]
+fn suits_let_almost_no_skin_through_at_rest_and_under_half_a_percent_walking() {
+    use bevy_pca_body::geometry::Measurement;
+    use bevy_pca_body::rig::{Motion, skin_vertices};
+    use bevy_pca_body::semantic::{Target, TargetOptions};
+    let m = model();
+    let n = m.vertex_count();
+    let skin = base_skin(&m).unwrap();
+    let mean = m.evaluate_base(&[]).unwrap();
+    let shoes = read_proxy(&item_path("clothes/shoes01/shoes01.mhclo")).unwrap();
+    let walk = Motion::Walk.clip(&m).unwrap();
+    let body_skin = &m.rig().unwrap().skin;
+    for suit in [
+        "clothes/male_worksuit01/male_worksuit01.mhclo",
+        "clothes/female_sportsuit01/female_sportsuit01.mhclo",
+    ] {
+        let suit = read_proxy(&item_path(suit)).unwrap();
+        let cover = |item: &Proxy| {
+            let fit = item.evaluate_to_vec(&mean).unwrap();
+            covered_skin(m.mean(), &fit, item.topology(), CoverBand::GARMENT)
+        };
+        let (suit_cover, shoes_cover) = (cover(&suit), cover(&shoes));
+        let drawn = outfit_mask_with(
+            m.topology(),
+            m.base_vertex_count(),
+            &[&suit, &shoes],
+            &[&suit_cover, &shoes_cover],
+        )
+        .body_faces;
+        let alone = outfit_mask_with(
+            m.topology(),
+            m.base_vertex_count(),
+            &[&suit],
+            &[&suit_cover],
+        )
+        .body_faces;
+        let push = PushOut::new(
+            m.mean(),
+            m.topology(),
+            &suit.evaluate_to_vec(&mean).unwrap(),
+        );
+        let correction = push.shared_correction(&suit, &m, &alone, 0.002).unwrap();
+        let weights = suit.skin(&skin).unwrap();
+        // at rest, over random bodies: the own mesh is pushed in its own shape, the shared one
+        // carries a correction made over other bodies (one made on the mean alone leaves 0.5 %)
+        let (mut inside, mut vertices) = ([0usize; 2], 0);
+        for c in m.sample(1, 20, Some(3.0)).unwrap() {
+            let base = m.evaluate_base(&c).unwrap();
+            let surface = BodySurface::new(&base[..n], m.topology(), &drawn);
+            let plain = suit.evaluate_to_vec(&base).unwrap();
+            let mut own = plain.clone();
+            push.apply(&base[..n], &drawn, &mut own, 0.002);
+            let shared: Vec<[f32; 3]> = plain
+                .iter()
+                .zip(&correction)
+                .map(|(p, d)| std::array::from_fn(|a| p[a] + d[a]))
+                .collect();
+            inside[0] += surface.penetration(&own, 1e-4).inside_drawn;
+            inside[1] += surface.penetration(&shared, 1e-4).inside_drawn;
+            vertices += plain.len();
+        }
+        for (k, (path, bound)) in [("own", 0.0005), ("shared", 0.0025)].iter().enumerate() {
+            let share = inside[k] as f64 / vertices as f64;
+            assert!(
+                share < *bound,
+                "{} at rest, {path} mesh: {:.3} % inside the drawn skin",
+                suit.name(),
+                100.0 * share
+            );
+        }
+        for stature in [1.50f32, 1.95] {
+            let c = m
+                .fit_targets(
+                    &[],
+                    &[Target::new(Measurement::Stature, stature)],
+                    &TargetOptions::default(),
+                )
+                .unwrap();
+            let base = m.evaluate_base(&c).unwrap();
+            let rest = &base[..n];
+            let plain = suit.evaluate_to_vec(&base).unwrap();
+            let mut own = plain.clone();
+            push.apply(rest, &drawn, &mut own, 0.002);
+            let shared: Vec<[f32; 3]> = plain
+                .iter()
+                .zip(&correction)
+                .map(|(p, d)| std::array::from_fn(|a| p[a] + d[a]))
+                .collect();
+            let (mut inside, mut vertices) = ([0usize; 2], 0);
+            let mut posed_body = vec![[0.0; 3]; n];
+            let mut posed = vec![[0.0; 3]; plain.len()];
+            for phase in 0..16 {
+                let pose = walk.at_phase(phase as f32 / 16.0);
+                let matrices = m.skinning_matrices(&c, rest, &pose).unwrap();
+                skin_vertices(rest, body_skin, &matrices, &mut posed_body);
+                let surface = BodySurface::new(&posed_body, m.topology(), &drawn);
+                for (k, fit) in [&own, &shared].into_iter().enumerate() {
+                    skin_vertices(fit, &weights, &matrices, &mut posed);
+                    inside[k] += surface.penetration(&posed, 1e-4).inside_drawn;
+                }
+                vertices += plain.len();
+            }
+            for (k, path) in ["own", "shared"].iter().enumerate() {
+                let share = inside[k] as f64 / vertices as f64;
+                assert!(
+                    share < 0.005,
+                    "{} on a {stature} m body, {path} mesh: {:.3} % inside the drawn skin",
+                    suit.name(),
+                    100.0 * share
+                );
+            }
         }
     }
 }

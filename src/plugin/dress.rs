@@ -15,7 +15,7 @@ use bevy::mesh::skinning::SkinnedMesh;
 use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 
 use crate::model::{BodyModel, SkinInfluences};
-use crate::proxy::{OutfitMask, PushOut, outfit_mask};
+use crate::proxy::{OutfitMask, PushOut, outfit_mask_with};
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 use super::events::BodyDressed;
@@ -83,7 +83,7 @@ pub(super) fn dress_bodies(
                     levels,
                     layout,
                     None,
-                    Vec::new(),
+                    (Vec::new(), false),
                 );
             }
         }
@@ -153,7 +153,18 @@ pub(super) fn dress_bodies(
         }
         state.dressed_from = wanted;
         let proxies: Vec<_> = loaded.iter().map(|(_, item)| item.proxy()).collect();
-        let mask = outfit_mask(model.topology(), base, &proxies);
+        let covers: Vec<Arc<Vec<u32>>> = loaded
+            .iter()
+            .map(|(item_id, item)| {
+                let garment = !item.proxy().delete_verts().is_empty();
+                match outfit.hide_covered && garment {
+                    true => shared_items.cover(*item_id, item.proxy(), id, model),
+                    false => Arc::default(),
+                }
+            })
+            .collect();
+        let also: Vec<&[u32]> = covers.iter().map(|c| c.as_slice()).collect();
+        let mask = outfit_mask_with(model.topology(), base, &proxies, &also);
         let shared = body.is_shared();
         let mut hiders: Vec<AssetId<BodyItem>> = loaded
             .iter()
@@ -170,7 +181,7 @@ pub(super) fn dress_bodies(
             levels,
             layout,
             Some(&mask),
-            hiders,
+            (hiders, outfit.hide_covered),
         );
         state.masked = Some(body.mesh().id());
         state.shared = shared;
@@ -183,18 +194,39 @@ pub(super) fn dress_bodies(
             let item_skin = shared_items.item_skin(*item_id, proxy, id, model);
             // the shared path draws the item's shared mesh (all its faces: its index buffer is
             // every body's), the own path a mesh of the body's own
+            let garment = !proxy.delete_verts().is_empty();
             let shared_mesh = shared
                 .then(|| {
-                    let key = (*item_id, id, skeleton);
+                    let margin = outfit.push_out.filter(|_| garment);
+                    let key = (
+                        *item_id,
+                        id,
+                        skeleton,
+                        margin.map(f32::to_bits),
+                        outfit.hide_covered,
+                    );
                     if let Some(mesh) = shared_items.meshes.get(&key) {
                         return Some(mesh.clone());
                     }
+                    // pushed out of the skin the item leaves drawn by itself
+                    let push = margin.map(|margin| {
+                        let alone = outfit_mask_with(
+                            model.topology(),
+                            base,
+                            &[proxy],
+                            &[covers[k].as_slice()],
+                        );
+                        let push = shared_items.push_out(*item_id, proxy, id, model);
+                        (push, alone.body_faces, margin)
+                    });
                     let mesh = shared_item_mesh(
                         item,
                         model,
                         skeleton
                             .then_some(item_skin.as_deref().map(Vec::as_slice))
                             .flatten(),
+                        push.as_ref()
+                            .map(|(p, drawn, m)| (p.as_ref(), drawn.as_slice(), *m)),
                     )?;
                     let mesh = meshes.add(mesh);
                     shared_items.meshes.insert(key, mesh.clone());
@@ -259,7 +291,7 @@ pub(super) fn dress_bodies(
                         drawn,
                         positions: vec![[0.0; 3]; proxy.vertex_count()],
                         normals: vec![[0.0; 3]; proxy.vertex_count()],
-                        garment: !proxy.delete_verts().is_empty(),
+                        garment,
                         push: None,
                         skin: None,
                         skinned: false,
@@ -270,22 +302,8 @@ pub(super) fn dress_bodies(
             let mut worn = worn;
             worn.skin = item_skin;
             worn.skinned = false;
-            worn.push = (worn.garment && !worn.shared).then(|| {
-                let key = (*item_id, id);
-                shared_items
-                    .push_outs
-                    .entry(key)
-                    .or_insert_with(|| {
-                        let base = model
-                            .evaluate_base(&[])
-                            .expect("a validated model evaluates its mean body");
-                        let fit = proxy
-                            .evaluate_to_vec(&base)
-                            .expect("checked against the base");
-                        Arc::new(PushOut::new(model.mean(), model.topology(), &fit))
-                    })
-                    .clone()
-            });
+            worn.push = (worn.garment && !worn.shared)
+                .then(|| shared_items.push_out(*item_id, proxy, id, model));
             state.worn.push(worn);
         }
         for gone in old {
@@ -346,7 +364,7 @@ fn mask_body(
     levels: Option<&BodyLodMeshes>,
     layout: &ModelLayout,
     mask: Option<&OutfitMask>,
-    hiders: Vec<AssetId<BodyItem>>,
+    (hiders, hide_covered): (Vec<AssetId<BodyItem>>, bool),
 ) {
     let drawn = [(entity, body.mesh(), body.level())].into_iter().chain(
         levels
@@ -366,7 +384,7 @@ fn mask_body(
             commands.entity(on).insert(Mesh3d(mesh.clone()));
             continue;
         }
-        let key = (mesh.id(), hiders.clone());
+        let key = (mesh.id(), hiders.clone(), hide_covered);
         let copy = match shared_items.masked_bodies.get(&key) {
             Some(copy) => copy.clone(),
             None => {
@@ -411,20 +429,42 @@ fn item_mesh(item: &BodyItem, indices: Indices, usages: RenderAssetUsages) -> Me
 }
 
 /// An item's shared mesh for `model`: the item on the mean body with the model's components as
-/// morph targets, and the skin attributes when `skin` is given. `None` (with a warning) when the
-/// item does not fit the model.
+/// morph targets, and the skin attributes when `skin` is given. With `push` (the garment's
+/// binding, the body faces drawn under it, the margin) the item carries the one correction that
+/// pushes it out of that skin on a set of bodies ([`PushOut::shared_correction`]). `None` (with
+/// a warning)
+/// when the item does not fit the model.
 fn shared_item_mesh(
     item: &BodyItem,
     model: &BodyModel,
     skin: Option<&[SkinInfluences]>,
+    push: Option<(&PushOut, &[bool], f32)>,
 ) -> Option<Mesh> {
-    let targets = match item.proxy().morph_targets(model) {
+    let mut targets = match item.proxy().morph_targets(model) {
         Ok(targets) => targets,
         Err(err) => {
             warn!("item {:?}: no shared mesh, {err}", item.proxy().name());
             return None;
         }
     };
+    if let Some((push, drawn, margin)) = push {
+        let correction = match push.shared_correction(item.proxy(), model, drawn, margin) {
+            Ok(correction) => correction,
+            Err(err) => {
+                warn!("item {:?}: no shared mesh, {err}", item.proxy().name());
+                return None;
+            }
+        };
+        for (p, d) in targets.base_positions.iter_mut().zip(&correction) {
+            *p = (glam::Vec3::from(*p) + glam::Vec3::from(*d)).to_array();
+        }
+        let mut scratch = crate::geometry::NormalScratch::default();
+        item.normals.compute(
+            &targets.base_positions,
+            &mut scratch,
+            &mut targets.base_normals,
+        );
+    }
     let render = &item.render;
     let all = vec![true; item.proxy().topology().face_count()];
     let mut mesh = item_mesh(item, item_indices(item, &all), RenderAssetUsages::default());

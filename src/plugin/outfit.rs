@@ -12,7 +12,7 @@ use std::sync::Arc;
 
 use crate::geometry::NormalScratch;
 use crate::model::{BodyModel, BodyModelScratch, SkinInfluences};
-use crate::proxy::{Proxy, PushOut, base_skin};
+use crate::proxy::{CoverBand, Proxy, PushOut, base_skin, covered_skin};
 
 use super::items::BodyItem;
 
@@ -44,12 +44,20 @@ use super::items::BodyItem;
 pub struct BodyOutfit {
     /// The items, in any order (their layers come from each item's `z_depth`).
     pub items: Vec<Handle<BodyItem>>,
-    /// On a body with its own mesh, the garments (items that hide skin: a `delete_verts` list)
-    /// are pushed this far (metres) in front of the skin that is still drawn wherever their fit
-    /// dips behind it, so no skin shows through them at rest (MakeHuman's fit leaves up to a few
-    /// percent of a suit's vertices inside). `None`: MakeHuman's fit exactly, as the shared-mesh
-    /// path always draws it. Default 2 mm.
+    /// The garments (items that hide skin: a `delete_verts` list) are pushed this far (metres)
+    /// in front of the skin that is still drawn wherever their fit dips behind it, so no skin
+    /// shows through them at rest (MakeHuman's fit leaves up to a few percent of a suit's
+    /// vertices inside). A body with its own mesh is pushed in its own shape; the shared-mesh
+    /// path's garment carries one correction made over a set of bodies
+    /// ([`PushOut::shared_correction`](crate::proxy::PushOut::shared_correction)).
+    /// `None`: MakeHuman's fit exactly. Default 2 mm.
     pub push_out: Option<f32>,
+    /// Garments also hide the skin they cover closely on the mean body
+    /// ([`CoverBand::GARMENT`](crate::proxy::CoverBand::GARMENT)), not only their
+    /// `delete_verts`: skin a tight suit nearly touches at rest would otherwise show through it
+    /// once the body moves (docs/results.md, "Skin through clothes"). `false`: MakeHuman's
+    /// hiding exactly. Default `true`.
+    pub hide_covered: bool,
 }
 
 /// [`BodyOutfit::push_out`]'s default, metres.
@@ -60,6 +68,7 @@ impl Default for BodyOutfit {
         Self {
             items: Vec::new(),
             push_out: Some(DEFAULT_PUSH_OUT),
+            hide_covered: true,
         }
     }
 }
@@ -78,6 +87,13 @@ impl BodyOutfit {
     #[must_use]
     pub fn with_push_out(mut self, push_out: Option<f32>) -> Self {
         self.push_out = push_out;
+        self
+    }
+
+    /// The same outfit with `hide_covered` (see the field).
+    #[must_use]
+    pub fn with_hide_covered(mut self, hide_covered: bool) -> Self {
+        self.hide_covered = hide_covered;
         self
     }
 }
@@ -133,7 +149,8 @@ pub(super) struct WornItem {
     pub(super) normals: Vec<[f32; 3]>,
     /// Whether the item hides skin (a garment: pushed out of what is drawn).
     pub(super) garment: bool,
-    /// For a garment on its own mesh: its push-out binding on this model.
+    /// For a garment on its own mesh: its push-out binding on this model (a shared mesh is
+    /// pushed when it is made).
     pub(super) push: Option<Arc<PushOut>>,
     /// Skin weights per item vertex, for a model with a rig.
     pub(super) skin: Option<Arc<Vec<SkinInfluences>>>,
@@ -149,12 +166,14 @@ pub(super) struct WornItem {
 /// bindings, and the shared body meshes without what a set of items hides.
 #[derive(Resource, Default)]
 pub(super) struct SharedItemMeshes {
-    pub(super) meshes: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>, bool), Handle<Mesh>>,
+    pub(super) meshes: HashMap<SharedItem, Handle<Mesh>>,
     /// Copies of shared body meshes without the faces a set of items hides, per shared mesh and
     /// (sorted) hiding items.
     pub(super) masked_bodies: HashMap<MaskedBody, Handle<Mesh>>,
     /// The push-out binding of each garment on each model.
-    pub(super) push_outs: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<PushOut>>,
+    push_outs: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<PushOut>>,
+    /// The skin each garment covers on each model's mean body ([`covered_skin`]).
+    covers: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<Vec<u32>>>,
     /// Each item's skin weights on each model (`None`: the model has no rig, or the item does
     /// not fit it).
     skins: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Option<SharedSkin>>,
@@ -165,16 +184,29 @@ pub(super) struct SharedItemMeshes {
 /// Skin weights made once and shared by every body that uses them.
 pub(super) type SharedSkin = Arc<Vec<SkinInfluences>>;
 
-/// A shared body mesh and the (sorted) items whose hidden faces a copy of it leaves out.
-pub(super) type MaskedBody = (AssetId<Mesh>, Vec<AssetId<BodyItem>>);
+/// A shared body mesh, the (sorted) items whose hidden faces a copy of it leaves out, and
+/// whether they hide the skin they cover ([`BodyOutfit::hide_covered`]).
+pub(super) type MaskedBody = (AssetId<Mesh>, Vec<AssetId<BodyItem>>, bool);
+
+/// What a shared item mesh is made for: the item, the model, whether it is skinned, the
+/// push-out margin's bits (`None`: not pushed) and whether the skin it covers is hidden (which
+/// changes what it is pushed out of).
+pub(super) type SharedItem = (
+    AssetId<BodyItem>,
+    AssetId<BodyModel>,
+    bool,
+    Option<u32>,
+    bool,
+);
 
 impl SharedItemMeshes {
     /// Forgets the meshes made with a changed item.
     pub(super) fn forget_item(&mut self, item: AssetId<BodyItem>) {
-        self.meshes.retain(|(i, _, _), _| *i != item);
+        self.meshes.retain(|(i, ..), _| *i != item);
         self.masked_bodies
-            .retain(|(_, hiders), _| !hiders.contains(&item));
+            .retain(|(_, hiders, _), _| !hiders.contains(&item));
         self.push_outs.retain(|(i, _), _| *i != item);
+        self.covers.retain(|(i, _), _| *i != item);
         self.skins.retain(|(i, _), _| *i != item);
     }
 
@@ -201,6 +233,47 @@ impl SharedItemMeshes {
             .clone()
     }
 
+    /// The push-out binding of the garment `item` (asset `item_id`) on `model` (asset
+    /// `model_id`), made once: each vertex tied to the body triangles around it on the mean body.
+    pub(super) fn push_out(
+        &mut self,
+        item_id: AssetId<BodyItem>,
+        item: &Proxy,
+        model_id: AssetId<BodyModel>,
+        model: &BodyModel,
+    ) -> Arc<PushOut> {
+        self.push_outs
+            .entry((item_id, model_id))
+            .or_insert_with(|| {
+                let fit = on_mean(item, model);
+                Arc::new(PushOut::new(model.mean(), model.topology(), &fit))
+            })
+            .clone()
+    }
+
+    /// The body vertices the garment `item` covers on `model`'s mean body
+    /// ([`CoverBand::GARMENT`]), made once.
+    pub(super) fn cover(
+        &mut self,
+        item_id: AssetId<BodyItem>,
+        item: &Proxy,
+        model_id: AssetId<BodyModel>,
+        model: &BodyModel,
+    ) -> Arc<Vec<u32>> {
+        self.covers
+            .entry((item_id, model_id))
+            .or_insert_with(|| {
+                let fit = on_mean(item, model);
+                Arc::new(covered_skin(
+                    model.mean(),
+                    &fit,
+                    item.topology(),
+                    CoverBand::GARMENT,
+                ))
+            })
+            .clone()
+    }
+
     /// Forgets the copies of shared body meshes that only this cache holds.
     pub(super) fn forget_unused_copies(&mut self) {
         self.masked_bodies.retain(|_, copy| match copy {
@@ -211,10 +284,20 @@ impl SharedItemMeshes {
 
     /// Forgets the item meshes of a changed model (its bodies' shared meshes are new ones).
     pub(super) fn forget_model(&mut self, model: AssetId<BodyModel>) {
-        self.meshes.retain(|(_, m, _), _| *m != model);
+        self.meshes.retain(|(_, m, ..), _| *m != model);
         self.push_outs.retain(|(_, m), _| *m != model);
+        self.covers.retain(|(_, m), _| *m != model);
         self.skins.retain(|(_, m), _| *m != model);
         self.base_skins.remove(&model);
         self.masked_bodies.clear(); // (copies of meshes that may be gone; remade on demand)
     }
+}
+
+/// `item` (checked against the model's base mesh) on `model`'s mean body.
+fn on_mean(item: &Proxy, model: &BodyModel) -> Vec<[f32; 3]> {
+    let base = model
+        .evaluate_base(&[])
+        .expect("a validated model evaluates its mean body");
+    item.evaluate_to_vec(&base)
+        .expect("an item is checked against the base before it is worn")
 }

@@ -10,6 +10,7 @@ use crate::geometry::Surface;
 use crate::model::BodyModel;
 
 use super::item::{DECIMETRE, DEFAULT_Z_DEPTH, Proxy, ProxyError, ProxyParts, ProxyRef, ScaleRef};
+use super::mask::{CoverBand, covered_skin};
 
 /// How [`bind`] ties a mesh to the body.
 #[derive(Clone, Debug, PartialEq)]
@@ -108,7 +109,15 @@ pub fn bind(
         .collect();
     let scale = scale_refs(mean, &refs);
     let delete_verts = match options.hide_within {
-        Some(distance) => covered(mean, positions, &topology, distance),
+        Some(behind) => covered_skin(
+            mean,
+            positions,
+            &topology,
+            CoverBand {
+                behind,
+                in_front: 0.0,
+            },
+        ),
         None => Vec::new(),
     };
     Ok(Proxy::new(ProxyParts {
@@ -160,31 +169,4 @@ fn scale_refs(mean: &[[f32; 3]], refs: &[ProxyRef]) -> [Option<ScaleRef>; 3] {
             reference: extent / DECIMETRE,
         })
     })
-}
-
-/// Body vertices that lie behind the item's surface (against its face normal) within `distance`.
-fn covered(
-    mean: &[[f32; 3]],
-    positions: &[[f32; 3]],
-    topology: &MeshTopology,
-    distance: f32,
-) -> Vec<u32> {
-    let triangles = topology.triangles();
-    if triangles
-        .iter()
-        .flatten()
-        .any(|&v| v as usize >= positions.len())
-    {
-        return Vec::new(); // the item's own validation reports it
-    }
-    let item = Surface::new(positions, &triangles);
-    (0..mean.len() as u32)
-        .filter(|&v| {
-            let p = mean[v as usize];
-            item.closest(&p, 8).is_some_and(|hit| {
-                let normal = Vec3::from(item.triangle_normal(hit.triangle));
-                hit.distance <= distance && normal.dot(Vec3::from(p) - Vec3::from(hit.point)) <= 0.0
-            })
-        })
-        .collect()
 }

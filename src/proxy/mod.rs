@@ -16,6 +16,8 @@ pub use bind::{BindError, BindOptions, bind};
 pub use item::{
     DECIMETRE, DEFAULT_Z_DEPTH, Proxy, ProxyError, ProxyMaterial, ProxyParts, ProxyRef, ScaleRef,
 };
-pub use mask::{OutfitMask, outfit_mask};
-pub use penetration::{BodySurface, Penetration, PushOut, penetration};
+pub use mask::{CoverBand, OutfitMask, covered_skin, outfit_mask, outfit_mask_with};
+pub use penetration::{
+    BodySurface, Penetration, PushOut, SHARED_PUSH_BODIES, SHARED_PUSH_CLIP, penetration,
+};
 pub use skin::{base_skin, surface_skin};

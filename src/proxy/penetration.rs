@@ -5,6 +5,9 @@ use glam::Vec3;
 
 use crate::core::MeshTopology;
 use crate::geometry::{Surface, closest_on_triangle};
+use crate::model::BodyModel;
+
+use super::item::{Proxy, ProxyError};
 
 /// Item vertices inside a body, against the whole body and against its drawn faces only.
 #[derive(Clone, Copy, Debug, Default, PartialEq)]
@@ -216,6 +219,63 @@ impl PushOut {
         moved
     }
 }
+
+/// Bodies a shared-mesh push-out ([`PushOut::shared_correction`]) is made over, besides the
+/// mean: random ones within ±[`SHARED_PUSH_CLIP`] σ.
+pub const SHARED_PUSH_BODIES: usize = 16;
+
+/// How far (standard deviations) the bodies of a shared-mesh push-out reach.
+pub const SHARED_PUSH_CLIP: f32 = 2.0;
+
+impl PushOut {
+    /// The one correction a mesh shared by every body can carry, `[v]` (model units), for the
+    /// item `item` this binding was made for: per item vertex, the largest push ([`Self::apply`]
+    /// with `drawn` and `margin`) over the mean body and [`SHARED_PUSH_BODIES`] reproducible
+    /// random bodies within ±[`SHARED_PUSH_CLIP`] σ. Added to the item's fit on any body, it
+    /// clears the skin of most bodies: one push on the mean alone leaves the thinner and wider
+    /// bodies' skin through a tight suit (docs/results.md, "Skin through clothes").
+    ///
+    /// # Errors
+    /// What evaluating the item on `model` gives ([`ProxyError::OutOfRange`] for an item that
+    /// does not fit it).
+    ///
+    /// # Panics
+    /// If `item` is not the length this was made for.
+    pub fn shared_correction(
+        &self,
+        item: &Proxy,
+        model: &BodyModel,
+        drawn: &[bool],
+        margin: f32,
+    ) -> Result<Vec<[f32; 3]>, ProxyError> {
+        let n = model.vertex_count();
+        let bodies = model
+            .samples(SHARED_PUSH_SEED, Some(SHARED_PUSH_CLIP))
+            .expect("a positive clip");
+        let mut out = vec![[0.0f32; 3]; item.vertex_count()];
+        let (mut plain, mut pushed) = (Vec::new(), Vec::new());
+        for coefficients in std::iter::once(Vec::new()).chain(bodies.take(SHARED_PUSH_BODIES)) {
+            let base = model
+                .evaluate_base(&coefficients)
+                .expect("the model's own samples evaluate");
+            plain.resize(item.vertex_count(), [0.0; 3]);
+            item.evaluate(&base, &mut plain)?;
+            pushed.clone_from(&plain);
+            self.apply(&base[..n], drawn, &mut pushed, margin);
+            for ((o, p), q) in out.iter_mut().zip(&pushed).zip(&plain) {
+                let moved = Vec3::from(*p) - Vec3::from(*q);
+                if moved.length_squared() > Vec3::from(*o).length_squared() {
+                    *o = moved.to_array();
+                }
+            }
+        }
+        Ok(out)
+    }
+}
+
+/// The seed of the bodies a shared-mesh push-out is made over (fixed, so every run makes the
+/// same mesh).
+const SHARED_PUSH_SEED: u64 = 0x5eed_c0a7;
 
 /// The vertices of `item` that lie inside the body `body` (`[n]`, with `topology`), each judged
 /// by its closest body triangle: inside when it is more than `tolerance` behind that triangle's
