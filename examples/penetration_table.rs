@@ -10,9 +10,10 @@
 //!
 //! `cargo run --release --example penetration_table -- [BODIES] [PHASES]` (default 200, 64)
 
-use bevy_pca_body::geometry::Measurement;
+use bevy_pca_body::core::MeshTopology;
+use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, LodMesh, Measurement, RenderLayout};
 use bevy_pca_body::io::{read_model, read_proxy};
-use bevy_pca_body::model::SkinInfluences;
+use bevy_pca_body::model::{BodyModel, SkinInfluences};
 use bevy_pca_body::proxy::{
     BodySurface, CoverBand, Proxy, PushOut, base_skin, covered_skin, outfit_mask_with,
 };
@@ -83,6 +84,8 @@ struct Worn {
     /// Body faces drawn: MakeHuman's hiding, and with the covered skin hidden too.
     drawn: Vec<bool>,
     drawn_covered: Vec<bool>,
+    /// Per base vertex, whether it is hidden (covered skin hidden too).
+    hidden_covered: Vec<bool>,
     /// The garment's push-out binding (`None` for items that hide no skin).
     push: Option<PushOut>,
     /// The shared path's correction ([`PushOut::shared_correction`]).
@@ -165,7 +168,7 @@ fn main() {
             .map(|w| if covered { cover(w) } else { Vec::new() })
             .collect();
         let covers: Vec<&[u32]> = covers.iter().map(Vec::as_slice).collect();
-        outfit_mask_with(model.topology(), model.base_vertex_count(), worn, &covers).body_faces
+        outfit_mask_with(model.topology(), model.base_vertex_count(), worn, &covers)
     };
     let outfits: Vec<Worn> = OUTFITS
         .iter()
@@ -181,13 +184,20 @@ fn main() {
             // the shared path's one correction, made over a set of bodies
             let shift = match &push {
                 Some(push) => push
-                    .shared_correction(&item, &model, &body_faces(&[&item], true), MARGIN)
+                    .shared_correction(
+                        &item,
+                        &model,
+                        &body_faces(&[&item], true).body_faces,
+                        MARGIN,
+                    )
                     .expect("fits"),
                 None => vec![[0.0; 3]; on_mean.len()],
             };
+            let covered = body_faces(&worn, true);
             Worn {
-                drawn: body_faces(&worn, false),
-                drawn_covered: body_faces(&worn, true),
+                drawn: body_faces(&worn, false).body_faces,
+                drawn_covered: covered.body_faces,
+                hidden_covered: covered.hidden,
                 shared_shift: shift,
                 push,
                 weights: item.skin(&skin).expect("fits"),
@@ -255,5 +265,111 @@ fn main() {
             &walking,
             phases,
         );
+    }
+    levels_table(&model, &outfits, &names, bodies.min(50));
+}
+
+/// At rest at each coarse level of detail: the garments (the plugin's own-mesh defaults) against
+/// the body's level, drawn at full detail and at their own level of the same ratio.
+fn levels_table(model: &BodyModel, outfits: &[Worn], names: &[&str], bodies: usize) {
+    let n = model.vertex_count();
+    let body_levels = model
+        .levels_of_detail(&RenderLayout::new(model.topology()), &DEFAULT_LOD_RATIOS)
+        .expect("the body's levels");
+    let garments: Vec<usize> = (0..outfits.len())
+        .filter(|&k| !outfits[k].item.delete_verts().is_empty())
+        .collect();
+    let item_levels: Vec<Vec<LodMesh>> = garments
+        .iter()
+        .map(|&k| {
+            let item = &outfits[k].item;
+            item.levels_of_detail(
+                model,
+                &RenderLayout::new(item.topology()),
+                &DEFAULT_LOD_RATIOS,
+            )
+            .expect("the item's levels")
+        })
+        .collect();
+    println!(
+        "\nAt rest at each level of detail, {bodies} random bodies within ±3 σ (seed 1), covered skin hidden and garments pushed out (own mesh): the share of the garment's vertices inside a drawn face of the body's level, the garment at full detail / at its own level of the same ratio / that level pushed out of the body's level (its triangles)\n"
+    );
+    print!("| item |");
+    for (k, level) in body_levels.iter().enumerate() {
+        print!(
+            " level {} ({} body triangles) |",
+            k + 1,
+            level.render.triangles.len()
+        );
+    }
+    println!();
+    println!("| --- |{}", " ---: |".repeat(body_levels.len()));
+    // each level's body as a triangle mesh, and each garment level's push-out against it
+    let level_topologies: Vec<MeshTopology> = body_levels
+        .iter()
+        .map(|level| {
+            let triangles = level.welded_triangles();
+            MeshTopology {
+                face_arities: vec![3; triangles.len()],
+                indices: triangles.iter().flatten().copied().collect(),
+                ..Default::default()
+            }
+        })
+        .collect();
+    let mean = model.evaluate_base(&[]).expect("the mean body");
+    let level_pushes: Vec<Vec<PushOut>> = garments
+        .iter()
+        .zip(&item_levels)
+        .map(|(&k, levels)| {
+            let on_mean = outfits[k].item.evaluate_to_vec(&mean).expect("fits");
+            body_levels
+                .iter()
+                .zip(levels)
+                .zip(&level_topologies)
+                .map(|((body, item), topology)| {
+                    PushOut::new(&body.gather(model.mean()), topology, &item.gather(&on_mean))
+                })
+                .collect()
+        })
+        .collect();
+    let mut tallies = vec![vec![<[Tally; 3]>::default(); body_levels.len()]; garments.len()];
+    for c in &model.sample(1, bodies, Some(3.0)).expect("bodies") {
+        let base = model.evaluate_base(c).expect("a body");
+        for (g, &k) in garments.iter().enumerate() {
+            let (fit, _) = outfits[k].fit(&base, n, 2);
+            let plain = outfits[k].item.evaluate_to_vec(&base).expect("fits");
+            for (l, level) in body_levels.iter().enumerate() {
+                let topology = &level_topologies[l];
+                let drawn: Vec<bool> = level
+                    .welded_triangles()
+                    .iter()
+                    .map(|t| {
+                        t.iter().any(|&v| {
+                            !outfits[k].hidden_covered[level.model_vertices[v as usize] as usize]
+                        })
+                    })
+                    .collect();
+                let body = level.gather(&base[..n]);
+                let surface = BodySurface::new(&body, topology, &drawn);
+                tallies[g][l][0].add(&surface, &fit);
+                tallies[g][l][1].add(&surface, &item_levels[g][l].gather(&fit));
+                let mut pushed = item_levels[g][l].gather(&plain);
+                level_pushes[g][l].apply(&body, &drawn, &mut pushed, MARGIN);
+                tallies[g][l][2].add(&surface, &pushed);
+            }
+        }
+    }
+    for (g, &k) in garments.iter().enumerate() {
+        print!("| `{}` |", names[k]);
+        for (l, t) in tallies[g].iter().enumerate() {
+            print!(
+                " {:.3} % / {:.3} % / {:.3} % ({}) |",
+                t[0].share(t[0].inside_drawn),
+                t[1].share(t[1].inside_drawn),
+                t[2].share(t[2].inside_drawn),
+                item_levels[g][l].render.triangles.len()
+            );
+        }
+        println!();
     }
 }

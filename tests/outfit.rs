@@ -584,3 +584,200 @@ fn a_changed_item_is_made_again_on_every_body_that_wears_it() {
         assert!(d <= 0.02, "a shoe vertex {d} m off its fit");
     }
 }
+
+/// A body drawn at levels of detail wears its items at the same levels: the item entity in the
+/// body's first range, a child entity per further level in the body level's range, each level
+/// the item simplified at the body's ratio and pushed 2 mm out of the body's level (exactly as
+/// the library's pieces give it), reshaped with the body in the same frame, skinned by its
+/// joints; on the shared path the levels are shared meshes weighted by the body.
+#[test]
+fn items_are_drawn_at_the_bodys_levels_of_detail_each_pushed_out_of_its_level() {
+    use bevy::camera::visibility::VisibilityRange;
+    use bevy::mesh::morph::MeshMorphWeights;
+    use bevy_pca_body::core::MeshTopology;
+    use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, RenderLayout};
+    use bevy_pca_body::plugin::{BodyLodMeshes, BodyRender};
+    use bevy_pca_body::proxy::BodySurface;
+    let mut app = headless_app(ASSETS, BodyModelPlugin::default());
+    let model = load_model(&mut app, "bodies/makehuman.pcabody");
+    let suit = load_item(&mut app, SUIT);
+    let coefficients = vec![1.0, -0.5, 0.5];
+    let spawn = |app: &mut App, lod: BodyLod, render: BodyRender| {
+        app.world_mut()
+            .spawn((
+                BodyShape::new(model.clone(), coefficients.clone()),
+                lod,
+                render,
+                BodySkeleton,
+                BodyOutfit::new([suit.clone()]),
+            ))
+            .id()
+    };
+    let own = spawn(&mut app, BodyLod::default(), BodyRender::OwnMesh);
+    let shared = spawn(&mut app, BodyLod::default(), BodyRender::SharedMesh);
+    let fixed = spawn(&mut app, BodyLod::fixed(2), BodyRender::OwnMesh);
+    settle(&mut app);
+    let m = model_of(&app, &model);
+    let n = m.vertex_count();
+    let item = app
+        .world()
+        .resource::<Assets<BodyItem>>()
+        .get(&suit)
+        .unwrap()
+        .proxy()
+        .clone();
+    let body_levels = m
+        .levels_of_detail(&RenderLayout::new(m.topology()), &DEFAULT_LOD_RATIOS)
+        .unwrap();
+    let item_levels = item
+        .levels_of_detail(&m, &RenderLayout::new(item.topology()), &DEFAULT_LOD_RATIOS)
+        .unwrap();
+    assert_eq!(item_levels.len(), 3);
+    let mean = m.evaluate_base(&[]).unwrap();
+    let on_mean = item.evaluate_to_vec(&mean).unwrap();
+    let cover = covered_skin(m.mean(), &on_mean, item.topology(), CoverBand::GARMENT);
+    let hidden = outfit_mask_with(m.topology(), m.base_vertex_count(), &[&item], &[&cover]).hidden;
+    // what the plugin should draw at level l for the body with `c`, and whether skin shows
+    let expected = |l: usize, c: &[f32]| {
+        let (body, level) = (&body_levels[l - 1], &item_levels[l - 1]);
+        let triangles = body.welded_triangles();
+        let topology = MeshTopology {
+            face_arities: vec![3; triangles.len()],
+            indices: triangles.iter().flatten().copied().collect(),
+            ..Default::default()
+        };
+        let drawn: Vec<bool> = triangles
+            .iter()
+            .map(|t| {
+                t.iter()
+                    .any(|&v| !hidden[body.model_vertices[v as usize] as usize])
+            })
+            .collect();
+        let push = PushOut::new(&body.gather(m.mean()), &topology, &level.gather(&on_mean));
+        let base = m.evaluate_base(c).unwrap();
+        let body_now = body.gather(&base[..n]);
+        let mut fit = level.gather(&item.evaluate_to_vec(&base).unwrap());
+        push.apply(&body_now, &drawn, &mut fit, 0.002);
+        let through = BodySurface::new(&body_now, &topology, &drawn)
+            .penetration(&fit, 1e-4)
+            .inside_drawn;
+        (fit, through)
+    };
+    let check_level = |app: &App, mesh: &Handle<Mesh>, l: usize, c: &[f32]| {
+        let (fit, through) = expected(l, c);
+        assert_eq!(through, 0, "level {l}: skin through the suit");
+        let level = &item_levels[l - 1];
+        let drawn = positions(app, mesh);
+        assert_eq!(drawn.len(), level.render.vertex_count(), "level {l}");
+        for (p, &v) in drawn.iter().zip(&level.render.render_to_model) {
+            let e = fit[v as usize];
+            assert!(
+                (0..3).all(|k| (p[k] - e[k]).abs() < 1e-6),
+                "level {l}: {p:?} against {e:?}"
+            );
+        }
+        assert_eq!(index_count(app, mesh), 3 * level.render.triangles.len());
+    };
+    // the own body: each of its levels has the item's, in the same range, skinned alike
+    let levels_of = |app: &App, body: Entity| -> Vec<(usize, Entity)> {
+        app.world()
+            .get::<BodyLodMeshes>(body)
+            .unwrap()
+            .entities()
+            .collect()
+    };
+    let items_of = |app: &App, body: Entity| -> (Entity, Vec<Entity>) {
+        let state = app.world().get::<BodyOutfitMeshes>(body).unwrap();
+        let item = state.entities().next().unwrap();
+        (item, state.level_entities().collect())
+    };
+    // (VisibilityRange has no Debug: compared as its margins)
+    let range = |app: &App, e: Entity| {
+        app.world()
+            .get::<VisibilityRange>(e)
+            .map(|r| (r.start_margin.clone(), r.end_margin.clone(), r.use_aabb))
+    };
+    let (suit_entity, suit_levels) = items_of(&app, own);
+    let body_levels_drawn = levels_of(&app, own);
+    assert_eq!(suit_levels.len(), 3);
+    assert_eq!(range(&app, suit_entity), range(&app, own));
+    assert!(range(&app, own).is_some());
+    let joints = |app: &App, e: Entity| app.world().get::<SkinnedMesh>(e).unwrap().joints.clone();
+    for (&(l, body_level), &item_level) in body_levels_drawn.iter().zip(&suit_levels) {
+        assert_eq!(
+            range(&app, item_level),
+            range(&app, body_level),
+            "level {l}"
+        );
+        assert_eq!(app.world().get::<BodyItemOf>(item_level).unwrap().body, own);
+        assert_eq!(joints(&app, item_level), joints(&app, own));
+        let mesh = app.world().get::<Mesh3d>(item_level).unwrap().0.clone();
+        check_level(&app, &mesh, l, &coefficients);
+    }
+    // one update reshapes the body's levels and the item's together
+    let reshaped = vec![-1.5, 1.0, 0.0, 0.5];
+    app.world_mut()
+        .get_mut::<BodyShape>(own)
+        .unwrap()
+        .coefficients = reshaped.clone();
+    app.update();
+    for (&(l, _), &item_level) in body_levels_drawn.iter().zip(&suit_levels) {
+        let mesh = app.world().get::<Mesh3d>(item_level).unwrap().0.clone();
+        check_level(&app, &mesh, l, &reshaped);
+    }
+    // a body drawn at level 2 alone: the item entity draws the item's level 2, nothing else
+    let (fixed_item, fixed_levels) = items_of(&app, fixed);
+    assert!(fixed_levels.is_empty());
+    assert!(range(&app, fixed_item).is_none());
+    let mesh = app.world().get::<Mesh3d>(fixed_item).unwrap().0.clone();
+    check_level(&app, &mesh, 2, &coefficients);
+    // the shared body: its item levels are shared meshes weighted by the body's weights
+    let (shared_item, shared_levels) = items_of(&app, shared);
+    assert_eq!(shared_levels.len(), 3);
+    for (l, &e) in (1..).zip(&shared_levels) {
+        match app.world().get::<MeshMorphWeights>(e) {
+            Some(MeshMorphWeights::Reference(of)) => assert_eq!(*of, shared),
+            other => panic!("the item level draws the body's weights, got {other:?}"),
+        }
+        let mesh = app.world().get::<Mesh3d>(e).unwrap().0.clone();
+        let meshes = app.world().resource::<Assets<Mesh>>();
+        let mesh = meshes.get(&mesh).unwrap();
+        assert!(mesh.has_morph_targets());
+        assert_eq!(
+            mesh.count_vertices(),
+            item_levels[l - 1].render.vertex_count()
+        );
+    }
+    assert_eq!(range(&app, shared_item), range(&app, shared));
+    // taking the levels away (one level again) leaves the item entity alone, whole
+    app.world_mut().entity_mut(own).remove::<BodyLod>();
+    settle(&mut app);
+    let (whole, levels) = items_of(&app, own);
+    assert!(levels.is_empty());
+    assert!(range(&app, whole).is_none());
+    for e in suit_levels {
+        assert!(
+            app.world().get_entity(e).is_err(),
+            "the old level entities are gone"
+        );
+    }
+    check_items_fit_pushed(&app, own, &m, &[-1.5, 1.0, 0.0, 0.5]);
+}
+
+/// Every item mesh of `body` is MakeHuman's fit of its item on the body with `coefficients`,
+/// pushed out at most a few centimetres.
+fn check_items_fit_pushed(app: &App, body: Entity, model: &BodyModel, coefficients: &[f32]) {
+    let base = model.evaluate_base(coefficients).unwrap();
+    for (_, mesh, handle) in worn(app, body) {
+        let items = app.world().resource::<Assets<BodyItem>>();
+        let item = items.get(&handle).unwrap();
+        let expected = item.proxy().evaluate_to_vec(&base).unwrap();
+        let drawn = positions(app, &mesh);
+        assert_eq!(drawn.len(), item.render_vertices().len());
+        for (p, &v) in drawn.iter().zip(item.render_vertices()) {
+            let e = expected[v as usize];
+            let d = (0..3).map(|k| (p[k] - e[k]).powi(2)).sum::<f32>().sqrt();
+            assert!(d <= 0.03, "{}: {d} m off", item.proxy().name());
+        }
+    }
+}

@@ -74,7 +74,7 @@ pub(super) fn upload_crowd_skins(
                     .into_iter()
                     .flat_map(|l| l.entities().map(|(_, e)| e)),
             )
-            .chain(worn.filter(|w| w.skinned).map(|w| w.entity));
+            .chain(worn.filter(|w| w.skinned).flat_map(|w| w.entities()));
         for entity in targets {
             if let Ok(skinned) = skins.get(entity) {
                 copy_skin(uniforms, entity, skinned, skin.matrices());

@@ -14,14 +14,18 @@ use bevy::mesh::morph::MeshMorphWeights;
 use bevy::mesh::skinning::SkinnedMesh;
 use bevy::mesh::{Indices, Mesh, Mesh3d, PrimitiveTopology, VertexAttributeValues};
 
+use crate::geometry::LodMesh;
 use crate::model::{BodyModel, SkinInfluences};
 use crate::proxy::{OutfitMask, PushOut, outfit_mask_with};
 
 use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 use super::events::BodyDressed;
+use super::item_levels::{
+    LevelsOf, clear_levels, drawn_body_levels, drawn_levels, dress_levels, insert_level_skin,
+};
 use super::items::BodyItem;
 use super::layout::{BodyModelLayouts, ModelLayout, bevy_uvs};
-use super::lod::BodyLodMeshes;
+use super::lod::{BodyLod, BodyLodMeshes};
 use super::outfit::{BodyItemOf, BodyOutfit, BodyOutfitMeshes, SharedItemMeshes, WornItem};
 use super::settings::BodyModelSettings;
 use super::shared::{morph_attributes, shared_bounds};
@@ -43,6 +47,7 @@ pub(super) fn dress_bodies(
         &BodyShapeMesh,
         Ref<BodyOutfit>,
         Option<&BodyLodMeshes>,
+        Option<&BodyLod>,
         Option<&mut BodyOutfitMeshes>,
         Has<BodySkeleton>,
     )>,
@@ -110,7 +115,7 @@ pub(super) fn dress_bodies(
             shared_items.forget_model(id);
         }
     }
-    for (entity, body, outfit, levels, state, skeleton) in &mut bodies {
+    for (entity, body, outfit, levels, lod, state, skeleton) in &mut bodies {
         let body_entity = entity;
         let id = body.model();
         let (Some(model), Some(layout)) = (models.get(id), layouts.get(id)) else {
@@ -186,6 +191,11 @@ pub(super) fn dress_bodies(
         state.masked = Some(body.mesh().id());
         state.shared = shared;
         state.drawn_body = mask.body_faces.clone();
+        state.drawn_levels = drawn_body_levels(layout, &mask.hidden);
+        // the levels the body draws, and the body's levels as the items' are made against
+        let drawn_levels = drawn_levels(lod, body.level(), layout);
+        let coarse = drawn_levels.iter().any(|(level, _)| *level > 0);
+        let body_levels: Vec<&LodMesh> = layout.levels.iter().map(|l| &l.mesh).collect();
         let mut old = std::mem::take(&mut state.worn);
         for (k, (item_id, item)) in loaded.iter().enumerate() {
             let proxy = item.proxy();
@@ -195,29 +205,25 @@ pub(super) fn dress_bodies(
             // the shared path draws the item's shared mesh (all its faces: its index buffer is
             // every body's), the own path a mesh of the body's own
             let garment = !proxy.delete_verts().is_empty();
+            let margin = outfit.push_out.filter(|_| garment);
+            let key = (
+                *item_id,
+                id,
+                skeleton,
+                margin.map(f32::to_bits),
+                outfit.hide_covered,
+            );
+            // (a shared garment is pushed out of the skin it leaves drawn by itself)
+            let alone = (shared && margin.is_some())
+                .then(|| outfit_mask_with(model.topology(), base, &[proxy], &[&covers[k]]));
             let shared_mesh = shared
                 .then(|| {
-                    let margin = outfit.push_out.filter(|_| garment);
-                    let key = (
-                        *item_id,
-                        id,
-                        skeleton,
-                        margin.map(f32::to_bits),
-                        outfit.hide_covered,
-                    );
                     if let Some(mesh) = shared_items.meshes.get(&key) {
                         return Some(mesh.clone());
                     }
-                    // pushed out of the skin the item leaves drawn by itself
-                    let push = margin.map(|margin| {
-                        let alone = outfit_mask_with(
-                            model.topology(),
-                            base,
-                            &[proxy],
-                            &[covers[k].as_slice()],
-                        );
+                    let push = margin.zip(alone.as_ref()).map(|(margin, alone)| {
                         let push = shared_items.push_out(*item_id, proxy, id, model);
-                        (push, alone.body_faces, margin)
+                        (push, alone.body_faces.clone(), margin)
                     });
                     let mesh = shared_item_mesh(
                         item,
@@ -239,6 +245,7 @@ pub(super) fn dress_bodies(
                 Some(at)
                     if old[at].shared == shared_mesh.is_some()
                         && !shared
+                        && old[at].first == 0
                         && !changed.contains(item_id) =>
                 {
                     let mut worn = old.swap_remove(at);
@@ -296,6 +303,9 @@ pub(super) fn dress_bodies(
                         skin: None,
                         skinned: false,
                         shared: shared_mesh.is_some(),
+                        first: 0,
+                        levels: Vec::new(),
+                        item_levels: None,
                     }
                 }
             };
@@ -304,6 +314,63 @@ pub(super) fn dress_bodies(
             worn.skinned = false;
             worn.push = (worn.garment && !worn.shared)
                 .then(|| shared_items.push_out(*item_id, proxy, id, model));
+            // the body's levels of detail, each with the item's level of the same ratio
+            worn.first = 0;
+            worn.item_levels = coarse
+                .then(|| {
+                    let ratios = &settings.lod_ratios;
+                    shared_items.item_levels(
+                        *item_id,
+                        proxy,
+                        &item.render,
+                        id,
+                        model,
+                        &body_levels,
+                        ratios,
+                    )
+                })
+                .flatten();
+            let alone_levels = alone.map(|a| drawn_body_levels(layout, &a.hidden));
+            let whole = [(0, None)];
+            let item_drawn = match worn.item_levels {
+                Some(_) => drawn_levels.as_slice(),
+                None => &whole, // (no levels: the whole item at every distance)
+            };
+            let (item_levels, faces, skin) = (
+                worn.item_levels.clone(),
+                worn.drawn.clone(),
+                worn.skin.clone(),
+            );
+            let of = item_levels.as_deref().map(|levels| LevelsOf {
+                body: body_entity,
+                item_id: *item_id,
+                item,
+                model,
+                layout,
+                levels,
+                drawn: &faces,
+                skin: skeleton
+                    .then_some(skin.as_deref().map(Vec::as_slice))
+                    .flatten(),
+                shared: worn.shared.then(|| {
+                    (
+                        key,
+                        margin.zip(alone_levels.as_deref()).map(|(m, a)| (a, m)),
+                    )
+                }),
+                usages: settings.mesh_usages,
+            });
+            match &of {
+                Some(of) => dress_levels(
+                    &mut commands,
+                    &mut meshes,
+                    &mut shared_items,
+                    &mut worn,
+                    item_drawn,
+                    of,
+                ),
+                None => clear_levels(&mut commands, &mut worn, item_drawn),
+            }
             state.worn.push(worn);
         }
         for gone in old {
@@ -313,6 +380,7 @@ pub(super) fn dress_bodies(
         commands.trigger(BodyDressed {
             entity,
             items: state.entities().collect(),
+            levels: state.level_entities().collect(),
             missing: outfit.items.len() - loaded.len(),
         });
         commands.entity(entity).insert(state);
@@ -513,6 +581,7 @@ pub(super) fn shape_outfits(
     mut rebuilt: MessageReader<BodyShapeMeshRebuilt>,
     items: Res<Assets<BodyItem>>,
     models: Res<Assets<BodyModel>>,
+    layouts: Res<BodyModelLayouts>,
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
     let reshaped: HashSet<Entity> = rebuilt.read().map(|r| r.entity).collect();
@@ -524,12 +593,13 @@ pub(super) fn shape_outfits(
             let due = std::mem::take(&mut state.needs_shape) || reshaped.contains(&entity);
             if own
                 && due
-                && let Some(model) = models.get(body.model())
+                && let (Some(model), Some(layout)) =
+                    (models.get(body.model()), layouts.get(body.model()))
             {
                 state.fresh = fit_items(
                     entity,
                     &shape.coefficients,
-                    model,
+                    (model, layout),
                     outfit,
                     &mut state,
                     &items,
@@ -542,19 +612,35 @@ pub(super) fn shape_outfits(
             continue;
         }
         for worn in state.worn.iter().filter(|w| !w.shared) {
-            let (Some(item), Some(mesh)) = (items.get(worn.item), meshes.get_mut(&worn.mesh))
-            else {
+            let Some(item) = items.get(worn.item) else {
                 continue;
             };
-            let mesh = mesh.into_inner();
-            for (attribute, values) in [
-                (Mesh::ATTRIBUTE_POSITION, &worn.positions),
-                (Mesh::ATTRIBUTE_NORMAL, &worn.normals),
-            ] {
-                if let Some(VertexAttributeValues::Float32x3(data)) = mesh.attribute_mut(attribute)
-                    && data.len() == item.render.vertex_count()
-                {
-                    item.render.scatter(values, data);
+            // the whole item when it is drawn, then each coarse level
+            let whole = (worn.first == 0).then_some((
+                &worn.mesh,
+                &item.render,
+                &worn.positions,
+                &worn.normals,
+            ));
+            let levels = worn.levels.iter().filter_map(|l| {
+                let lod = &worn.item_levels.as_ref()?.levels[l.level - 1].mesh;
+                Some((&l.mesh, &lod.render, &l.positions, &l.normals))
+            });
+            for (mesh, render, positions, normals) in whole.into_iter().chain(levels) {
+                let Some(mesh) = meshes.get_mut(mesh) else {
+                    continue;
+                };
+                let mesh = mesh.into_inner();
+                for (attribute, values) in [
+                    (Mesh::ATTRIBUTE_POSITION, positions),
+                    (Mesh::ATTRIBUTE_NORMAL, normals),
+                ] {
+                    if let Some(VertexAttributeValues::Float32x3(data)) =
+                        mesh.attribute_mut(attribute)
+                        && data.len() == render.vertex_count()
+                    {
+                        render.scatter(values, data);
+                    }
                 }
             }
         }
@@ -567,7 +653,7 @@ pub(super) fn shape_outfits(
 fn fit_items(
     entity: Entity,
     coefficients: &[f32],
-    model: &BodyModel,
+    (model, layout): (&BodyModel, &ModelLayout),
     outfit: &BodyOutfit,
     state: &mut BodyOutfitMeshes,
     items: &Assets<BodyItem>,
@@ -593,6 +679,42 @@ fn fit_items(
         {
             continue; // (checked when dressed)
         }
+        // each coarse level: the fit at its vertices, pushed out of the body's level
+        for level in &mut worn.levels {
+            let (Some(levels), Some(body)) = (
+                &worn.item_levels,
+                layout.levels.get(level.level - 1).map(|l| &l.mesh),
+            ) else {
+                continue;
+            };
+            let item_level = &levels.levels[level.level - 1];
+            for (p, &v) in level
+                .positions
+                .iter_mut()
+                .zip(&item_level.mesh.model_vertices)
+            {
+                *p = worn.positions[v as usize];
+            }
+            if let (Some(margin), true) = (outfit.push_out, worn.garment) {
+                state.level_body.clear();
+                let at = body.model_vertices.iter();
+                state.level_body.extend(at.map(|&v| state.base[v as usize]));
+                item_level.push.apply(
+                    &state.level_body,
+                    &state.drawn_levels[level.level - 1],
+                    &mut level.positions,
+                    margin,
+                );
+            }
+            item_level.mesh.normals.compute(
+                &level.positions,
+                &mut state.normal,
+                &mut level.normals,
+            );
+        }
+        if worn.first != 0 {
+            continue; // (the whole item is not drawn)
+        }
         if let (Some(margin), Some(push)) = (outfit.push_out, &worn.push) {
             push.apply(
                 &state.base[..n],
@@ -612,11 +734,12 @@ fn fit_items(
 /// changes (a rebuild, a new rig).
 pub(super) fn skin_outfits(
     mut commands: Commands,
-    mut bodies: Query<(Ref<SkinnedMesh>, &mut BodyOutfitMeshes)>,
+    mut bodies: Query<(Ref<SkinnedMesh>, &BodyShapeMesh, &mut BodyOutfitMeshes)>,
     items: Res<Assets<BodyItem>>,
+    layouts: Res<BodyModelLayouts>,
     mut meshes: ResMut<Assets<Mesh>>,
 ) {
-    for (skinned, mut state) in &mut bodies {
+    for (skinned, body, mut state) in &mut bodies {
         let rebind = skinned.is_changed();
         for worn in &mut state.worn {
             if worn.skinned && !rebind {
@@ -626,14 +749,28 @@ pub(super) fn skin_outfits(
                 continue;
             };
             // (a shared item mesh is made with its skin)
-            if !worn.shared
-                && let Some(mesh) = meshes.get_mut(&worn.mesh)
-            {
-                insert_skin(mesh.into_inner(), item, skin);
+            if !worn.shared {
+                if worn.first == 0
+                    && let Some(mesh) = meshes.get_mut(&worn.mesh)
+                {
+                    insert_skin(mesh.into_inner(), item, skin);
+                }
+                let layout = layouts.get(body.model());
+                for level in &worn.levels {
+                    let lod = worn
+                        .item_levels
+                        .as_ref()
+                        .map(|l| &l.levels[level.level - 1].mesh);
+                    if let (Some(lod), Some(layout), Some(mesh)) =
+                        (lod, layout, meshes.get_mut(&level.mesh))
+                    {
+                        insert_level_skin(mesh.into_inner(), lod, level.level, skin, layout);
+                    }
+                }
             }
-            commands
-                .entity(worn.entity)
-                .insert(SkinnedMesh::clone(&skinned));
+            for entity in worn.entities() {
+                commands.entity(entity).insert(SkinnedMesh::clone(&skinned));
+            }
             worn.skinned = true;
         }
     }

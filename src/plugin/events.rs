@@ -64,6 +64,10 @@ pub struct BodyDressed {
     pub entity: Entity,
     /// Its item entities, in the order of the loaded items of its outfit.
     pub items: Vec<Entity>,
+    /// The item entities' children that draw the items' coarser levels of detail (each with
+    /// its [`BodyItemOf`](super::BodyItemOf)): a material given to an item entity belongs on
+    /// these too.
+    pub levels: Vec<Entity>,
     /// Items of the outfit not worn yet (still loading, failed, or not fitting the model).
     pub missing: usize,
 }

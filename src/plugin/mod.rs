@@ -51,6 +51,7 @@ mod crowd;
 mod crowd_skin;
 mod dress;
 mod events;
+mod item_levels;
 mod items;
 mod layout;
 mod loader;

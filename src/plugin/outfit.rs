@@ -10,7 +10,8 @@ use bevy::reflect::Reflect;
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use crate::geometry::NormalScratch;
+use crate::core::MeshTopology;
+use crate::geometry::{LodMesh, NormalScratch, RenderLayout};
 use crate::model::{BodyModel, BodyModelScratch, SkinInfluences};
 use crate::proxy::{CoverBand, Proxy, PushOut, base_skin, covered_skin};
 
@@ -123,8 +124,12 @@ pub struct BodyOutfitMeshes {
     pub(super) shared: bool,
     /// Per body face, whether it is drawn under the outfit.
     pub(super) drawn_body: Vec<bool>,
+    /// Per coarse level of the body, per level triangle, whether it is drawn under the outfit.
+    pub(super) drawn_levels: Vec<Vec<bool>>,
     /// The body's base mesh (vertices, then helper points), `[n + h]`.
     pub(super) base: Vec<[f32; 3]>,
+    /// The body at a coarse level's vertices, while its items' levels are pushed out of it.
+    pub(super) level_body: Vec<[f32; 3]>,
     pub(super) scratch: BodyModelScratch,
     pub(super) normal: NormalScratch,
 }
@@ -133,6 +138,14 @@ impl BodyOutfitMeshes {
     /// The item entities, in the order of the loaded items of the [`BodyOutfit`].
     pub fn entities(&self) -> impl Iterator<Item = Entity> + '_ {
         self.worn.iter().map(|w| w.entity)
+    }
+
+    /// The item entities' children that draw the items' coarser levels of detail (a body with
+    /// a [`BodyLod`](super::BodyLod) drawing several levels), each with its [`BodyItemOf`].
+    pub fn level_entities(&self) -> impl Iterator<Item = Entity> + '_ {
+        self.worn
+            .iter()
+            .flat_map(|w| w.levels.iter().filter_map(|l| l.child))
     }
 }
 
@@ -158,6 +171,51 @@ pub(super) struct WornItem {
     pub(super) skinned: bool,
     /// Drawn through the item's shared mesh (morph targets weighted by the body's weights).
     pub(super) shared: bool,
+    /// The level of detail the item entity's own mesh is drawn at (the body's first drawn one).
+    pub(super) first: usize,
+    /// The item's coarser levels drawn, each its own child entity (with the body's).
+    pub(super) levels: Vec<WornLevel>,
+    /// The item's levels of detail on the body's model, when the body draws coarse levels.
+    pub(super) item_levels: Option<Arc<ItemLevels>>,
+}
+
+impl WornItem {
+    /// The item's entities with a mesh, its own first: the levels beyond the first are children.
+    pub(super) fn entities(&self) -> impl Iterator<Item = Entity> + '_ {
+        std::iter::once(self.entity).chain(self.levels.iter().filter_map(|l| l.child))
+    }
+}
+
+/// One coarse level of detail of a worn item: its mesh and, on the own-mesh path, the buffers
+/// its shape is made in.
+#[derive(Debug)]
+pub(super) struct WornLevel {
+    /// The level (≥ 1), the body's and the item's.
+    pub(super) level: usize,
+    /// The entity drawing it: a child of the item entity, or `None` when it is the item entity
+    /// itself (the body's first drawn level is a coarse one).
+    pub(super) child: Option<Entity>,
+    pub(super) mesh: Handle<Mesh>,
+    /// The level's vertex positions and normals, `[level vertices]`.
+    pub(super) positions: Vec<[f32; 3]>,
+    pub(super) normals: Vec<[f32; 3]>,
+}
+
+/// An item's levels of detail on one model, one per coarse level of the body: each level's mesh
+/// (its vertices a subset of the item's) and its push-out binding against the body's level.
+#[derive(Debug)]
+pub(super) struct ItemLevels {
+    /// `levels[k - 1]` is level k.
+    pub(super) levels: Vec<ItemLevel>,
+}
+
+/// One level of an item's [`ItemLevels`].
+#[derive(Debug)]
+pub(super) struct ItemLevel {
+    pub(super) mesh: LodMesh,
+    /// The item level's vertices bound to the body level's triangles (fan order of its welded
+    /// triangles), on the mean body.
+    pub(super) push: PushOut,
 }
 
 /// What is made once per item and model: one shared mesh per skinning (the item on the mean body
@@ -172,6 +230,11 @@ pub(super) struct SharedItemMeshes {
     pub(super) masked_bodies: HashMap<MaskedBody, Handle<Mesh>>,
     /// The push-out binding of each garment on each model.
     push_outs: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<PushOut>>,
+    /// Each item's levels of detail on each model (`None`: they could not be made, the item is
+    /// drawn whole at every level).
+    item_levels: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Option<Arc<ItemLevels>>>,
+    /// Shared meshes of items' coarse levels, per shared item mesh and level.
+    pub(super) level_meshes: HashMap<(SharedItem, usize), Handle<Mesh>>,
     /// The skin each garment covers on each model's mean body ([`covered_skin`]).
     covers: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<Vec<u32>>>,
     /// Each item's skin weights on each model (`None`: the model has no rig, or the item does
@@ -207,6 +270,8 @@ impl SharedItemMeshes {
             .retain(|(_, hiders, _), _| !hiders.contains(&item));
         self.push_outs.retain(|(i, _), _| *i != item);
         self.covers.retain(|(i, _), _| *i != item);
+        self.item_levels.retain(|(i, _), _| *i != item);
+        self.level_meshes.retain(|((i, ..), _), _| *i != item);
         self.skins.retain(|(i, _), _| *i != item);
     }
 
@@ -274,6 +339,57 @@ impl SharedItemMeshes {
             .clone()
     }
 
+    /// The levels of detail of `item` (asset `item_id`, render layout `render`) on `model`
+    /// (asset `model_id`, whose coarse levels are `body_levels`), made once at the body's ratios
+    /// (`ratios`, as many as the body has levels); `None` (with a warning, once) when they
+    /// cannot be made.
+    #[expect(
+        clippy::too_many_arguments,
+        reason = "the item, the model and its levels"
+    )]
+    pub(super) fn item_levels(
+        &mut self,
+        item_id: AssetId<BodyItem>,
+        item: &Proxy,
+        render: &RenderLayout,
+        model_id: AssetId<BodyModel>,
+        model: &BodyModel,
+        body_levels: &[&LodMesh],
+        ratios: &[f32],
+    ) -> Option<Arc<ItemLevels>> {
+        self.item_levels
+            .entry((item_id, model_id))
+            .or_insert_with(|| {
+                let ratios = &ratios[..body_levels.len().min(ratios.len())];
+                let meshes = match item.levels_of_detail(model, render, ratios) {
+                    Ok(meshes) if meshes.len() == body_levels.len() => meshes,
+                    Ok(_) => return None, // (the body has levels the plugin's ratios do not name)
+                    Err(err) => {
+                        bevy::log::warn!(
+                            "item {:?}: no levels of detail ({err}), drawn whole at every level",
+                            item.name()
+                        );
+                        return None;
+                    }
+                };
+                let on_mean = on_mean(item, model);
+                let levels = meshes
+                    .into_iter()
+                    .zip(body_levels)
+                    .map(|(mesh, body)| ItemLevel {
+                        push: PushOut::new(
+                            &body.gather(model.mean()),
+                            &triangle_topology(body),
+                            &mesh.gather(&on_mean),
+                        ),
+                        mesh,
+                    })
+                    .collect();
+                Some(Arc::new(ItemLevels { levels }))
+            })
+            .clone()
+    }
+
     /// Forgets the copies of shared body meshes that only this cache holds.
     pub(super) fn forget_unused_copies(&mut self) {
         self.masked_bodies.retain(|_, copy| match copy {
@@ -287,6 +403,8 @@ impl SharedItemMeshes {
         self.meshes.retain(|(_, m, ..), _| *m != model);
         self.push_outs.retain(|(_, m), _| *m != model);
         self.covers.retain(|(_, m), _| *m != model);
+        self.item_levels.retain(|(_, m), _| *m != model);
+        self.level_meshes.retain(|((_, m, ..), _), _| *m != model);
         self.skins.retain(|(_, m), _| *m != model);
         self.base_skins.remove(&model);
         self.masked_bodies.clear(); // (copies of meshes that may be gone; remade on demand)
@@ -300,4 +418,15 @@ fn on_mean(item: &Proxy, model: &BodyModel) -> Vec<[f32; 3]> {
         .expect("a validated model evaluates its mean body");
     item.evaluate_to_vec(&base)
         .expect("an item is checked against the base before it is worn")
+}
+
+/// A level of detail's welded triangles as a topology of triangles over its own vertices (its
+/// faces in the order of the level's triangles).
+pub(super) fn triangle_topology(level: &LodMesh) -> MeshTopology {
+    let triangles = level.welded_triangles();
+    MeshTopology {
+        face_arities: vec![3; triangles.len()],
+        indices: triangles.into_iter().flatten().collect(),
+        ..MeshTopology::default()
+    }
 }

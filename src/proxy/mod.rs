@@ -7,6 +7,7 @@
 
 mod bind;
 mod item;
+mod lod;
 mod mask;
 mod morph;
 mod penetration;
@@ -16,6 +17,7 @@ pub use bind::{BindError, BindOptions, bind};
 pub use item::{
     DECIMETRE, DEFAULT_Z_DEPTH, Proxy, ProxyError, ProxyMaterial, ProxyParts, ProxyRef, ScaleRef,
 };
+pub use lod::ItemLodError;
 pub use mask::{CoverBand, OutfitMask, covered_skin, outfit_mask, outfit_mask_with};
 pub use penetration::{
     BodySurface, Penetration, PushOut, SHARED_PUSH_BODIES, SHARED_PUSH_CLIP, penetration,

@@ -248,20 +248,49 @@ impl PushOut {
         drawn: &[bool],
         margin: f32,
     ) -> Result<Vec<[f32; 3]>, ProxyError> {
+        self.shared_correction_at(item, model, None, drawn, margin)
+    }
+
+    /// [`Self::shared_correction`] for a binding made at a level of detail: `at` names the
+    /// body's and the item's vertices the level keeps (its `model_vertices`,
+    /// [`LodMesh`](crate::geometry::LodMesh)), and the result is per kept item vertex. `None`:
+    /// every vertex.
+    ///
+    /// # Errors
+    /// As [`Self::shared_correction`].
+    ///
+    /// # Panics
+    /// If the kept item vertices are not as many as this was made for, or a kept vertex is past
+    /// the body or the item.
+    pub fn shared_correction_at(
+        &self,
+        item: &Proxy,
+        model: &BodyModel,
+        at: Option<(&[u32], &[u32])>,
+        drawn: &[bool],
+        margin: f32,
+    ) -> Result<Vec<[f32; 3]>, ProxyError> {
         let n = model.vertex_count();
         let bodies = model
             .samples(SHARED_PUSH_SEED, Some(SHARED_PUSH_CLIP))
             .expect("a positive clip");
-        let mut out = vec![[0.0f32; 3]; item.vertex_count()];
-        let (mut plain, mut pushed) = (Vec::new(), Vec::new());
+        let gather = |values: &[[f32; 3]], kept: Option<&[u32]>| -> Vec<[f32; 3]> {
+            match kept {
+                Some(kept) => kept.iter().map(|&v| values[v as usize]).collect(),
+                None => values.to_vec(),
+            }
+        };
+        let mut out = vec![[0.0f32; 3]; self.candidates.len()];
+        let mut fit = vec![[0.0; 3]; item.vertex_count()];
         for coefficients in std::iter::once(Vec::new()).chain(bodies.take(SHARED_PUSH_BODIES)) {
             let base = model
                 .evaluate_base(&coefficients)
                 .expect("the model's own samples evaluate");
-            plain.resize(item.vertex_count(), [0.0; 3]);
-            item.evaluate(&base, &mut plain)?;
-            pushed.clone_from(&plain);
-            self.apply(&base[..n], drawn, &mut pushed, margin);
+            item.evaluate(&base, &mut fit)?;
+            let body = gather(&base[..n], at.map(|(b, _)| b));
+            let plain = gather(&fit, at.map(|(_, i)| i));
+            let mut pushed = plain.clone();
+            self.apply(&body, drawn, &mut pushed, margin);
             for ((o, p), q) in out.iter_mut().zip(&pushed).zip(&plain) {
                 let moved = Vec3::from(*p) - Vec3::from(*q);
                 if moved.length_squared() > Vec3::from(*o).length_squared() {
