@@ -114,7 +114,8 @@ pub struct ItemColours {
     pub cloth: usize,
 }
 
-/// Gives the items of a dressed body the colours of its [`ItemColours`] (one material per item
+/// Gives the items of a dressed body (and their coarser levels) the colours of its
+/// [`ItemColours`] (one material per item
 /// and colours, shared by every body that picks them).
 pub fn colour_items(
     dressed: On<BodyDressed>,
@@ -126,7 +127,7 @@ pub fn colour_items(
     mut made: Local<std::collections::HashMap<(Kind, usize, usize), Handle<StandardMaterial>>>,
 ) {
     let colours = colours.get(dressed.entity).copied().unwrap_or_default();
-    for &entity in &dressed.items {
+    for &entity in dressed.items.iter().chain(&dressed.levels) {
         let Ok(item) = of.get(entity) else { continue };
         let path = server
             .get_path(item.item)
