@@ -1,7 +1,8 @@
 //! The cost of a dressed body per reshape: 50 bodies, naked or wearing the work suit, short hair
 //! and shoes, all reshaped in a frame, on the own-mesh path (the items fitted on the CPU, the
 //! garments pushed out of the skin, or not) and on the shared-mesh path (the items' morph weights
-//! are their body's: nothing to do per item). Headless, both cores.
+//! are their body's: nothing to do per item), and with the default levels of detail (every drawn
+//! level of the body and of its items reshaped). Headless, both cores.
 #![expect(
     missing_docs,
     reason = "criterion_group! defines an undocumented public function"
@@ -11,7 +12,7 @@ use bevy::asset::{AssetServer, Assets, Handle};
 use bevy::prelude::*;
 use bevy_pca_body::model::BodyModel;
 use bevy_pca_body::plugin::{
-    BodyItem, BodyOutfit, BodyOutfitMeshes, BodyRender, BodyShape, BodyShapeMesh,
+    BodyItem, BodyLod, BodyOutfit, BodyOutfitMeshes, BodyRender, BodyShape, BodyShapeMesh,
 };
 use criterion::{Criterion, criterion_group, criterion_main};
 
@@ -25,8 +26,9 @@ const OUTFIT: [&str; 3] = [
     "items/clothes/shoes01/shoes01.mhclo",
 ];
 
-/// `BODIES` bodies drawn as `render` says, dressed with `OUTFIT` (pushed out or not) or naked.
-fn app(render: BodyRender, dressed: Option<Option<f32>>) -> (App, Vec<Entity>) {
+/// `BODIES` bodies drawn as `render` says, dressed with `OUTFIT` (pushed out or not) or naked,
+/// with the default [`BodyLod`] when `lod`.
+fn app(render: BodyRender, dressed: Option<Option<f32>>, lod: bool) -> (App, Vec<Entity>) {
     let mut app = common::two_core_app(render);
     let server = app.world().resource::<AssetServer>().clone();
     let model: Handle<BodyModel> = server.load("bodies/makehuman.pcabody");
@@ -42,6 +44,9 @@ fn app(render: BodyRender, dressed: Option<Option<f32>>) -> (App, Vec<Entity>) {
         .map(|seed| {
             let shape = BodyShape::sample(model.clone(), seed, 20, Some(3.0)).expect("a clip");
             let mut entity = app.world_mut().spawn(shape);
+            if lod {
+                entity.insert(BodyLod::default());
+            }
             if let Some(push_out) = dressed {
                 entity.insert(BodyOutfit::new(items.clone()).with_push_out(push_out));
             }
@@ -67,26 +72,42 @@ fn app(render: BodyRender, dressed: Option<Option<f32>>) -> (App, Vec<Entity>) {
 fn reshape(c: &mut Criterion) {
     let mut group = c.benchmark_group("50 bodies reshaped in a frame");
     group.sample_size(20);
-    for (name, render, dressed) in [
-        ("own mesh, naked", BodyRender::OwnMesh, None),
+    let pushed = Some(Some(bevy_pca_body::plugin::DEFAULT_PUSH_OUT));
+    for (name, render, dressed, lod) in [
+        ("own mesh, naked", BodyRender::OwnMesh, None, false),
         (
             "own mesh, suit + hair + shoes (MakeHuman's fit)",
             BodyRender::OwnMesh,
             Some(None),
+            false,
         ),
         (
             "own mesh, suit + hair + shoes, pushed out",
             BodyRender::OwnMesh,
-            Some(Some(bevy_pca_body::plugin::DEFAULT_PUSH_OUT)),
+            pushed,
+            false,
         ),
-        ("shared mesh, naked", BodyRender::SharedMesh, None),
+        (
+            "own mesh, naked, 4 levels of detail",
+            BodyRender::OwnMesh,
+            None,
+            true,
+        ),
+        (
+            "own mesh, suit + hair + shoes, pushed out, 4 levels of detail",
+            BodyRender::OwnMesh,
+            pushed,
+            true,
+        ),
+        ("shared mesh, naked", BodyRender::SharedMesh, None, false),
         (
             "shared mesh, suit + hair + shoes",
             BodyRender::SharedMesh,
             Some(None),
+            false,
         ),
     ] {
-        let (mut app, entities) = app(render, dressed);
+        let (mut app, entities) = app(render, dressed, lod);
         let mut step = 0.0f32;
         group.bench_function(name, |b| {
             b.iter(|| {

@@ -116,7 +116,7 @@ fn outfit(
     // items are assets (.mhclo/.proxy, with their .obj and .mhmat): a body lists what it wears
     commands.spawn((BodyShape::new(model.clone(), vec![1.0, -0.5]), BodySkeleton, MeshMaterial3d(skin), BodyOutfit::new([assets.load("items/clothes/male_worksuit01/male_worksuit01.mhclo"), assets.load("items/hair/short02/short02.mhclo")])));
     // each item is a child entity (BodyItemOf) with its own mesh: give it a material of your own
-    app.add_observer(|dressed: On<BodyDressed>, mut commands: Commands| { for &item in &dressed.items { commands.entity(item).insert(MeshMaterial3d(Handle::<StandardMaterial>::default())); } });
+    app.add_observer(|dressed: On<BodyDressed>, mut commands: Commands| { for &item in dressed.items.iter().chain(&dressed.levels) { commands.entity(item).insert(MeshMaterial3d(Handle::<StandardMaterial>::default())); } });
 }
 
 /// The "Levels of detail" block.
