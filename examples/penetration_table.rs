@@ -75,6 +75,9 @@ impl Tally {
     }
 }
 
+/// An item's fit at rest and the body faces drawn under it.
+type Fit<'a> = (Vec<[f32; 3]>, &'a [bool]);
+
 /// The four treatments compared.
 const TREATMENTS: usize = 4;
 
@@ -95,7 +98,7 @@ struct Worn {
 
 impl Worn {
     /// The item on `base` (`[n + h]`) as treatment `t` draws it at rest, and the faces drawn.
-    fn fit(&self, base: &[[f32; 3]], n: usize, t: usize) -> (Vec<[f32; 3]>, &[bool]) {
+    fn fit(&self, base: &[[f32; 3]], n: usize, t: usize) -> Fit<'_> {
         let mut fit = self.item.evaluate_to_vec(base).expect("fits");
         let drawn = if t < 2 {
             &self.drawn
@@ -237,7 +240,7 @@ fn main() {
             .expect("a body of that stature");
         let base = model.evaluate_base(&c).expect("a body");
         let at_rest = &base[..n];
-        let fits: Vec<Vec<(Vec<[f32; 3]>, &[bool])>> = outfits
+        let fits: Vec<Vec<Fit>> = outfits
             .iter()
             .map(|w| (0..TREATMENTS).map(|t| w.fit(&base, n, t)).collect())
             .collect();

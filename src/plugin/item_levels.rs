@@ -20,6 +20,10 @@ use super::layout::{FROZEN_FINGERS_LEVEL, ModelLayout, bevy_uvs};
 use super::outfit::{BodyItemOf, ItemLevels, SharedItem, SharedItemMeshes, WornItem, WornLevel};
 use super::shared::{morph_attributes, shared_bounds};
 
+/// A shared item's push-out at its levels: per coarse body level the level's triangles the item
+/// alone leaves drawn, and the margin (`None`: not pushed).
+pub(super) type LevelPush<'a> = Option<(&'a [Vec<bool>], f32)>;
+
 /// What the levels of one worn item are made from.
 pub(super) struct LevelsOf<'a> {
     pub(super) body: Entity,
@@ -34,7 +38,7 @@ pub(super) struct LevelsOf<'a> {
     pub(super) skin: Option<&'a [SkinInfluences]>,
     /// On the shared path: the shared item mesh's key, and per coarse body level the body
     /// level's triangles the item alone leaves drawn with the push-out margin (`None`: no push).
-    pub(super) shared: Option<(SharedItem, Option<(&'a [Vec<bool>], f32)>)>,
+    pub(super) shared: Option<(SharedItem, LevelPush<'a>)>,
     pub(super) usages: RenderAssetUsages,
 }
 
@@ -172,7 +176,7 @@ fn shared_level_mesh(
     shared_items: &mut SharedItemMeshes,
     key: SharedItem,
     level: usize,
-    push: Option<(&[Vec<bool>], f32)>,
+    push: LevelPush,
     of: &LevelsOf,
 ) -> Option<Handle<Mesh>> {
     if let Some(mesh) = shared_items.level_meshes.get(&(key, level)) {

@@ -229,20 +229,23 @@ pub(super) struct SharedItemMeshes {
     /// (sorted) hiding items.
     pub(super) masked_bodies: HashMap<MaskedBody, Handle<Mesh>>,
     /// The push-out binding of each garment on each model.
-    push_outs: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<PushOut>>,
+    push_outs: HashMap<ItemOnModel, Arc<PushOut>>,
     /// Each item's levels of detail on each model (`None`: they could not be made, the item is
     /// drawn whole at every level).
-    item_levels: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Option<Arc<ItemLevels>>>,
+    item_levels: HashMap<ItemOnModel, Option<Arc<ItemLevels>>>,
     /// Shared meshes of items' coarse levels, per shared item mesh and level.
     pub(super) level_meshes: HashMap<(SharedItem, usize), Handle<Mesh>>,
     /// The skin each garment covers on each model's mean body ([`covered_skin`]).
-    covers: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Arc<Vec<u32>>>,
+    covers: HashMap<ItemOnModel, Arc<Vec<u32>>>,
     /// Each item's skin weights on each model (`None`: the model has no rig, or the item does
     /// not fit it).
-    skins: HashMap<(AssetId<BodyItem>, AssetId<BodyModel>), Option<SharedSkin>>,
+    skins: HashMap<ItemOnModel, Option<SharedSkin>>,
     /// Each model's base skin weights ([`base_skin`]), while items are weighted from them.
     base_skins: HashMap<AssetId<BodyModel>, Option<SharedSkin>>,
 }
+
+/// An item on a model: the key of what is made once per item and model.
+pub(super) type ItemOnModel = (AssetId<BodyItem>, AssetId<BodyModel>);
 
 /// Skin weights made once and shared by every body that uses them.
 pub(super) type SharedSkin = Arc<Vec<SkinInfluences>>;
