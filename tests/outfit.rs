@@ -749,6 +749,25 @@ fn items_are_drawn_at_the_bodys_levels_of_detail_each_pushed_out_of_its_level() 
         );
     }
     assert_eq!(range(&app, shared_item), range(&app, shared));
+    // dressed again (another item, on the shared path every item entity gets a new mesh): each
+    // worn item keeps one entity per level, the old levels go
+    let hair = load_item(&mut app, HAIR);
+    app.world_mut()
+        .get_mut::<BodyOutfit>(shared)
+        .unwrap()
+        .items
+        .push(hair);
+    settle(&mut app);
+    let mut of_shared = app.world_mut().query::<&BodyItemOf>();
+    let drawing = of_shared
+        .iter(app.world())
+        .filter(|of| of.body == shared)
+        .count();
+    assert_eq!(
+        drawing,
+        2 * 4,
+        "two items at four levels, nothing left over"
+    );
     // taking the levels away (one level again) leaves the item entity alone, whole
     app.world_mut().entity_mut(own).remove::<BodyLod>();
     settle(&mut app);

@@ -262,12 +262,16 @@ pub(super) fn dress_bodies(
                         Some(mesh) => mesh.clone(),
                         None => meshes.add(item_mesh(item, indices, settings.mesh_usages)),
                     };
-                    // an entity kept across a change of path gets the other path's mesh
+                    // an entity kept across a change of path (or of item) gets the new mesh;
+                    // its old levels go with the old state
                     let entity = match kept {
                         Some(at) => {
-                            let entity = old.swap_remove(at).entity;
-                            commands.entity(entity).insert(Mesh3d(mesh.clone()));
-                            entity
+                            let kept = old.swap_remove(at);
+                            for child in kept.levels.iter().filter_map(|l| l.child) {
+                                commands.entity(child).try_despawn();
+                            }
+                            commands.entity(kept.entity).insert(Mesh3d(mesh.clone()));
+                            kept.entity
                         }
                         None => commands
                             .spawn((
