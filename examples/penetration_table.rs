@@ -308,17 +308,8 @@ fn levels_table(model: &BodyModel, outfits: &[Worn], names: &[&str], bodies: usi
     println!();
     println!("| --- |{}", " ---: |".repeat(body_levels.len()));
     // each level's body as a triangle mesh, and each garment level's push-out against it
-    let level_topologies: Vec<MeshTopology> = body_levels
-        .iter()
-        .map(|level| {
-            let triangles = level.welded_triangles();
-            MeshTopology {
-                face_arities: vec![3; triangles.len()],
-                indices: triangles.iter().flatten().copied().collect(),
-                ..Default::default()
-            }
-        })
-        .collect();
+    let level_topologies: Vec<MeshTopology> =
+        body_levels.iter().map(LodMesh::welded_topology).collect();
     let mean = model.evaluate_base(&[]).expect("the mean body");
     let level_pushes: Vec<Vec<PushOut>> = garments
         .iter()

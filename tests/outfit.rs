@@ -64,6 +64,18 @@ fn worn(app: &App, body: Entity) -> Vec<(Entity, Handle<Mesh>, Handle<BodyItem>)
 /// Every item mesh of `body` holds MakeHuman's fit of its item on the body with `coefficients`
 /// (to 1e-5 m).
 fn check_items_fit(app: &App, body: Entity, model: &BodyModel, coefficients: &[f32]) {
+    check_items_fit_within(app, body, model, coefficients, 1e-5);
+}
+
+/// Every item mesh of `body` lies within `tolerance` (metres) of MakeHuman's fit of its item on
+/// the body with `coefficients` (a pushed-out garment moves up to a few centimetres).
+fn check_items_fit_within(
+    app: &App,
+    body: Entity,
+    model: &BodyModel,
+    coefficients: &[f32],
+    tolerance: f32,
+) {
     let base = model.evaluate_base(coefficients).unwrap();
     for (entity, mesh, handle) in worn(app, body) {
         let items = app.world().resource::<Assets<BodyItem>>();
@@ -74,7 +86,11 @@ fn check_items_fit(app: &App, body: Entity, model: &BodyModel, coefficients: &[f
         for (p, &v) in drawn.iter().zip(item.render_vertices()) {
             let e = expected[v as usize];
             let d = (0..3).map(|k| (p[k] - e[k]).powi(2)).sum::<f32>().sqrt();
-            assert!(d <= 1e-5, "{entity} ({}): {d} m off", item.proxy().name());
+            assert!(
+                d <= tolerance,
+                "{entity} ({}): {d} m off",
+                item.proxy().name()
+            );
         }
     }
 }
@@ -594,7 +610,6 @@ fn a_changed_item_is_made_again_on_every_body_that_wears_it() {
 fn items_are_drawn_at_the_bodys_levels_of_detail_each_pushed_out_of_its_level() {
     use bevy::camera::visibility::VisibilityRange;
     use bevy::mesh::morph::MeshMorphWeights;
-    use bevy_pca_body::core::MeshTopology;
     use bevy_pca_body::geometry::{DEFAULT_LOD_RATIOS, RenderLayout};
     use bevy_pca_body::plugin::{BodyLodMeshes, BodyRender};
     use bevy_pca_body::proxy::BodySurface;
@@ -640,12 +655,7 @@ fn items_are_drawn_at_the_bodys_levels_of_detail_each_pushed_out_of_its_level() 
     // what the plugin should draw at level l for the body with `c`, and whether skin shows
     let expected = |l: usize, c: &[f32]| {
         let (body, level) = (&body_levels[l - 1], &item_levels[l - 1]);
-        let triangles = body.welded_triangles();
-        let topology = MeshTopology {
-            face_arities: vec![3; triangles.len()],
-            indices: triangles.iter().flatten().copied().collect(),
-            ..Default::default()
-        };
+        let (triangles, topology) = (body.welded_triangles(), body.welded_topology());
         let drawn: Vec<bool> = triangles
             .iter()
             .map(|t| {
@@ -780,23 +790,5 @@ fn items_are_drawn_at_the_bodys_levels_of_detail_each_pushed_out_of_its_level() 
             "the old level entities are gone"
         );
     }
-    check_items_fit_pushed(&app, own, &m, &[-1.5, 1.0, 0.0, 0.5]);
-}
-
-/// Every item mesh of `body` is MakeHuman's fit of its item on the body with `coefficients`,
-/// pushed out at most a few centimetres.
-fn check_items_fit_pushed(app: &App, body: Entity, model: &BodyModel, coefficients: &[f32]) {
-    let base = model.evaluate_base(coefficients).unwrap();
-    for (_, mesh, handle) in worn(app, body) {
-        let items = app.world().resource::<Assets<BodyItem>>();
-        let item = items.get(&handle).unwrap();
-        let expected = item.proxy().evaluate_to_vec(&base).unwrap();
-        let drawn = positions(app, &mesh);
-        assert_eq!(drawn.len(), item.render_vertices().len());
-        for (p, &v) in drawn.iter().zip(item.render_vertices()) {
-            let e = expected[v as usize];
-            let d = (0..3).map(|k| (p[k] - e[k]).powi(2)).sum::<f32>().sqrt();
-            assert!(d <= 0.03, "{}: {d} m off", item.proxy().name());
-        }
-    }
+    check_items_fit_within(&app, own, &m, &[-1.5, 1.0, 0.0, 0.5], 0.03);
 }

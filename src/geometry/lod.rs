@@ -184,18 +184,8 @@ impl LodMesh {
                 .map(|t| t.map(|r| level_render[&r]))
                 .collect(),
         };
-        let welded = MeshTopology {
-            face_arities: vec![3; triangles.len()],
-            indices: render
-                .triangles
-                .iter()
-                .flatten()
-                .map(|&r| render.render_to_model[r as usize])
-                .collect(),
-            ..Default::default()
-        };
         Self {
-            normals: NormalSolver::new(&welded),
+            normals: NormalSolver::new(&welded_topology(&render)),
             model_vertices,
             render,
             full_render_vertices,
@@ -212,6 +202,13 @@ impl LodMesh {
             .collect()
     }
 
+    /// The level's triangles as a topology over its own vertices (welded), its faces in the order
+    /// of the level's triangles.
+    #[must_use]
+    pub fn welded_topology(&self) -> MeshTopology {
+        welded_topology(&self.render)
+    }
+
     /// The level's triangles over its own vertices (welded), `[triangles]`.
     #[must_use]
     pub fn welded_triangles(&self) -> Vec<[u32; 3]> {
@@ -220,6 +217,20 @@ impl LodMesh {
             .iter()
             .map(|t| t.map(|r| self.render.render_to_model[r as usize]))
             .collect()
+    }
+}
+
+/// `render`'s triangles over its model vertices, as a topology of triangles.
+fn welded_topology(render: &RenderLayout) -> MeshTopology {
+    MeshTopology {
+        face_arities: vec![3; render.triangles.len()],
+        indices: render
+            .triangles
+            .iter()
+            .flatten()
+            .map(|&r| render.render_to_model[r as usize])
+            .collect(),
+        ..Default::default()
     }
 }
 

@@ -22,6 +22,7 @@ use super::components::{BodyShape, BodyShapeMesh, BodyShapeMeshRebuilt};
 use super::events::BodyDressed;
 use super::item_levels::{
     LevelsOf, clear_levels, drawn_body_levels, drawn_levels, dress_levels, insert_level_skin,
+    level_triangles_drawn,
 };
 use super::items::BodyItem;
 use super::layout::{BodyModelLayouts, ModelLayout, bevy_uvs};
@@ -191,10 +192,13 @@ pub(super) fn dress_bodies(
         state.masked = Some(body.mesh().id());
         state.shared = shared;
         state.drawn_body = mask.body_faces.clone();
-        state.drawn_levels = drawn_body_levels(layout, &mask.hidden);
         // the levels the body draws, and the body's levels as the items' are made against
         let drawn_levels = drawn_levels(lod, body.level(), layout);
         let coarse = drawn_levels.iter().any(|(level, _)| *level > 0);
+        state.drawn_levels = match coarse {
+            true => drawn_body_levels(layout, &mask.hidden),
+            false => Vec::new(),
+        };
         let body_levels: Vec<&LodMesh> = layout.levels.iter().map(|l| &l.mesh).collect();
         let mut old = std::mem::take(&mut state.worn);
         for (k, (item_id, item)) in loaded.iter().enumerate() {
@@ -266,10 +270,8 @@ pub(super) fn dress_bodies(
                     // its old levels go with the old state
                     let entity = match kept {
                         Some(at) => {
-                            let kept = old.swap_remove(at);
-                            for child in kept.levels.iter().filter_map(|l| l.child) {
-                                commands.entity(child).try_despawn();
-                            }
+                            let mut kept = old.swap_remove(at);
+                            kept.despawn_levels(&mut commands);
                             commands.entity(kept.entity).insert(Mesh3d(mesh.clone()));
                             kept.entity
                         }
@@ -334,7 +336,9 @@ pub(super) fn dress_bodies(
                     )
                 })
                 .flatten();
-            let alone_levels = alone.map(|a| drawn_body_levels(layout, &a.hidden));
+            let alone_levels = alone
+                .filter(|_| coarse)
+                .map(|a| drawn_body_levels(layout, &a.hidden));
             let whole = [(0, None)];
             let item_drawn = match worn.item_levels {
                 Some(_) => drawn_levels.as_slice(),
@@ -407,14 +411,13 @@ fn body_indices(layout: &ModelLayout, level: usize, mask: Option<&OutfitMask>) -
             .collect()
     } else {
         let lod = &layout.levels[level - 1].mesh;
-        let model_vertex =
-            |r: u32| lod.model_vertices[lod.render.render_to_model[r as usize] as usize];
+        let drawn = mask.map(|m| level_triangles_drawn(lod, &m.hidden));
         lod.render
             .triangles
             .iter()
-            .filter(|t| mask.is_none_or(|m| t.iter().any(|&r| !m.hidden[model_vertex(r) as usize])))
-            .flatten()
-            .copied()
+            .enumerate()
+            .filter(|(t, _)| drawn.as_ref().is_none_or(|d| d[*t]))
+            .flat_map(|(_, t)| *t)
             .collect()
     }
 }
@@ -672,6 +675,22 @@ fn fit_items(
         warn!("{entity}: items not reshaped, {err}");
         return false;
     }
+    // the body at its coarse levels' vertices, once for all the garments pushed out of them
+    let garment_levels = outfit.push_out.is_some()
+        && state
+            .worn
+            .iter()
+            .any(|w| !w.shared && w.garment && !w.levels.is_empty());
+    if garment_levels {
+        state
+            .level_bodies
+            .resize_with(layout.levels.len(), Vec::new);
+        for (body, level) in state.level_bodies.iter_mut().zip(&layout.levels) {
+            body.clear();
+            let at = level.mesh.model_vertices.iter();
+            body.extend(at.map(|&v| state.base[v as usize]));
+        }
+    }
     for worn in state.worn.iter_mut().filter(|w| !w.shared) {
         let Some(item) = items.get(worn.item) else {
             continue;
@@ -685,10 +704,7 @@ fn fit_items(
         }
         // each coarse level: the fit at its vertices, pushed out of the body's level
         for level in &mut worn.levels {
-            let (Some(levels), Some(body)) = (
-                &worn.item_levels,
-                layout.levels.get(level.level - 1).map(|l| &l.mesh),
-            ) else {
+            let Some(levels) = &worn.item_levels else {
                 continue;
             };
             let item_level = &levels.levels[level.level - 1];
@@ -700,11 +716,8 @@ fn fit_items(
                 *p = worn.positions[v as usize];
             }
             if let (Some(margin), true) = (outfit.push_out, worn.garment) {
-                state.level_body.clear();
-                let at = body.model_vertices.iter();
-                state.level_body.extend(at.map(|&v| state.base[v as usize]));
                 item_level.push.apply(
-                    &state.level_body,
+                    &state.level_bodies[level.level - 1],
                     &state.drawn_levels[level.level - 1],
                     &mut level.positions,
                     margin,

@@ -53,11 +53,9 @@ pub(super) fn dress_levels(
     drawn: &[(usize, Option<VisibilityRange>)],
     of: &LevelsOf,
 ) {
-    for old in worn.levels.drain(..) {
-        if let Some(child) = old.child {
-            commands.entity(child).try_despawn();
-        }
-    }
+    worn.despawn_levels(commands);
+    // (the item's targets, for the shared path's levels: made once for all of them)
+    let mut targets = None;
     for (k, (level, range)) in drawn.iter().enumerate() {
         // (a level beyond the first is a child of the item entity)
         let mut entity = match k {
@@ -79,7 +77,10 @@ pub(super) fn dress_levels(
             continue; // the item's own mesh
         }
         let mesh = match &of.shared {
-            Some((key, push)) => shared_level_mesh(meshes, shared_items, *key, *level, *push, of),
+            Some((key, push)) => {
+                let at = (*key, *level);
+                shared_level_mesh(meshes, shared_items, at, *push, &mut targets, of)
+            }
             None => Some(meshes.add(own_level_mesh(of, *level))),
         };
         let Some(mesh) = mesh else {
@@ -116,11 +117,7 @@ pub(super) fn clear_levels(
     worn: &mut WornItem,
     drawn: &[(usize, Option<VisibilityRange>)],
 ) {
-    for old in worn.levels.drain(..) {
-        if let Some(child) = old.child {
-            commands.entity(child).try_despawn();
-        }
-    }
+    worn.despawn_levels(commands);
     let mut entity = commands.entity(worn.entity);
     match drawn.first().and_then(|(_, range)| range.clone()) {
         Some(range) => entity.insert(range),
@@ -168,15 +165,15 @@ fn own_level_mesh(of: &LevelsOf, level: usize) -> Mesh {
     mesh
 }
 
-/// The shared mesh of an item's level (made once per shared item and level): the item's
-/// targets at the level's vertices, pushed out of the body's level by one correction made over
-/// a set of bodies when `push` says so.
+/// The shared mesh of an item's level (made once per shared item and level, `(key, level)`):
+/// the item's targets (`full`, made here when `None`) at the level's vertices, pushed out of the
+/// body's level by one correction made over a set of bodies when `push` says so.
 fn shared_level_mesh(
     meshes: &mut Assets<Mesh>,
     shared_items: &mut SharedItemMeshes,
-    key: SharedItem,
-    level: usize,
+    (key, level): (SharedItem, usize),
     push: LevelPush,
+    full: &mut Option<MorphTargets>,
     of: &LevelsOf,
 ) -> Option<Handle<Mesh>> {
     if let Some(mesh) = shared_items.level_meshes.get(&(key, level)) {
@@ -184,13 +181,16 @@ fn shared_level_mesh(
     }
     let item_level = &of.levels.levels[level - 1];
     let lod = &item_level.mesh;
-    let full = match of.item.proxy().morph_targets(of.model) {
-        Ok(targets) => targets,
-        Err(err) => {
-            bevy::log::warn!("item {:?}: no shared mesh, {err}", of.item.proxy().name());
-            return None;
+    if full.is_none() {
+        match of.item.proxy().morph_targets(of.model) {
+            Ok(targets) => *full = Some(targets),
+            Err(err) => {
+                bevy::log::warn!("item {:?}: no shared mesh, {err}", of.item.proxy().name());
+                return None;
+            }
         }
-    };
+    }
+    let full = full.as_ref()?;
     let mut targets = full.at_vertices(&lod.model_vertices, &lod.normals);
     if let Some((drawn, margin)) = push {
         let body = &of.layout.levels[level - 1].mesh;
@@ -256,21 +256,17 @@ pub(super) fn insert_level_skin(
     layout: &ModelLayout,
 ) {
     let item_vertex = |r: &u32| lod.model_vertices[*r as usize] as usize;
-    let hand_of = layout
+    let frozen = layout
         .skin
         .as_ref()
-        .filter(|_| level >= FROZEN_FINGERS_LEVEL)
-        .map(|s| s.hand_of.as_slice());
+        .filter(|_| level >= FROZEN_FINGERS_LEVEL);
     let bones: Vec<[u16; 4]> = lod
         .render
         .render_to_model
         .iter()
         .map(|r| {
             let bones = skin[item_vertex(r)].bones;
-            match hand_of {
-                Some(hand_of) => bones.map(|b| hand_of[usize::from(b)]),
-                None => bones,
-            }
+            frozen.map_or(bones, |s| s.on_hands(bones))
         })
         .collect();
     let weights: Vec<[f32; 4]> = lod
@@ -300,24 +296,27 @@ pub(super) fn drawn_levels(
 }
 
 /// Per coarse level of the body, per level triangle, whether it is drawn under `hidden` (per
-/// base vertex): a triangle is when any of its corners is not hidden.
+/// base vertex, [`level_triangles_drawn`]).
 pub(super) fn drawn_body_levels(layout: &ModelLayout, hidden: &[bool]) -> Vec<Vec<bool>> {
     layout
         .levels
         .iter()
-        .map(|level| {
-            let lod = &level.mesh;
-            lod.welded_triangles()
-                .iter()
-                .map(|t| {
-                    t.iter().any(|&v| {
-                        !hidden
-                            .get(lod.model_vertices[v as usize] as usize)
-                            .copied()
-                            .unwrap_or(false)
-                    })
-                })
-                .collect()
+        .map(|level| level_triangles_drawn(&level.mesh, hidden))
+        .collect()
+}
+
+/// Per triangle of the body's level `lod`, whether it is drawn under `hidden` (per base vertex):
+/// a coarse triangle is when any of its corners is not hidden.
+pub(super) fn level_triangles_drawn(lod: &LodMesh, hidden: &[bool]) -> Vec<bool> {
+    lod.welded_triangles()
+        .iter()
+        .map(|t| {
+            t.iter().any(|&v| {
+                !hidden
+                    .get(lod.model_vertices[v as usize] as usize)
+                    .copied()
+                    .unwrap_or(false)
+            })
         })
         .collect()
 }

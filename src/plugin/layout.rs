@@ -121,6 +121,12 @@ fn hands_of(names: &[String], parents: &[Option<u16>]) -> Vec<u16> {
 }
 
 impl SkinLayout {
+    /// A vertex's bones with its fingers' moved to their hands (as the levels from
+    /// [`FROZEN_FINGERS_LEVEL`] on are skinned).
+    pub(super) fn on_hands(&self, bones: [u16; 4]) -> [u16; 4] {
+        bones.map(|b| self.hand_of[usize::from(b)])
+    }
+
     /// Per bone: whether it lies below a hand (a finger bone).
     pub(super) fn fingers(&self) -> Vec<bool> {
         self.hand_of
@@ -277,9 +283,7 @@ impl ModelLayout {
         if level >= FROZEN_FINGERS_LEVEL {
             // the fingers ride on their hands, at rest
             for bones in &mut indices {
-                for b in bones {
-                    *b = skin.hand_of[usize::from(*b)];
-                }
+                *bones = skin.on_hands(*bones);
             }
         }
         mesh.insert_attribute(

@@ -10,7 +10,6 @@ use bevy::reflect::Reflect;
 use std::collections::HashMap;
 use std::sync::Arc;
 
-use crate::core::MeshTopology;
 use crate::geometry::{LodMesh, NormalScratch, RenderLayout};
 use crate::model::{BodyModel, BodyModelScratch, SkinInfluences};
 use crate::proxy::{CoverBand, Proxy, PushOut, base_skin, covered_skin};
@@ -128,8 +127,9 @@ pub struct BodyOutfitMeshes {
     pub(super) drawn_levels: Vec<Vec<bool>>,
     /// The body's base mesh (vertices, then helper points), `[n + h]`.
     pub(super) base: Vec<[f32; 3]>,
-    /// The body at a coarse level's vertices, while its items' levels are pushed out of it.
-    pub(super) level_body: Vec<[f32; 3]>,
+    /// The body at each coarse level's vertices, while its garments' levels are pushed out of
+    /// it, `[levels][level vertices]`.
+    pub(super) level_bodies: Vec<Vec<[f32; 3]>>,
     pub(super) scratch: BodyModelScratch,
     pub(super) normal: NormalScratch,
 }
@@ -183,6 +183,15 @@ impl WornItem {
     /// The item's entities with a mesh, its own first: the levels beyond the first are children.
     pub(super) fn entities(&self) -> impl Iterator<Item = Entity> + '_ {
         std::iter::once(self.entity).chain(self.levels.iter().filter_map(|l| l.child))
+    }
+
+    /// Forgets the item's coarse levels, despawning the child entities that drew them.
+    pub(super) fn despawn_levels(&mut self, commands: &mut Commands) {
+        for level in self.levels.drain(..) {
+            if let Some(child) = level.child {
+                commands.entity(child).try_despawn();
+            }
+        }
     }
 }
 
@@ -382,7 +391,7 @@ impl SharedItemMeshes {
                     .map(|(mesh, body)| ItemLevel {
                         push: PushOut::new(
                             &body.gather(model.mean()),
-                            &triangle_topology(body),
+                            &body.welded_topology(),
                             &mesh.gather(&on_mean),
                         ),
                         mesh,
@@ -421,15 +430,4 @@ fn on_mean(item: &Proxy, model: &BodyModel) -> Vec<[f32; 3]> {
         .expect("a validated model evaluates its mean body");
     item.evaluate_to_vec(&base)
         .expect("an item is checked against the base before it is worn")
-}
-
-/// A level of detail's welded triangles as a topology of triangles over its own vertices (its
-/// faces in the order of the level's triangles).
-pub(super) fn triangle_topology(level: &LodMesh) -> MeshTopology {
-    let triangles = level.welded_triangles();
-    MeshTopology {
-        face_arities: vec![3; triangles.len()],
-        indices: triangles.into_iter().flatten().collect(),
-        ..MeshTopology::default()
-    }
 }
